@@ -1,0 +1,25 @@
+// Shared epilogue, prepended to every kernel that produces activations (see
+// src/gpu/shader.rs). ACT and ACT_PARAM are pipeline override constants, so each
+// pipeline compiles to exactly one branch.
+//   0 none, 1 ReLU, 2 ReLU6, 3 LeakyReLU(ACT_PARAM), 4 sigmoid, 5 ACT_PARAM * sigmoid
+override ACT: u32 = 0u;
+override ACT_PARAM: f32 = 0.0;
+
+fn activate4(v: vec4<f32>) -> vec4<f32> {
+    if (ACT == 1u) {
+        return max(v, vec4<f32>(0.0));
+    } else if (ACT == 2u) {
+        return clamp(v, vec4<f32>(0.0), vec4<f32>(6.0));
+    } else if (ACT == 3u) {
+        return select(v * ACT_PARAM, v, v > vec4<f32>(0.0));
+    } else if (ACT == 4u) {
+        return 1.0 / (1.0 + exp(-v));
+    } else if (ACT == 5u) {
+        return ACT_PARAM / (1.0 + exp(-v));
+    }
+    return v;
+}
+
+fn activate(v: f32) -> f32 {
+    return activate4(vec4<f32>(v)).x;
+}

@@ -1,0 +1,267 @@
+//! Runs a [`Graph`] on the GPU. Everything is made once, at load: the pipelines, one weight
+//! and uniform buffer per layer, the activation buffers (shared between tensors whose
+//! lifetimes do not overlap) and every bind group. A frame is then one upload, one command
+//! buffer holding every dispatch, and one readback of the output.
+
+use super::context::GpuContext;
+use super::kernels::{self, Dispatch, KernelFactory, PipelineCache, TensorRef};
+use crate::error::{Error, Result};
+use crate::graph::{Graph, Op, Shape};
+use crate::tensor::Tensor;
+
+/// A network loaded onto a device, ready to run frame after frame.
+pub struct GpuGraph {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    dispatches: Vec<Dispatch>,
+    input: wgpu::Buffer,
+    output: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    input_shape: Shape,
+    output_shape: Shape,
+    pipelines: usize,
+    activation_bytes: u64,
+}
+
+/// Assigns every tensor to a buffer slot so that tensors whose lifetimes do not overlap share
+/// memory. Returns the slot of each tensor and each slot's size in elements.
+fn plan_buffers(graph: &Graph) -> (Vec<usize>, Vec<usize>) {
+    let last = graph.last_uses();
+    let mut slot_of = vec![usize::MAX; graph.tensors.len()];
+    let mut sizes: Vec<usize> = Vec::new();
+    let mut free: Vec<usize> = Vec::new();
+    let take = |len: usize, free: &mut Vec<usize>, sizes: &mut Vec<usize>| -> usize {
+        // Best fit among free slots: the smallest that holds it, else the largest, grown.
+        let pick = free
+            .iter()
+            .enumerate()
+            .filter(|&(_, &s)| sizes[s] >= len)
+            .min_by_key(|&(_, &s)| sizes[s])
+            .or_else(|| free.iter().enumerate().max_by_key(|&(_, &s)| sizes[s]))
+            .map(|(i, _)| i);
+        match pick {
+            Some(i) => {
+                let s = free.swap_remove(i);
+                sizes[s] = sizes[s].max(len);
+                s
+            }
+            None => {
+                sizes.push(len);
+                sizes.len() - 1
+            }
+        }
+    };
+    slot_of[Graph::INPUT] = take(graph.shape(Graph::INPUT).len(), &mut free, &mut sizes);
+    for (i, node) in graph.nodes.iter().enumerate() {
+        // The output is placed before the inputs are released, so it never aliases them.
+        slot_of[node.output] = take(graph.shape(node.output).len(), &mut free, &mut sizes);
+        for &t in node.inputs.iter().chain([&node.output]) {
+            if last[t] == i && t != graph.output && !free.contains(&slot_of[t]) {
+                free.push(slot_of[t]);
+            }
+        }
+    }
+    (slot_of, sizes)
+}
+
+impl GpuGraph {
+    /// Creates every GPU resource the graph needs. Fails, before any GPU work, when a tensor
+    /// exceeds the adapter's storage binding limit.
+    pub fn new(ctx: &GpuContext, graph: &Graph) -> Result<Self> {
+        let device = &ctx.device;
+        let max_binding = ctx.limits.max_storage_buffer_binding_size;
+        for (t, s) in graph.tensors.iter().enumerate() {
+            if (s.len() * 4) as u64 > max_binding {
+                return Err(Error::Gpu(format!(
+                    "tensor {t} ({}x{}x{}, {} MiB) exceeds the adapter's {} MiB storage binding limit; use a smaller --size",
+                    s.h,
+                    s.w,
+                    s.c,
+                    s.len() * 4 >> 20,
+                    max_binding >> 20
+                )));
+            }
+        }
+        let (slot_of, sizes) = plan_buffers(graph);
+        let buffers: Vec<wgpu::Buffer> = sizes
+            .iter()
+            .enumerate()
+            .map(|(i, &len)| {
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(&format!("activations {i}")),
+                    size: ((len * 4).max(16)) as u64,
+                    usage: wgpu::BufferUsages::STORAGE
+                        | wgpu::BufferUsages::COPY_DST
+                        | wgpu::BufferUsages::COPY_SRC,
+                    mapped_at_creation: false,
+                })
+            })
+            .collect();
+        let dummy = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("absent input"),
+            size: 16,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        });
+        let mut cache = PipelineCache::new(device);
+        let mut factory = KernelFactory {
+            device,
+            cache: &mut cache,
+            dummy: &dummy,
+            max_workgroups: ctx.limits.max_compute_workgroups_per_dimension,
+        };
+        let tref = |t: usize| TensorRef { buffer: &buffers[slot_of[t]], shape: graph.shape(t) };
+        let mut dispatches = Vec::with_capacity(graph.nodes.len());
+        for node in &graph.nodes {
+            let ins: Vec<TensorRef> = node.inputs.iter().map(|&t| tref(t)).collect();
+            let out = tref(node.output);
+            let f = &mut factory;
+            let d = match &node.op {
+                Op::Conv2d(p) => kernels::conv2d::build(f, &node.name, p, &ins, out)?,
+                Op::Depthwise(p) => kernels::depthwise::build(f, &node.name, p, ins[0], out)?,
+                Op::Pointwise(p) => kernels::pointwise::build(f, &node.name, p, ins[0], out)?,
+                Op::Resize(p) => kernels::resize::build(f, &node.name, p, ins[0], ins.get(1).copied(), out)?,
+                Op::Sigmoid(p) => kernels::sigmoid::build(f, &node.name, p, ins[0], out)?,
+            };
+            dispatches.push(d);
+        }
+        let output_shape = graph.shape(graph.output);
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: (output_shape.len() * 4).max(16) as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Ok(GpuGraph {
+            device: device.clone(),
+            queue: ctx.queue.clone(),
+            dispatches,
+            input: buffers[slot_of[Graph::INPUT]].clone(),
+            output: buffers[slot_of[graph.output]].clone(),
+            readback,
+            input_shape: graph.shape(Graph::INPUT),
+            output_shape,
+            pipelines: cache.len(),
+            activation_bytes: sizes.iter().map(|&s| s as u64 * 4).sum(),
+        })
+    }
+
+    /// The recorded kernel launches, in execution order.
+    pub fn dispatches(&self) -> &[Dispatch] {
+        &self.dispatches
+    }
+
+    /// Number of distinct pipelines the graph compiled.
+    pub fn pipeline_count(&self) -> usize {
+        self.pipelines
+    }
+
+    /// Bytes of activation memory after lifetime-based sharing.
+    pub fn activation_bytes(&self) -> u64 {
+        self.activation_bytes
+    }
+
+    /// The device the graph lives on.
+    pub fn device(&self) -> &wgpu::Device {
+        &self.device
+    }
+
+    /// The queue it submits to.
+    pub fn queue(&self) -> &wgpu::Queue {
+        &self.queue
+    }
+
+    /// Checks `input` against the network's input shape and queues its upload.
+    pub fn upload(&self, input: &Tensor) -> Result<()> {
+        let s = self.input_shape;
+        if input.shape() != [s.h, s.w, s.c] {
+            return Err(Error::Input(format!(
+                "input is {}x{}x{} but the network expects {}x{}x{}",
+                input.h, input.w, input.c, s.h, s.w, s.c
+            )));
+        }
+        self.queue.write_buffer(&self.input, 0, bytemuck::cast_slice(&input.data));
+        Ok(())
+    }
+
+    /// Records every dispatch into one compute pass of `encoder`, then the output copy.
+    pub fn encode(&self, encoder: &mut wgpu::CommandEncoder) {
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("inference"),
+                timestamp_writes: None,
+            });
+            for d in &self.dispatches {
+                d.record(&mut pass);
+            }
+        }
+        self.encode_readback_copy(encoder);
+    }
+
+    /// Records the copy of the output into the mappable readback buffer.
+    pub fn encode_readback_copy(&self, encoder: &mut wgpu::CommandEncoder) {
+        let bytes = (self.output_shape.len() * 4) as u64;
+        encoder.copy_buffer_to_buffer(&self.output, 0, &self.readback, 0, bytes);
+    }
+
+    /// Waits for the submitted work and reads the output back.
+    pub fn read_output(&self) -> Result<Tensor> {
+        let slice = self.readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
+            .map_err(|e| Error::Gpu(format!("waiting for the GPU failed: {e}")))?;
+        rx.recv()
+            .map_err(|_| Error::Gpu("readback was never mapped".into()))?
+            .map_err(|e| Error::Gpu(format!("mapping the output failed: {e}")))?;
+        let s = self.output_shape;
+        let data: Vec<f32> = {
+            let view = slice
+                .get_mapped_range()
+                .map_err(|e| Error::Gpu(format!("reading the output failed: {e}")))?;
+            bytemuck::cast_slice(&view[..s.len() * 4]).to_vec()
+        };
+        self.readback.unmap();
+        Ok(Tensor::new(s.h, s.w, s.c, data))
+    }
+
+    /// One inference: upload, one command buffer, one readback.
+    pub fn run(&self, input: &Tensor) -> Result<Tensor> {
+        self.upload(input)?;
+        let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        self.encode(&mut encoder);
+        self.queue.submit([encoder.finish()]);
+        self.read_output()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::ResizeMode;
+
+    #[test]
+    fn buffer_plan_never_aliases_live_tensors() {
+        // A chain with a long-lived skip: input -> a -> b -> c(a + up(b)).
+        let mut g = Graph::new(Shape { h: 4, w: 4, c: 2 });
+        let a = g.sigmoid("a", Graph::INPUT, 1.0);
+        let b = g.sigmoid("b", a, 1.0);
+        let b2 = g.sigmoid("b2", b, 1.0);
+        let c = g.resize("c", b2, ResizeMode::Nearest, (4, 4), Some(a)).unwrap();
+        let (slot, _) = plan_buffers(&g);
+        let last = g.last_uses();
+        // Tensor t is live from the node that writes it to its last use.
+        let born = |t: usize| if t == 0 { 0 } else { g.nodes.iter().position(|n| n.output == t).unwrap() };
+        for x in 0..g.tensors.len() {
+            for y in x + 1..g.tensors.len() {
+                let overlap = born(x) <= last[y] && born(y) <= last[x];
+                assert!(!(overlap && slot[x] == slot[y]), "tensors {x} and {y} share a slot while both live");
+            }
+        }
+        assert_eq!(g.output, c);
+        assert!(slot.iter().max().unwrap() + 1 < g.tensors.len(), "no slot was reused");
+    }
+}

@@ -1,0 +1,79 @@
+//! Driver of `shaders/conv2d.wgsl`.
+
+use super::{Binding, Dispatch, KernelFactory, TensorRef};
+use crate::error::Result;
+use crate::gpu::shader::Shader;
+use crate::ops::Conv2d;
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    in_h: u32,
+    in_w: u32,
+    c0: u32,
+    c1: u32,
+    out_h: u32,
+    out_w: u32,
+    cout: u32,
+    groups4: u32,
+    pad_top: u32,
+    pad_left: u32,
+    pix_per_row: u32,
+    _pad: u32,
+}
+
+const WORKGROUP: usize = 64;
+const BINDINGS: [Binding; 6] =
+    [Binding::Uniform, Binding::Read, Binding::Read, Binding::Read, Binding::Read, Binding::ReadWrite];
+
+/// Builds the dispatch of a dense conv over `inputs` (one, or two read as a channel concat).
+pub fn build(f: &mut KernelFactory, name: &str, p: &Conv2d, inputs: &[TensorRef], out: TensorRef) -> Result<Dispatch> {
+    let groups4 = p.cout.div_ceil(4);
+    let cout4 = groups4 * 4;
+    // Pad cout to a multiple of 4 with zero weights so the shader loads whole vec4s.
+    let mut w = vec![0.0f32; p.kh * p.kw * p.cin * cout4];
+    for (row, src) in w.chunks_exact_mut(cout4).zip(p.weights.chunks_exact(p.cout)) {
+        row[..p.cout].copy_from_slice(src);
+    }
+    let mut b = vec![0.0f32; cout4];
+    b[..p.cout].copy_from_slice(&p.bias);
+
+    let npix = out.shape.h * out.shape.w;
+    let [x, _, z] = f.fold(name, npix.div_ceil(WORKGROUP))?;
+    let (in0, in1) = (inputs[0], inputs.get(1).copied());
+    let params = Params {
+        in_h: in0.shape.h as u32,
+        in_w: in0.shape.w as u32,
+        c0: in0.shape.c as u32,
+        c1: in1.map_or(0, |t| t.shape.c as u32),
+        out_h: out.shape.h as u32,
+        out_w: out.shape.w as u32,
+        cout: p.cout as u32,
+        groups4: groups4 as u32,
+        pad_top: p.pad_top as u32,
+        pad_left: p.pad_left as u32,
+        pix_per_row: x * WORKGROUP as u32,
+        _pad: 0,
+    };
+    let constants = [
+        ("KH", p.kh as f64),
+        ("KW", p.kw as f64),
+        ("STRIDE", p.stride as f64),
+        ("ACT", p.act.code() as f64),
+        ("ACT_PARAM", p.act.param() as f64),
+    ];
+    let (pipeline, layout) = f.cache.get(Shader::Conv2d, &constants, &BINDINGS);
+    let uniform = f.uniform(name, &params);
+    let wbuf = f.storage(name, &w);
+    let bbuf = f.storage(name, &b);
+    let in1_buf = in1.map_or(f.dummy, |t| t.buffer);
+    let bind_group = f.bind_group(&layout, &[&uniform, in0.buffer, in1_buf, &wbuf, &bbuf, out.buffer]);
+    Ok(Dispatch {
+        name: name.to_string(),
+        op: "conv2d",
+        pipeline,
+        bind_group,
+        // z folds pixels past the per-dimension limit; y walks groups of 4 output channels.
+        workgroups: [x, groups4 as u32, z],
+    })
+}

@@ -1,0 +1,89 @@
+//! Network inputs from PNG/JPEG/.npy files and depth outputs to colour PNGs and raw .npy.
+
+use std::path::Path;
+
+use crate::colormap;
+use crate::error::{Error, Result};
+use crate::npy;
+use crate::ops::{Resize, ResizeMode};
+use crate::reference;
+use crate::tensor::Tensor;
+use crate::weights::write_atomically;
+
+/// A network input and the size of the image it came from.
+pub struct Input {
+    /// `h x w x 3` at network size.
+    pub tensor: Tensor,
+    /// The source's (width, height), to which the colour output is resized back.
+    pub source_size: (usize, usize),
+}
+
+/// Loads `path` for a network of `(width, height)`. Images are converted to RGB, resized
+/// bilinearly (half-pixel, as OpenCV and PIL do) and divided by 255. A `.npy` must be float32
+/// `[H, W, 3]` or `[1, H, W, 3]` at exactly the network size and is used as it is.
+pub fn load_input(path: &Path, (width, height): (usize, usize)) -> Result<Input> {
+    let label = path.display();
+    if !path.exists() {
+        return Err(Error::Input(format!("input '{label}' does not exist")));
+    }
+    let is_npy = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npy"));
+    if is_npy {
+        let (shape, data) = npy::read_f32(path)?;
+        let dims = match shape.as_slice() {
+            [h, w, 3] | [1, h, w, 3] => (*h, *w),
+            _ => {
+                return Err(Error::Input(format!(
+                    "input '{label}' has shape {shape:?}; expected [{height}, {width}, 3] or [1, {height}, {width}, 3]"
+                )));
+            }
+        };
+        if dims != (height, width) {
+            return Err(Error::Input(format!(
+                "input '{label}' is {}x{} (HxW) but the network runs at {height}x{width}; .npy inputs are not resized",
+                dims.0, dims.1
+            )));
+        }
+        return Ok(Input { tensor: Tensor::new(height, width, 3, data), source_size: (width, height) });
+    }
+    let img = image::ImageReader::open(path)
+        .and_then(|r| r.with_guessed_format())
+        .map_err(|e| Error::Input(format!("cannot read input '{label}': {e}")))?
+        .decode()
+        .map_err(|e| Error::Input(format!("input '{label}' is not a readable PNG or JPEG image: {e}")))?
+        .to_rgb8();
+    let (sw, sh) = (img.width() as usize, img.height() as usize);
+    let pixels: Vec<f32> = img.into_raw().into_iter().map(|v| v as f32 / 255.0).collect();
+    let src = Tensor::new(sh, sw, 3, pixels);
+    let tensor = if (sw, sh) == (width, height) {
+        src
+    } else {
+        reference::resize(&src, &Resize { mode: ResizeMode::HalfPixel, out_h: height, out_w: width }, None)
+    };
+    Ok(Input { tensor, source_size: (sw, sh) })
+}
+
+/// Writes a one-channel map as a magma PNG (or JPEG, by extension), min-max normalised and
+/// resized bilinearly to `(width, height)`.
+pub fn write_color(path: &Path, depth: &Tensor, (width, height): (usize, usize)) -> Result<()> {
+    let label = path.display();
+    let format = match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("png") => image::ImageFormat::Png,
+        Some("jpg" | "jpeg") => image::ImageFormat::Jpeg,
+        _ => return Err(Error::Usage(format!("--output '{label}' must end in .png, .jpg or .jpeg"))),
+    };
+    let sized = if (depth.w, depth.h) == (width, height) {
+        depth.clone()
+    } else {
+        reference::resize(depth, &Resize { mode: ResizeMode::HalfPixel, out_h: height, out_w: width }, None)
+    };
+    let rgb = colormap::colorize(&sized.data);
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    image::write_buffer_with_format(&mut bytes, &rgb, width as u32, height as u32, image::ExtendedColorType::Rgb8, format)
+        .map_err(|e| Error::Output(format!("cannot encode '{label}': {e}")))?;
+    write_atomically(path, bytes.get_ref())
+}
+
+/// Writes a one-channel map as float32 `.npy` of shape `[H, W]`.
+pub fn write_raw(path: &Path, depth: &Tensor) -> Result<()> {
+    write_atomically(path, &npy::to_bytes(&[depth.h, depth.w], &depth.data))
+}

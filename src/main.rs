@@ -1,0 +1,204 @@
+//! The `wgdepth` command line.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Args, Parser, Subcommand};
+use wgdepth::gpu::{GpuContext, GpuGraph, context};
+use wgdepth::models::{self, Arch, Head, LoadRequest, Upsample};
+use wgdepth::weights::{self, StoreDtype};
+use wgdepth::{Error, Result, image_io, synth};
+
+#[derive(Parser)]
+#[command(name = "wgdepth", version, about = "Monocular depth (PyDNet, FastDepth) on any GPU through wgpu")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List GPU adapters, the one wgdepth would use, and its relevant features and limits.
+    Info {
+        /// Pick an adapter whose name contains this (e.g. llvmpipe); also WGDEPTH_ADAPTER.
+        #[arg(long)]
+        adapter: Option<String>,
+    },
+    /// Run a network on one image or array and write the depth map.
+    Run(RunArgs),
+    /// Write the deterministic synthetic weights that ship in weights/.
+    SynthWeights {
+        /// Which network's weights (default: both).
+        #[arg(long, value_parser = parse_arch)]
+        model: Option<Arch>,
+        /// Output directory.
+        #[arg(long, default_value = "weights")]
+        out_dir: PathBuf,
+        /// Random seed.
+        #[arg(long, default_value_t = synth::DEFAULT_SEED)]
+        seed: u64,
+    },
+}
+
+#[derive(Args)]
+struct ModelArgs {
+    /// pydnet or fastdepth; default: detected from --weights, or fastdepth with bundled weights.
+    #[arg(long, value_parser = parse_arch)]
+    model: Option<Arch>,
+    /// A safetensors checkpoint; default: the bundled synthetic weights of the model.
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    /// Network input size WIDTHxHEIGHT (pydnet: multiples of 64, default 640x384;
+    /// fastdepth: multiples of 32, default 224x224).
+    #[arg(long, value_parser = parse_size)]
+    size: Option<(usize, usize)>,
+    /// Final activation: none, relu, sigmoid or sigmoid*SCALE; overrides the file's metadata.
+    #[arg(long, value_parser = parse_head)]
+    head: Option<Head>,
+    /// FastDepth decoder upsampling: nearest (release) or bilinear; overrides metadata.
+    #[arg(long, value_parser = parse_upsample)]
+    upsample: Option<Upsample>,
+    /// Pick an adapter whose name contains this (e.g. llvmpipe); also WGDEPTH_ADAPTER.
+    #[arg(long)]
+    adapter: Option<String>,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// PNG/JPEG image (resized to the network size), or float32 .npy [H,W,3] at network size.
+    #[arg(long)]
+    input: PathBuf,
+    /// Colour depth map (magma, min-max normalised), at the input image's size.
+    #[arg(long)]
+    output: Option<PathBuf>,
+    /// Raw network output as float32 .npy [H,W] at network resolution.
+    #[arg(long)]
+    raw: Option<PathBuf>,
+    /// Run the CPU reference instead of the GPU.
+    #[arg(long)]
+    cpu: bool,
+}
+
+fn parse_arch(s: &str) -> std::result::Result<Arch, String> {
+    s.parse().map_err(|e: Error| e.to_string())
+}
+
+fn parse_head(s: &str) -> std::result::Result<Head, String> {
+    s.parse().map_err(|e: Error| e.to_string())
+}
+
+fn parse_upsample(s: &str) -> std::result::Result<Upsample, String> {
+    s.parse().map_err(|e: Error| e.to_string())
+}
+
+fn parse_size(s: &str) -> std::result::Result<(usize, usize), String> {
+    let bad = || format!("'{s}' is not WIDTHxHEIGHT (e.g. 640x384)");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    Ok((w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?))
+}
+
+impl ModelArgs {
+    fn request(&self) -> LoadRequest {
+        LoadRequest {
+            arch: self.model,
+            weights: self.weights.clone(),
+            size: self.size,
+            head: self.head,
+            upsample: self.upsample,
+        }
+    }
+}
+
+fn run(args: &RunArgs) -> Result<()> {
+    if args.output.is_none() && args.raw.is_none() {
+        return Err(Error::Usage("nothing to write: pass --output depth.png and/or --raw depth.npy".into()));
+    }
+    let t0 = Instant::now();
+    let model = models::load(&args.model.request())?;
+    let cfg = model.config;
+    let input = image_io::load_input(&args.input, cfg.size)?;
+    let (device, depth, infer_ms) = if args.cpu {
+        let t = Instant::now();
+        let d = model.graph.run_cpu(&input.tensor)?;
+        ("CPU reference".to_string(), d, t.elapsed().as_secs_f64() * 1e3)
+    } else {
+        let ctx = GpuContext::new(args.model.adapter.as_deref())?;
+        let gpu = GpuGraph::new(&ctx, &model.graph)?;
+        let t = Instant::now();
+        let d = gpu.run(&input.tensor)?;
+        (ctx.describe(), d, t.elapsed().as_secs_f64() * 1e3)
+    };
+    if let Some(p) = &args.raw {
+        image_io::write_raw(p, &depth)?;
+    }
+    if let Some(p) = &args.output {
+        image_io::write_color(p, &depth, input.source_size)?;
+    }
+    let (w, h) = cfg.size;
+    println!(
+        "{} ({} via {}, head {}{}) at {w}x{h} on {device}: inference {infer_ms:.1} ms, total {:.1} ms",
+        cfg.arch,
+        display_path(&model.weights_path),
+        model.arch_source,
+        cfg.head,
+        if cfg.arch == Arch::FastDepth { format!(", {} upsampling", cfg.upsample) } else { String::new() },
+        t0.elapsed().as_secs_f64() * 1e3
+    );
+    let mut wrote = Vec::new();
+    if let Some(p) = &args.output {
+        let (sw, sh) = input.source_size;
+        wrote.push(format!("{} ({sw}x{sh} magma, bright = larger = {})", p.display(), brighter(cfg.arch)));
+    }
+    if let Some(p) = &args.raw {
+        wrote.push(format!("{} (float32 [{h}, {w}], {})", p.display(), cfg.arch.output_sense()));
+    }
+    println!("wrote {}", wrote.join(" and "));
+    Ok(())
+}
+
+fn brighter(arch: Arch) -> &'static str {
+    match arch {
+        Arch::PyDNet => "nearer",
+        Arch::FastDepth => "farther",
+    }
+}
+
+fn display_path(p: &Path) -> String {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    p.strip_prefix(root).unwrap_or(p).display().to_string()
+}
+
+fn synth_weights(model: Option<Arch>, out_dir: &Path, seed: u64) -> Result<()> {
+    std::fs::create_dir_all(out_dir)
+        .map_err(|e| Error::Output(format!("cannot create '{}': {e}", out_dir.display())))?;
+    let archs: Vec<Arch> = model.map_or(Arch::ALL.to_vec(), |a| vec![a]);
+    for arch in archs {
+        let (tensors, meta) = synth::for_arch(arch, seed);
+        let bytes = weights::to_bytes(&tensors, &meta, StoreDtype::F16)?;
+        let name = Path::new(arch.bundled_weights()).file_name().expect("file name");
+        let path = out_dir.join(name);
+        weights::write_atomically(&path, &bytes)?;
+        let n: usize = tensors.values().map(|(_, v)| v.len()).sum();
+        println!("wrote {} ({} tensors, {n} values, f16, seed {seed})", path.display(), tensors.len());
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Info { adapter } => context::info_report(adapter.as_deref()).map(|s| print!("{s}")),
+        Command::Run(args) => run(args),
+        Command::SynthWeights { model, out_dir, seed } => synth_weights(*model, out_dir, *seed),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

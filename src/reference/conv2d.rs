@@ -1,0 +1,45 @@
+use crate::ops::Conv2d;
+use crate::tensor::Tensor;
+
+/// Dense convolution of the channel concatenation of `inputs` (one or two tensors of the same
+/// height and width; the first supplies the first channels) to an `out_h x out_w` map.
+pub fn conv2d(inputs: &[&Tensor], p: &Conv2d, out_h: usize, out_w: usize) -> Tensor {
+    let (in_h, in_w) = (inputs[0].h, inputs[0].w);
+    let cin: usize = inputs.iter().map(|t| t.c).sum();
+    assert_eq!(cin, p.cin, "conv2d input channels");
+    let mut out = Tensor::zeros(out_h, out_w, p.cout);
+    let mut acc = vec![0.0f32; p.cout];
+    for oy in 0..out_h {
+        for ox in 0..out_w {
+            acc.copy_from_slice(&p.bias);
+            for ky in 0..p.kh {
+                let iy = (oy * p.stride + ky) as isize - p.pad_top as isize;
+                if iy < 0 || iy >= in_h as isize {
+                    continue;
+                }
+                for kx in 0..p.kw {
+                    let ix = (ox * p.stride + kx) as isize - p.pad_left as isize;
+                    if ix < 0 || ix >= in_w as isize {
+                        continue;
+                    }
+                    let mut ci = 0;
+                    for t in inputs {
+                        let px = &t.data[(iy as usize * in_w + ix as usize) * t.c..][..t.c];
+                        for &v in px {
+                            let w = &p.weights[((ky * p.kw + kx) * p.cin + ci) * p.cout..][..p.cout];
+                            for (a, &wv) in acc.iter_mut().zip(w) {
+                                *a += v * wv;
+                            }
+                            ci += 1;
+                        }
+                    }
+                }
+            }
+            let o = &mut out.data[(oy * out_w + ox) * p.cout..][..p.cout];
+            for (dst, &a) in o.iter_mut().zip(&acc) {
+                *dst = p.act.apply(a);
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,16 @@
+//! Plain, single-threaded CPU implementations of every op: the yardstick each GPU kernel is
+//! tested against. They favour obviousness over speed, but loop in an order (output channel
+//! innermost over contiguous weights) that lets the compiler vectorise, so whole networks
+//! still run in seconds.
+
+mod conv2d;
+mod depthwise;
+mod pointwise;
+mod resize;
+mod sigmoid;
+
+pub use conv2d::conv2d;
+pub use depthwise::depthwise;
+pub use pointwise::pointwise;
+pub use resize::resize;
+pub use sigmoid::sigmoid;

@@ -1,0 +1,74 @@
+//! Helpers shared by the integration tests: the GPU context (a failure, not a skip, in CI),
+//! deterministic random tensors, and an element-wise comparison that names the worst element.
+#![allow(dead_code)]
+
+use std::sync::OnceLock;
+
+use wgdepth::gpu::GpuContext;
+use wgdepth::graph::Graph;
+use wgdepth::rng::Rng;
+use wgdepth::Tensor;
+
+/// The shared GPU context, or `None` (with a note on stderr) when this machine has no adapter.
+/// With `CI=true` a missing adapter panics: CI must never silently skip GPU tests.
+pub fn gpu() -> Option<&'static GpuContext> {
+    static CTX: OnceLock<Option<GpuContext>> = OnceLock::new();
+    CTX.get_or_init(|| match GpuContext::new(None) {
+        Ok(ctx) => {
+            eprintln!("GPU tests run on: {}", ctx.describe());
+            Some(ctx)
+        }
+        Err(e) => {
+            if std::env::var("CI").is_ok_and(|v| v == "true" || v == "1") {
+                panic!("CI=true but no GPU adapter is available: {e}");
+            }
+            eprintln!("SKIPPING GPU test: {e}");
+            None
+        }
+    })
+    .as_ref()
+}
+
+/// A random tensor with values in [-1, 1).
+pub fn random_tensor(rng: &mut Rng, h: usize, w: usize, c: usize) -> Tensor {
+    Tensor::new(h, w, c, rng.vec(h * w * c, 1.0))
+}
+
+/// Asserts `|got - want| <= atol + rtol * |want|` for every element, naming the worst one.
+pub fn assert_close(what: &str, got: &Tensor, want: &Tensor, rtol: f32, atol: f32) {
+    assert_eq!(got.shape(), want.shape(), "{what}: shape");
+    let mut worst: Option<(usize, f32)> = None;
+    let mut bad = 0usize;
+    for (i, (&g, &w)) in got.data.iter().zip(&want.data).enumerate() {
+        let err = (g - w).abs();
+        let allowed = atol + rtol * w.abs();
+        let excess = if err.is_nan() { f32::INFINITY } else { err - allowed };
+        if excess > 0.0 {
+            bad += 1;
+            if worst.is_none_or(|(_, e)| excess > e) {
+                worst = Some((i, excess));
+            }
+        }
+    }
+    if let Some((i, _)) = worst {
+        let c = want.c;
+        let (pix, ch) = (i / c, i % c);
+        panic!(
+            "{what}: {bad} of {} elements outside rtol {rtol} atol {atol}; worst at index {i} (y {}, x {}, c {ch}): got {}, want {}",
+            want.data.len(),
+            pix / want.w,
+            pix % want.w,
+            got.data[i],
+            want.data[i]
+        );
+    }
+}
+
+/// Runs `graph` on the GPU (when there is one) and on the CPU, and compares every element.
+pub fn gpu_matches_cpu(what: &str, graph: &Graph, input: &Tensor, rtol: f32, atol: f32) {
+    let Some(ctx) = gpu() else { return };
+    let want = graph.run_cpu(input).unwrap();
+    let gg = wgdepth::gpu::GpuGraph::new(ctx, graph).unwrap();
+    let got = gg.run(input).unwrap();
+    assert_close(what, &got, &want, rtol, atol);
+}

@@ -1,0 +1,159 @@
+//! Every GPU kernel against its CPU reference, element by element, over a spread of shapes:
+//! odd and even sizes, stride 2 on both, channel counts not divisible by 4, single channels,
+//! both concat inputs, every activation. Graphs of one node (or two, to feed a concat).
+
+mod common;
+
+use common::{gpu_matches_cpu, random_tensor};
+use wgdepth::graph::{Graph, Shape};
+use wgdepth::ops::{Activation, Padding, ResizeMode};
+use wgdepth::rng::Rng;
+
+/// f32 accumulation in a different order: relative 1e-4 plus absolute 1e-5 (values are O(1)).
+const RTOL: f32 = 1e-4;
+const ATOL: f32 = 1e-5;
+
+const ACTS: [Activation; 6] = [
+    Activation::None,
+    Activation::Relu,
+    Activation::Relu6,
+    Activation::LeakyRelu(0.2),
+    Activation::Sigmoid,
+    Activation::ScaledSigmoid(0.3),
+];
+
+#[test]
+fn conv2d_matches_reference() {
+    let mut rng = Rng::new(1);
+    // (h, w, cin, cout, k, stride, padding)
+    let cases = [
+        (8, 8, 3, 16, 3, 2, Padding::Same),
+        (7, 9, 3, 5, 3, 2, Padding::Same),
+        (9, 7, 1, 1, 3, 1, Padding::Same),
+        (6, 10, 5, 7, 2, 1, Padding::Same),
+        (5, 5, 8, 8, 2, 1, Padding::Same),
+        (12, 10, 6, 3, 3, 1, Padding::Same),
+        (11, 13, 3, 32, 3, 2, Padding::Explicit(1)),
+        (10, 10, 4, 6, 3, 2, Padding::Explicit(1)),
+        (9, 9, 2, 9, 5, 1, Padding::Explicit(2)),
+        (6, 7, 13, 1, 1, 1, Padding::Explicit(0)),
+    ];
+    for (i, &(h, w, cin, cout, k, s, pad)) in cases.iter().enumerate() {
+        let act = ACTS[i % ACTS.len()];
+        let mut g = Graph::new(Shape { h, w, c: cin });
+        let wts = rng.vec(k * k * cin * cout, 0.5);
+        let bias = rng.vec(cout, 0.5);
+        g.conv2d("conv", &[Graph::INPUT], (k, k, cout), s, pad, wts, bias, act).unwrap();
+        let x = random_tensor(&mut rng, h, w, cin);
+        gpu_matches_cpu(&format!("conv2d case {i} {h}x{w}x{cin}->{cout} k{k} s{s} {pad:?} {act:?}"), &g, &x, RTOL, ATOL);
+    }
+}
+
+#[test]
+fn conv2d_reads_a_concat_of_two_inputs() {
+    let mut rng = Rng::new(2);
+    // (h, w, c_first, c_second, cout): the second input comes from a node, the first is the
+    // graph input; both orders of channel count parity.
+    for (i, &(h, w, ca, cb, cout)) in [(8, 6, 5, 8, 9), (5, 7, 3, 1, 4), (4, 4, 16, 3, 1)].iter().enumerate() {
+        for act in [Activation::LeakyRelu(0.2), Activation::None] {
+            let mut g = Graph::new(Shape { h, w, c: ca });
+            let b = g
+                .conv2d("make_b", &[Graph::INPUT], (1, 1, cb), 1, Padding::Same, rng.vec(ca * cb, 0.5), rng.vec(cb, 0.1), Activation::None)
+                .unwrap();
+            g.conv2d("concat", &[Graph::INPUT, b], (3, 3, cout), 1, Padding::Same, rng.vec(9 * (ca + cb) * cout, 0.5), rng.vec(cout, 0.5), act)
+                .unwrap();
+            let x = random_tensor(&mut rng, h, w, ca);
+            gpu_matches_cpu(&format!("concat case {i} {ca}+{cb}->{cout} {act:?}"), &g, &x, RTOL, ATOL);
+        }
+    }
+}
+
+#[test]
+fn depthwise_matches_reference() {
+    let mut rng = Rng::new(3);
+    // (h, w, c, k, stride, pad)
+    let cases = [
+        (8, 8, 32, 3, 1, 1),
+        (8, 8, 7, 3, 2, 1),
+        (9, 7, 5, 3, 2, 1),
+        (7, 7, 1, 3, 1, 1),
+        (6, 9, 13, 5, 1, 2),
+        (5, 5, 64, 5, 1, 2),
+        (3, 4, 3, 5, 2, 2),
+    ];
+    for (i, &(h, w, c, k, s, p)) in cases.iter().enumerate() {
+        let act = ACTS[i % ACTS.len()];
+        let mut g = Graph::new(Shape { h, w, c });
+        g.depthwise("dw", Graph::INPUT, (k, k), s, Padding::Explicit(p), rng.vec(k * k * c, 0.5), rng.vec(c, 0.5), act).unwrap();
+        let x = random_tensor(&mut rng, h, w, c);
+        gpu_matches_cpu(&format!("depthwise case {i} {h}x{w}x{c} k{k} s{s} {act:?}"), &g, &x, RTOL, ATOL);
+    }
+}
+
+#[test]
+fn pointwise_matches_reference() {
+    let mut rng = Rng::new(4);
+    // (h, w, cin, cout): tile edges in all three GEMM dimensions, 1 channel each way.
+    let cases = [
+        (8, 8, 32, 64),
+        (7, 9, 13, 70),
+        (1, 1, 1, 1),
+        (5, 3, 1, 17),
+        (9, 11, 64, 1),
+        (16, 16, 100, 33),
+        (3, 7, 129, 65),
+    ];
+    for (i, &(h, w, cin, cout)) in cases.iter().enumerate() {
+        let act = ACTS[i % ACTS.len()];
+        let mut g = Graph::new(Shape { h, w, c: cin });
+        let scale = 1.0 / (cin as f32).sqrt();
+        g.pointwise("pw", Graph::INPUT, cout, rng.vec(cin * cout, scale), rng.vec(cout, 0.5), act);
+        let x = random_tensor(&mut rng, h, w, cin);
+        gpu_matches_cpu(&format!("pointwise case {i} {h}x{w} {cin}->{cout} {act:?}"), &g, &x, RTOL, ATOL);
+    }
+}
+
+#[test]
+fn resize_matches_reference() {
+    let mut rng = Rng::new(5);
+    // (h, w, c, out_h, out_w): exact x2, the PyDNet head's odd ratios, downscaling, 1 channel.
+    let cases = [(3, 5, 8, 6, 10), (6, 10, 1, 12, 20), (5, 4, 3, 12, 9), (8, 8, 2, 3, 5), (1, 1, 1, 4, 4)];
+    for &(h, w, c, oh, ow) in &cases {
+        for mode in [ResizeMode::TfLegacy, ResizeMode::HalfPixel, ResizeMode::Nearest] {
+            let mut g = Graph::new(Shape { h, w, c });
+            g.resize("resize", Graph::INPUT, mode, (oh, ow), None).unwrap();
+            let x = random_tensor(&mut rng, h, w, c);
+            gpu_matches_cpu(&format!("resize {h}x{w}x{c} -> {oh}x{ow} {mode:?}"), &g, &x, RTOL, ATOL);
+        }
+    }
+}
+
+#[test]
+fn resize_with_fused_skip_add_matches_reference() {
+    let mut rng = Rng::new(6);
+    for &(h, w, c) in &[(4, 6, 8), (3, 5, 5), (2, 2, 1)] {
+        for mode in [ResizeMode::HalfPixel, ResizeMode::Nearest] {
+            // The skip comes from a stride-1 depthwise over a 2x-upsampled copy of the input.
+            let mut g = Graph::new(Shape { h, w, c });
+            let big = g.resize("big", Graph::INPUT, ResizeMode::Nearest, (2 * h, 2 * w), None).unwrap();
+            let skip = g
+                .depthwise("skip", big, (3, 3), 1, Padding::Explicit(1), rng.vec(9 * c, 0.5), rng.vec(c, 0.1), Activation::None)
+                .unwrap();
+            g.resize("up_add", Graph::INPUT, mode, (2 * h, 2 * w), Some(skip)).unwrap();
+            let x = random_tensor(&mut rng, h, w, c);
+            gpu_matches_cpu(&format!("resize+skip {h}x{w}x{c} {mode:?}"), &g, &x, RTOL, ATOL);
+        }
+    }
+}
+
+#[test]
+fn sigmoid_matches_reference() {
+    let mut rng = Rng::new(7);
+    for &(h, w, c, scale) in &[(5, 7, 1, 1.0), (8, 8, 3, 0.3), (1, 1, 1, 1.0)] {
+        let mut g = Graph::new(Shape { h, w, c });
+        g.sigmoid("sigmoid", Graph::INPUT, scale);
+        let mut x = random_tensor(&mut rng, h, w, c);
+        x.data.iter_mut().for_each(|v| *v *= 8.0);
+        gpu_matches_cpu(&format!("sigmoid {h}x{w}x{c} x{scale}"), &g, &x, RTOL, ATOL);
+    }
+}
