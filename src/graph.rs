@@ -92,7 +92,11 @@ pub struct Graph {
 impl Graph {
     /// An empty graph whose input has the given shape.
     pub fn new(input: Shape) -> Self {
-        Graph { tensors: vec![input], nodes: Vec::new(), output: 0 }
+        Graph {
+            tensors: vec![input],
+            nodes: Vec::new(),
+            output: 0,
+        }
     }
 
     /// The input tensor's id.
@@ -106,7 +110,12 @@ impl Graph {
     fn push(&mut self, name: &str, op: Op, inputs: Vec<TensorId>, shape: Shape) -> TensorId {
         self.tensors.push(shape);
         let output = self.tensors.len() - 1;
-        self.nodes.push(Node { name: name.to_string(), op, inputs, output });
+        self.nodes.push(Node {
+            name: name.to_string(),
+            op,
+            inputs,
+            output,
+        });
         self.output = output;
         output
     }
@@ -137,8 +146,28 @@ impl Graph {
         let cin = inputs.iter().map(|&i| self.shape(i).c).sum();
         let (out_h, pad_top) = padding.resolve(s.h, kh, stride)?;
         let (out_w, pad_left) = padding.resolve(s.w, kw, stride)?;
-        let op = Conv2d { kh, kw, stride, pad_top, pad_left, cin, cout, weights, bias, act };
-        Ok(self.push(name, Op::Conv2d(op), inputs.to_vec(), Shape { h: out_h, w: out_w, c: cout }))
+        let op = Conv2d {
+            kh,
+            kw,
+            stride,
+            pad_top,
+            pad_left,
+            cin,
+            cout,
+            weights,
+            bias,
+            act,
+        };
+        Ok(self.push(
+            name,
+            Op::Conv2d(op),
+            inputs.to_vec(),
+            Shape {
+                h: out_h,
+                w: out_w,
+                c: cout,
+            },
+        ))
     }
 
     /// Adds a depthwise conv. `weights` are `[kh][kw][c]`.
@@ -157,8 +186,27 @@ impl Graph {
         let s = self.shape(input);
         let (out_h, pad_top) = padding.resolve(s.h, kh, stride)?;
         let (out_w, pad_left) = padding.resolve(s.w, kw, stride)?;
-        let op = Depthwise { kh, kw, stride, pad_top, pad_left, c: s.c, weights, bias, act };
-        Ok(self.push(name, Op::Depthwise(op), vec![input], Shape { h: out_h, w: out_w, c: s.c }))
+        let op = Depthwise {
+            kh,
+            kw,
+            stride,
+            pad_top,
+            pad_left,
+            c: s.c,
+            weights,
+            bias,
+            act,
+        };
+        Ok(self.push(
+            name,
+            Op::Depthwise(op),
+            vec![input],
+            Shape {
+                h: out_h,
+                w: out_w,
+                c: s.c,
+            },
+        ))
     }
 
     /// Adds a 1x1 conv. `weights` are `[cin][cout]`.
@@ -172,7 +220,13 @@ impl Graph {
         act: Activation,
     ) -> TensorId {
         let s = self.shape(input);
-        let op = Pointwise { cin: s.c, cout, weights, bias, act };
+        let op = Pointwise {
+            cin: s.c,
+            cout,
+            weights,
+            bias,
+            act,
+        };
         self.push(name, Op::Pointwise(op), vec![input], Shape { c: cout, ..s })
     }
 
@@ -186,7 +240,11 @@ impl Graph {
         skip: Option<TensorId>,
     ) -> Result<TensorId> {
         let s = self.shape(input);
-        let shape = Shape { h: out_h, w: out_w, c: s.c };
+        let shape = Shape {
+            h: out_h,
+            w: out_w,
+            c: s.c,
+        };
         let mut inputs = vec![input];
         if let Some(k) = skip {
             if self.shape(k) != shape {
@@ -198,7 +256,12 @@ impl Graph {
             }
             inputs.push(k);
         }
-        Ok(self.push(name, Op::Resize(Resize { mode, out_h, out_w }), inputs, shape))
+        Ok(self.push(
+            name,
+            Op::Resize(Resize { mode, out_h, out_w }),
+            inputs,
+            shape,
+        ))
     }
 
     /// Adds an element-wise `scale * sigmoid(x)`.
@@ -238,8 +301,11 @@ impl Graph {
         let last_use = self.last_uses();
         for (i, node) in self.nodes.iter().enumerate() {
             let o = self.shape(node.output);
-            let ins: Vec<&Tensor> =
-                node.inputs.iter().map(|&t| values[t].as_ref().expect("tensor computed")).collect();
+            let ins: Vec<&Tensor> = node
+                .inputs
+                .iter()
+                .map(|&t| values[t].as_ref().expect("tensor computed"))
+                .collect();
             let out = match &node.op {
                 Op::Conv2d(p) => reference::conv2d(&ins, p, o.h, o.w),
                 Op::Depthwise(p) => reference::depthwise(ins[0], p, o.h, o.w),

@@ -26,7 +26,9 @@ pub fn load_input(path: &Path, (width, height): (usize, usize)) -> Result<Input>
     if !path.exists() {
         return Err(Error::Input(format!("input '{label}' does not exist")));
     }
-    let is_npy = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npy"));
+    let is_npy = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
     if is_npy {
         let (shape, data) = npy::read_f32(path)?;
         let dims = match shape.as_slice() {
@@ -43,43 +45,89 @@ pub fn load_input(path: &Path, (width, height): (usize, usize)) -> Result<Input>
                 dims.0, dims.1
             )));
         }
-        return Ok(Input { tensor: Tensor::new(height, width, 3, data), source_size: (width, height) });
+        return Ok(Input {
+            tensor: Tensor::new(height, width, 3, data),
+            source_size: (width, height),
+        });
     }
     let img = image::ImageReader::open(path)
         .and_then(|r| r.with_guessed_format())
         .map_err(|e| Error::Input(format!("cannot read input '{label}': {e}")))?
         .decode()
-        .map_err(|e| Error::Input(format!("input '{label}' is not a readable PNG or JPEG image: {e}")))?
+        .map_err(|e| {
+            Error::Input(format!(
+                "input '{label}' is not a readable PNG or JPEG image: {e}"
+            ))
+        })?
         .to_rgb8();
     let (sw, sh) = (img.width() as usize, img.height() as usize);
-    let pixels: Vec<f32> = img.into_raw().into_iter().map(|v| v as f32 / 255.0).collect();
+    let pixels: Vec<f32> = img
+        .into_raw()
+        .into_iter()
+        .map(|v| v as f32 / 255.0)
+        .collect();
     let src = Tensor::new(sh, sw, 3, pixels);
     let tensor = if (sw, sh) == (width, height) {
         src
     } else {
-        reference::resize(&src, &Resize { mode: ResizeMode::HalfPixel, out_h: height, out_w: width }, None)
+        reference::resize(
+            &src,
+            &Resize {
+                mode: ResizeMode::HalfPixel,
+                out_h: height,
+                out_w: width,
+            },
+            None,
+        )
     };
-    Ok(Input { tensor, source_size: (sw, sh) })
+    Ok(Input {
+        tensor,
+        source_size: (sw, sh),
+    })
 }
 
 /// Writes a one-channel map as a magma PNG (or JPEG, by extension), min-max normalised and
 /// resized bilinearly to `(width, height)`.
 pub fn write_color(path: &Path, depth: &Tensor, (width, height): (usize, usize)) -> Result<()> {
     let label = path.display();
-    let format = match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    let format = match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("png") => image::ImageFormat::Png,
         Some("jpg" | "jpeg") => image::ImageFormat::Jpeg,
-        _ => return Err(Error::Usage(format!("--output '{label}' must end in .png, .jpg or .jpeg"))),
+        _ => {
+            return Err(Error::Usage(format!(
+                "--output '{label}' must end in .png, .jpg or .jpeg"
+            )));
+        }
     };
     let sized = if (depth.w, depth.h) == (width, height) {
         depth.clone()
     } else {
-        reference::resize(depth, &Resize { mode: ResizeMode::HalfPixel, out_h: height, out_w: width }, None)
+        reference::resize(
+            depth,
+            &Resize {
+                mode: ResizeMode::HalfPixel,
+                out_h: height,
+                out_w: width,
+            },
+            None,
+        )
     };
     let rgb = colormap::colorize(&sized.data);
     let mut bytes = std::io::Cursor::new(Vec::new());
-    image::write_buffer_with_format(&mut bytes, &rgb, width as u32, height as u32, image::ExtendedColorType::Rgb8, format)
-        .map_err(|e| Error::Output(format!("cannot encode '{label}': {e}")))?;
+    image::write_buffer_with_format(
+        &mut bytes,
+        &rgb,
+        width as u32,
+        height as u32,
+        image::ExtendedColorType::Rgb8,
+        format,
+    )
+    .map_err(|e| Error::Output(format!("cannot encode '{label}': {e}")))?;
     write_atomically(path, bytes.get_ref())
 }
 

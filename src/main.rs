@@ -11,7 +11,11 @@ use wgdepth::weights::{self, StoreDtype};
 use wgdepth::{Error, Result, image_io, synth};
 
 #[derive(Parser)]
-#[command(name = "wgdepth", version, about = "Monocular depth (PyDNet, FastDepth) on any GPU through wgpu")]
+#[command(
+    name = "wgdepth",
+    version,
+    about = "Monocular depth (PyDNet, FastDepth) on any GPU through wgpu"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -97,7 +101,10 @@ fn parse_upsample(s: &str) -> std::result::Result<Upsample, String> {
 fn parse_size(s: &str) -> std::result::Result<(usize, usize), String> {
     let bad = || format!("'{s}' is not WIDTHxHEIGHT (e.g. 640x384)");
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
-    Ok((w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?))
+    Ok((
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    ))
 }
 
 impl ModelArgs {
@@ -114,7 +121,9 @@ impl ModelArgs {
 
 fn run(args: &RunArgs) -> Result<()> {
     if args.output.is_none() && args.raw.is_none() {
-        return Err(Error::Usage("nothing to write: pass --output depth.png and/or --raw depth.npy".into()));
+        return Err(Error::Usage(
+            "nothing to write: pass --output depth.png and/or --raw depth.npy".into(),
+        ));
     }
     let t0 = Instant::now();
     let model = models::load(&args.model.request())?;
@@ -123,7 +132,11 @@ fn run(args: &RunArgs) -> Result<()> {
     let (device, depth, infer_ms) = if args.cpu {
         let t = Instant::now();
         let d = model.graph.run_cpu(&input.tensor)?;
-        ("CPU reference".to_string(), d, t.elapsed().as_secs_f64() * 1e3)
+        (
+            "CPU reference".to_string(),
+            d,
+            t.elapsed().as_secs_f64() * 1e3,
+        )
     } else {
         let ctx = GpuContext::new(args.model.adapter.as_deref())?;
         let gpu = GpuGraph::new(&ctx, &model.graph)?;
@@ -144,16 +157,28 @@ fn run(args: &RunArgs) -> Result<()> {
         display_path(&model.weights_path),
         model.arch_source,
         cfg.head,
-        if cfg.arch == Arch::FastDepth { format!(", {} upsampling", cfg.upsample) } else { String::new() },
+        if cfg.arch == Arch::FastDepth {
+            format!(", {} upsampling", cfg.upsample)
+        } else {
+            String::new()
+        },
         t0.elapsed().as_secs_f64() * 1e3
     );
     let mut wrote = Vec::new();
     if let Some(p) = &args.output {
         let (sw, sh) = input.source_size;
-        wrote.push(format!("{} ({sw}x{sh} magma, bright = larger = {})", p.display(), brighter(cfg.arch)));
+        wrote.push(format!(
+            "{} ({sw}x{sh} magma, bright = larger = {})",
+            p.display(),
+            brighter(cfg.arch)
+        ));
     }
     if let Some(p) = &args.raw {
-        wrote.push(format!("{} (float32 [{h}, {w}], {})", p.display(), cfg.arch.output_sense()));
+        wrote.push(format!(
+            "{} (float32 [{h}, {w}], {})",
+            p.display(),
+            cfg.arch.output_sense()
+        ));
     }
     println!("wrote {}", wrote.join(" and "));
     Ok(())
@@ -178,21 +203,61 @@ fn synth_weights(model: Option<Arch>, out_dir: &Path, seed: u64) -> Result<()> {
     for arch in archs {
         let (tensors, meta) = synth::for_arch(arch, seed);
         let bytes = weights::to_bytes(&tensors, &meta, StoreDtype::F16)?;
-        let name = Path::new(arch.bundled_weights()).file_name().expect("file name");
+        let name = Path::new(arch.bundled_weights())
+            .file_name()
+            .expect("file name");
         let path = out_dir.join(name);
         weights::write_atomically(&path, &bytes)?;
         let n: usize = tensors.values().map(|(_, v)| v.len()).sum();
-        println!("wrote {} ({} tensors, {n} values, f16, seed {seed})", path.display(), tensors.len());
+        println!(
+            "wrote {} ({} tensors, {n} values, f16, seed {seed})",
+            path.display(),
+            tensors.len()
+        );
     }
     Ok(())
 }
 
+/// Parses the command line; usage mistakes become one line on stderr and exit code 2.
+fn parse_cli() -> std::result::Result<Cli, ExitCode> {
+    Cli::try_parse().map_err(|e| {
+        use clap::error::ErrorKind;
+        if matches!(
+            e.kind(),
+            ErrorKind::DisplayHelp
+                | ErrorKind::DisplayVersion
+                | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+        ) {
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+        // clap's message up to its first blank line, folded onto one line.
+        let text = e.render().to_string();
+        let head: Vec<&str> = text
+            .lines()
+            .take_while(|l| !l.trim().is_empty())
+            .map(str::trim)
+            .collect();
+        eprintln!("{} (see wgdepth --help)", head.join(" "));
+        ExitCode::from(2)
+    })
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match parse_cli() {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
     let result = match &cli.command {
-        Command::Info { adapter } => context::info_report(adapter.as_deref()).map(|s| print!("{s}")),
+        Command::Info { adapter } => {
+            context::info_report(adapter.as_deref()).map(|s| print!("{s}"))
+        }
         Command::Run(args) => run(args),
-        Command::SynthWeights { model, out_dir, seed } => synth_weights(*model, out_dir, *seed),
+        Command::SynthWeights {
+            model,
+            out_dir,
+            seed,
+        } => synth_weights(*model, out_dir, *seed),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

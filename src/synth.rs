@@ -69,6 +69,9 @@ fn metadata(arch: Arch, head: &str, seed: u64) -> HashMap<String, String> {
     HashMap::from([
         ("arch".to_string(), arch.name().to_string()),
         ("head".to_string(), head.to_string()),
-        ("synthetic".to_string(), format!("untrained, seed {seed}; made by `wgdepth synth-weights`")),
+        (
+            "synthetic".to_string(),
+            format!("untrained, seed {seed}; made by `wgdepth synth-weights`"),
+        ),
     ])
 }

@@ -18,7 +18,11 @@ pub struct Tensor {
 impl Tensor {
     /// Wraps `data`; panics if its length is not `h * w * c` (a programming error).
     pub fn new(h: usize, w: usize, c: usize, data: Vec<f32>) -> Self {
-        assert_eq!(data.len(), h * w * c, "tensor data length does not match {h}x{w}x{c}");
+        assert_eq!(
+            data.len(),
+            h * w * c,
+            "tensor data length does not match {h}x{w}x{c}"
+        );
         Tensor { h, w, c, data }
     }
 

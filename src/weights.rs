@@ -33,7 +33,10 @@ impl WeightFile {
     /// Parses an in-memory safetensors image; `label` names it in errors.
     pub fn from_bytes(bytes: &[u8], label: &str) -> Result<Self> {
         let st = SafeTensors::deserialize(bytes).map_err(|e| {
-            Error::Weights(format!("weights file '{label}' is not a valid safetensors file: {}", describe(&e)))
+            Error::Weights(format!(
+                "weights file '{label}' is not a valid safetensors file: {}",
+                describe(&e)
+            ))
         })?;
         let (_, meta) = SafeTensors::read_metadata(bytes)
             .map_err(|e| Error::Weights(format!("weights file '{label}': {}", describe(&e))))?;
@@ -43,19 +46,29 @@ impl WeightFile {
             let data = view.data();
             let stored = match view.dtype() {
                 Dtype::F32 => Stored::F32(
-                    data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
+                    data.chunks_exact(4)
+                        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                        .collect(),
                 ),
                 Dtype::F16 => Stored::F32(
-                    data.chunks_exact(2).map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32()).collect(),
+                    data.chunks_exact(2)
+                        .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32())
+                        .collect(),
                 ),
                 Dtype::BF16 => Stored::F32(
-                    data.chunks_exact(2).map(|b| half::bf16::from_le_bytes([b[0], b[1]]).to_f32()).collect(),
+                    data.chunks_exact(2)
+                        .map(|b| half::bf16::from_le_bytes([b[0], b[1]]).to_f32())
+                        .collect(),
                 ),
                 other => Stored::Unsupported(other),
             };
             tensors.insert(name.to_string(), (view.shape().to_vec(), stored));
         }
-        Ok(WeightFile { label: label.to_string(), tensors, metadata })
+        Ok(WeightFile {
+            label: label.to_string(),
+            tensors,
+            metadata,
+        })
     }
 
     /// The file name used in errors.
@@ -85,7 +98,12 @@ impl WeightFile {
         self.tensors
             .get(name)
             .map(|(s, _)| s.as_slice())
-            .ok_or_else(|| Error::Weights(format!("weights file '{}': missing tensor '{name}'", self.label)))
+            .ok_or_else(|| {
+                Error::Weights(format!(
+                    "weights file '{}': missing tensor '{name}'",
+                    self.label
+                ))
+            })
     }
 
     /// A tensor's values as f32, checked against `expected`, where `None` accepts any size
@@ -102,9 +120,16 @@ impl WeightFile {
                 )));
             }
         };
-        let fits = shape.len() == expected.len() && shape.iter().zip(expected).all(|(&s, e)| e.is_none_or(|e| e == s));
+        let fits = shape.len() == expected.len()
+            && shape
+                .iter()
+                .zip(expected)
+                .all(|(&s, e)| e.is_none_or(|e| e == s));
         if !fits {
-            let want: Vec<String> = expected.iter().map(|e| e.map_or("_".to_string(), |v| v.to_string())).collect();
+            let want: Vec<String> = expected
+                .iter()
+                .map(|e| e.map_or("_".to_string(), |v| v.to_string()))
+                .collect();
             return Err(Error::Weights(format!(
                 "weights file '{}': tensor '{name}' has shape {shape:?}, expected [{}]",
                 self.label,
@@ -118,9 +143,13 @@ impl WeightFile {
 fn describe(e: &safetensors::SafeTensorError) -> String {
     use safetensors::SafeTensorError as E;
     match e {
-        E::HeaderTooSmall | E::HeaderTooLarge | E::InvalidHeaderLength => "the header is truncated or its length is invalid".into(),
+        E::HeaderTooSmall | E::HeaderTooLarge | E::InvalidHeaderLength => {
+            "the header is truncated or its length is invalid".into()
+        }
         E::MetadataIncompleteBuffer => "the file is truncated (tensor data ends early)".into(),
-        E::InvalidHeader(_) | E::InvalidHeaderDeserialization(_) | E::JsonError(_) => "the header is not valid JSON".into(),
+        E::InvalidHeader(_) | E::InvalidHeaderDeserialization(_) | E::JsonError(_) => {
+            "the header is not valid JSON".into()
+        }
         other => format!("{other:?}"),
     }
 }
@@ -140,14 +169,24 @@ pub enum StoreDtype {
 }
 
 /// Serialises `tensors` with `metadata` as safetensors bytes.
-pub fn to_bytes(tensors: &TensorMap, metadata: &HashMap<String, String>, dtype: StoreDtype) -> Result<Vec<u8>> {
+pub fn to_bytes(
+    tensors: &TensorMap,
+    metadata: &HashMap<String, String>,
+    dtype: StoreDtype,
+) -> Result<Vec<u8>> {
     let encoded: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
         .iter()
         .map(|(name, (shape, values))| {
             let bytes: Vec<u8> = match dtype {
                 StoreDtype::F32 => values.iter().flat_map(|v| v.to_le_bytes()).collect(),
-                StoreDtype::F16 => values.iter().flat_map(|&v| half::f16::from_f32(v).to_le_bytes()).collect(),
-                StoreDtype::BF16 => values.iter().flat_map(|&v| half::bf16::from_f32(v).to_le_bytes()).collect(),
+                StoreDtype::F16 => values
+                    .iter()
+                    .flat_map(|&v| half::f16::from_f32(v).to_le_bytes())
+                    .collect(),
+                StoreDtype::BF16 => values
+                    .iter()
+                    .flat_map(|&v| half::bf16::from_f32(v).to_le_bytes())
+                    .collect(),
             };
             (name.clone(), shape.clone(), bytes)
         })

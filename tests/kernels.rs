@@ -43,9 +43,25 @@ fn conv2d_matches_reference() {
         let mut g = Graph::new(Shape { h, w, c: cin });
         let wts = rng.vec(k * k * cin * cout, 0.5);
         let bias = rng.vec(cout, 0.5);
-        g.conv2d("conv", &[Graph::INPUT], (k, k, cout), s, pad, wts, bias, act).unwrap();
+        g.conv2d(
+            "conv",
+            &[Graph::INPUT],
+            (k, k, cout),
+            s,
+            pad,
+            wts,
+            bias,
+            act,
+        )
+        .unwrap();
         let x = random_tensor(&mut rng, h, w, cin);
-        gpu_matches_cpu(&format!("conv2d case {i} {h}x{w}x{cin}->{cout} k{k} s{s} {pad:?} {act:?}"), &g, &x, RTOL, ATOL);
+        gpu_matches_cpu(
+            &format!("conv2d case {i} {h}x{w}x{cin}->{cout} k{k} s{s} {pad:?} {act:?}"),
+            &g,
+            &x,
+            RTOL,
+            ATOL,
+        );
     }
 }
 
@@ -54,16 +70,43 @@ fn conv2d_reads_a_concat_of_two_inputs() {
     let mut rng = Rng::new(2);
     // (h, w, c_first, c_second, cout): the second input comes from a node, the first is the
     // graph input; both orders of channel count parity.
-    for (i, &(h, w, ca, cb, cout)) in [(8, 6, 5, 8, 9), (5, 7, 3, 1, 4), (4, 4, 16, 3, 1)].iter().enumerate() {
+    for (i, &(h, w, ca, cb, cout)) in [(8, 6, 5, 8, 9), (5, 7, 3, 1, 4), (4, 4, 16, 3, 1)]
+        .iter()
+        .enumerate()
+    {
         for act in [Activation::LeakyRelu(0.2), Activation::None] {
             let mut g = Graph::new(Shape { h, w, c: ca });
             let b = g
-                .conv2d("make_b", &[Graph::INPUT], (1, 1, cb), 1, Padding::Same, rng.vec(ca * cb, 0.5), rng.vec(cb, 0.1), Activation::None)
+                .conv2d(
+                    "make_b",
+                    &[Graph::INPUT],
+                    (1, 1, cb),
+                    1,
+                    Padding::Same,
+                    rng.vec(ca * cb, 0.5),
+                    rng.vec(cb, 0.1),
+                    Activation::None,
+                )
                 .unwrap();
-            g.conv2d("concat", &[Graph::INPUT, b], (3, 3, cout), 1, Padding::Same, rng.vec(9 * (ca + cb) * cout, 0.5), rng.vec(cout, 0.5), act)
-                .unwrap();
+            g.conv2d(
+                "concat",
+                &[Graph::INPUT, b],
+                (3, 3, cout),
+                1,
+                Padding::Same,
+                rng.vec(9 * (ca + cb) * cout, 0.5),
+                rng.vec(cout, 0.5),
+                act,
+            )
+            .unwrap();
             let x = random_tensor(&mut rng, h, w, ca);
-            gpu_matches_cpu(&format!("concat case {i} {ca}+{cb}->{cout} {act:?}"), &g, &x, RTOL, ATOL);
+            gpu_matches_cpu(
+                &format!("concat case {i} {ca}+{cb}->{cout} {act:?}"),
+                &g,
+                &x,
+                RTOL,
+                ATOL,
+            );
         }
     }
 }
@@ -84,9 +127,25 @@ fn depthwise_matches_reference() {
     for (i, &(h, w, c, k, s, p)) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];
         let mut g = Graph::new(Shape { h, w, c });
-        g.depthwise("dw", Graph::INPUT, (k, k), s, Padding::Explicit(p), rng.vec(k * k * c, 0.5), rng.vec(c, 0.5), act).unwrap();
+        g.depthwise(
+            "dw",
+            Graph::INPUT,
+            (k, k),
+            s,
+            Padding::Explicit(p),
+            rng.vec(k * k * c, 0.5),
+            rng.vec(c, 0.5),
+            act,
+        )
+        .unwrap();
         let x = random_tensor(&mut rng, h, w, c);
-        gpu_matches_cpu(&format!("depthwise case {i} {h}x{w}x{c} k{k} s{s} {act:?}"), &g, &x, RTOL, ATOL);
+        gpu_matches_cpu(
+            &format!("depthwise case {i} {h}x{w}x{c} k{k} s{s} {act:?}"),
+            &g,
+            &x,
+            RTOL,
+            ATOL,
+        );
     }
 }
 
@@ -107,9 +166,22 @@ fn pointwise_matches_reference() {
         let act = ACTS[i % ACTS.len()];
         let mut g = Graph::new(Shape { h, w, c: cin });
         let scale = 1.0 / (cin as f32).sqrt();
-        g.pointwise("pw", Graph::INPUT, cout, rng.vec(cin * cout, scale), rng.vec(cout, 0.5), act);
+        g.pointwise(
+            "pw",
+            Graph::INPUT,
+            cout,
+            rng.vec(cin * cout, scale),
+            rng.vec(cout, 0.5),
+            act,
+        );
         let x = random_tensor(&mut rng, h, w, cin);
-        gpu_matches_cpu(&format!("pointwise case {i} {h}x{w} {cin}->{cout} {act:?}"), &g, &x, RTOL, ATOL);
+        gpu_matches_cpu(
+            &format!("pointwise case {i} {h}x{w} {cin}->{cout} {act:?}"),
+            &g,
+            &x,
+            RTOL,
+            ATOL,
+        );
     }
 }
 
@@ -117,13 +189,30 @@ fn pointwise_matches_reference() {
 fn resize_matches_reference() {
     let mut rng = Rng::new(5);
     // (h, w, c, out_h, out_w): exact x2, the PyDNet head's odd ratios, downscaling, 1 channel.
-    let cases = [(3, 5, 8, 6, 10), (6, 10, 1, 12, 20), (5, 4, 3, 12, 9), (8, 8, 2, 3, 5), (1, 1, 1, 4, 4)];
+    let cases = [
+        (3, 5, 8, 6, 10),
+        (6, 10, 1, 12, 20),
+        (5, 4, 3, 12, 9),
+        (8, 8, 2, 3, 5),
+        (1, 1, 1, 4, 4),
+    ];
     for &(h, w, c, oh, ow) in &cases {
-        for mode in [ResizeMode::TfLegacy, ResizeMode::HalfPixel, ResizeMode::Nearest] {
+        for mode in [
+            ResizeMode::TfLegacy,
+            ResizeMode::HalfPixel,
+            ResizeMode::Nearest,
+        ] {
             let mut g = Graph::new(Shape { h, w, c });
-            g.resize("resize", Graph::INPUT, mode, (oh, ow), None).unwrap();
+            g.resize("resize", Graph::INPUT, mode, (oh, ow), None)
+                .unwrap();
             let x = random_tensor(&mut rng, h, w, c);
-            gpu_matches_cpu(&format!("resize {h}x{w}x{c} -> {oh}x{ow} {mode:?}"), &g, &x, RTOL, ATOL);
+            gpu_matches_cpu(
+                &format!("resize {h}x{w}x{c} -> {oh}x{ow} {mode:?}"),
+                &g,
+                &x,
+                RTOL,
+                ATOL,
+            );
         }
     }
 }
@@ -135,13 +224,37 @@ fn resize_with_fused_skip_add_matches_reference() {
         for mode in [ResizeMode::HalfPixel, ResizeMode::Nearest] {
             // The skip comes from a stride-1 depthwise over a 2x-upsampled copy of the input.
             let mut g = Graph::new(Shape { h, w, c });
-            let big = g.resize("big", Graph::INPUT, ResizeMode::Nearest, (2 * h, 2 * w), None).unwrap();
-            let skip = g
-                .depthwise("skip", big, (3, 3), 1, Padding::Explicit(1), rng.vec(9 * c, 0.5), rng.vec(c, 0.1), Activation::None)
+            let big = g
+                .resize(
+                    "big",
+                    Graph::INPUT,
+                    ResizeMode::Nearest,
+                    (2 * h, 2 * w),
+                    None,
+                )
                 .unwrap();
-            g.resize("up_add", Graph::INPUT, mode, (2 * h, 2 * w), Some(skip)).unwrap();
+            let skip = g
+                .depthwise(
+                    "skip",
+                    big,
+                    (3, 3),
+                    1,
+                    Padding::Explicit(1),
+                    rng.vec(9 * c, 0.5),
+                    rng.vec(c, 0.1),
+                    Activation::None,
+                )
+                .unwrap();
+            g.resize("up_add", Graph::INPUT, mode, (2 * h, 2 * w), Some(skip))
+                .unwrap();
             let x = random_tensor(&mut rng, h, w, c);
-            gpu_matches_cpu(&format!("resize+skip {h}x{w}x{c} {mode:?}"), &g, &x, RTOL, ATOL);
+            gpu_matches_cpu(
+                &format!("resize+skip {h}x{w}x{c} {mode:?}"),
+                &g,
+                &x,
+                RTOL,
+                ATOL,
+            );
         }
     }
 }

@@ -71,7 +71,8 @@ impl GpuContext {
     pub fn new(selector: Option<&str>) -> Result<Self> {
         let adapter = select_adapter(selector)?;
         let info = adapter.get_info();
-        let wanted = wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES;
+        let wanted =
+            wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES;
         let features = adapter.features() & wanted;
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
@@ -81,7 +82,13 @@ impl GpuContext {
             ..Default::default()
         }))
         .map_err(|e| Error::Gpu(format!("cannot open a device on '{}': {e}", info.name)))?;
-        Ok(GpuContext { device, queue, info, features, limits })
+        Ok(GpuContext {
+            device,
+            queue,
+            info,
+            features,
+            limits,
+        })
     }
 
     /// "name (backend, driver)" for one-line reports.
@@ -97,7 +104,11 @@ impl GpuContext {
 
 /// "name (backend, driver)" of an adapter.
 pub fn describe(info: &wgpu::AdapterInfo) -> String {
-    let driver = if info.driver.is_empty() { String::new() } else { format!(", {}", info.driver) };
+    let driver = if info.driver.is_empty() {
+        String::new()
+    } else {
+        format!(", {}", info.driver)
+    };
     format!("{} ({:?}{driver})", info.name, info.backend)
 }
 
@@ -118,14 +129,24 @@ pub fn info_report(selector: Option<&str>) -> Result<String> {
     let l = chosen.limits();
     let yes = |b: bool| if b { "yes" } else { "no" };
     writeln!(s, "chosen: {}", describe(&i)).unwrap();
-    writeln!(s, "  timestamp queries:        {}", yes(f.contains(wgpu::Features::TIMESTAMP_QUERY))).unwrap();
+    writeln!(
+        s,
+        "  timestamp queries:        {}",
+        yes(f.contains(wgpu::Features::TIMESTAMP_QUERY))
+    )
+    .unwrap();
     writeln!(
         s,
         "  timestamps inside passes: {}",
         yes(f.contains(wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES))
     )
     .unwrap();
-    writeln!(s, "  shader f16:               {}", yes(f.contains(wgpu::Features::SHADER_F16))).unwrap();
+    writeln!(
+        s,
+        "  shader f16:               {}",
+        yes(f.contains(wgpu::Features::SHADER_F16))
+    )
+    .unwrap();
     writeln!(
         s,
         "  subgroups:                {} (size {}..{})",
@@ -134,8 +155,23 @@ pub fn info_report(selector: Option<&str>) -> Result<String> {
         i.subgroup_max_size
     )
     .unwrap();
-    writeln!(s, "  max storage binding:      {} MiB", l.max_storage_buffer_binding_size >> 20).unwrap();
-    writeln!(s, "  workgroup memory:         {} KiB", l.max_compute_workgroup_storage_size >> 10).unwrap();
-    writeln!(s, "  max workgroups per dim:   {}", l.max_compute_workgroups_per_dimension).unwrap();
+    writeln!(
+        s,
+        "  max storage binding:      {} MiB",
+        l.max_storage_buffer_binding_size >> 20
+    )
+    .unwrap();
+    writeln!(
+        s,
+        "  workgroup memory:         {} KiB",
+        l.max_compute_workgroup_storage_size >> 10
+    )
+    .unwrap();
+    writeln!(
+        s,
+        "  max workgroups per dim:   {}",
+        l.max_compute_workgroups_per_dimension
+    )
+    .unwrap();
     Ok(s)
 }

@@ -77,7 +77,7 @@ impl GpuGraph {
                     s.h,
                     s.w,
                     s.c,
-                    s.len() * 4 >> 20,
+                    (s.len() * 4) >> 20,
                     max_binding >> 20
                 )));
             }
@@ -110,7 +110,10 @@ impl GpuGraph {
             dummy: &dummy,
             max_workgroups: ctx.limits.max_compute_workgroups_per_dimension,
         };
-        let tref = |t: usize| TensorRef { buffer: &buffers[slot_of[t]], shape: graph.shape(t) };
+        let tref = |t: usize| TensorRef {
+            buffer: &buffers[slot_of[t]],
+            shape: graph.shape(t),
+        };
         let mut dispatches = Vec::with_capacity(graph.nodes.len());
         for node in &graph.nodes {
             let ins: Vec<TensorRef> = node.inputs.iter().map(|&t| tref(t)).collect();
@@ -120,7 +123,9 @@ impl GpuGraph {
                 Op::Conv2d(p) => kernels::conv2d::build(f, &node.name, p, &ins, out)?,
                 Op::Depthwise(p) => kernels::depthwise::build(f, &node.name, p, ins[0], out)?,
                 Op::Pointwise(p) => kernels::pointwise::build(f, &node.name, p, ins[0], out)?,
-                Op::Resize(p) => kernels::resize::build(f, &node.name, p, ins[0], ins.get(1).copied(), out)?,
+                Op::Resize(p) => {
+                    kernels::resize::build(f, &node.name, p, ins[0], ins.get(1).copied(), out)?
+                }
                 Op::Sigmoid(p) => kernels::sigmoid::build(f, &node.name, p, ins[0], out)?,
             };
             dispatches.push(d);
@@ -180,7 +185,8 @@ impl GpuGraph {
                 input.h, input.w, input.c, s.h, s.w, s.c
             )));
         }
-        self.queue.write_buffer(&self.input, 0, bytemuck::cast_slice(&input.data));
+        self.queue
+            .write_buffer(&self.input, 0, bytemuck::cast_slice(&input.data));
         Ok(())
     }
 
@@ -212,7 +218,10 @@ impl GpuGraph {
             let _ = tx.send(r);
         });
         self.device
-            .poll(wgpu::PollType::Wait { submission_index: None, timeout: None })
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
             .map_err(|e| Error::Gpu(format!("waiting for the GPU failed: {e}")))?;
         rx.recv()
             .map_err(|_| Error::Gpu("readback was never mapped".into()))?
@@ -231,7 +240,11 @@ impl GpuGraph {
     /// One inference: upload, one command buffer, one readback.
     pub fn run(&self, input: &Tensor) -> Result<Tensor> {
         self.upload(input)?;
-        let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("frame"),
+            });
         self.encode(&mut encoder);
         self.queue.submit([encoder.finish()]);
         self.read_output()
@@ -250,18 +263,32 @@ mod tests {
         let a = g.sigmoid("a", Graph::INPUT, 1.0);
         let b = g.sigmoid("b", a, 1.0);
         let b2 = g.sigmoid("b2", b, 1.0);
-        let c = g.resize("c", b2, ResizeMode::Nearest, (4, 4), Some(a)).unwrap();
+        let c = g
+            .resize("c", b2, ResizeMode::Nearest, (4, 4), Some(a))
+            .unwrap();
         let (slot, _) = plan_buffers(&g);
         let last = g.last_uses();
         // Tensor t is live from the node that writes it to its last use.
-        let born = |t: usize| if t == 0 { 0 } else { g.nodes.iter().position(|n| n.output == t).unwrap() };
+        let born = |t: usize| {
+            if t == 0 {
+                0
+            } else {
+                g.nodes.iter().position(|n| n.output == t).unwrap()
+            }
+        };
         for x in 0..g.tensors.len() {
             for y in x + 1..g.tensors.len() {
                 let overlap = born(x) <= last[y] && born(y) <= last[x];
-                assert!(!(overlap && slot[x] == slot[y]), "tensors {x} and {y} share a slot while both live");
+                assert!(
+                    !(overlap && slot[x] == slot[y]),
+                    "tensors {x} and {y} share a slot while both live"
+                );
             }
         }
         assert_eq!(g.output, c);
-        assert!(slot.iter().max().unwrap() + 1 < g.tensors.len(), "no slot was reused");
+        assert!(
+            slot.iter().max().unwrap() + 1 < g.tensors.len(),
+            "no slot was reused"
+        );
     }
 }

@@ -20,8 +20,13 @@ const EPILOGUE: &str = include_str!("../../shaders/epilogue.wgsl");
 
 impl Shader {
     /// Every shader, for validation and pipeline warm-up.
-    pub const ALL: [Shader; 5] =
-        [Shader::Conv2d, Shader::Depthwise, Shader::Pointwise, Shader::Resize, Shader::Sigmoid];
+    pub const ALL: [Shader; 5] = [
+        Shader::Conv2d,
+        Shader::Depthwise,
+        Shader::Pointwise,
+        Shader::Resize,
+        Shader::Sigmoid,
+    ];
 
     /// The file name under `shaders/`.
     pub fn file(self) -> &'static str {
@@ -43,7 +48,11 @@ impl Shader {
             Shader::Resize => (include_str!("../../shaders/resize.wgsl"), false),
             Shader::Sigmoid => (include_str!("../../shaders/sigmoid.wgsl"), false),
         };
-        if epilogue { format!("{EPILOGUE}\n{body}") } else { body.to_string() }
+        if epilogue {
+            format!("{EPILOGUE}\n{body}")
+        } else {
+            body.to_string()
+        }
     }
 }
 

@@ -31,8 +31,16 @@ pub fn fold_batch_norm(
     var: &[f32],
     eps: f32,
 ) -> (Vec<f32>, Vec<f32>) {
-    let scale: Vec<f32> = gamma.iter().zip(var).map(|(&g, &v)| g / (v + eps).sqrt()).collect();
-    let w = weights.iter().enumerate().map(|(i, &x)| x * scale[i % cout]).collect();
+    let scale: Vec<f32> = gamma
+        .iter()
+        .zip(var)
+        .map(|(&g, &v)| g / (v + eps).sqrt())
+        .collect();
+    let w = weights
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| x * scale[i % cout])
+        .collect();
     let b = (0..cout).map(|c| beta[c] - mean[c] * scale[c]).collect();
     (w, b)
 }
@@ -41,8 +49,16 @@ pub fn fold_batch_norm(
 /// for `c` channels and folds it into `weights`.
 fn fold(w: &WeightFile, prefix: &str, weights: &[f32], c: usize) -> Result<(Vec<f32>, Vec<f32>)> {
     let get = |s: &str| w.get(&format!("{prefix}.{s}"), &[Some(c)]).map(|(_, d)| d);
-    let (gamma, beta, mean, var) = (get("weight")?, get("bias")?, get("running_mean")?, get("running_var")?);
-    if let Some(i) = var.iter().position(|&v| !(v + BN_EPS > 0.0)) {
+    let (gamma, beta, mean, var) = (
+        get("weight")?,
+        get("bias")?,
+        get("running_mean")?,
+        get("running_var")?,
+    );
+    if let Some(i) = var
+        .iter()
+        .position(|&v| (v + BN_EPS).is_nan() || v + BN_EPS <= 0.0)
+    {
         return Err(Error::Weights(format!(
             "weights file '{}': tensor '{prefix}.running_var' has a negative or invalid value at index {i}",
             w.label()
@@ -51,8 +67,18 @@ fn fold(w: &WeightFile, prefix: &str, weights: &[f32], c: usize) -> Result<(Vec<
     Ok(fold_batch_norm(weights, c, gamma, beta, mean, var, BN_EPS))
 }
 
+#[allow(clippy::too_many_arguments)]
 /// Depthwise `name` ([C,1,k,k], C = the input's channels) + BN `bn`, as a graph node.
-fn depthwise(g: &mut Graph, w: &WeightFile, name: &str, bn: &str, x: TensorId, k: usize, stride: usize, act: Activation) -> Result<TensorId> {
+fn depthwise(
+    g: &mut Graph,
+    w: &WeightFile,
+    name: &str,
+    bn: &str,
+    x: TensorId,
+    k: usize,
+    stride: usize,
+    act: Activation,
+) -> Result<TensorId> {
     let c = g.shape(x).c;
     let (_, raw) = w.get(name, &[Some(c), Some(1), Some(k), Some(k)])?;
     // [c][1][ky][kx] -> [ky][kx][c]
@@ -64,11 +90,27 @@ fn depthwise(g: &mut Graph, w: &WeightFile, name: &str, bn: &str, x: TensorId, k
     }
     let (wts, bias) = fold(w, bn, &hwc, c)?;
     let scope = name.trim_end_matches(".weight");
-    g.depthwise(scope, x, (k, k), stride, Padding::Explicit(k / 2), wts, bias, act)
+    g.depthwise(
+        scope,
+        x,
+        (k, k),
+        stride,
+        Padding::Explicit(k / 2),
+        wts,
+        bias,
+        act,
+    )
 }
 
 /// Pointwise `name` ([cout,cin,1,1], cin = the input's channels) + BN `bn`, as a graph node.
-fn pointwise(g: &mut Graph, w: &WeightFile, name: &str, bn: &str, x: TensorId, act: Activation) -> Result<TensorId> {
+fn pointwise(
+    g: &mut Graph,
+    w: &WeightFile,
+    name: &str,
+    bn: &str,
+    x: TensorId,
+    act: Activation,
+) -> Result<TensorId> {
     let cin = g.shape(x).c;
     let (shape, raw) = w.get(name, &[None, Some(cin), Some(1), Some(1)])?;
     let cout = shape[0];
@@ -86,7 +128,11 @@ fn pointwise(g: &mut Graph, w: &WeightFile, name: &str, bn: &str, x: TensorId, a
 /// Builds FastDepth for `config.size` from `w`.
 pub fn build(w: &WeightFile, config: &ModelConfig) -> Result<Graph> {
     let (width, height) = config.size;
-    let mut g = Graph::new(Shape { h: height, w: width, c: 3 });
+    let mut g = Graph::new(Shape {
+        h: height,
+        w: width,
+        c: 3,
+    });
 
     // conv0: dense 3x3 stride 2, padding 1, OIHW -> HWIO.
     let (shape, raw) = w.get(FIRST_TENSOR, &[None, Some(3), Some(3), Some(3)])?;
@@ -100,13 +146,38 @@ pub fn build(w: &WeightFile, config: &ModelConfig) -> Result<Graph> {
         }
     }
     let (wts, bias) = fold(w, "conv0.1", &hwio, c0)?;
-    let mut x = g.conv2d("conv0.0", &[Graph::INPUT], (3, 3, c0), 2, Padding::Explicit(1), wts, bias, Activation::Relu6)?;
+    let mut x = g.conv2d(
+        "conv0.0",
+        &[Graph::INPUT],
+        (3, 3, c0),
+        2,
+        Padding::Explicit(1),
+        wts,
+        bias,
+        Activation::Relu6,
+    )?;
 
     let mut skips: [(TensorId, String); 3] = Default::default();
     for (i, &stride) in STRIDES.iter().enumerate() {
         let n = i + 1;
-        x = depthwise(&mut g, w, &format!("conv{n}.0.weight"), &format!("conv{n}.1"), x, 3, stride, Activation::Relu6)?;
-        x = pointwise(&mut g, w, &format!("conv{n}.3.weight"), &format!("conv{n}.4"), x, Activation::Relu6)?;
+        x = depthwise(
+            &mut g,
+            w,
+            &format!("conv{n}.0.weight"),
+            &format!("conv{n}.1"),
+            x,
+            3,
+            stride,
+            Activation::Relu6,
+        )?;
+        x = pointwise(
+            &mut g,
+            w,
+            &format!("conv{n}.3.weight"),
+            &format!("conv{n}.4"),
+            x,
+            Activation::Relu6,
+        )?;
         if let Some(s) = [1, 3, 5].iter().position(|&k| k == n) {
             skips[s] = (x, format!("conv{n}.3.weight"));
         }
@@ -118,7 +189,16 @@ pub fn build(w: &WeightFile, config: &ModelConfig) -> Result<Graph> {
     };
     for i in 1..=5 {
         let p = format!("decode_conv{i}");
-        x = depthwise(&mut g, w, &format!("{p}.0.0.weight"), &format!("{p}.0.1"), x, 5, 1, Activation::Relu)?;
+        x = depthwise(
+            &mut g,
+            w,
+            &format!("{p}.0.0.weight"),
+            &format!("{p}.0.1"),
+            x,
+            5,
+            1,
+            Activation::Relu,
+        )?;
         let pw = format!("{p}.1.0.weight");
         x = pointwise(&mut g, w, &pw, &format!("{p}.1.1"), x, Activation::Relu)?;
         // decode_conv2 meets x3, decode_conv3 x2, decode_conv4 x1.
@@ -140,11 +220,22 @@ pub fn build(w: &WeightFile, config: &ModelConfig) -> Result<Graph> {
                 )));
             }
         }
-        let up = if skip.is_some() { format!("{p}/upsample_add") } else { format!("{p}/upsample") };
+        let up = if skip.is_some() {
+            format!("{p}/upsample_add")
+        } else {
+            format!("{p}/upsample")
+        };
         x = g.resize(&up, x, mode, (2 * s.h, 2 * s.w), skip.map(|(t, _)| *t))?;
     }
     let head = config.head.activation();
-    let out = pointwise(&mut g, w, "decode_conv6.0.weight", "decode_conv6.1", x, head)?;
+    let out = pointwise(
+        &mut g,
+        w,
+        "decode_conv6.0.weight",
+        "decode_conv6.1",
+        x,
+        head,
+    )?;
     let c = g.shape(out).c;
     if c != 1 {
         return Err(Error::Weights(format!(
@@ -172,7 +263,9 @@ impl Channels {
     pub fn reference() -> Self {
         Channels {
             stem: 32,
-            encoder: [64, 128, 128, 256, 256, 512, 512, 512, 512, 512, 512, 1024, 1024],
+            encoder: [
+                64, 128, 128, 256, 256, 512, 512, 512, 512, 512, 512, 1024, 1024,
+            ],
             decoder: [512, 256, 128, 64, 32],
         }
     }
@@ -189,20 +282,44 @@ pub fn tensor_specs(ch: &Channels) -> Vec<(String, Vec<usize>)> {
             v.push((format!("{bn}.{s}"), vec![c]));
         }
     };
-    conv("conv0.0.weight".into(), "conv0.1".into(), vec![ch.stem, 3, 3, 3]);
+    conv(
+        "conv0.0.weight".into(),
+        "conv0.1".into(),
+        vec![ch.stem, 3, 3, 3],
+    );
     let mut c = ch.stem;
     for n in 1..=13 {
         let co = ch.encoder[n - 1];
-        conv(format!("conv{n}.0.weight"), format!("conv{n}.1"), vec![c, 1, 3, 3]);
-        conv(format!("conv{n}.3.weight"), format!("conv{n}.4"), vec![co, c, 1, 1]);
+        conv(
+            format!("conv{n}.0.weight"),
+            format!("conv{n}.1"),
+            vec![c, 1, 3, 3],
+        );
+        conv(
+            format!("conv{n}.3.weight"),
+            format!("conv{n}.4"),
+            vec![co, c, 1, 1],
+        );
         c = co;
     }
     for i in 1..=5 {
         let co = ch.decoder[i - 1];
-        conv(format!("decode_conv{i}.0.0.weight"), format!("decode_conv{i}.0.1"), vec![c, 1, 5, 5]);
-        conv(format!("decode_conv{i}.1.0.weight"), format!("decode_conv{i}.1.1"), vec![co, c, 1, 1]);
+        conv(
+            format!("decode_conv{i}.0.0.weight"),
+            format!("decode_conv{i}.0.1"),
+            vec![c, 1, 5, 5],
+        );
+        conv(
+            format!("decode_conv{i}.1.0.weight"),
+            format!("decode_conv{i}.1.1"),
+            vec![co, c, 1, 1],
+        );
         c = co;
     }
-    conv("decode_conv6.0.weight".into(), "decode_conv6.1".into(), vec![1, c, 1, 1]);
+    conv(
+        "decode_conv6.0.weight".into(),
+        "decode_conv6.1".into(),
+        vec![1, c, 1, 1],
+    );
     v
 }

@@ -98,7 +98,9 @@ impl FromStr for Arch {
         match s.to_ascii_lowercase().as_str() {
             "pydnet" => Ok(Arch::PyDNet),
             "fastdepth" => Ok(Arch::FastDepth),
-            _ => Err(Error::Usage(format!("unknown model '{s}': expected pydnet or fastdepth"))),
+            _ => Err(Error::Usage(format!(
+                "unknown model '{s}': expected pydnet or fastdepth"
+            ))),
         }
     }
 }
@@ -142,7 +144,11 @@ impl fmt::Display for Head {
 impl FromStr for Head {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        let bad = || Error::Usage(format!("unknown head '{s}': expected none, relu, sigmoid or sigmoid*SCALE (e.g. sigmoid*0.3)"));
+        let bad = || {
+            Error::Usage(format!(
+                "unknown head '{s}': expected none, relu, sigmoid or sigmoid*SCALE (e.g. sigmoid*0.3)"
+            ))
+        };
         match s.trim() {
             "none" => Ok(Head::None),
             "relu" => Ok(Head::Relu),
@@ -174,7 +180,9 @@ impl FromStr for Upsample {
         match s.trim() {
             "nearest" => Ok(Upsample::Nearest),
             "bilinear" => Ok(Upsample::Bilinear),
-            _ => Err(Error::Usage(format!("unknown upsample '{s}': expected nearest or bilinear"))),
+            _ => Err(Error::Usage(format!(
+                "unknown upsample '{s}': expected nearest or bilinear"
+            ))),
         }
     }
 }
@@ -209,7 +217,10 @@ pub fn detect_arch(weights: &WeightFile, requested: Option<Arch>) -> Result<(Arc
     }
     if let Some(a) = weights.meta("arch") {
         let arch = a.parse::<Arch>().map_err(|_| {
-            Error::Weights(format!("weights file '{}': metadata arch '{a}' is not pydnet or fastdepth", weights.label()))
+            Error::Weights(format!(
+                "weights file '{}': metadata arch '{a}' is not pydnet or fastdepth",
+                weights.label()
+            ))
         })?;
         return Ok((arch, "metadata"));
     }
@@ -239,15 +250,24 @@ pub fn resolve_config(
     arch.check_size(size)?;
     let head = match (head, weights.meta("head")) {
         (Some(h), _) => h,
-        (None, Some(m)) => m.parse().map_err(|e: Error| Error::Weights(format!("weights file '{}': metadata {e}", weights.label())))?,
+        (None, Some(m)) => m.parse().map_err(|e: Error| {
+            Error::Weights(format!("weights file '{}': metadata {e}", weights.label()))
+        })?,
         (None, None) => arch.default_head(),
     };
     let upsample = match (upsample, weights.meta("upsample")) {
         (Some(u), _) => u,
-        (None, Some(m)) => m.parse().map_err(|e: Error| Error::Weights(format!("weights file '{}': metadata {e}", weights.label())))?,
+        (None, Some(m)) => m.parse().map_err(|e: Error| {
+            Error::Weights(format!("weights file '{}': metadata {e}", weights.label()))
+        })?,
         (None, None) => Upsample::Nearest,
     };
-    Ok(ModelConfig { arch, size, head, upsample })
+    Ok(ModelConfig {
+        arch,
+        size,
+        head,
+        upsample,
+    })
 }
 
 /// Builds the graph of `config.arch` from `weights`, checking every tensor.
@@ -318,5 +338,10 @@ pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
     };
     let config = resolve_config(&weights, arch, req.size, req.head, req.upsample)?;
     let graph = build_graph(&weights, &config)?;
-    Ok(LoadedModel { config, graph, weights_path: path, arch_source })
+    Ok(LoadedModel {
+        config,
+        graph,
+        weights_path: path,
+        arch_source,
+    })
 }

@@ -42,13 +42,26 @@ fn conv(
     let (shape, wts) = w.get(&wname, &[Some(k), Some(k), Some(cin), None])?;
     let cout = shape[3];
     let (_, bias) = w.get(&format!("{scope}/biases"), &[Some(cout)])?;
-    g.conv2d(scope, inputs, (k, k, cout), stride, Padding::Same, wts.to_vec(), bias.to_vec(), act)
+    g.conv2d(
+        scope,
+        inputs,
+        (k, k, cout),
+        stride,
+        Padding::Same,
+        wts.to_vec(),
+        bias.to_vec(),
+        act,
+    )
 }
 
 /// Builds PyDNet for `config.size` from `w`.
 pub fn build(w: &WeightFile, config: &ModelConfig) -> Result<Graph> {
     let (width, height) = config.size;
-    let mut g = Graph::new(Shape { h: height, w: width, c: 3 });
+    let mut g = Graph::new(Shape {
+        h: height,
+        w: width,
+        c: 3,
+    });
     let mut features = vec![Graph::INPUT];
     let mut x = Graph::INPUT;
     for k in 1..=6 {
@@ -69,7 +82,13 @@ pub fn build(w: &WeightFile, config: &ModelConfig) -> Result<Graph> {
         if k > 1 {
             let s = g.shape(d);
             let scope = upsampler_scope(k);
-            let r = g.resize(&format!("{scope}/resize"), d, ResizeMode::TfLegacy, (2 * s.h, 2 * s.w), None)?;
+            let r = g.resize(
+                &format!("{scope}/resize"),
+                d,
+                ResizeMode::TfLegacy,
+                (2 * s.h, 2 * s.w),
+                None,
+            )?;
             up = Some(conv(&mut g, w, &scope, &[r], 2, 1, LRELU)?);
         } else {
             let disp = conv(&mut g, w, GET_DISP, &[d], 3, 1, config.head.activation())?;
@@ -80,7 +99,13 @@ pub fn build(w: &WeightFile, config: &ModelConfig) -> Result<Graph> {
                     w.label()
                 )));
             }
-            g.resize("output/resize", disp, ResizeMode::TfLegacy, (height, width), None)?;
+            g.resize(
+                "output/resize",
+                disp,
+                ResizeMode::TfLegacy,
+                (height, width),
+                None,
+            )?;
         }
     }
     Ok(g)

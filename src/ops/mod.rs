@@ -206,7 +206,12 @@ pub struct Sigmoid {
 /// One input coordinate pair and blend weight of a resize along one axis:
 /// `value = (1 - t) * v[i0] + t * v[i1]`. Shared by the CPU reference and documentation of
 /// the shader, which computes the same in f32.
-pub fn resize_source(mode: ResizeMode, d: usize, in_size: usize, out_size: usize) -> (usize, usize, f32) {
+pub fn resize_source(
+    mode: ResizeMode,
+    d: usize,
+    in_size: usize,
+    out_size: usize,
+) -> (usize, usize, f32) {
     let scale = in_size as f32 / out_size as f32;
     let last = in_size - 1;
     match mode {

@@ -26,7 +26,8 @@ pub fn conv2d(inputs: &[&Tensor], p: &Conv2d, out_h: usize, out_w: usize) -> Ten
                     for t in inputs {
                         let px = &t.data[(iy as usize * in_w + ix as usize) * t.c..][..t.c];
                         for &v in px {
-                            let w = &p.weights[((ky * p.kw + kx) * p.cin + ci) * p.cout..][..p.cout];
+                            let w =
+                                &p.weights[((ky * p.kw + kx) * p.cin + ci) * p.cout..][..p.cout];
                             for (a, &wv) in acc.iter_mut().zip(w) {
                                 *a += v * wv;
                             }

@@ -9,7 +9,9 @@ pub fn resize(input: &Tensor, p: &Resize, skip: Option<&Tensor>) -> Tensor {
     if let Some(s) = skip {
         assert_eq!(s.shape(), out.shape(), "skip shape");
     }
-    let cols: Vec<_> = (0..p.out_w).map(|x| resize_source(p.mode, x, input.w, p.out_w)).collect();
+    let cols: Vec<_> = (0..p.out_w)
+        .map(|x| resize_source(p.mode, x, input.w, p.out_w))
+        .collect();
     for y in 0..p.out_h {
         let (y0, y1, ty) = resize_source(p.mode, y, input.h, p.out_h);
         for (x, &(x0, x1, tx)) in cols.iter().enumerate() {

@@ -4,10 +4,10 @@
 
 use std::sync::OnceLock;
 
+use wgdepth::Tensor;
 use wgdepth::gpu::GpuContext;
 use wgdepth::graph::Graph;
 use wgdepth::rng::Rng;
-use wgdepth::Tensor;
 
 /// The shared GPU context, or `None` (with a note on stderr) when this machine has no adapter.
 /// With `CI=true` a missing adapter panics: CI must never silently skip GPU tests.
@@ -42,7 +42,11 @@ pub fn assert_close(what: &str, got: &Tensor, want: &Tensor, rtol: f32, atol: f3
     for (i, (&g, &w)) in got.data.iter().zip(&want.data).enumerate() {
         let err = (g - w).abs();
         let allowed = atol + rtol * w.abs();
-        let excess = if err.is_nan() { f32::INFINITY } else { err - allowed };
+        let excess = if err.is_nan() {
+            f32::INFINITY
+        } else {
+            err - allowed
+        };
         if excess > 0.0 {
             bad += 1;
             if worst.is_none_or(|(_, e)| excess > e) {

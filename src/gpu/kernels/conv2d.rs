@@ -23,16 +23,31 @@ struct Params {
 }
 
 const WORKGROUP: usize = 64;
-const BINDINGS: [Binding; 6] =
-    [Binding::Uniform, Binding::Read, Binding::Read, Binding::Read, Binding::Read, Binding::ReadWrite];
+const BINDINGS: [Binding; 6] = [
+    Binding::Uniform,
+    Binding::Read,
+    Binding::Read,
+    Binding::Read,
+    Binding::Read,
+    Binding::ReadWrite,
+];
 
 /// Builds the dispatch of a dense conv over `inputs` (one, or two read as a channel concat).
-pub fn build(f: &mut KernelFactory, name: &str, p: &Conv2d, inputs: &[TensorRef], out: TensorRef) -> Result<Dispatch> {
+pub fn build(
+    f: &mut KernelFactory,
+    name: &str,
+    p: &Conv2d,
+    inputs: &[TensorRef],
+    out: TensorRef,
+) -> Result<Dispatch> {
     let groups4 = p.cout.div_ceil(4);
     let cout4 = groups4 * 4;
     // Pad cout to a multiple of 4 with zero weights so the shader loads whole vec4s.
     let mut w = vec![0.0f32; p.kh * p.kw * p.cin * cout4];
-    for (row, src) in w.chunks_exact_mut(cout4).zip(p.weights.chunks_exact(p.cout)) {
+    for (row, src) in w
+        .chunks_exact_mut(cout4)
+        .zip(p.weights.chunks_exact(p.cout))
+    {
         row[..p.cout].copy_from_slice(src);
     }
     let mut b = vec![0.0f32; cout4];
@@ -67,7 +82,10 @@ pub fn build(f: &mut KernelFactory, name: &str, p: &Conv2d, inputs: &[TensorRef]
     let wbuf = f.storage(name, &w);
     let bbuf = f.storage(name, &b);
     let in1_buf = in1.map_or(f.dummy, |t| t.buffer);
-    let bind_group = f.bind_group(&layout, &[&uniform, in0.buffer, in1_buf, &wbuf, &bbuf, out.buffer]);
+    let bind_group = f.bind_group(
+        &layout,
+        &[&uniform, in0.buffer, in1_buf, &wbuf, &bbuf, out.buffer],
+    );
     Ok(Dispatch {
         name: name.to_string(),
         op: "conv2d",

@@ -18,11 +18,22 @@ struct Params {
     pad_left: u32,
 }
 
-const BINDINGS: [Binding; 5] =
-    [Binding::Uniform, Binding::Read, Binding::Read, Binding::Read, Binding::ReadWrite];
+const BINDINGS: [Binding; 5] = [
+    Binding::Uniform,
+    Binding::Read,
+    Binding::Read,
+    Binding::Read,
+    Binding::ReadWrite,
+];
 
 /// Builds the dispatch of a depthwise conv.
-pub fn build(f: &mut KernelFactory, name: &str, p: &Depthwise, input: TensorRef, out: TensorRef) -> Result<Dispatch> {
+pub fn build(
+    f: &mut KernelFactory,
+    name: &str,
+    p: &Depthwise,
+    input: TensorRef,
+    out: TensorRef,
+) -> Result<Dispatch> {
     let total = out.shape.len();
     let params = Params {
         in_h: input.shape.h as u32,
@@ -46,5 +57,11 @@ pub fn build(f: &mut KernelFactory, name: &str, p: &Depthwise, input: TensorRef,
     let wbuf = f.storage(name, &p.weights);
     let bbuf = f.storage(name, &p.bias);
     let bind_group = f.bind_group(&layout, &[&uniform, input.buffer, &wbuf, &bbuf, out.buffer]);
-    Ok(Dispatch { name: name.to_string(), op: "depthwise", pipeline, bind_group, workgroups: f.fold(name, total.div_ceil(64))? })
+    Ok(Dispatch {
+        name: name.to_string(),
+        op: "depthwise",
+        pipeline,
+        bind_group,
+        workgroups: f.fold(name, total.div_ceil(64))?,
+    })
 }

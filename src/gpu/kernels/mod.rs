@@ -80,7 +80,9 @@ impl PipelineCache {
                         ty: wgpu::BindingType::Buffer {
                             ty: match b {
                                 Binding::Uniform => wgpu::BufferBindingType::Uniform,
-                                Binding::Read => wgpu::BufferBindingType::Storage { read_only: true },
+                                Binding::Read => {
+                                    wgpu::BufferBindingType::Storage { read_only: true }
+                                }
                                 Binding::ReadWrite => {
                                     wgpu::BufferBindingType::Storage { read_only: false }
                                 }
@@ -103,8 +105,13 @@ impl PipelineCache {
                 (bgl, pl)
             })
             .clone();
-        let key: PipelineKey =
-            (shader, constants.iter().map(|(k, v)| (k.to_string(), v.to_bits())).collect());
+        let key: PipelineKey = (
+            shader,
+            constants
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_bits()))
+                .collect(),
+        );
         if let Some(p) = self.pipelines.get(&key) {
             return (p.clone(), bgl);
         }
@@ -180,30 +187,43 @@ impl KernelFactory<'_> {
     pub fn storage(&self, label: &str, data: &[f32]) -> wgpu::Buffer {
         let mut bytes: Vec<u8> = bytemuck::cast_slice(data).to_vec();
         bytes.resize(bytes.len().max(16), 0);
-        self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some(label),
-            contents: &bytes,
-            usage: wgpu::BufferUsages::STORAGE,
-        })
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: &bytes,
+                usage: wgpu::BufferUsages::STORAGE,
+            })
     }
 
     /// A uniform buffer holding `params`.
     pub fn uniform<T: bytemuck::Pod>(&self, label: &str, params: &T) -> wgpu::Buffer {
-        self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some(label),
-            contents: bytemuck::bytes_of(params),
-            usage: wgpu::BufferUsages::UNIFORM,
-        })
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytemuck::bytes_of(params),
+                usage: wgpu::BufferUsages::UNIFORM,
+            })
     }
 
     /// A bind group whose binding `i` is `buffers[i]`, whole.
-    pub fn bind_group(&self, layout: &wgpu::BindGroupLayout, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+    pub fn bind_group(
+        &self,
+        layout: &wgpu::BindGroupLayout,
+        buffers: &[&wgpu::Buffer],
+    ) -> wgpu::BindGroup {
         let entries: Vec<_> = buffers
             .iter()
             .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
             .collect();
-        self.device.create_bind_group(&wgpu::BindGroupDescriptor { label: None, layout, entries: &entries })
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout,
+            entries: &entries,
+        })
     }
 
     /// Workgroup counts for `n` workgroups of a 1D kernel, folded into y past the
@@ -212,7 +232,9 @@ impl KernelFactory<'_> {
         let max = self.max_workgroups as usize;
         let y = n.div_ceil(max).max(1);
         if y > max {
-            return Err(Error::Gpu(format!("{name}: {n} workgroups exceed this adapter's limits")));
+            return Err(Error::Gpu(format!(
+                "{name}: {n} workgroups exceed this adapter's limits"
+            )));
         }
         Ok([n.min(max).max(1) as u32, y as u32, 1])
     }

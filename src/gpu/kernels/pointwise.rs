@@ -16,14 +16,33 @@ struct Params {
 
 /// Output tile of one workgroup (must match TM and TN in the shader).
 const TILE: usize = 64;
-const BINDINGS: [Binding; 5] =
-    [Binding::Uniform, Binding::Read, Binding::Read, Binding::Read, Binding::ReadWrite];
+const BINDINGS: [Binding; 5] = [
+    Binding::Uniform,
+    Binding::Read,
+    Binding::Read,
+    Binding::Read,
+    Binding::ReadWrite,
+];
 
 /// Builds the dispatch of a 1x1 conv as a `[pixels, cin] x [cin, cout]` matrix product.
-pub fn build(f: &mut KernelFactory, name: &str, p: &Pointwise, input: TensorRef, out: TensorRef) -> Result<Dispatch> {
+pub fn build(
+    f: &mut KernelFactory,
+    name: &str,
+    p: &Pointwise,
+    input: TensorRef,
+    out: TensorRef,
+) -> Result<Dispatch> {
     let m = input.shape.h * input.shape.w;
-    let params = Params { m: m as u32, k: p.cin as u32, n: p.cout as u32, _pad: 0 };
-    let constants = [("ACT", p.act.code() as f64), ("ACT_PARAM", p.act.param() as f64)];
+    let params = Params {
+        m: m as u32,
+        k: p.cin as u32,
+        n: p.cout as u32,
+        _pad: 0,
+    };
+    let constants = [
+        ("ACT", p.act.code() as f64),
+        ("ACT_PARAM", p.act.param() as f64),
+    ];
     let (pipeline, layout) = f.cache.get(Shader::Pointwise, &constants, &BINDINGS);
     let uniform = f.uniform(name, &params);
     let wbuf = f.storage(name, &p.weights);
@@ -31,7 +50,15 @@ pub fn build(f: &mut KernelFactory, name: &str, p: &Pointwise, input: TensorRef,
     let bind_group = f.bind_group(&layout, &[&uniform, input.buffer, &wbuf, &bbuf, out.buffer]);
     let (gx, gy) = (m.div_ceil(TILE), p.cout.div_ceil(TILE));
     if gx > f.max_workgroups as usize {
-        return Err(Error::Gpu(format!("{name}: {m} pixels exceed this adapter's workgroup limit")));
+        return Err(Error::Gpu(format!(
+            "{name}: {m} pixels exceed this adapter's workgroup limit"
+        )));
     }
-    Ok(Dispatch { name: name.to_string(), op: "pointwise", pipeline, bind_group, workgroups: [gx as u32, gy as u32, 1] })
+    Ok(Dispatch {
+        name: name.to_string(),
+        op: "pointwise",
+        pipeline,
+        bind_group,
+        workgroups: [gx as u32, gy as u32, 1],
+    })
 }

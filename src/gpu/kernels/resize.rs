@@ -18,7 +18,12 @@ struct Params {
     scale_x: f32,
 }
 
-const BINDINGS: [Binding; 4] = [Binding::Uniform, Binding::Read, Binding::Read, Binding::ReadWrite];
+const BINDINGS: [Binding; 4] = [
+    Binding::Uniform,
+    Binding::Read,
+    Binding::Read,
+    Binding::ReadWrite,
+];
 
 /// Builds the dispatch of a resize, adding `skip` to the result when given.
 pub fn build(
@@ -41,11 +46,24 @@ pub fn build(
         scale_y: input.shape.h as f32 / p.out_h as f32,
         scale_x: input.shape.w as f32 / p.out_w as f32,
     };
-    let constants = [("MODE", p.mode.code() as f64), ("HAS_SKIP", skip.is_some() as u8 as f64)];
+    let constants = [
+        ("MODE", p.mode.code() as f64),
+        ("HAS_SKIP", skip.is_some() as u8 as f64),
+    ];
     let (pipeline, layout) = f.cache.get(Shader::Resize, &constants, &BINDINGS);
     let uniform = f.uniform(name, &params);
     let skip_buf = skip.map_or(f.dummy, |t| t.buffer);
     let bind_group = f.bind_group(&layout, &[&uniform, input.buffer, skip_buf, out.buffer]);
-    let op = if skip.is_some() { "resize_add" } else { "resize" };
-    Ok(Dispatch { name: name.to_string(), op, pipeline, bind_group, workgroups: f.fold(name, total.div_ceil(64))? })
+    let op = if skip.is_some() {
+        "resize_add"
+    } else {
+        "resize"
+    };
+    Ok(Dispatch {
+        name: name.to_string(),
+        op,
+        pipeline,
+        bind_group,
+        workgroups: f.fold(name, total.div_ceil(64))?,
+    })
 }

@@ -1,0 +1,320 @@
+//! The `wgdepth` binary end to end: the main job on bundled weights and photos, and every kind
+//! of bad input, each of which must exit non-zero with one `error:` line, no panic, and no
+//! output file left behind.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use wgdepth::models::fastdepth::Channels;
+use wgdepth::weights::{self, StoreDtype};
+use wgdepth::{npy, synth};
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wgdepth-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+/// Runs wgdepth; returns (exit code, stdout, stderr without lavapipe's XDG warning).
+fn wgdepth(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_wgdepth"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr)
+        .lines()
+        .filter(|l| !l.contains("XDG_RUNTIME_DIR"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr,
+    )
+}
+
+/// `--cpu` when this machine has no GPU outside CI (where [`common::gpu`] fails instead).
+fn device_args() -> Vec<&'static str> {
+    if common::gpu().is_some() {
+        vec![]
+    } else {
+        vec!["--cpu"]
+    }
+}
+
+fn png_size(p: &Path) -> (u32, u32) {
+    image::image_dimensions(p).unwrap()
+}
+
+#[test]
+fn pydnet_runs_on_a_bundled_photo_and_writes_png_and_raw() {
+    let (png, raw) = (tmp("pydnet.png"), tmp("pydnet.npy"));
+    let mut args = vec![
+        "run",
+        "--model",
+        "pydnet",
+        "--input",
+        "data/images/street.png",
+    ];
+    args.extend([
+        "--output",
+        png.to_str().unwrap(),
+        "--raw",
+        raw.to_str().unwrap(),
+    ]);
+    args.extend(device_args());
+    let (code, stdout, stderr) = wgdepth(&args);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("pydnet") && stdout.contains("640x384") && stdout.contains("ms"),
+        "{stdout}"
+    );
+    assert_eq!(png_size(&png), (640, 320), "colour map at the photo's size");
+    let (shape, values) = npy::read_f32(&raw).unwrap();
+    assert_eq!(shape, vec![384, 640], "raw at network resolution");
+    let (lo, hi) = values
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+    assert!(
+        hi > lo && values.iter().all(|v| v.is_finite()),
+        "raw map is flat or not finite"
+    );
+}
+
+#[test]
+fn fastdepth_is_the_default_on_the_indoor_photo() {
+    let (png, raw) = (tmp("fd.png"), tmp("fd.npy"));
+    let mut args = vec![
+        "run",
+        "--input",
+        "data/images/nyu_indoor.png",
+        "--output",
+        png.to_str().unwrap(),
+    ];
+    args.extend(["--raw", raw.to_str().unwrap()]);
+    args.extend(device_args());
+    let (code, stdout, stderr) = wgdepth(&args);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("fastdepth") && stdout.contains("224x224"),
+        "{stdout}"
+    );
+    assert_eq!(png_size(&png), (224, 224));
+    assert_eq!(npy::read_f32(&raw).unwrap().0, vec![224, 224]);
+}
+
+#[test]
+fn npy_inputs_run_as_given() {
+    for (name, shape) in [
+        ("hw3.npy", vec![64, 128, 3]),
+        ("1hw3.npy", vec![1, 64, 128, 3]),
+    ] {
+        let input = tmp(name);
+        std::fs::write(&input, npy::to_bytes(&shape, &vec![0.5; 64 * 128 * 3])).unwrap();
+        let raw = tmp(&format!("out-{name}"));
+        let (code, _, stderr) = wgdepth(&[
+            "run",
+            "--model",
+            "pydnet",
+            "--size",
+            "128x64",
+            "--input",
+            input.to_str().unwrap(),
+            "--raw",
+            raw.to_str().unwrap(),
+            "--cpu",
+        ]);
+        assert_eq!(code, 0, "{stderr}");
+        assert_eq!(npy::read_f32(&raw).unwrap().0, vec![64, 128]);
+    }
+}
+
+/// Asserts a failing run: non-zero exit, exactly one line on stderr, starting `error`,
+/// containing `needle`, no panic, and `output` not written.
+fn assert_fails(args: &[&str], needle: &str, output: &Path) {
+    let (code, _, stderr) = wgdepth(args);
+    assert_ne!(code, 0, "{args:?} succeeded");
+    assert!(
+        !stderr.contains("panicked") && !stderr.contains("backtrace"),
+        "{args:?} panicked: {stderr}"
+    );
+    assert_eq!(
+        stderr.lines().count(),
+        1,
+        "{args:?}: not one line: {stderr}"
+    );
+    assert!(stderr.starts_with("error"), "{args:?}: {stderr}");
+    assert!(
+        stderr.contains(needle),
+        "{args:?}: expected '{needle}' in: {stderr}"
+    );
+    assert!(
+        !output.exists(),
+        "{args:?} left {} behind",
+        output.display()
+    );
+}
+
+fn run_args<'a>(input: &'a str, weights: Option<&'a str>, out: &'a Path) -> Vec<&'a str> {
+    let mut v = vec![
+        "run",
+        "--input",
+        input,
+        "--output",
+        out.to_str().unwrap(),
+        "--cpu",
+    ];
+    if let Some(w) = weights {
+        v.extend(["--weights", w]);
+    }
+    v
+}
+
+#[test]
+fn bad_inputs_fail_with_one_line() {
+    let out = tmp("never.png");
+    let photo = "data/images/nyu_indoor.png";
+    assert_fails(
+        &run_args("no/such/photo.png", None, &out),
+        "input 'no/such/photo.png' does not exist",
+        &out,
+    );
+
+    let text = tmp("not_an_image.png");
+    std::fs::write(&text, "hello, I am text").unwrap();
+    assert_fails(
+        &run_args(text.to_str().unwrap(), None, &out),
+        "is not a readable PNG or JPEG image",
+        &out,
+    );
+
+    let wrong_shape = tmp("wrong_shape.npy");
+    std::fs::write(
+        &wrong_shape,
+        npy::to_bytes(&[224, 224], &vec![0.0; 224 * 224]),
+    )
+    .unwrap();
+    assert_fails(
+        &run_args(wrong_shape.to_str().unwrap(), None, &out),
+        "has shape [224, 224]; expected [224, 224, 3]",
+        &out,
+    );
+
+    let wrong_size = tmp("wrong_size.npy");
+    std::fs::write(
+        &wrong_size,
+        npy::to_bytes(&[32, 32, 3], &vec![0.0; 32 * 32 * 3]),
+    )
+    .unwrap();
+    assert_fails(
+        &run_args(wrong_size.to_str().unwrap(), None, &out),
+        "is 32x32 (HxW) but the network runs at 224x224",
+        &out,
+    );
+
+    // A float64 array: same header layout with '<f8'.
+    let f64_npy = tmp("f64.npy");
+    let mut bytes = npy::to_bytes(&[224, 224, 3], &vec![0.0; 224 * 224 * 3]);
+    let at = bytes.windows(4).position(|w| w == b"<f4'").unwrap();
+    bytes[at + 2] = b'8';
+    std::fs::write(&f64_npy, bytes).unwrap();
+    assert_fails(
+        &run_args(f64_npy.to_str().unwrap(), None, &out),
+        "dtype '<f8'; expected float32",
+        &out,
+    );
+
+    let bad_ext = tmp("depth.bmp");
+    assert_fails(
+        &run_args(photo, None, &bad_ext),
+        "must end in .png, .jpg or .jpeg",
+        &bad_ext,
+    );
+
+    let mut a = run_args(photo, None, &out);
+    a.extend(["--model", "pydnet", "--size", "640x380"]);
+    assert_fails(
+        &a,
+        "--size 640x380 is invalid for pydnet: width and height must be positive multiples of 64",
+        &out,
+    );
+    let mut a = run_args(photo, None, &out);
+    a.extend(["--size", "big"]);
+    assert_fails(&a, "'big' is not WIDTHxHEIGHT", &out);
+    let mut a = run_args(photo, None, &out);
+    a.extend(["--head", "tanh"]);
+    assert_fails(&a, "unknown head 'tanh'", &out);
+    assert_fails(&["run", "--output", out.to_str().unwrap()], "--input", &out);
+}
+
+#[test]
+fn bad_checkpoints_fail_with_one_line() {
+    let out = tmp("never2.png");
+    let photo = "data/images/nyu_indoor.png";
+    let (t, m) = synth::pydnet(11);
+    let good = weights::to_bytes(&t, &m, StoreDtype::F16).unwrap();
+
+    assert_fails(
+        &run_args(photo, Some("no/such.safetensors"), &out),
+        "cannot read weights file 'no/such.safetensors'",
+        &out,
+    );
+
+    let truncated = tmp("truncated.safetensors");
+    std::fs::write(&truncated, &good[..good.len() - 1000]).unwrap();
+    assert_fails(
+        &run_args(photo, Some(truncated.to_str().unwrap()), &out),
+        "truncated",
+        &out,
+    );
+
+    let corrupt = tmp("corrupt.safetensors");
+    std::fs::write(&corrupt, b"this is not a safetensors file at all").unwrap();
+    assert_fails(
+        &run_args(photo, Some(corrupt.to_str().unwrap()), &out),
+        "is not a valid safetensors file",
+        &out,
+    );
+
+    let mut missing = t.clone();
+    missing.remove("decoder/L2/upsampler/bilinear_upsampling_by_convolution/weights");
+    let p = tmp("missing.safetensors");
+    std::fs::write(
+        &p,
+        weights::to_bytes(&missing, &m, StoreDtype::F16).unwrap(),
+    )
+    .unwrap();
+    assert_fails(
+        &run_args(photo, Some(p.to_str().unwrap()), &out),
+        "missing tensor 'decoder/L2/upsampler/bilinear_upsampling_by_convolution/weights'",
+        &out,
+    );
+
+    let mut wrong = t.clone();
+    wrong.insert("encoder/conv1b/biases".into(), (vec![15], vec![0.0; 15]));
+    let p = tmp("wrong.safetensors");
+    std::fs::write(&p, weights::to_bytes(&wrong, &m, StoreDtype::F16).unwrap()).unwrap();
+    assert_fails(
+        &run_args(photo, Some(p.to_str().unwrap()), &out),
+        "tensor 'encoder/conv1b/biases' has shape [15], expected [16]",
+        &out,
+    );
+
+    let mut ch = Channels::reference();
+    ch.decoder[3] = 48;
+    let (ft, fm) = synth::fastdepth(&ch, 3);
+    let p = tmp("skip.safetensors");
+    std::fs::write(&p, weights::to_bytes(&ft, &fm, StoreDtype::F16).unwrap()).unwrap();
+    assert_fails(
+        &run_args(photo, Some(p.to_str().unwrap()), &out),
+        "skip add after decode_conv4",
+        &out,
+    );
+}

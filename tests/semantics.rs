@@ -1,0 +1,258 @@
+//! Tiny cases whose expected values are worked out by hand from the formulas in
+//! `spec/networks.md`, run through both the CPU reference and the GPU kernels. They pin the
+//! semantics where ports break: TF SAME padding and TF legacy resize.
+
+mod common;
+
+use common::{assert_close, gpu};
+use wgdepth::Tensor;
+use wgdepth::graph::{Graph, Shape};
+use wgdepth::ops::{Activation, Padding, ResizeMode};
+
+/// Exact small integers: both sides must reproduce them to float rounding.
+const RTOL: f32 = 1e-6;
+const ATOL: f32 = 1e-5;
+
+/// Checks `graph` on `input` against `want` on the CPU and, where there is one, on the GPU.
+fn check(what: &str, graph: &Graph, input: &Tensor, want: &Tensor) {
+    assert_close(
+        &format!("{what} (CPU)"),
+        &graph.run_cpu(input).unwrap(),
+        want,
+        RTOL,
+        ATOL,
+    );
+    if let Some(ctx) = gpu() {
+        let got = wgdepth::gpu::GpuGraph::new(ctx, graph)
+            .unwrap()
+            .run(input)
+            .unwrap();
+        assert_close(&format!("{what} (GPU)"), &got, want, RTOL, ATOL);
+    }
+}
+
+/// 1..=n as a one-channel h x w map.
+fn ramp(h: usize, w: usize) -> Tensor {
+    Tensor::new(h, w, 1, (1..=h * w).map(|v| v as f32).collect())
+}
+
+#[test]
+fn same_padding_3x3_stride2_even_input_pads_zero_before_one_after() {
+    // in = 4: out = ceil(4/2) = 2, pad_total = (2-1)*2 + 3 - 4 = 1 -> 0 before, 1 after.
+    assert_eq!(Padding::Same.resolve(4, 3, 2).unwrap(), (2, 0));
+    assert_eq!(Padding::Same.resolve(384, 3, 2).unwrap(), (192, 0));
+    // Input 1..16 in a 4x4 grid, all-ones 3x3 kernel: each output sums a window starting at
+    // (2*oy, 2*ox) with no padding before, the missing row/column after counting as 0.
+    //   [ 1  2  3  4]   out[0][0] = 1+2+3 + 5+6+7 + 9+10+11       = 54
+    //   [ 5  6  7  8]   out[0][1] = 3+4 + 7+8 + 11+12              = 45
+    //   [ 9 10 11 12]   out[1][0] = 9+10+11 + 13+14+15             = 72
+    //   [13 14 15 16]   out[1][1] = 11+12 + 15+16                  = 54
+    // (PyTorch's padding=1 would give out[0][0] = 1+2+5+6 = 14.)
+    let mut g = Graph::new(Shape { h: 4, w: 4, c: 1 });
+    g.conv2d(
+        "c",
+        &[Graph::INPUT],
+        (3, 3, 1),
+        2,
+        Padding::Same,
+        vec![1.0; 9],
+        vec![0.0],
+        Activation::None,
+    )
+    .unwrap();
+    check(
+        "SAME 3x3/2",
+        &g,
+        &ramp(4, 4),
+        &Tensor::new(2, 2, 1, vec![54.0, 45.0, 72.0, 54.0]),
+    );
+}
+
+#[test]
+fn same_padding_3x3_stride2_odd_input_pads_one_each_side() {
+    // in = 5: out = 3, pad_total = 2*2 + 3 - 5 = 2 -> 1 before, 1 after.
+    assert_eq!(Padding::Same.resolve(5, 3, 2).unwrap(), (3, 1));
+    // 5x5 ramp, ones kernel. out[0][0] covers rows -1..1, cols -1..1 = 1+2+6+7 = 16;
+    // out[1][1] covers rows 1..3, cols 1..3 = 7+8+9 + 12+13+14 + 17+18+19 = 117;
+    // out[2][2] covers rows 3..5, cols 3..5 = 19+20 + 24+25 = 88.
+    let mut g = Graph::new(Shape { h: 5, w: 5, c: 1 });
+    g.conv2d(
+        "c",
+        &[Graph::INPUT],
+        (3, 3, 1),
+        2,
+        Padding::Same,
+        vec![1.0; 9],
+        vec![0.0],
+        Activation::None,
+    )
+    .unwrap();
+    let out = g.run_cpu(&ramp(5, 5)).unwrap();
+    assert_eq!(
+        (out.at(0, 0, 0), out.at(1, 1, 0), out.at(2, 2, 0)),
+        (16.0, 117.0, 88.0)
+    );
+}
+
+#[test]
+fn same_padding_2x2_pads_zero_before_one_after() {
+    assert_eq!(Padding::Same.resolve(3, 2, 1).unwrap(), (3, 0));
+    // v = [[1,2,3],[4,5,6],[7,8,9]], kernel [[1,2],[3,4]] (HWIO, one channel), bias 0.5:
+    // out[y][x] = 1 v[y][x] + 2 v[y][x+1] + 3 v[y+1][x] + 4 v[y+1][x+1] + 0.5, outside = 0.
+    //   out[0][0] = 1 + 4 + 12 + 20 = 37      out[0][1] = 2 + 6 + 15 + 24 = 47
+    //   out[0][2] = 3 + 0 + 18 + 0  = 21      out[1][0] = 4 + 10 + 21 + 32 = 67
+    //   out[1][1] = 5 + 12 + 24 + 36 = 77     out[1][2] = 6 + 27 = 33
+    //   out[2][0] = 7 + 16 = 23               out[2][1] = 8 + 18 = 26     out[2][2] = 9
+    let mut g = Graph::new(Shape { h: 3, w: 3, c: 1 });
+    g.conv2d(
+        "c",
+        &[Graph::INPUT],
+        (2, 2, 1),
+        1,
+        Padding::Same,
+        vec![1.0, 2.0, 3.0, 4.0],
+        vec![0.5],
+        Activation::None,
+    )
+    .unwrap();
+    let want = [37.0, 47.0, 21.0, 67.0, 77.0, 33.0, 23.0, 26.0, 9.0].map(|v| v + 0.5);
+    check(
+        "SAME 2x2",
+        &g,
+        &ramp(3, 3),
+        &Tensor::new(3, 3, 1, want.to_vec()),
+    );
+}
+
+#[test]
+fn pytorch_explicit_padding_pads_both_sides() {
+    // padding=1, 3x3 stride 2 on 4x4: out = floor((4 + 2 - 3) / 2) + 1 = 2, windows start at
+    // -1: out[0][0] = 1+2+5+6 = 14, out[0][1] = 2+3+4+6+7+8 = 30,
+    // out[1][0] = 5+6+9+10+13+14 = 57, out[1][1] = 6+7+8+10+11+12+14+15+16 = 99.
+    assert_eq!(Padding::Explicit(1).resolve(4, 3, 2).unwrap(), (2, 1));
+    let mut g = Graph::new(Shape { h: 4, w: 4, c: 1 });
+    g.conv2d(
+        "c",
+        &[Graph::INPUT],
+        (3, 3, 1),
+        2,
+        Padding::Explicit(1),
+        vec![1.0; 9],
+        vec![0.0],
+        Activation::None,
+    )
+    .unwrap();
+    check(
+        "explicit pad 1",
+        &g,
+        &ramp(4, 4),
+        &Tensor::new(2, 2, 1, vec![14.0, 30.0, 57.0, 99.0]),
+    );
+}
+
+#[test]
+fn tf_legacy_resize_x2_copies_even_averages_odd_and_repeats_the_edge() {
+    // 2x3 input [[0,10,20],[30,40,50]] to 4x6. scale = 0.5, s = d * 0.5:
+    // columns d=0..5 -> s = 0, .5, 1, 1.5, 2, 2.5; i1 = min(i0+1, 2), so d=5 reads 20 and 20.
+    // rows: d=0 row 0, d=1 halfway, d=2 row 1, d=3 s=1.5 -> i0 = i1 = 1, the last row again.
+    let input = Tensor::new(2, 3, 1, vec![0.0, 10.0, 20.0, 30.0, 40.0, 50.0]);
+    let want = [
+        [0.0, 5.0, 10.0, 15.0, 20.0, 20.0],
+        [15.0, 20.0, 25.0, 30.0, 35.0, 35.0],
+        [30.0, 35.0, 40.0, 45.0, 50.0, 50.0],
+        [30.0, 35.0, 40.0, 45.0, 50.0, 50.0],
+    ];
+    let mut g = Graph::new(Shape { h: 2, w: 3, c: 1 });
+    g.resize("r", Graph::INPUT, ResizeMode::TfLegacy, (4, 6), None)
+        .unwrap();
+    check(
+        "TF legacy x2",
+        &g,
+        &input,
+        &Tensor::new(4, 6, 1, want.concat()),
+    );
+}
+
+#[test]
+fn half_pixel_and_nearest_resize() {
+    // 1x2 [0, 10] to 1x4, scale 0.5. Half-pixel: s = (d + 0.5) * 0.5 - 0.5 = -0.25 (clamped
+    // to 0), 0.25, 0.75, 1.25 (i0 = i1 = 1) -> 0, 2.5, 7.5, 10. Nearest: s = floor(d / 2).
+    let input = Tensor::new(1, 2, 1, vec![0.0, 10.0]);
+    let mut g = Graph::new(Shape { h: 1, w: 2, c: 1 });
+    g.resize("r", Graph::INPUT, ResizeMode::HalfPixel, (1, 4), None)
+        .unwrap();
+    check(
+        "half-pixel x2",
+        &g,
+        &input,
+        &Tensor::new(1, 4, 1, vec![0.0, 2.5, 7.5, 10.0]),
+    );
+    let mut g = Graph::new(Shape { h: 1, w: 2, c: 1 });
+    g.resize("r", Graph::INPUT, ResizeMode::Nearest, (1, 4), None)
+        .unwrap();
+    check(
+        "nearest x2",
+        &g,
+        &input,
+        &Tensor::new(1, 4, 1, vec![0.0, 0.0, 10.0, 10.0]),
+    );
+}
+
+#[test]
+fn concat_reads_the_first_input_first() {
+    // 1x1 conv over concat([a, b]) with weights [1, 10] picks a + 10 b: a = input (1 ch),
+    // b = input * 2 + 1 (made by a 1x1 conv), so out = x + 10 (2x + 1) = 21x + 10.
+    let mut g = Graph::new(Shape { h: 1, w: 3, c: 1 });
+    let b = g
+        .conv2d(
+            "b",
+            &[Graph::INPUT],
+            (1, 1, 1),
+            1,
+            Padding::Same,
+            vec![2.0],
+            vec![1.0],
+            Activation::None,
+        )
+        .unwrap();
+    g.conv2d(
+        "cat",
+        &[Graph::INPUT, b],
+        (1, 1, 1),
+        1,
+        Padding::Same,
+        vec![1.0, 10.0],
+        vec![0.0],
+        Activation::None,
+    )
+    .unwrap();
+    let x = Tensor::new(1, 3, 1, vec![1.0, 2.0, -1.0]);
+    check(
+        "concat order",
+        &g,
+        &x,
+        &Tensor::new(1, 3, 1, vec![31.0, 52.0, -11.0]),
+    );
+}
+
+#[test]
+fn activations_follow_their_definitions() {
+    use Activation::*;
+    let cases = [
+        (LeakyRelu(0.2), -2.0, -0.4),
+        (LeakyRelu(0.2), 3.0, 3.0),
+        (Relu6, 7.5, 6.0),
+        (Relu6, -1.0, 0.0),
+        (Relu, -1.0, 0.0),
+        (Sigmoid, 0.0, 0.5),
+        (ScaledSigmoid(0.3), 0.0, 0.15),
+        (None, -3.25, -3.25),
+    ];
+    for (act, x, want) in cases {
+        assert!(
+            (act.apply(x) - want).abs() < 1e-7,
+            "{act:?}({x}) = {} != {want}",
+            act.apply(x)
+        );
+    }
+}
