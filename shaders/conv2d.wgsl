@@ -1,6 +1,7 @@
-// Dense 2D convolution, HWC activations, HWIO weights with cout padded to a multiple of 4.
-// One invocation computes one output pixel for 4 consecutive output channels, so each input
-// value it loads feeds 4 FMAs. The input is the channel concat of in0 (c0 channels) and in1
+// Dense 2D convolution, HWC activations, HWIO weights with cout padded to a multiple of
+// 4 * COB. One invocation computes one output pixel for 4 * COB consecutive output channels
+// (COB vec4 accumulators), so each input value it loads feeds 4 * COB FMAs; the weights it
+// reads are the same across the workgroup, so they are broadcast, not gathered. The input is the channel concat of in0 (c0 channels) and in1
 // (c1 channels, 0 when there is no concat): the decoder's concat is read, never copied.
 // Requires epilogue.wgsl.
 
@@ -12,7 +13,7 @@ struct Params {
     out_h: u32,
     out_w: u32,
     cout: u32,
-    groups4: u32,   // cout padded / 4
+    groups4: u32,   // padded cout / 4
     pad_top: u32,
     pad_left: u32,
     pix_per_row: u32, // invocations per dispatch row along x (folding past 65535 workgroups)
@@ -22,6 +23,8 @@ struct Params {
 override KH: u32 = 3u;
 override KW: u32 = 3u;
 override STRIDE: u32 = 1u;
+// vec4 output groups per invocation (1..4).
+override COB: u32 = 4u;
 
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> in0: array<f32>;
@@ -33,14 +36,17 @@ override STRIDE: u32 = 1u;
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let pix = gid.x + gid.z * p.pix_per_row;
-    let g = gid.y;
-    if (pix >= p.out_h * p.out_w || g >= p.groups4) {
+    let g0 = gid.y * COB;
+    if (pix >= p.out_h * p.out_w) {
         return;
     }
     let oy = pix / p.out_w;
     let ox = pix % p.out_w;
     let cin = p.c0 + p.c1;
-    var acc = bias[g];
+    var acc: array<vec4<f32>, 4>;
+    for (var j = 0u; j < COB; j++) {
+        acc[j] = bias[g0 + j];
+    }
     for (var ky = 0u; ky < KH; ky++) {
         let iy = i32(oy * STRIDE + ky) - i32(p.pad_top);
         if (iy < 0 || iy >= i32(p.in_h)) {
@@ -52,24 +58,33 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 continue;
             }
             let ipix = u32(iy) * p.in_w + u32(ix);
-            var wi = (ky * KW + kx) * cin * p.groups4 + g;
+            var wi = (ky * KW + kx) * cin * p.groups4 + g0;
             let b0 = ipix * p.c0;
             for (var ci = 0u; ci < p.c0; ci++) {
-                acc += in0[b0 + ci] * wts[wi];
+                let v = in0[b0 + ci];
+                for (var j = 0u; j < COB; j++) {
+                    acc[j] += v * wts[wi + j];
+                }
                 wi += p.groups4;
             }
             let b1 = ipix * p.c1;
             for (var ci = 0u; ci < p.c1; ci++) {
-                acc += in1[b1 + ci] * wts[wi];
+                let v = in1[b1 + ci];
+                for (var j = 0u; j < COB; j++) {
+                    acc[j] += v * wts[wi + j];
+                }
                 wi += p.groups4;
             }
         }
     }
-    let r = activate4(acc);
-    let co = g * 4u;
-    let o = pix * p.cout + co;
-    dst[o] = r.x;
-    if (co + 1u < p.cout) { dst[o + 1u] = r.y; }
-    if (co + 2u < p.cout) { dst[o + 2u] = r.z; }
-    if (co + 3u < p.cout) { dst[o + 3u] = r.w; }
+    for (var j = 0u; j < COB; j++) {
+        let r = activate4(acc[j]);
+        let co = (g0 + j) * 4u;
+        let o = pix * p.cout + co;
+        for (var l = 0u; l < 4u; l++) {
+            if (co + l < p.cout) {
+                dst[o + l] = r[l];
+            }
+        }
+    }
 }

@@ -1,6 +1,7 @@
 //! wgdepth: monocular depth networks (PyDNet mobile v2, FastDepth) on any GPU through wgpu,
 //! with hand-written WGSL kernels and a CPU reference for every op.
 
+pub mod bench;
 pub mod colormap;
 pub mod error;
 pub mod gpu;

@@ -5,10 +5,10 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
-use wgdepth::gpu::{GpuContext, GpuGraph, context};
+use wgdepth::gpu::{GpuContext, GpuGraph, context, roofline};
 use wgdepth::models::{self, Arch, Head, LoadRequest, Upsample};
 use wgdepth::weights::{self, StoreDtype};
-use wgdepth::{Error, Result, image_io, synth};
+use wgdepth::{Error, Result, bench, image_io, synth};
 
 #[derive(Parser)]
 #[command(
@@ -31,6 +31,16 @@ enum Command {
     },
     /// Run a network on one image or array and write the depth map.
     Run(RunArgs),
+    /// Benchmark one model: latency, GPU time per kernel, roofline fractions.
+    Bench(BenchArgs),
+    /// Write a Chrome trace (Perfetto, chrome://tracing) of profiled frames.
+    Profile(ProfileArgs),
+    /// Measure the adapter's FMA throughput and memory bandwidth.
+    Roofline {
+        /// Pick an adapter whose name contains this (e.g. llvmpipe); also WGDEPTH_ADAPTER.
+        #[arg(long)]
+        adapter: Option<String>,
+    },
     /// Write the deterministic synthetic weights that ship in weights/.
     SynthWeights {
         /// Which network's weights (default: both).
@@ -84,6 +94,36 @@ struct RunArgs {
     /// Run the CPU reference instead of the GPU.
     #[arg(long)]
     cpu: bool,
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// Timed runs, with profiling off and again with it on.
+    #[arg(long, default_value_t = 20)]
+    runs: usize,
+    /// Untimed runs before timing.
+    #[arg(long, default_value_t = 3)]
+    warmup: usize,
+    /// Also write the report as JSON (schema in the README).
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Skip the roofline microbenchmarks (no roof fractions in the table).
+    #[arg(long)]
+    no_roofline: bool,
+}
+
+#[derive(Args)]
+struct ProfileArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// Chrome trace event JSON to write.
+    #[arg(long)]
+    trace: PathBuf,
+    /// Frames to profile.
+    #[arg(long, default_value_t = 3)]
+    frames: usize,
 }
 
 fn parse_arch(s: &str) -> std::result::Result<Arch, String> {
@@ -184,6 +224,78 @@ fn run(args: &RunArgs) -> Result<()> {
     Ok(())
 }
 
+fn bench(args: &BenchArgs) -> Result<()> {
+    let ctx = GpuContext::new(args.model.adapter.as_deref())?;
+    let roofline = if args.no_roofline {
+        None
+    } else {
+        eprintln!("measuring the roofline...");
+        Some(roofline::measure(&ctx)?)
+    };
+    let t = Instant::now();
+    let model = models::load(&args.model.request())?;
+    let (w, h) = model.config.size;
+    eprintln!(
+        "benchmarking {} at {w}x{h} on {}",
+        model.config.arch,
+        ctx.describe()
+    );
+    let opts = bench::BenchOptions {
+        runs: args.runs,
+        warmup: args.warmup,
+    };
+    let report = bench::run(&ctx, &model, t, opts, roofline, |m| eprintln!("{m}"))?;
+    print!("{}", report.to_text());
+    if let Some(p) = &args.json {
+        let text = serde_json::to_string_pretty(&report.to_json()).expect("JSON");
+        weights::write_atomically(p, text.as_bytes())?;
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn profile(args: &ProfileArgs) -> Result<()> {
+    if args.frames == 0 {
+        return Err(Error::Usage("--frames must be at least 1".into()));
+    }
+    let ctx = GpuContext::new(args.model.adapter.as_deref())?;
+    let model = models::load(&args.model.request())?;
+    let gpu = GpuGraph::new(&ctx, &model.graph)?;
+    gpu.run(&bench::bench_input(&model.graph))?; // warm-up, not traced
+    let doc = bench::trace(&gpu, &model.graph, args.frames)?;
+    let text = serde_json::to_string(&doc).expect("JSON");
+    weights::write_atomically(&args.trace, text.as_bytes())?;
+    let (w, h) = model.config.size;
+    println!(
+        "wrote {}: {} frames of {} at {w}x{h}, {} kernel slices per frame, on {} (open in ui.perfetto.dev or chrome://tracing)",
+        args.trace.display(),
+        args.frames,
+        model.config.arch,
+        gpu.dispatches().len(),
+        ctx.describe()
+    );
+    Ok(())
+}
+
+fn roofline_cmd(adapter: Option<&str>) -> Result<()> {
+    let ctx = GpuContext::new(adapter)?;
+    let r = roofline::measure(&ctx)?;
+    println!("adapter    {}", ctx.describe());
+    println!(
+        "compute    {:.1} GFLOP/s (vec4 FMA chains, median of 5)",
+        r.gflops
+    );
+    println!(
+        "bandwidth  {:.1} GB/s (streaming copy, read + write, median of 5)",
+        r.gbps
+    );
+    println!(
+        "ridge      {:.2} FLOP/byte: kernels below it are bandwidth-bound",
+        r.gflops / r.gbps
+    );
+    Ok(())
+}
+
 fn brighter(arch: Arch) -> &'static str {
     match arch {
         Arch::PyDNet => "nearer",
@@ -253,6 +365,9 @@ fn main() -> ExitCode {
             context::info_report(adapter.as_deref()).map(|s| print!("{s}"))
         }
         Command::Run(args) => run(args),
+        Command::Bench(args) => bench(args),
+        Command::Profile(args) => profile(args),
+        Command::Roofline { adapter } => roofline_cmd(adapter.as_deref()),
         Command::SynthWeights {
             model,
             out_dir,

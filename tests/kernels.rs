@@ -4,7 +4,9 @@
 
 mod common;
 
-use common::{gpu_matches_cpu, random_tensor};
+use common::{gpu_matches_cpu, gpu_matches_cpu_with, random_tensor};
+use wgdepth::gpu::GpuOptions;
+use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
 use wgdepth::graph::{Graph, Shape};
 use wgdepth::ops::{Activation, Padding, ResizeMode};
 use wgdepth::rng::Rng;
@@ -175,13 +177,14 @@ fn pointwise_matches_reference() {
             act,
         );
         let x = random_tensor(&mut rng, h, w, cin);
-        gpu_matches_cpu(
-            &format!("pointwise case {i} {h}x{w} {cin}->{cout} {act:?}"),
-            &g,
-            &x,
-            RTOL,
-            ATOL,
-        );
+        // Both kernels, whatever this adapter would choose.
+        for variant in [PointwiseVariant::Tiled, PointwiseVariant::Direct] {
+            let what = format!("pointwise {variant:?} case {i} {h}x{w} {cin}->{cout} {act:?}");
+            let opts = GpuOptions {
+                pointwise: Some(variant),
+            };
+            gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+        }
     }
 }
 

@@ -167,3 +167,28 @@ fn macs_match_the_spec() {
     assert!((gmac(Arch::FastDepth, (224, 224)) - 0.737).abs() < 0.0005);
     assert!((gmac(Arch::FastDepth, (640, 384)) - 3.608).abs() < 0.0005);
 }
+
+#[test]
+fn fastdepth_with_the_tiled_pointwise_kernel_matches_cpu() {
+    // CPU adapters choose the direct 1x1 kernel; GPUs the tiled one. Run the whole network
+    // with the tiled one too, so both are covered wherever the tests run.
+    use wgdepth::gpu::GpuOptions;
+    use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
+    let req = LoadRequest {
+        arch: Some(Arch::FastDepth),
+        ..Default::default()
+    };
+    let model = models::load(&req).unwrap();
+    let input = load_input(&photo("nyu_indoor.png"), (224, 224)).unwrap();
+    let opts = GpuOptions {
+        pointwise: Some(PointwiseVariant::Tiled),
+    };
+    common::gpu_matches_cpu_with(
+        "fastdepth 224 tiled pointwise",
+        &model.graph,
+        &input.tensor,
+        RTOL,
+        ATOL,
+        opts,
+    );
+}

@@ -4,7 +4,9 @@
 //! buffer holding every dispatch, and one readback of the output.
 
 use super::context::GpuContext;
+use super::kernels::pointwise::PointwiseVariant;
 use super::kernels::{self, Dispatch, KernelFactory, PipelineCache, TensorRef};
+use super::profiler::{FrameTiming, Profiler, TimingMode};
 use crate::error::{Error, Result};
 use crate::graph::{Graph, Op, Shape};
 use crate::tensor::Tensor;
@@ -64,10 +66,22 @@ fn plan_buffers(graph: &Graph) -> (Vec<usize>, Vec<usize>) {
     (slot_of, sizes)
 }
 
+/// Kernel choices that are normally made from the adapter, forced (for tests and benchmarks).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GpuOptions {
+    /// Run every 1x1 conv with this kernel instead of choosing per adapter and layer.
+    pub pointwise: Option<PointwiseVariant>,
+}
+
 impl GpuGraph {
-    /// Creates every GPU resource the graph needs. Fails, before any GPU work, when a tensor
-    /// exceeds the adapter's storage binding limit.
+    /// Creates every GPU resource the graph needs, choosing kernels for the adapter. Fails,
+    /// before any GPU work, when a tensor exceeds the adapter's storage binding limit.
     pub fn new(ctx: &GpuContext, graph: &Graph) -> Result<Self> {
+        Self::with_options(ctx, graph, GpuOptions::default())
+    }
+
+    /// As [`GpuGraph::new`], with kernel choices forced by `options`.
+    pub fn with_options(ctx: &GpuContext, graph: &Graph, options: GpuOptions) -> Result<Self> {
         let device = &ctx.device;
         let max_binding = ctx.limits.max_storage_buffer_binding_size;
         for (t, s) in graph.tensors.iter().enumerate() {
@@ -122,7 +136,12 @@ impl GpuGraph {
             let d = match &node.op {
                 Op::Conv2d(p) => kernels::conv2d::build(f, &node.name, p, &ins, out)?,
                 Op::Depthwise(p) => kernels::depthwise::build(f, &node.name, p, ins[0], out)?,
-                Op::Pointwise(p) => kernels::pointwise::build(f, &node.name, p, ins[0], out)?,
+                Op::Pointwise(p) => {
+                    let variant = options
+                        .pointwise
+                        .unwrap_or(PointwiseVariant::choose(ctx.info.device_type, p.cout));
+                    kernels::pointwise::build(f, &node.name, p, ins[0], out, variant)?
+                }
                 Op::Resize(p) => {
                     kernels::resize::build(f, &node.name, p, ins[0], ins.get(1).copied(), out)?
                 }
@@ -235,6 +254,58 @@ impl GpuGraph {
         };
         self.readback.unmap();
         Ok(Tensor::new(s.h, s.w, s.c, data))
+    }
+
+    /// A profiler sized for this graph, in `mode` (default: the best the device offers).
+    pub fn profiler(&self, mode: Option<TimingMode>) -> Profiler {
+        let mode = mode.unwrap_or(TimingMode::best(self.device.features()));
+        Profiler::new(&self.device, &self.queue, self.dispatches.len(), mode)
+    }
+
+    /// One inference with per-dispatch GPU timestamps (none in CPU-only mode).
+    pub fn run_profiled(
+        &self,
+        input: &Tensor,
+        profiler: &Profiler,
+    ) -> Result<(Tensor, Option<FrameTiming>)> {
+        self.upload(input)?;
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("frame"),
+            });
+        profiler.encode(&mut encoder, &self.dispatches);
+        self.encode_readback_copy(&mut encoder);
+        self.queue.submit([encoder.finish()]);
+        let out = self.read_output()?;
+        Ok((out, profiler.read(&self.device)?))
+    }
+
+    /// Runs only `dispatches[range]` on whatever the buffers hold, and waits for the GPU to
+    /// finish: the explicit sync that kernel benchmarks time.
+    pub fn run_dispatches(&self, range: std::ops::Range<usize>) -> Result<()> {
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("dispatches"),
+            });
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: None,
+                timestamp_writes: None,
+            });
+            for d in &self.dispatches[range] {
+                d.record(&mut pass);
+            }
+        }
+        self.queue.submit([encoder.finish()]);
+        self.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
+            .map_err(|e| Error::Gpu(format!("waiting for the GPU failed: {e}")))?;
+        Ok(())
     }
 
     /// One inference: upload, one command buffer, one readback.

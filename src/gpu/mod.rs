@@ -4,7 +4,9 @@
 pub mod context;
 pub mod executor;
 pub mod kernels;
+pub mod profiler;
+pub mod roofline;
 pub mod shader;
 
 pub use context::GpuContext;
-pub use executor::GpuGraph;
+pub use executor::{GpuGraph, GpuOptions};

@@ -14,18 +14,24 @@ pub enum Shader {
     Resize,
     /// `shaders/sigmoid.wgsl`.
     Sigmoid,
+    /// `shaders/roofline_fma.wgsl` (microbenchmark).
+    RooflineFma,
+    /// `shaders/roofline_copy.wgsl` (microbenchmark).
+    RooflineCopy,
 }
 
 const EPILOGUE: &str = include_str!("../../shaders/epilogue.wgsl");
 
 impl Shader {
     /// Every shader, for validation and pipeline warm-up.
-    pub const ALL: [Shader; 5] = [
+    pub const ALL: [Shader; 7] = [
         Shader::Conv2d,
         Shader::Depthwise,
         Shader::Pointwise,
         Shader::Resize,
         Shader::Sigmoid,
+        Shader::RooflineFma,
+        Shader::RooflineCopy,
     ];
 
     /// The file name under `shaders/`.
@@ -36,6 +42,8 @@ impl Shader {
             Shader::Pointwise => "pointwise_conv.wgsl",
             Shader::Resize => "resize.wgsl",
             Shader::Sigmoid => "sigmoid.wgsl",
+            Shader::RooflineFma => "roofline_fma.wgsl",
+            Shader::RooflineCopy => "roofline_copy.wgsl",
         }
     }
 
@@ -47,6 +55,8 @@ impl Shader {
             Shader::Pointwise => (include_str!("../../shaders/pointwise_conv.wgsl"), true),
             Shader::Resize => (include_str!("../../shaders/resize.wgsl"), false),
             Shader::Sigmoid => (include_str!("../../shaders/sigmoid.wgsl"), false),
+            Shader::RooflineFma => (include_str!("../../shaders/roofline_fma.wgsl"), false),
+            Shader::RooflineCopy => (include_str!("../../shaders/roofline_copy.wgsl"), false),
         };
         if epilogue {
             format!("{EPILOGUE}\n{body}")

@@ -5,7 +5,7 @@
 use std::sync::OnceLock;
 
 use wgdepth::Tensor;
-use wgdepth::gpu::GpuContext;
+use wgdepth::gpu::{GpuContext, GpuOptions};
 use wgdepth::graph::Graph;
 use wgdepth::rng::Rng;
 
@@ -70,9 +70,21 @@ pub fn assert_close(what: &str, got: &Tensor, want: &Tensor, rtol: f32, atol: f3
 
 /// Runs `graph` on the GPU (when there is one) and on the CPU, and compares every element.
 pub fn gpu_matches_cpu(what: &str, graph: &Graph, input: &Tensor, rtol: f32, atol: f32) {
+    gpu_matches_cpu_with(what, graph, input, rtol, atol, GpuOptions::default());
+}
+
+/// As [`gpu_matches_cpu`] with forced kernel choices.
+pub fn gpu_matches_cpu_with(
+    what: &str,
+    graph: &Graph,
+    input: &Tensor,
+    rtol: f32,
+    atol: f32,
+    options: GpuOptions,
+) {
     let Some(ctx) = gpu() else { return };
     let want = graph.run_cpu(input).unwrap();
-    let gg = wgdepth::gpu::GpuGraph::new(ctx, graph).unwrap();
+    let gg = wgdepth::gpu::GpuGraph::with_options(ctx, graph, options).unwrap();
     let got = gg.run(input).unwrap();
     assert_close(what, &got, &want, rtol, atol);
 }

@@ -23,6 +23,8 @@ struct Params {
 }
 
 const WORKGROUP: usize = 64;
+/// Most vec4 accumulators per invocation (the shader's array size).
+const MAX_COB: usize = 4;
 const BINDINGS: [Binding; 6] = [
     Binding::Uniform,
     Binding::Read,
@@ -40,9 +42,12 @@ pub fn build(
     inputs: &[TensorRef],
     out: TensorRef,
 ) -> Result<Dispatch> {
-    let groups4 = p.cout.div_ceil(4);
+    // Up to 16 output channels per invocation; fewer for narrow layers so little is wasted.
+    let cob = p.cout.div_ceil(4).min(MAX_COB);
+    let blocks = p.cout.div_ceil(4 * cob);
+    let groups4 = blocks * cob;
     let cout4 = groups4 * 4;
-    // Pad cout to a multiple of 4 with zero weights so the shader loads whole vec4s.
+    // Pad cout with zero weights so the shader loads whole vec4 blocks.
     let mut w = vec![0.0f32; p.kh * p.kw * p.cin * cout4];
     for (row, src) in w
         .chunks_exact_mut(cout4)
@@ -74,6 +79,7 @@ pub fn build(
         ("KH", p.kh as f64),
         ("KW", p.kw as f64),
         ("STRIDE", p.stride as f64),
+        ("COB", cob as f64),
         ("ACT", p.act.code() as f64),
         ("ACT_PARAM", p.act.param() as f64),
     ];
@@ -91,7 +97,7 @@ pub fn build(
         op: "conv2d",
         pipeline,
         bind_group,
-        // z folds pixels past the per-dimension limit; y walks groups of 4 output channels.
-        workgroups: [x, groups4 as u32, z],
+        // z folds pixels past the per-dimension limit; y walks blocks of 4 * COB channels.
+        workgroups: [x, blocks as u32, z],
     })
 }

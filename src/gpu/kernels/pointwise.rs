@@ -3,7 +3,7 @@
 use super::{Binding, Dispatch, KernelFactory, TensorRef};
 use crate::error::{Error, Result};
 use crate::gpu::shader::Shader;
-use crate::ops::Pointwise;
+use crate::ops::{Conv2d, Pointwise};
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -24,6 +24,29 @@ const BINDINGS: [Binding; 5] = [
     Binding::ReadWrite,
 ];
 
+/// Which kernel runs a 1x1 conv.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PointwiseVariant {
+    /// `shaders/pointwise_conv.wgsl`: shared-memory tiled matrix product (GPUs).
+    Tiled,
+    /// `shaders/conv2d.wgsl` specialised to 1x1: one pixel per invocation, 16 output
+    /// channels in registers, no shared memory or barriers. About 3x faster than `Tiled` on
+    /// CPU adapters (lavapipe), where barriers are expensive, and better for narrow outputs
+    /// on any adapter, where a 64-wide tile would mostly idle.
+    Direct,
+}
+
+impl PointwiseVariant {
+    /// The variant for a layer of `cout` outputs on an adapter of `device_type`.
+    pub fn choose(device_type: wgpu::DeviceType, cout: usize) -> Self {
+        if device_type == wgpu::DeviceType::Cpu || cout < 32 {
+            PointwiseVariant::Direct
+        } else {
+            PointwiseVariant::Tiled
+        }
+    }
+}
+
 /// Builds the dispatch of a 1x1 conv as a `[pixels, cin] x [cin, cout]` matrix product.
 pub fn build(
     f: &mut KernelFactory,
@@ -31,7 +54,26 @@ pub fn build(
     p: &Pointwise,
     input: TensorRef,
     out: TensorRef,
+    variant: PointwiseVariant,
 ) -> Result<Dispatch> {
+    if variant == PointwiseVariant::Direct {
+        let conv = Conv2d {
+            kh: 1,
+            kw: 1,
+            stride: 1,
+            pad_top: 0,
+            pad_left: 0,
+            cin: p.cin,
+            cout: p.cout,
+            // [cin][cout] is HWIO with a 1x1 window.
+            weights: p.weights.clone(),
+            bias: p.bias.clone(),
+            act: p.act,
+        };
+        let mut d = super::conv2d::build(f, name, &conv, &[input], out)?;
+        d.op = "pointwise";
+        return Ok(d);
+    }
     let m = input.shape.h * input.shape.w;
     let params = Params {
         m: m as u32,

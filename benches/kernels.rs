@@ -1,0 +1,46 @@
+//! Every kernel at the shapes the two networks run it at (their default sizes): each
+//! dispatch of each network timed alone, with an explicit wait for the GPU per iteration.
+//! `cargo bench --bench kernels -- conv2d` filters by name; the adapter is the default one or
+//! `WGDEPTH_ADAPTER`.
+
+use std::time::Duration;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use wgdepth::bench::{bench_input, kernel_infos};
+use wgdepth::gpu::{GpuContext, GpuGraph};
+use wgdepth::models::{self, Arch, LoadRequest};
+
+fn kernels(c: &mut Criterion) {
+    let ctx = match GpuContext::new(None) {
+        Ok(ctx) => ctx,
+        Err(e) => {
+            eprintln!("no GPU, nothing to benchmark: {e}");
+            return;
+        }
+    };
+    eprintln!("adapter: {}", ctx.describe());
+    for arch in Arch::ALL {
+        let model = models::load(&LoadRequest {
+            arch: Some(arch),
+            ..Default::default()
+        })
+        .unwrap();
+        let gpu = GpuGraph::new(&ctx, &model.graph).unwrap();
+        gpu.run(&bench_input(&model.graph)).unwrap(); // real activations in every buffer
+        let mut group = c.benchmark_group(format!("{arch}/kernels"));
+        for (i, k) in kernel_infos(&model.graph).iter().enumerate() {
+            let [h, w, ch] = k.shape;
+            group.bench_function(format!("{} {} {h}x{w}x{ch}", k.name, k.op), |b| {
+                b.iter(|| gpu.run_dispatches(i..i + 1).unwrap())
+            });
+        }
+        group.finish();
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));
+    targets = kernels
+}
+criterion_main!(benches);

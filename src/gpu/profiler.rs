@@ -1,0 +1,218 @@
+//! Per-dispatch GPU timing with the adapter's timestamp queries: our own small query pool
+//! rather than `wgpu-profiler`, because the engine already knows its flat list of dispatches
+//! and needs exactly one start/end pair per dispatch mapped back to a layer, nothing more.
+//! Profiling is opt-in: [`super::GpuGraph::run`] never touches any of this.
+
+use crate::error::{Error, Result};
+
+/// How dispatches are timed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TimingMode {
+    /// One compute pass, a timestamp written between dispatches (TIMESTAMP_QUERY_INSIDE_PASSES).
+    InsidePass,
+    /// One compute pass per dispatch, timestamps at pass start and end (TIMESTAMP_QUERY).
+    PassPerKernel,
+    /// No timestamp support: only whole-submission CPU timing is available.
+    CpuOnly,
+}
+
+impl TimingMode {
+    /// The best mode `features` allow.
+    pub fn best(features: wgpu::Features) -> Self {
+        if features.contains(
+            wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES,
+        ) {
+            TimingMode::InsidePass
+        } else if features.contains(wgpu::Features::TIMESTAMP_QUERY) {
+            TimingMode::PassPerKernel
+        } else {
+            TimingMode::CpuOnly
+        }
+    }
+
+    /// A short description for reports.
+    pub fn describe(self) -> &'static str {
+        match self {
+            TimingMode::InsidePass => "GPU timestamps between dispatches in one pass",
+            TimingMode::PassPerKernel => "GPU timestamps around one pass per dispatch",
+            TimingMode::CpuOnly => {
+                "no GPU timestamps on this adapter: whole-submission CPU timing only"
+            }
+        }
+    }
+}
+
+/// GPU times of one frame.
+#[derive(Clone, Debug, Default)]
+pub struct FrameTiming {
+    /// Nanoseconds of each dispatch, in execution order.
+    pub kernels_ns: Vec<f64>,
+    /// Nanoseconds from the first dispatch's start to the last one's end.
+    pub frame_ns: f64,
+}
+
+/// The query pool for one graph's dispatches.
+pub struct Profiler {
+    mode: TimingMode,
+    dispatches: usize,
+    query_set: Option<wgpu::QuerySet>,
+    resolve: Option<wgpu::Buffer>,
+    readback: Option<wgpu::Buffer>,
+    period_ns: f64,
+}
+
+impl Profiler {
+    /// A pool for `dispatches` launches in `mode` (which the device must support).
+    pub fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        dispatches: usize,
+        mode: TimingMode,
+    ) -> Self {
+        let count = match mode {
+            TimingMode::InsidePass => dispatches + 1,
+            TimingMode::PassPerKernel => 2 * dispatches,
+            TimingMode::CpuOnly => 0,
+        } as u32;
+        if count == 0 {
+            return Profiler {
+                mode,
+                dispatches,
+                query_set: None,
+                resolve: None,
+                readback: None,
+                period_ns: 1.0,
+            };
+        }
+        let query_set = device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("kernel timestamps"),
+            ty: wgpu::QueryType::Timestamp,
+            count,
+        });
+        let bytes = count as u64 * 8;
+        let resolve = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamp resolve"),
+            size: bytes,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamp readback"),
+            size: bytes,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Profiler {
+            mode,
+            dispatches,
+            query_set: Some(query_set),
+            resolve: Some(resolve),
+            readback: Some(readback),
+            period_ns: queue.get_timestamp_period() as f64,
+        }
+    }
+
+    /// The timing mode.
+    pub fn mode(&self) -> TimingMode {
+        self.mode
+    }
+
+    /// Records `dispatches` (the graph's, in order) with timestamps, then resolves them.
+    pub fn encode(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        dispatches: &[super::kernels::Dispatch],
+    ) {
+        assert_eq!(
+            dispatches.len(),
+            self.dispatches,
+            "profiler sized for another graph"
+        );
+        let qs = self.query_set.as_ref();
+        match (self.mode, qs) {
+            (TimingMode::InsidePass, Some(qs)) => {
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("inference (profiled)"),
+                    timestamp_writes: None,
+                });
+                for (i, d) in dispatches.iter().enumerate() {
+                    pass.write_timestamp(qs, i as u32);
+                    d.record(&mut pass);
+                }
+                pass.write_timestamp(qs, dispatches.len() as u32);
+            }
+            (TimingMode::PassPerKernel, Some(qs)) => {
+                for (i, d) in dispatches.iter().enumerate() {
+                    let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                        label: Some(&d.name),
+                        timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
+                            query_set: qs,
+                            beginning_of_pass_write_index: Some(2 * i as u32),
+                            end_of_pass_write_index: Some(2 * i as u32 + 1),
+                        }),
+                    });
+                    d.record(&mut pass);
+                }
+            }
+            _ => {
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("inference"),
+                    timestamp_writes: None,
+                });
+                for d in dispatches {
+                    d.record(&mut pass);
+                }
+            }
+        }
+        if let (Some(qs), Some(resolve), Some(readback)) = (qs, &self.resolve, &self.readback) {
+            let n = match self.mode {
+                TimingMode::InsidePass => self.dispatches as u32 + 1,
+                _ => 2 * self.dispatches as u32,
+            };
+            encoder.resolve_query_set(qs, 0..n, resolve, 0);
+            encoder.copy_buffer_to_buffer(resolve, 0, readback, 0, n as u64 * 8);
+        }
+    }
+
+    /// Maps the timestamps of the last submitted frame (after the device was polled to
+    /// completion) and converts them to nanoseconds. `None` in CPU-only mode.
+    pub fn read(&self, device: &wgpu::Device) -> Result<Option<FrameTiming>> {
+        let Some(readback) = &self.readback else {
+            return Ok(None);
+        };
+        let slice = readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
+            .map_err(|e| Error::Gpu(format!("waiting for timestamps failed: {e}")))?;
+        rx.recv()
+            .map_err(|_| Error::Gpu("timestamps were never mapped".into()))?
+            .map_err(|e| Error::Gpu(format!("mapping timestamps failed: {e}")))?;
+        let ticks: Vec<u64> = {
+            let view = slice
+                .get_mapped_range()
+                .map_err(|e| Error::Gpu(format!("reading timestamps failed: {e}")))?;
+            bytemuck::cast_slice(&view).to_vec()
+        };
+        readback.unmap();
+        let ns = |a: u64, b: u64| b.saturating_sub(a) as f64 * self.period_ns;
+        let n = self.dispatches;
+        let timing = match self.mode {
+            TimingMode::InsidePass => FrameTiming {
+                kernels_ns: (0..n).map(|i| ns(ticks[i], ticks[i + 1])).collect(),
+                frame_ns: ns(ticks[0], ticks[n]),
+            },
+            _ => FrameTiming {
+                kernels_ns: (0..n).map(|i| ns(ticks[2 * i], ticks[2 * i + 1])).collect(),
+                frame_ns: ns(ticks[0], ticks[2 * n - 1]),
+            },
+        };
+        Ok(Some(timing))
+    }
+}

@@ -1,0 +1,126 @@
+//! The adapter's own ceilings, measured with two WGSL microbenchmarks: FMA throughput
+//! (`shaders/roofline_fma.wgsl`) and streaming bandwidth (`shaders/roofline_copy.wgsl`).
+//! Kernel reports compare each kernel against the roof that bounds it.
+
+use super::context::GpuContext;
+use super::kernels::{Binding, Dispatch, KernelFactory, PipelineCache};
+use super::profiler::{Profiler, TimingMode};
+use super::shader::Shader;
+use crate::error::{Error, Result};
+
+/// Attainable compute and bandwidth of an adapter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Roofline {
+    /// FMA throughput, GFLOP/s (an FMA counts as 2 FLOPs).
+    pub gflops: f64,
+    /// Streaming copy bandwidth, GB/s (read + written bytes).
+    pub gbps: f64,
+}
+
+impl Roofline {
+    /// The ceiling for a kernel of `flops` over `bytes`: min(compute, intensity * bandwidth),
+    /// and whether it is compute-bound.
+    pub fn attainable(&self, flops: f64, bytes: f64) -> (f64, bool) {
+        if bytes <= 0.0 {
+            return (self.gflops, true);
+        }
+        let mem = flops / bytes * self.gbps;
+        if mem >= self.gflops {
+            (self.gflops, true)
+        } else {
+            (mem, false)
+        }
+    }
+}
+
+const FMA_ITERS: u32 = 256;
+const FMA_WORKGROUPS: usize = 4096;
+const COPY_BYTES: usize = 64 << 20;
+const REPEATS: usize = 5;
+
+/// Times one dispatch `REPEATS` times and returns the median seconds.
+fn time(ctx: &GpuContext, d: &Dispatch) -> Result<f64> {
+    let mode = TimingMode::best(ctx.features);
+    let profiler = Profiler::new(&ctx.device, &ctx.queue, 1, mode);
+    let mut secs = Vec::new();
+    for _ in 0..REPEATS + 1 {
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        profiler.encode(&mut enc, std::slice::from_ref(d));
+        let t = std::time::Instant::now();
+        ctx.queue.submit([enc.finish()]);
+        let timing = profiler.read(&ctx.device)?;
+        ctx.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
+            .map_err(|e| Error::Gpu(format!("roofline: {e}")))?;
+        let wall = t.elapsed().as_secs_f64();
+        secs.push(timing.map_or(wall, |t| t.frame_ns * 1e-9));
+    }
+    secs.remove(0); // first run includes driver warm-up
+    secs.sort_by(f64::total_cmp);
+    Ok(secs[secs.len() / 2])
+}
+
+/// Measures both roofs (about a second on lavapipe, milliseconds on a real GPU).
+pub fn measure(ctx: &GpuContext) -> Result<Roofline> {
+    let device = &ctx.device;
+    let mut cache = PipelineCache::new(device);
+    let dummy = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: 16,
+        usage: wgpu::BufferUsages::STORAGE,
+        mapped_at_creation: false,
+    });
+    let f = KernelFactory {
+        device,
+        cache: &mut cache,
+        dummy: &dummy,
+        max_workgroups: ctx.limits.max_compute_workgroups_per_dimension,
+    };
+    let storage = |size: usize| {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("roofline"),
+            size: size as u64,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        })
+    };
+
+    let invocations = FMA_WORKGROUPS * 64;
+    let out = storage(invocations * 16);
+    let (pipeline, layout) = f.cache.get(
+        Shader::RooflineFma,
+        &[("ITERS", FMA_ITERS as f64)],
+        &[Binding::ReadWrite],
+    );
+    let fma = Dispatch {
+        name: "roofline/fma".into(),
+        op: "fma",
+        bind_group: f.bind_group(&layout, &[&out]),
+        pipeline,
+        workgroups: f.fold("roofline/fma", FMA_WORKGROUPS)?,
+    };
+    let flops = invocations as f64 * FMA_ITERS as f64 * 8.0 * 4.0 * 2.0;
+    let gflops = flops / time(ctx, &fma)? / 1e9;
+
+    let bytes = COPY_BYTES.min(ctx.limits.max_storage_buffer_binding_size as usize) & !15;
+    let (src, dst) = (storage(bytes), storage(bytes));
+    let count = (bytes / 16) as u32;
+    let uniform = f.uniform("roofline/copy", &[count, 0u32, 0, 0]);
+    let (pipeline, layout) = f.cache.get(
+        Shader::RooflineCopy,
+        &[],
+        &[Binding::Uniform, Binding::Read, Binding::ReadWrite],
+    );
+    let copy = Dispatch {
+        name: "roofline/copy".into(),
+        op: "copy",
+        bind_group: f.bind_group(&layout, &[&uniform, &src, &dst]),
+        pipeline,
+        workgroups: f.fold("roofline/copy", (count as usize).div_ceil(64))?,
+    };
+    let gbps = 2.0 * bytes as f64 / time(ctx, &copy)? / 1e9;
+    Ok(Roofline { gflops, gbps })
+}
