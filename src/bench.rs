@@ -80,6 +80,8 @@ pub struct BenchOptions {
     pub runs: usize,
     /// Untimed runs first.
     pub warmup: usize,
+    /// Force a timing mode (default: the best the adapter offers).
+    pub timing: Option<TimingMode>,
 }
 
 /// One kernel's row of the report.
@@ -158,22 +160,19 @@ pub fn run(
     for _ in 0..opts.warmup {
         gpu.run(&input)?;
     }
-    progress(&format!("timing {} runs with profiling off", opts.runs));
+    let profiler = gpu.profiler(opts.timing);
+    progress(&format!(
+        "timing {} runs each with profiling off and on, interleaved so drift hits both alike ({})",
+        opts.runs,
+        profiler.mode().describe()
+    ));
     let mut e2e_ms = Vec::with_capacity(opts.runs);
+    let mut e2e_profiled_ms = Vec::with_capacity(opts.runs);
+    let mut frames: Vec<FrameTiming> = Vec::new();
     for _ in 0..opts.runs {
         let t = Instant::now();
         gpu.run(&input)?;
         e2e_ms.push(ms(t));
-    }
-    let profiler = gpu.profiler(None);
-    progress(&format!(
-        "timing {} runs with profiling on ({})",
-        opts.runs,
-        profiler.mode().describe()
-    ));
-    let mut e2e_profiled_ms = Vec::with_capacity(opts.runs);
-    let mut frames: Vec<FrameTiming> = Vec::new();
-    for _ in 0..opts.runs {
         let t = Instant::now();
         let (_, timing) = gpu.run_profiled(&input, &profiler)?;
         e2e_profiled_ms.push(ms(t));

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
+use wgdepth::gpu::profiler::TimingMode;
 use wgdepth::gpu::{GpuContext, GpuGraph, context, roofline};
 use wgdepth::models::{self, Arch, Head, LoadRequest, Upsample};
 use wgdepth::weights::{self, StoreDtype};
@@ -112,6 +113,10 @@ struct BenchArgs {
     /// Skip the roofline microbenchmarks (no roof fractions in the table).
     #[arg(long)]
     no_roofline: bool,
+    /// Kernel timing: auto (best the adapter offers), inside-pass, pass-per-kernel, or cpu
+    /// (no timestamps: whole-submission CPU timing only).
+    #[arg(long, default_value = "auto")]
+    timing: String,
 }
 
 #[derive(Args)]
@@ -225,6 +230,7 @@ fn run(args: &RunArgs) -> Result<()> {
 }
 
 fn bench(args: &BenchArgs) -> Result<()> {
+    let timing = TimingMode::parse(&args.timing)?;
     let ctx = GpuContext::new(args.model.adapter.as_deref())?;
     let roofline = if args.no_roofline {
         None
@@ -240,9 +246,24 @@ fn bench(args: &BenchArgs) -> Result<()> {
         model.config.arch,
         ctx.describe()
     );
+    if let Some(mode) = timing {
+        let supported = match mode {
+            TimingMode::InsidePass => TimingMode::best(ctx.features) == TimingMode::InsidePass,
+            TimingMode::PassPerKernel => ctx.has_timestamps(),
+            TimingMode::CpuOnly => true,
+        };
+        if !supported {
+            return Err(Error::Usage(format!(
+                "--timing {} is not supported by {}",
+                args.timing,
+                ctx.describe()
+            )));
+        }
+    }
     let opts = bench::BenchOptions {
         runs: args.runs,
         warmup: args.warmup,
+        timing,
     };
     let report = bench::run(&ctx, &model, t, opts, roofline, |m| eprintln!("{m}"))?;
     print!("{}", report.to_text());

@@ -318,3 +318,37 @@ fn bad_checkpoints_fail_with_one_line() {
         &out,
     );
 }
+
+#[test]
+fn no_adapter_and_unknown_adapter_are_clear_errors() {
+    // No Vulkan driver at all: the error says how to get lavapipe.
+    let out = Command::new(env!("CARGO_BIN_EXE_wgdepth"))
+        .args(["info"])
+        .env("VK_ICD_FILENAMES", "/nonexistent.json")
+        .env("VK_DRIVER_FILES", "/nonexistent.json")
+        .env("WGPU_BACKEND", "vulkan")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_ne!(out.status.code(), Some(0));
+    assert!(
+        stderr.contains("no GPU adapter found") && stderr.contains("mesa-vulkan-drivers"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+
+    let out = tmp("never3.png");
+    assert_fails(
+        &[
+            "run",
+            "--input",
+            "data/images/nyu_indoor.png",
+            "--output",
+            out.to_str().unwrap(),
+            "--adapter",
+            "no-such-gpu-9000",
+        ],
+        "no adapter matches 'no-such-gpu-9000'",
+        &out,
+    );
+}

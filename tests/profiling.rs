@@ -219,3 +219,34 @@ fn trace_has_one_gpu_slice_per_kernel_per_frame() {
             .all(|s| cpu.contains(s))
     );
 }
+
+#[test]
+fn bench_without_timestamps_says_so_and_falls_back_to_cpu_timing() {
+    let Some(_) = common::gpu() else { return };
+    let json_path = tmp("cpu_only.json");
+    let (code, stdout, stderr) = wgdepth(&[
+        "bench",
+        "--model",
+        "fastdepth",
+        "--size",
+        "64x64",
+        "--runs",
+        "2",
+        "--warmup",
+        "0",
+        "--timing",
+        "cpu",
+        "--no-roofline",
+        "--json",
+        json_path.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("no GPU timestamps") && stdout.contains("GPU time     unavailable"),
+        "{stdout}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    assert!(v["gpu_ms"]["median"].is_null());
+    assert!(v["e2e_ms"]["median"].as_f64().unwrap() > 0.0);
+}

@@ -30,6 +30,19 @@ impl TimingMode {
         }
     }
 
+    /// Parses `auto` (None), `inside-pass`, `pass-per-kernel` or `cpu`.
+    pub fn parse(s: &str) -> Result<Option<Self>> {
+        match s {
+            "auto" => Ok(None),
+            "inside-pass" => Ok(Some(TimingMode::InsidePass)),
+            "pass-per-kernel" => Ok(Some(TimingMode::PassPerKernel)),
+            "cpu" => Ok(Some(TimingMode::CpuOnly)),
+            _ => Err(Error::Usage(format!(
+                "unknown timing mode '{s}': expected auto, inside-pass, pass-per-kernel or cpu"
+            ))),
+        }
+    }
+
     /// A short description for reports.
     pub fn describe(self) -> &'static str {
         match self {
