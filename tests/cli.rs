@@ -4,41 +4,14 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use common::{tmp, wgdepth};
+
+use std::path::Path;
 use std::process::Command;
 
 use wgdepth::models::fastdepth::Channels;
 use wgdepth::weights::{self, StoreDtype};
 use wgdepth::{npy, synth};
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("wgdepth-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
-}
-
-/// Runs wgdepth; returns (exit code, stdout, stderr without lavapipe's XDG warning).
-fn wgdepth(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_wgdepth"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr)
-        .lines()
-        .filter(|l| !l.contains("XDG_RUNTIME_DIR"))
-        .collect::<Vec<_>>()
-        .join("\n");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr,
-    )
-}
 
 /// `--cpu` when this machine has no GPU outside CI (where [`common::gpu`] fails instead).
 fn device_args() -> Vec<&'static str> {

@@ -4,8 +4,9 @@
 
 mod common;
 
+use common::{tmp, wgdepth};
+
 use std::path::Path;
-use std::process::Command;
 use std::time::Instant;
 
 use wgdepth::bench;
@@ -76,25 +77,6 @@ fn kernel_times_are_positive_and_add_up_to_the_frame() {
             );
         }
     }
-}
-
-fn wgdepth(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_wgdepth"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
-
-fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("wgdepth-prof-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
 }
 
 #[test]

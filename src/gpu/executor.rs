@@ -231,28 +231,8 @@ impl GpuGraph {
 
     /// Waits for the submitted work and reads the output back.
     pub fn read_output(&self) -> Result<Tensor> {
-        let slice = self.readback.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.device
-            .poll(wgpu::PollType::Wait {
-                submission_index: None,
-                timeout: None,
-            })
-            .map_err(|e| Error::Gpu(format!("waiting for the GPU failed: {e}")))?;
-        rx.recv()
-            .map_err(|_| Error::Gpu("readback was never mapped".into()))?
-            .map_err(|e| Error::Gpu(format!("mapping the output failed: {e}")))?;
         let s = self.output_shape;
-        let data: Vec<f32> = {
-            let view = slice
-                .get_mapped_range()
-                .map_err(|e| Error::Gpu(format!("reading the output failed: {e}")))?;
-            bytemuck::cast_slice(&view[..s.len() * 4]).to_vec()
-        };
-        self.readback.unmap();
+        let data = super::read_buffer(&self.device, &self.readback, s.len(), "the output")?;
         Ok(Tensor::new(s.h, s.w, s.c, data))
     }
 
@@ -299,13 +279,7 @@ impl GpuGraph {
             }
         }
         self.queue.submit([encoder.finish()]);
-        self.device
-            .poll(wgpu::PollType::Wait {
-                submission_index: None,
-                timeout: None,
-            })
-            .map_err(|e| Error::Gpu(format!("waiting for the GPU failed: {e}")))?;
-        Ok(())
+        super::wait_idle(&self.device)
     }
 
     /// One inference: upload, one command buffer, one readback.

@@ -10,3 +10,43 @@ pub mod shader;
 
 pub use context::GpuContext;
 pub use executor::{GpuGraph, GpuOptions};
+
+use crate::error::{Error, Result};
+
+/// Blocks until every submitted command buffer has finished.
+pub fn wait_idle(device: &wgpu::Device) -> Result<()> {
+    device
+        .poll(wgpu::PollType::Wait {
+            submission_index: None,
+            timeout: None,
+        })
+        .map(|_| ())
+        .map_err(|e| Error::Gpu(format!("waiting for the GPU failed: {e}")))
+}
+
+/// Maps a `MAP_READ` buffer after the submitted work that fills it, and copies out its first
+/// `len` elements. `what` names the buffer in errors.
+pub fn read_buffer<T: bytemuck::Pod>(
+    device: &wgpu::Device,
+    buffer: &wgpu::Buffer,
+    len: usize,
+    what: &str,
+) -> Result<Vec<T>> {
+    let slice = buffer.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    wait_idle(device)?;
+    rx.recv()
+        .map_err(|_| Error::Gpu(format!("{what} was never mapped")))?
+        .map_err(|e| Error::Gpu(format!("mapping {what} failed: {e}")))?;
+    let data = {
+        let view = slice
+            .get_mapped_range()
+            .map_err(|e| Error::Gpu(format!("reading {what} failed: {e}")))?;
+        bytemuck::cast_slice(&view[..len * std::mem::size_of::<T>()]).to_vec()
+    };
+    buffer.unmap();
+    Ok(data)
+}

@@ -68,6 +68,8 @@ pub struct FrameTiming {
 pub struct Profiler {
     mode: TimingMode,
     dispatches: usize,
+    /// Timestamps written per frame.
+    count: usize,
     query_set: Option<wgpu::QuerySet>,
     resolve: Option<wgpu::Buffer>,
     readback: Option<wgpu::Buffer>,
@@ -91,6 +93,7 @@ impl Profiler {
             return Profiler {
                 mode,
                 dispatches,
+                count: 0,
                 query_set: None,
                 resolve: None,
                 readback: None,
@@ -118,6 +121,7 @@ impl Profiler {
         Profiler {
             mode,
             dispatches,
+            count: count as usize,
             query_set: Some(query_set),
             resolve: Some(resolve),
             readback: Some(readback),
@@ -178,12 +182,8 @@ impl Profiler {
             }
         }
         if let (Some(qs), Some(resolve), Some(readback)) = (qs, &self.resolve, &self.readback) {
-            let n = match self.mode {
-                TimingMode::InsidePass => self.dispatches as u32 + 1,
-                _ => 2 * self.dispatches as u32,
-            };
-            encoder.resolve_query_set(qs, 0..n, resolve, 0);
-            encoder.copy_buffer_to_buffer(resolve, 0, readback, 0, n as u64 * 8);
+            encoder.resolve_query_set(qs, 0..self.count as u32, resolve, 0);
+            encoder.copy_buffer_to_buffer(resolve, 0, readback, 0, self.count as u64 * 8);
         }
     }
 
@@ -193,29 +193,9 @@ impl Profiler {
         let Some(readback) = &self.readback else {
             return Ok(None);
         };
-        let slice = readback.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        device
-            .poll(wgpu::PollType::Wait {
-                submission_index: None,
-                timeout: None,
-            })
-            .map_err(|e| Error::Gpu(format!("waiting for timestamps failed: {e}")))?;
-        rx.recv()
-            .map_err(|_| Error::Gpu("timestamps were never mapped".into()))?
-            .map_err(|e| Error::Gpu(format!("mapping timestamps failed: {e}")))?;
-        let ticks: Vec<u64> = {
-            let view = slice
-                .get_mapped_range()
-                .map_err(|e| Error::Gpu(format!("reading timestamps failed: {e}")))?;
-            bytemuck::cast_slice(&view).to_vec()
-        };
-        readback.unmap();
-        let ns = |a: u64, b: u64| b.saturating_sub(a) as f64 * self.period_ns;
         let n = self.dispatches;
+        let ticks: Vec<u64> = super::read_buffer(device, readback, self.count, "the timestamps")?;
+        let ns = |a: u64, b: u64| b.saturating_sub(a) as f64 * self.period_ns;
         let timing = match self.mode {
             TimingMode::InsidePass => FrameTiming {
                 kernels_ns: (0..n).map(|i| ns(ticks[i], ticks[i + 1])).collect(),

@@ -6,7 +6,7 @@ use super::context::GpuContext;
 use super::kernels::{Binding, Dispatch, KernelFactory, PipelineCache};
 use super::profiler::{Profiler, TimingMode};
 use super::shader::Shader;
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// Attainable compute and bandwidth of an adapter.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -49,12 +49,7 @@ fn time(ctx: &GpuContext, d: &Dispatch) -> Result<f64> {
         let t = std::time::Instant::now();
         ctx.queue.submit([enc.finish()]);
         let timing = profiler.read(&ctx.device)?;
-        ctx.device
-            .poll(wgpu::PollType::Wait {
-                submission_index: None,
-                timeout: None,
-            })
-            .map_err(|e| Error::Gpu(format!("roofline: {e}")))?;
+        super::wait_idle(&ctx.device)?;
         let wall = t.elapsed().as_secs_f64();
         secs.push(timing.map_or(wall, |t| t.frame_ns * 1e-9));
     }

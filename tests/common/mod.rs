@@ -16,6 +16,14 @@ pub fn gpu() -> Option<&'static GpuContext> {
     CTX.get_or_init(|| match GpuContext::new(None) {
         Ok(ctx) => {
             eprintln!("GPU tests run on: {}", ctx.describe());
+            // CI names the adapter it installed, so a run on anything else fails loudly.
+            if let Ok(want) = std::env::var("WGDEPTH_EXPECT_ADAPTER") {
+                assert!(
+                    ctx.info.name.to_lowercase().contains(&want.to_lowercase()),
+                    "WGDEPTH_EXPECT_ADAPTER={want} but the tests got {}",
+                    ctx.describe()
+                );
+            }
             Some(ctx)
         }
         Err(e) => {
@@ -87,4 +95,31 @@ pub fn gpu_matches_cpu_with(
     let gg = wgdepth::gpu::GpuGraph::with_options(ctx, graph, options).unwrap();
     let got = gg.run(input).unwrap();
     assert_close(what, &got, &want, rtol, atol);
+}
+
+/// A fresh path under this test process's temp directory.
+pub fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("wgdepth-test-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+/// Runs the wgdepth binary in the crate root; returns (exit code, stdout, stderr without
+/// lavapipe's harmless XDG_RUNTIME_DIR warning).
+pub fn wgdepth(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_wgdepth"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr)
+        .lines()
+        .filter(|l| !l.contains("XDG_RUNTIME_DIR"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr,
+    )
 }
