@@ -1,6 +1,8 @@
 //! wgdepth: monocular depth networks (PyDNet mobile v2, FastDepth) on any GPU through wgpu,
 //! with hand-written WGSL kernels and a CPU reference for every op.
 
+#![warn(missing_docs)]
+
 pub mod bench;
 pub mod colormap;
 pub mod error;

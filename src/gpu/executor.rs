@@ -86,8 +86,15 @@ impl GpuGraph {
         let max_binding = ctx.limits.max_storage_buffer_binding_size;
         for (t, s) in graph.tensors.iter().enumerate() {
             if (s.len() * 4) as u64 > max_binding {
+                let what = graph
+                    .nodes
+                    .iter()
+                    .find(|n| n.output == t)
+                    .map_or("the input".to_string(), |n| {
+                        format!("the output of {}", n.name)
+                    });
                 return Err(Error::Gpu(format!(
-                    "tensor {t} ({}x{}x{}, {} MiB) exceeds the adapter's {} MiB storage binding limit; use a smaller --size",
+                    "{what} ({}x{}x{}, {} MiB) exceeds the adapter's {} MiB storage binding limit; use a smaller --size",
                     s.h,
                     s.w,
                     s.c,
