@@ -6,19 +6,12 @@
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use wgdepth::bench::{bench_input, kernel_infos};
-use wgdepth::gpu::{GpuContext, GpuGraph};
+use wgdepth::bench::{bench_context, bench_input, kernel_infos};
+use wgdepth::gpu::GpuGraph;
 use wgdepth::models::{self, Arch, LoadRequest};
 
 fn kernels(c: &mut Criterion) {
-    let ctx = match GpuContext::new(None) {
-        Ok(ctx) => ctx,
-        Err(e) => {
-            eprintln!("no GPU, nothing to benchmark: {e}");
-            return;
-        }
-    };
-    eprintln!("adapter: {}", ctx.describe());
+    let Some(ctx) = bench_context() else { return };
     for arch in Arch::ALL {
         let model = models::load(&LoadRequest {
             arch: Some(arch),

@@ -124,6 +124,21 @@ pub struct BenchReport {
     pub pipelines: usize,
 }
 
+/// The default adapter for `cargo bench`, announced on stderr; `None` (with a note) when
+/// there is no GPU, so benchmarks skip instead of failing.
+pub fn bench_context() -> Option<GpuContext> {
+    match GpuContext::new(None) {
+        Ok(ctx) => {
+            eprintln!("adapter: {}", ctx.describe());
+            Some(ctx)
+        }
+        Err(e) => {
+            eprintln!("no GPU, nothing to benchmark: {e}");
+            None
+        }
+    }
+}
+
 /// A deterministic input in [0, 1), like a normalised photo.
 pub fn bench_input(graph: &Graph) -> Tensor {
     let s = graph.shape(Graph::INPUT);

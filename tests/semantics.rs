@@ -31,6 +31,23 @@ fn check(what: &str, graph: &Graph, input: &Tensor, want: &Tensor) {
     }
 }
 
+/// A one-channel graph: a k x k all-ones conv (no bias, no activation) over an h x w input.
+fn ones_conv(h: usize, w: usize, k: usize, stride: usize, padding: Padding) -> Graph {
+    let mut g = Graph::new(Shape { h, w, c: 1 });
+    g.conv2d(
+        "c",
+        &[Graph::INPUT],
+        (k, k, 1),
+        stride,
+        padding,
+        vec![1.0; k * k],
+        vec![0.0],
+        Activation::None,
+    )
+    .unwrap();
+    g
+}
+
 /// 1..=n as a one-channel h x w map.
 fn ramp(h: usize, w: usize) -> Tensor {
     Tensor::new(h, w, 1, (1..=h * w).map(|v| v as f32).collect())
@@ -48,18 +65,7 @@ fn same_padding_3x3_stride2_even_input_pads_zero_before_one_after() {
     //   [ 9 10 11 12]   out[1][0] = 9+10+11 + 13+14+15             = 72
     //   [13 14 15 16]   out[1][1] = 11+12 + 15+16                  = 54
     // (PyTorch's padding=1 would give out[0][0] = 1+2+5+6 = 14.)
-    let mut g = Graph::new(Shape { h: 4, w: 4, c: 1 });
-    g.conv2d(
-        "c",
-        &[Graph::INPUT],
-        (3, 3, 1),
-        2,
-        Padding::Same,
-        vec![1.0; 9],
-        vec![0.0],
-        Activation::None,
-    )
-    .unwrap();
+    let g = ones_conv(4, 4, 3, 2, Padding::Same);
     check(
         "SAME 3x3/2",
         &g,
@@ -75,18 +81,7 @@ fn same_padding_3x3_stride2_odd_input_pads_one_each_side() {
     // 5x5 ramp, ones kernel. out[0][0] covers rows -1..1, cols -1..1 = 1+2+6+7 = 16;
     // out[1][1] covers rows 1..3, cols 1..3 = 7+8+9 + 12+13+14 + 17+18+19 = 117;
     // out[2][2] covers rows 3..5, cols 3..5 = 19+20 + 24+25 = 88.
-    let mut g = Graph::new(Shape { h: 5, w: 5, c: 1 });
-    g.conv2d(
-        "c",
-        &[Graph::INPUT],
-        (3, 3, 1),
-        2,
-        Padding::Same,
-        vec![1.0; 9],
-        vec![0.0],
-        Activation::None,
-    )
-    .unwrap();
+    let g = ones_conv(5, 5, 3, 2, Padding::Same);
     let out = g.run_cpu(&ramp(5, 5)).unwrap();
     assert_eq!(
         (out.at(0, 0, 0), out.at(1, 1, 0), out.at(2, 2, 0)),
@@ -130,18 +125,7 @@ fn pytorch_explicit_padding_pads_both_sides() {
     // -1: out[0][0] = 1+2+5+6 = 14, out[0][1] = 2+3+4+6+7+8 = 30,
     // out[1][0] = 5+6+9+10+13+14 = 57, out[1][1] = 6+7+8+10+11+12+14+15+16 = 99.
     assert_eq!(Padding::Explicit(1).resolve(4, 3, 2).unwrap(), (2, 1));
-    let mut g = Graph::new(Shape { h: 4, w: 4, c: 1 });
-    g.conv2d(
-        "c",
-        &[Graph::INPUT],
-        (3, 3, 1),
-        2,
-        Padding::Explicit(1),
-        vec![1.0; 9],
-        vec![0.0],
-        Activation::None,
-    )
-    .unwrap();
+    let g = ones_conv(4, 4, 3, 2, Padding::Explicit(1));
     check(
         "explicit pad 1",
         &g,
