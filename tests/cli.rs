@@ -325,3 +325,22 @@ fn no_adapter_and_unknown_adapter_are_clear_errors() {
         &out,
     );
 }
+
+#[test]
+fn jpeg_inputs_and_outputs_work() {
+    // A JPEG made from a bundled photo, run through FastDepth on the CPU reference.
+    let rgb = image::open("data/images/castle.png").unwrap().to_rgb8();
+    let jpg = tmp("castle.jpg");
+    rgb.save(&jpg).unwrap();
+    let out = tmp("castle_depth.jpg");
+    let (code, _, stderr) = wgdepth(&[
+        "run",
+        "--input",
+        jpg.to_str().unwrap(),
+        "--output",
+        out.to_str().unwrap(),
+        "--cpu",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(image::image_dimensions(&out).unwrap(), (640, 320));
+}
