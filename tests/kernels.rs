@@ -39,6 +39,8 @@ fn conv2d_matches_reference() {
         (10, 10, 4, 6, 3, 2, Padding::Explicit(1)),
         (9, 9, 2, 9, 5, 1, Padding::Explicit(2)),
         (6, 7, 13, 1, 1, 1, Padding::Explicit(0)),
+        (9, 7, 8, 12, 3, 2, Padding::Same),
+        (7, 8, 16, 20, 3, 2, Padding::Explicit(1)),
     ];
     for (i, &(h, w, cin, cout, k, s, pad)) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];
@@ -71,10 +73,15 @@ fn conv2d_matches_reference() {
 fn conv2d_reads_a_concat_of_two_inputs() {
     let mut rng = Rng::new(2);
     // (h, w, c_first, c_second, cout): the second input comes from a node, the first is the
-    // graph input; both orders of channel count parity.
-    for (i, &(h, w, ca, cb, cout)) in [(8, 6, 5, 8, 9), (5, 7, 3, 1, 4), (4, 4, 16, 3, 1)]
-        .iter()
-        .enumerate()
+    // graph input; channel counts with and without the vec4 load path (both multiples of 4).
+    for (i, &(h, w, ca, cb, cout)) in [
+        (8, 6, 5, 8, 9),
+        (5, 7, 3, 1, 4),
+        (4, 4, 16, 3, 1),
+        (6, 5, 8, 8, 5),
+    ]
+    .iter()
+    .enumerate()
     {
         for act in [Activation::LeakyRelu(0.2), Activation::None] {
             let mut g = Graph::new(Shape { h, w, c: ca });

@@ -110,7 +110,8 @@ impl GpuGraph {
             .map(|(i, &len)| {
                 device.create_buffer(&wgpu::BufferDescriptor {
                     label: Some(&format!("activations {i}")),
-                    size: ((len * 4).max(16)) as u64,
+                    // Whole vec4s: kernels bind activations as vec4 arrays.
+                    size: (len * 4).next_multiple_of(16).max(16) as u64,
                     usage: wgpu::BufferUsages::STORAGE
                         | wgpu::BufferUsages::COPY_DST
                         | wgpu::BufferUsages::COPY_SRC,

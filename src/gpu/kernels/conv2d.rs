@@ -80,6 +80,10 @@ pub fn build(
         ("KW", p.kw as f64),
         ("STRIDE", p.stride as f64),
         ("COB", cob as f64),
+        (
+            "VEC4_IN",
+            (params.c0 % 4 == 0 && params.c1 % 4 == 0) as u8 as f64,
+        ),
         ("ACT", p.act.code() as f64),
         ("ACT_PARAM", p.act.param() as f64),
     ];
