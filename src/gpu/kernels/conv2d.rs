@@ -82,7 +82,7 @@ pub fn build(
         ("COB", cob as f64),
         (
             "VEC4_IN",
-            (params.c0 % 4 == 0 && params.c1 % 4 == 0) as u8 as f64,
+            (params.c0.is_multiple_of(4) && params.c1.is_multiple_of(4)) as u8 as f64,
         ),
         ("ACT", p.act.code() as f64),
         ("ACT_PARAM", p.act.param() as f64),
