@@ -177,21 +177,30 @@ pub fn run(
     }
     let profiler = gpu.profiler(opts.timing);
     progress(&format!(
-        "timing {} runs each with profiling off and on, interleaved so drift hits both alike ({})",
+        "timing {} runs each with profiling off and on, interleaved (ABBA) so drift hits both alike ({})",
         opts.runs,
         profiler.mode().describe()
     ));
     let mut e2e_ms = Vec::with_capacity(opts.runs);
     let mut e2e_profiled_ms = Vec::with_capacity(opts.runs);
     let mut frames: Vec<FrameTiming> = Vec::new();
-    for _ in 0..opts.runs {
-        let t = Instant::now();
-        gpu.run(&input)?;
-        e2e_ms.push(ms(t));
-        let t = Instant::now();
-        let (_, timing) = gpu.run_profiled(&input, &profiler)?;
-        e2e_profiled_ms.push(ms(t));
-        frames.extend(timing);
+    for i in 0..opts.runs {
+        // ABBA order: whichever runs second in a pair is not always the same one.
+        for profiled in if i % 2 == 0 {
+            [false, true]
+        } else {
+            [true, false]
+        } {
+            let t = Instant::now();
+            if profiled {
+                let (_, timing) = gpu.run_profiled(&input, &profiler)?;
+                e2e_profiled_ms.push(ms(t));
+                frames.extend(timing);
+            } else {
+                gpu.run(&input)?;
+                e2e_ms.push(ms(t));
+            }
+        }
     }
     let infos = kernel_infos(&model.graph);
     let mut kernels: Vec<KernelRow> = infos
