@@ -344,3 +344,20 @@ fn jpeg_inputs_and_outputs_work() {
     assert_eq!(code, 0, "{stderr}");
     assert_eq!(image::image_dimensions(&out).unwrap(), (640, 320));
 }
+
+#[test]
+fn model_flag_that_contradicts_the_file_says_what_the_file_is() {
+    let out = tmp("never4.png");
+    let pydnet = wgdepth::models::bundled_weights_path(wgdepth::models::Arch::PyDNet);
+    let mut a = run_args(
+        "data/images/nyu_indoor.png",
+        Some(pydnet.to_str().unwrap()),
+        &out,
+    );
+    a.extend(["--model", "fastdepth"]);
+    assert_fails(
+        &a,
+        "missing tensor 'conv0.0.weight' (the file looks like pydnet by its metadata",
+        &out,
+    );
+}

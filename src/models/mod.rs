@@ -337,7 +337,14 @@ pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
         _ => detect_arch(&weights, req.arch)?,
     };
     let config = resolve_config(&weights, arch, req.size, req.head, req.upsample)?;
-    let graph = build_graph(&weights, &config)?;
+    let graph = build_graph(&weights, &config).map_err(|e| match (e, detect_arch(&weights, None)) {
+        // `--model` disagrees with what the file holds: say so rather than only naming the
+        // first tensor that is missing.
+        (Error::Weights(m), Ok((found, how))) if found != arch => {
+            Error::Weights(format!("{m} (the file looks like {found} by its {how}; drop --model or pass --model {found})"))
+        }
+        (e, _) => e,
+    })?;
     Ok(LoadedModel {
         config,
         graph,
