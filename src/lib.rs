@@ -1,5 +1,25 @@
 //! wgdepth: monocular depth networks (PyDNet mobile v2, FastDepth) on any GPU through wgpu,
 //! with hand-written WGSL kernels and a CPU reference for every op.
+//!
+//! Load once, then run frame after frame; every GPU resource is made by `GpuGraph::new`:
+//!
+//! ```no_run
+//! use wgdepth::gpu::{GpuContext, GpuGraph};
+//! use wgdepth::models::{self, Arch, LoadRequest};
+//!
+//! # fn main() -> wgdepth::Result<()> {
+//! let req = LoadRequest { arch: Some(Arch::PyDNet), ..Default::default() };
+//! let model = models::load(&req)?; // bundled weights; set `weights` for a checkpoint
+//! let ctx = GpuContext::new(None)?; // or Some("llvmpipe"), like --adapter
+//! let gpu = GpuGraph::new(&ctx, &model.graph)?;
+//! let input = wgdepth::image_io::load_input("photo.png".as_ref(), model.config.size)?;
+//! for _frame in 0..100 {
+//!     let depth = gpu.run(&input.tensor)?; // h x w x 1, larger = nearer for PyDNet
+//!     assert_eq!(depth.c, 1);
+//! }
+//! # Ok(())
+//! # }
+//! ```
 
 #![warn(missing_docs)]
 
