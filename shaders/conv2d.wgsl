@@ -8,7 +8,9 @@
 // channels are read out of the vec4s.
 // Control flow stays uniform up to the stores (no early return, padding taps read a clamped
 // address and select zero), which keeps the weight loads uniform.
-// Requires epilogue.wgsl.
+// Requires epilogue.wgsl and one weight-loading prelude: conv2d_weights.wgsl (each
+// invocation loads the weights it uses) or conv2d_weights_subgroup.wgsl (a subgroup loads each
+// weight row once, cooperatively, and shares it by shuffles).
 
 struct Params {
     in_h: u32,
@@ -39,25 +41,13 @@ override VEC4_IN: bool = false;
 @group(0) @binding(4) var<storage, read> bias: array<vec4<f32>>;
 @group(0) @binding(5) var<storage, read_write> dst: array<f32>;
 
+// Accumulators; the weight prelude (conv2d_weights*.wgsl) defines weights_init, fma_row and
+// fma_rows4, which add weight rows into them.
 var<private> acc: array<vec4<f32>, 4>;
-
-// acc += v * weight row wi (the COB vec4s of one input channel).
-fn fma_row(v: f32, wi: u32) {
-    for (var j = 0u; j < COB; j++) {
-        acc[j] += v * wts[wi + j];
-    }
-}
-
-// acc += 4 consecutive input channels v times weight rows wi, wi + groups4, ...
-fn fma_rows4(v: vec4<f32>, wi: u32) {
-    let s = p.groups4;
-    for (var j = 0u; j < COB; j++) {
-        acc[j] += v.x * wts[wi + j] + v.y * wts[wi + s + j] + v.z * wts[wi + 2u * s + j] + v.w * wts[wi + 3u * s + j];
-    }
-}
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    weights_init();
     let npix = p.out_h * p.out_w;
     let pix_raw = gid.x + wid.z * p.pix_per_row;
     let pix = min(pix_raw, npix - 1u);

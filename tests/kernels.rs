@@ -6,6 +6,7 @@ mod common;
 
 use common::{gpu_matches_cpu, gpu_matches_cpu_with, random_tensor};
 use wgdepth::gpu::GpuOptions;
+use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
 use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
 use wgdepth::graph::{Graph, Shape};
 use wgdepth::ops::{Activation, Padding, ResizeMode};
@@ -14,6 +15,27 @@ use wgdepth::rng::Rng;
 /// f32 accumulation in a different order: relative 1e-4 plus absolute 1e-5 (values are O(1)).
 const RTOL: f32 = 1e-4;
 const ATOL: f32 = 1e-5;
+
+/// Conv weight-loading variants to test: all this adapter runs (none without a GPU).
+fn conv_weight_variants_or_default() -> Vec<ConvWeightLoads> {
+    common::gpu().map_or(vec![], common::conv_weight_variants)
+}
+
+#[test]
+fn cpu_adapters_with_fixed_subgroups_choose_subgroup_weight_loads() {
+    let Some(ctx) = common::gpu() else { return };
+    let chosen = ConvWeightLoads::choose(ctx.info.device_type, ctx.fixed_subgroup_size());
+    if ctx.info.device_type == wgpu::DeviceType::Cpu
+        && ctx
+            .fixed_subgroup_size()
+            .is_some_and(ConvWeightLoads::supports)
+    {
+        // lavapipe in CI: the default path of every network test is the subgroup one.
+        assert_eq!(chosen, ConvWeightLoads::Subgroup, "{}", ctx.describe());
+    } else {
+        assert_eq!(chosen, ConvWeightLoads::PerInvocation, "{}", ctx.describe());
+    }
+}
 
 const ACTS: [Activation; 6] = [
     Activation::None,
@@ -59,13 +81,16 @@ fn conv2d_matches_reference() {
         )
         .unwrap();
         let x = random_tensor(&mut rng, h, w, cin);
-        gpu_matches_cpu(
-            &format!("conv2d case {i} {h}x{w}x{cin}->{cout} k{k} s{s} {pad:?} {act:?}"),
-            &g,
-            &x,
-            RTOL,
-            ATOL,
-        );
+        for loads in conv_weight_variants_or_default() {
+            let what = format!(
+                "conv2d case {i} {h}x{w}x{cin}->{cout} k{k} s{s} {pad:?} {act:?} {loads:?}"
+            );
+            let opts = GpuOptions {
+                conv_weights: Some(loads),
+                ..Default::default()
+            };
+            gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+        }
     }
 }
 
@@ -109,13 +134,14 @@ fn conv2d_reads_a_concat_of_two_inputs() {
             )
             .unwrap();
             let x = random_tensor(&mut rng, h, w, ca);
-            gpu_matches_cpu(
-                &format!("concat case {i} {ca}+{cb}->{cout} {act:?}"),
-                &g,
-                &x,
-                RTOL,
-                ATOL,
-            );
+            for loads in conv_weight_variants_or_default() {
+                let what = format!("concat case {i} {ca}+{cb}->{cout} {act:?} {loads:?}");
+                let opts = GpuOptions {
+                    conv_weights: Some(loads),
+                    ..Default::default()
+                };
+                gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+            }
         }
     }
 }
@@ -187,10 +213,13 @@ fn pointwise_matches_reference() {
         // Both kernels, whatever this adapter would choose.
         for variant in [PointwiseVariant::Tiled, PointwiseVariant::Direct] {
             let what = format!("pointwise {variant:?} case {i} {h}x{w} {cin}->{cout} {act:?}");
-            let opts = GpuOptions {
-                pointwise: Some(variant),
-            };
-            gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+            for loads in conv_weight_variants_or_default() {
+                let opts = GpuOptions {
+                    pointwise: Some(variant),
+                    conv_weights: Some(loads),
+                };
+                gpu_matches_cpu_with(&format!("{what} {loads:?}"), &g, &x, RTOL, ATOL, opts);
+            }
         }
     }
 }

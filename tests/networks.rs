@@ -182,6 +182,7 @@ fn fastdepth_with_the_tiled_pointwise_kernel_matches_cpu() {
     let input = load_input(&photo("nyu_indoor.png"), (224, 224)).unwrap();
     let opts = GpuOptions {
         pointwise: Some(PointwiseVariant::Tiled),
+        ..Default::default()
     };
     common::gpu_matches_cpu_with(
         "fastdepth 224 tiled pointwise",
@@ -191,4 +192,36 @@ fn fastdepth_with_the_tiled_pointwise_kernel_matches_cpu() {
         ATOL,
         opts,
     );
+}
+
+#[test]
+fn whole_networks_with_per_invocation_weight_loads_match_cpu() {
+    // On lavapipe convs default to subgroup weight loads; GPUs use per-invocation loads. Run
+    // both networks with the GPU path too, so it is covered wherever the tests run.
+    use wgdepth::gpu::GpuOptions;
+    use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
+    let opts = GpuOptions {
+        conv_weights: Some(ConvWeightLoads::PerInvocation),
+        ..Default::default()
+    };
+    for (arch, size, image) in [
+        (Arch::PyDNet, (320, 192), "castle.png"),
+        (Arch::FastDepth, (224, 224), "nyu_indoor.png"),
+    ] {
+        let req = LoadRequest {
+            arch: Some(arch),
+            size: Some(size),
+            ..Default::default()
+        };
+        let model = models::load(&req).unwrap();
+        let input = load_input(&photo(image), size).unwrap();
+        common::gpu_matches_cpu_with(
+            &format!("{arch} per-invocation loads"),
+            &model.graph,
+            &input.tensor,
+            RTOL,
+            ATOL,
+            opts,
+        );
+    }
 }

@@ -71,8 +71,9 @@ impl GpuContext {
     pub fn new(selector: Option<&str>) -> Result<Self> {
         let adapter = select_adapter(selector)?;
         let info = adapter.get_info();
-        let wanted =
-            wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES;
+        let wanted = wgpu::Features::TIMESTAMP_QUERY
+            | wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES
+            | wgpu::Features::SUBGROUP;
         let features = adapter.features() & wanted;
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
@@ -94,6 +95,13 @@ impl GpuContext {
     /// "name (backend, driver)" for one-line reports.
     pub fn describe(&self) -> String {
         describe(&self.info)
+    }
+
+    /// The subgroup size when the device has subgroup operations and the adapter's subgroups
+    /// always have one size (so kernels can be specialised to it).
+    pub fn fixed_subgroup_size(&self) -> Option<u32> {
+        let (lo, hi) = (self.info.subgroup_min_size, self.info.subgroup_max_size);
+        (self.features.contains(wgpu::Features::SUBGROUP) && lo == hi && lo > 0).then_some(lo)
     }
 
     /// True when GPU timestamps can be written.

@@ -4,6 +4,7 @@
 //! buffer holding every dispatch, and one readback of the output.
 
 use super::context::GpuContext;
+use super::kernels::conv2d::ConvWeightLoads;
 use super::kernels::pointwise::PointwiseVariant;
 use super::kernels::{self, Dispatch, KernelFactory, PipelineCache, TensorRef};
 use super::profiler::{FrameTiming, Profiler, TimingMode};
@@ -71,6 +72,8 @@ fn plan_buffers(graph: &Graph) -> (Vec<usize>, Vec<usize>) {
 pub struct GpuOptions {
     /// Run every 1x1 conv with this kernel instead of choosing per adapter and layer.
     pub pointwise: Option<PointwiseVariant>,
+    /// Load conv weights this way instead of choosing per adapter.
+    pub conv_weights: Option<ConvWeightLoads>,
 }
 
 impl GpuGraph {
@@ -125,12 +128,29 @@ impl GpuGraph {
             usage: wgpu::BufferUsages::STORAGE,
             mapped_at_creation: false,
         });
+        let loads = options.conv_weights.unwrap_or(ConvWeightLoads::choose(
+            ctx.info.device_type,
+            ctx.fixed_subgroup_size(),
+        ));
+        let conv_subgroup = match loads {
+            ConvWeightLoads::PerInvocation => None,
+            ConvWeightLoads::Subgroup => match ctx.fixed_subgroup_size() {
+                Some(s) if ConvWeightLoads::supports(s) => Some(s),
+                _ => {
+                    return Err(Error::Gpu(format!(
+                        "{} has no fixed subgroup size of 4 to 64 for subgroup weight loads",
+                        ctx.describe()
+                    )));
+                }
+            },
+        };
         let mut cache = PipelineCache::new(device);
         let mut factory = KernelFactory {
             device,
             cache: &mut cache,
             dummy: &dummy,
             max_workgroups: ctx.limits.max_compute_workgroups_per_dimension,
+            conv_subgroup,
         };
         let tref = |t: usize| TensorRef {
             buffer: &buffers[slot_of[t]],

@@ -73,6 +73,7 @@ pub fn measure(ctx: &GpuContext) -> Result<Roofline> {
         cache: &mut cache,
         dummy: &dummy,
         max_workgroups: ctx.limits.max_compute_workgroups_per_dimension,
+        conv_subgroup: None,
     };
     let storage = |size: usize| {
         device.create_buffer(&wgpu::BufferDescriptor {

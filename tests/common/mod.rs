@@ -5,6 +5,7 @@
 use std::sync::OnceLock;
 
 use wgdepth::Tensor;
+use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
 use wgdepth::gpu::{GpuContext, GpuOptions};
 use wgdepth::graph::Graph;
 use wgdepth::rng::Rng;
@@ -95,6 +96,19 @@ pub fn gpu_matches_cpu_with(
     let gg = wgdepth::gpu::GpuGraph::with_options(ctx, graph, options).unwrap();
     let got = gg.run(input).unwrap();
     assert_close(what, &got, &want, rtol, atol);
+}
+
+/// The conv weight-loading variants this adapter can run: per-invocation always, subgroup
+/// loads where the adapter has a usable fixed subgroup size.
+pub fn conv_weight_variants(ctx: &GpuContext) -> Vec<ConvWeightLoads> {
+    let mut v = vec![ConvWeightLoads::PerInvocation];
+    if ctx
+        .fixed_subgroup_size()
+        .is_some_and(ConvWeightLoads::supports)
+    {
+        v.push(ConvWeightLoads::Subgroup);
+    }
+    v
 }
 
 /// A fresh path under this test process's temp directory.

@@ -34,6 +34,37 @@ const BINDINGS: [Binding; 6] = [
     Binding::ReadWrite,
 ];
 
+/// How conv2d.wgsl loads its weights.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConvWeightLoads {
+    /// `conv2d_weights.wgsl`: every invocation loads what it uses (GPUs broadcast these
+    /// same-address loads from cache).
+    PerInvocation,
+    /// `conv2d_weights_subgroup.wgsl`: a subgroup loads each weight row once and shares it
+    /// by shuffles. For CPU adapters whose storage loads cost a loop over SIMD lanes
+    /// whatever the address (Mesa 22 lavapipe: about 5x faster 1x1 convs).
+    Subgroup,
+}
+
+impl ConvWeightLoads {
+    /// Subgroup loads on CPU adapters with a fixed subgroup size of 4 to 64 that divides the
+    /// 64-invocation workgroup; per-invocation loads everywhere else.
+    pub fn choose(device_type: wgpu::DeviceType, fixed_subgroup_size: Option<u32>) -> Self {
+        match fixed_subgroup_size {
+            Some(s) if device_type == wgpu::DeviceType::Cpu && Self::supports(s) => {
+                ConvWeightLoads::Subgroup
+            }
+            _ => ConvWeightLoads::PerInvocation,
+        }
+    }
+
+    /// True when the subgroup variant works with subgroups of `size` (a row of 16 floats must
+    /// fit in 4 loads, and subgroups must tile the workgroup).
+    pub fn supports(size: u32) -> bool {
+        (4..=64).contains(&size) && (WORKGROUP as u32).is_multiple_of(size)
+    }
+}
+
 /// Builds the dispatch of a dense conv over `inputs` (one, or two read as a channel concat).
 pub fn build(
     f: &mut KernelFactory,
@@ -87,7 +118,14 @@ pub fn build(
         ("ACT", p.act.code() as f64),
         ("ACT_PARAM", p.act.param() as f64),
     ];
-    let (pipeline, layout) = f.cache.get(Shader::Conv2d, &constants, &BINDINGS);
+    let (pipeline, layout) = match f.conv_subgroup {
+        Some(size) => {
+            let mut c = constants.to_vec();
+            c.push(("SG_SIZE", size as f64));
+            f.cache.get(Shader::Conv2dSubgroup, &c, &BINDINGS)
+        }
+        None => f.cache.get(Shader::Conv2d, &constants, &BINDINGS),
+    };
     let uniform = f.uniform(name, &params);
     let wbuf = f.storage(name, &w);
     let bbuf = f.storage(name, &b);

@@ -180,6 +180,9 @@ pub struct KernelFactory<'a> {
     pub dummy: &'a wgpu::Buffer,
     /// Largest workgroup count per dimension.
     pub max_workgroups: u32,
+    /// Subgroup size for the subgroup-cooperative conv weight loads; `None` loads per
+    /// invocation (see [`conv2d::ConvWeightLoads`]).
+    pub conv_subgroup: Option<u32>,
 }
 
 impl KernelFactory<'_> {
