@@ -122,6 +122,10 @@ pub struct BenchReport {
     pub roofline: Option<Roofline>,
     /// Distinct pipelines.
     pub pipelines: usize,
+    /// Kernel variants chosen for the adapter.
+    pub variants: String,
+    /// Activation memory after lifetime sharing, bytes.
+    pub activation_bytes: u64,
 }
 
 /// The default adapter for `cargo bench`, announced on stderr; `None` (with a note) when
@@ -229,6 +233,8 @@ pub fn run(
         kernels,
         roofline,
         pipelines: gpu.pipeline_count(),
+        variants: gpu.variants().to_string(),
+        activation_bytes: gpu.activation_bytes(),
     })
 }
 
@@ -283,10 +289,12 @@ impl BenchReport {
             self.pipelines
         )
         .unwrap();
+        writeln!(s, "kernels      {}", self.variants).unwrap();
         writeln!(
             s,
-            "load         {:.1} ms (weights, graph, buffers, pipelines)",
-            self.load_ms
+            "load         {:.1} ms (weights, graph, buffers, pipelines); {:.1} MiB of activation buffers",
+            self.load_ms,
+            self.activation_bytes as f64 / (1 << 20) as f64
         )
         .unwrap();
         writeln!(s, "first run    {:.1} ms", self.first_ms).unwrap();
@@ -411,6 +419,8 @@ impl BenchReport {
             "fps": self.fps(),
             "timing": format!("{:?}", self.timing),
             "pipelines": self.pipelines,
+            "variants": self.variants,
+            "activation_bytes": self.activation_bytes,
             "roofline": self.roofline.map(|r| json!({"gflops": r.gflops, "gbps": r.gbps})),
             "kernels": kernels,
         })

@@ -24,6 +24,7 @@ pub struct GpuGraph {
     output_shape: Shape,
     pipelines: usize,
     activation_bytes: u64,
+    variants: String,
 }
 
 /// Assigns every tensor to a buffer slot so that tensors whose lifetimes do not overlap share
@@ -144,6 +145,17 @@ impl GpuGraph {
                 }
             },
         };
+        let pointwise_desc = match options.pointwise {
+            Some(v) => format!("{v:?} (forced)"),
+            None if ctx.info.device_type == wgpu::DeviceType::Cpu => "Direct".to_string(),
+            None => "Tiled (Direct below 32 outputs)".to_string(),
+        };
+        let variants = match conv_subgroup {
+            Some(s) => {
+                format!("conv2d weight loads Subgroup ({s} lanes), 1x1 convs {pointwise_desc}")
+            }
+            None => format!("conv2d weight loads PerInvocation, 1x1 convs {pointwise_desc}"),
+        };
         let mut cache = PipelineCache::new(device);
         let mut factory = KernelFactory {
             device,
@@ -195,6 +207,7 @@ impl GpuGraph {
             output_shape,
             pipelines: cache.len(),
             activation_bytes: sizes.iter().map(|&s| s as u64 * 4).sum(),
+            variants,
         })
     }
 
@@ -206,6 +219,11 @@ impl GpuGraph {
     /// Number of distinct pipelines the graph compiled.
     pub fn pipeline_count(&self) -> usize {
         self.pipelines
+    }
+
+    /// Which kernel variants this graph runs, for reports.
+    pub fn variants(&self) -> &str {
+        &self.variants
     }
 
     /// Bytes of activation memory after lifetime-based sharing.
