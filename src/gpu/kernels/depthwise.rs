@@ -1,7 +1,7 @@
 //! Driver of `shaders/depthwise_conv.wgsl`.
 
 use super::{Binding, Dispatch, KernelFactory, TensorRef};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::gpu::shader::Shader;
 use crate::ops::Depthwise;
 
@@ -18,6 +18,10 @@ struct Params {
     pad_left: u32,
 }
 
+/// Most outputs per invocation (the shader's accumulator array).
+const MAX_PIX: usize = 4;
+/// Input values one kernel row may span (the shader's segment array).
+const SEGMENT: usize = 16;
 const BINDINGS: [Binding; 5] = [
     Binding::Uniform,
     Binding::Read,
@@ -34,7 +38,19 @@ pub fn build(
     input: TensorRef,
     out: TensorRef,
 ) -> Result<Dispatch> {
-    let total = out.shape.len();
+    // Outputs per invocation along x: 4, or fewer where the shared input segment would not
+    // fit the shader's 16 registers (wide kernels at large strides).
+    let pix = (1..=MAX_PIX)
+        .rev()
+        .find(|&n| (n - 1) * p.stride + p.kw <= SEGMENT)
+        .unwrap_or(1);
+    if p.kw > SEGMENT {
+        return Err(Error::Weights(format!(
+            "{name}: depthwise kernel width {} exceeds {SEGMENT}",
+            p.kw
+        )));
+    }
+    let total = out.shape.h * out.shape.w.div_ceil(pix) * p.c;
     let params = Params {
         in_h: input.shape.h as u32,
         in_w: input.shape.w as u32,
@@ -49,6 +65,7 @@ pub fn build(
         ("KH", p.kh as f64),
         ("KW", p.kw as f64),
         ("STRIDE", p.stride as f64),
+        ("PIX", pix as f64),
         ("ACT", p.act.code() as f64),
         ("ACT_PARAM", p.act.param() as f64),
     ];
