@@ -158,6 +158,8 @@ fn depthwise_matches_reference() {
         (6, 9, 13, 5, 1, 2),
         (5, 5, 64, 5, 1, 2),
         (3, 4, 3, 5, 2, 2),
+        (9, 11, 6, 3, 2, 1),
+        (4, 13, 1, 5, 1, 2),
     ];
     for (i, &(h, w, c, k, s, p)) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];
