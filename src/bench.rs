@@ -10,7 +10,7 @@ use serde_json::{Value, json};
 use crate::error::{Error, Result};
 use crate::gpu::profiler::{FrameTiming, TimingMode};
 use crate::gpu::roofline::Roofline;
-use crate::gpu::{GpuContext, GpuGraph};
+use crate::gpu::{GpuContext, GpuGraph, GpuOptions};
 use crate::graph::{Graph, Node, Op};
 use crate::models::LoadedModel;
 use crate::rng::Rng;
@@ -82,6 +82,8 @@ pub struct BenchOptions {
     pub warmup: usize,
     /// Force a timing mode (default: the best the adapter offers).
     pub timing: Option<TimingMode>,
+    /// Forced kernel choices.
+    pub gpu: GpuOptions,
 }
 
 /// One kernel's row of the report.
@@ -166,7 +168,7 @@ pub fn run(
     if opts.runs == 0 {
         return Err(Error::Usage("--runs must be at least 1".into()));
     }
-    let gpu = GpuGraph::new(ctx, &model.graph)?;
+    let gpu = GpuGraph::with_options(ctx, &model.graph, opts.gpu)?;
     let load_ms = ms(load_started);
     let input = bench_input(&model.graph);
     let t = Instant::now();

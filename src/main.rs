@@ -5,8 +5,10 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
+use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
+use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
 use wgdepth::gpu::profiler::TimingMode;
-use wgdepth::gpu::{GpuContext, GpuGraph, context, roofline};
+use wgdepth::gpu::{GpuContext, GpuGraph, GpuOptions, context, roofline};
 use wgdepth::models::{self, Arch, Head, LoadRequest, Upsample};
 use wgdepth::weights::{self, StoreDtype};
 use wgdepth::{Error, Result, bench, image_io, synth};
@@ -77,6 +79,12 @@ struct ModelArgs {
     /// Pick an adapter whose name contains this (e.g. llvmpipe); also WGDEPTH_ADAPTER.
     #[arg(long)]
     adapter: Option<String>,
+    /// Force how conv2d loads weights: per-invocation or subgroup (default: per adapter).
+    #[arg(long, value_parser = parse_conv_weights)]
+    conv_weights: Option<ConvWeightLoads>,
+    /// Force the 1x1 conv kernel: tiled or direct (default: per adapter and layer).
+    #[arg(long, value_parser = parse_pointwise)]
+    pointwise: Option<PointwiseVariant>,
 }
 
 #[derive(Args)]
@@ -135,6 +143,22 @@ fn parse_arch(s: &str) -> std::result::Result<Arch, String> {
     s.parse().map_err(|e: Error| e.to_string())
 }
 
+fn parse_conv_weights(s: &str) -> std::result::Result<ConvWeightLoads, String> {
+    match s {
+        "per-invocation" => Ok(ConvWeightLoads::PerInvocation),
+        "subgroup" => Ok(ConvWeightLoads::Subgroup),
+        _ => Err(format!("'{s}': expected per-invocation or subgroup")),
+    }
+}
+
+fn parse_pointwise(s: &str) -> std::result::Result<PointwiseVariant, String> {
+    match s {
+        "tiled" => Ok(PointwiseVariant::Tiled),
+        "direct" => Ok(PointwiseVariant::Direct),
+        _ => Err(format!("'{s}': expected tiled or direct")),
+    }
+}
+
 fn parse_head(s: &str) -> std::result::Result<Head, String> {
     s.parse().map_err(|e: Error| e.to_string())
 }
@@ -153,6 +177,13 @@ fn parse_size(s: &str) -> std::result::Result<(usize, usize), String> {
 }
 
 impl ModelArgs {
+    fn gpu_options(&self) -> GpuOptions {
+        GpuOptions {
+            pointwise: self.pointwise,
+            conv_weights: self.conv_weights,
+        }
+    }
+
     fn request(&self) -> LoadRequest {
         LoadRequest {
             arch: self.model,
@@ -184,7 +215,7 @@ fn run(args: &RunArgs) -> Result<()> {
         )
     } else {
         let ctx = GpuContext::new(args.model.adapter.as_deref())?;
-        let gpu = GpuGraph::new(&ctx, &model.graph)?;
+        let gpu = GpuGraph::with_options(&ctx, &model.graph, args.model.gpu_options())?;
         let t = Instant::now();
         let d = gpu.run(&input.tensor)?;
         (ctx.describe(), d, t.elapsed().as_secs_f64() * 1e3)
@@ -261,6 +292,7 @@ fn bench(args: &BenchArgs) -> Result<()> {
         }
     }
     let opts = bench::BenchOptions {
+        gpu: args.model.gpu_options(),
         runs: args.runs,
         warmup: args.warmup,
         timing,
@@ -281,7 +313,7 @@ fn profile(args: &ProfileArgs) -> Result<()> {
     }
     let ctx = GpuContext::new(args.model.adapter.as_deref())?;
     let model = models::load(&args.model.request())?;
-    let gpu = GpuGraph::new(&ctx, &model.graph)?;
+    let gpu = GpuGraph::with_options(&ctx, &model.graph, args.model.gpu_options())?;
     gpu.run(&bench::bench_input(&model.graph))?; // warm-up, not traced
     let doc = bench::trace(&gpu, &model.graph, args.frames)?;
     let text = serde_json::to_string(&doc).expect("JSON");
