@@ -4,8 +4,11 @@
 // hands the floats out with subgroupShuffle. That is ceil(4 * COB / SG_SIZE) loads per row
 // instead of 4 * COB. conv2d.wgsl keeps control flow uniform, so every lane takes part.
 
-// The adapter's (fixed) subgroup size; 4 * 4 / SG_SIZE must not exceed the 4 parts below.
+// The adapter's (fixed) subgroup size, and the loads per weight row, ceil(4 * COB / SG_SIZE)
+// (at most 4), set by the host: a plain constant trip count, so compilers unroll the loops and
+// keep `part` in registers (an array indexed at run time would live in scratch memory).
 override SG_SIZE: u32 = 8u;
+override NPARTS: u32 = 2u;
 
 var<private> lane: u32;
 var<private> part: array<f32, 4>;
@@ -19,7 +22,7 @@ fn weights_init() {
 // last float, so no load leaves the row).
 fn load_row(wi: u32) {
     let row = 4u * COB;
-    for (var r = 0u; r * SG_SIZE < row; r++) {
+    for (var r = 0u; r < NPARTS; r++) {
         let e = wi * 4u + min(r * SG_SIZE + lane, row - 1u);
         part[r] = wts[e / 4u][e % 4u];
     }

@@ -122,6 +122,7 @@ pub fn build(
         Some(size) => {
             let mut c = constants.to_vec();
             c.push(("SG_SIZE", size as f64));
+            c.push(("NPARTS", (4 * cob).div_ceil(size as usize) as f64));
             f.cache.get(Shader::Conv2dSubgroup, &c, &BINDINGS)
         }
         None => f.cache.get(Shader::Conv2d, &constants, &BINDINGS),
