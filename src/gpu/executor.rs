@@ -145,17 +145,6 @@ impl GpuGraph {
                 }
             },
         };
-        let pointwise_desc = match options.pointwise {
-            Some(v) => format!("{v:?} (forced)"),
-            None if ctx.info.device_type == wgpu::DeviceType::Cpu => "Direct".to_string(),
-            None => "Tiled (Direct below 32 outputs)".to_string(),
-        };
-        let variants = match conv_subgroup {
-            Some(s) => {
-                format!("conv2d weight loads Subgroup ({s} lanes), 1x1 convs {pointwise_desc}")
-            }
-            None => format!("conv2d weight loads PerInvocation, 1x1 convs {pointwise_desc}"),
-        };
         let mut cache = PipelineCache::new(device);
         let mut factory = KernelFactory {
             device,
@@ -169,6 +158,8 @@ impl GpuGraph {
             shape: graph.shape(t),
         };
         let mut dispatches = Vec::with_capacity(graph.nodes.len());
+        // How many 1x1 convs run on each kernel, as chosen below (for reports).
+        let (mut tiled, mut direct) = (0usize, 0usize);
         for node in &graph.nodes {
             let ins: Vec<TensorRef> = node.inputs.iter().map(|&t| tref(t)).collect();
             let out = tref(node.output);
@@ -180,6 +171,10 @@ impl GpuGraph {
                     let variant = options
                         .pointwise
                         .unwrap_or(PointwiseVariant::choose(ctx.info.device_type, p.cout));
+                    match variant {
+                        PointwiseVariant::Tiled => tiled += 1,
+                        PointwiseVariant::Direct => direct += 1,
+                    }
                     kernels::pointwise::build(f, &node.name, p, ins[0], out, variant)?
                 }
                 Op::Resize(p) => {
@@ -189,6 +184,12 @@ impl GpuGraph {
             };
             dispatches.push(d);
         }
+        let loads = match conv_subgroup {
+            Some(s) => format!("Subgroup ({s} lanes)"),
+            None => "PerInvocation".to_string(),
+        };
+        let variants =
+            format!("conv2d weight loads {loads}, 1x1 convs {tiled} Tiled / {direct} Direct");
         let output_shape = graph.shape(graph.output);
         let readback = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
