@@ -1,0 +1,124 @@
+//! Pins each network's output on a bundled photo, bit for bit: the CPU reference everywhere,
+//! and every GPU kernel variant on the lavapipe build CI installs (other adapters sum in other
+//! orders, so only the CPU values bind there). The values were computed before the op and
+//! model redesign of issue 7, so a refactor that changes any bit of either network fails here.
+
+mod common;
+
+use std::path::Path;
+
+use wgdepth::Tensor;
+use wgdepth::gpu::GpuOptions;
+use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
+use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
+use wgdepth::image_io::load_input;
+use wgdepth::models::{self, LoadRequest};
+
+/// The adapter whose GPU outputs are pinned (Mesa 22.3.6 on this machine kind and in CI).
+const PINNED_ADAPTER: &str = "llvmpipe (LLVM 15.0.6, 256 bits)";
+
+/// FNV-1a over the f32 bit patterns: any changed bit changes it.
+fn checksum(t: &Tensor) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for v in &t.data {
+        for b in v.to_bits().to_le_bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
+struct Pinned {
+    model: &'static str,
+    image: &'static str,
+    cpu: u64,
+    /// (conv weight loads, 1x1 kernel, checksum) on [`PINNED_ADAPTER`].
+    gpu: [(ConvWeightLoads, PointwiseVariant, u64); 3],
+}
+
+const PINNED: [Pinned; 2] = [
+    Pinned {
+        model: "pydnet",
+        image: "street.png",
+        cpu: 0x8470_b96f_1e6b_b3c1,
+        gpu: [
+            // lavapipe's default: subgroup loads, which sum in the reference's order.
+            (
+                ConvWeightLoads::Subgroup,
+                PointwiseVariant::Direct,
+                0x8470_b96f_1e6b_b3c1,
+            ),
+            (
+                ConvWeightLoads::PerInvocation,
+                PointwiseVariant::Direct,
+                0xdf3c_6c61_6923_ef09,
+            ),
+            (
+                ConvWeightLoads::PerInvocation,
+                PointwiseVariant::Tiled,
+                0xdf3c_6c61_6923_ef09,
+            ),
+        ],
+    },
+    Pinned {
+        model: "fastdepth",
+        image: "nyu_indoor.png",
+        cpu: 0x14c7_3469_6ec3_d44d,
+        gpu: [
+            (
+                ConvWeightLoads::Subgroup,
+                PointwiseVariant::Direct,
+                0x14c7_3469_6ec3_d44d,
+            ),
+            (
+                ConvWeightLoads::PerInvocation,
+                PointwiseVariant::Direct,
+                0x7b71_6fe8_a868_89f5,
+            ),
+            (
+                ConvWeightLoads::Subgroup,
+                PointwiseVariant::Tiled,
+                0x539b_e9d4_8efc_4cad,
+            ),
+        ],
+    },
+];
+
+#[test]
+fn network_outputs_are_bit_for_bit_what_they_were() {
+    for p in &PINNED {
+        let req = LoadRequest {
+            arch: Some(p.model.parse().unwrap()),
+            ..Default::default()
+        };
+        let m = models::load(&req).unwrap();
+        let photo = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("data/images")
+            .join(p.image);
+        let input = load_input(&photo, m.config.size).unwrap();
+        let cpu = checksum(&m.graph.run_cpu(&input.tensor).unwrap());
+        assert_eq!(cpu, p.cpu, "{} CPU reference: {cpu:#018x}", p.model);
+        let Some(ctx) = common::gpu() else { continue };
+        if ctx.info.name != PINNED_ADAPTER {
+            eprintln!(
+                "{}: GPU checksums are pinned on {PINNED_ADAPTER} only",
+                ctx.describe()
+            );
+            continue;
+        }
+        for &(conv_weights, pointwise, want) in &p.gpu {
+            let opts = GpuOptions {
+                conv_weights: Some(conv_weights),
+                pointwise: Some(pointwise),
+            };
+            let g = wgdepth::gpu::GpuGraph::with_options(ctx, &m.graph, opts).unwrap();
+            let got = checksum(&g.run(&input.tensor).unwrap());
+            assert_eq!(
+                got, want,
+                "{} GPU {conv_weights:?} {pointwise:?}: {got:#018x}",
+                p.model
+            );
+        }
+    }
+}
