@@ -19,8 +19,8 @@ fn networks(c: &mut Criterion) {
         .unwrap();
         let gpu = GpuGraph::new(&ctx, &model.graph).unwrap();
         let input = bench_input(&model.graph);
-        let (w, h) = model.config.size;
-        group.bench_function(format!("{arch} {w}x{h}"), |b| {
+        let size = model.config.size;
+        group.bench_function(format!("{arch} {size}"), |b| {
             b.iter(|| gpu.run(&input).unwrap())
         });
     }

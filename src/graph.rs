@@ -3,67 +3,11 @@
 //! compared on exactly the same graph.
 
 use crate::error::{Error, Result};
-use crate::ops::{Activation, Conv2d, Depthwise, Padding, Pointwise, Resize, ResizeMode, Sigmoid};
-use crate::reference;
-use crate::tensor::Tensor;
+use crate::ops::{Activation, Conv2d, Depthwise, Op, Padding, Pointwise, Resize, ResizeMode};
+use crate::tensor::{Shape, Size, Tensor};
 
 /// Index of a tensor in [`Graph::tensors`].
 pub type TensorId = usize;
-
-/// Shape of an intermediate tensor (HWC, batch 1).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Shape {
-    /// Height.
-    pub h: usize,
-    /// Width.
-    pub w: usize,
-    /// Channels.
-    pub c: usize,
-}
-
-impl Shape {
-    /// Number of elements.
-    pub fn len(&self) -> usize {
-        self.h * self.w * self.c
-    }
-
-    /// True when the tensor holds no elements.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-}
-
-/// The operation of one node with its parameters.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Op {
-    /// Dense conv over one input or the concat of two.
-    Conv2d(Conv2d),
-    /// Depthwise conv.
-    Depthwise(Depthwise),
-    /// 1x1 conv as a matrix product.
-    Pointwise(Pointwise),
-    /// Resize, with an optional second input added to the result.
-    Resize(Resize),
-    /// Element-wise scaled sigmoid.
-    Sigmoid(Sigmoid),
-}
-
-impl Op {
-    /// Short op name for reports and kernel tables.
-    pub fn kind(&self) -> &'static str {
-        match self {
-            Op::Conv2d(_) => "conv2d",
-            Op::Depthwise(_) => "depthwise",
-            Op::Pointwise(_) => "pointwise",
-            Op::Resize(r) => match r.mode {
-                ResizeMode::TfLegacy => "resize_tf",
-                ResizeMode::HalfPixel => "resize_bilinear",
-                ResizeMode::Nearest => "resize_nearest",
-            },
-            Op::Sigmoid(_) => "sigmoid",
-        }
-    }
-}
 
 /// One step of the network: `output = op(inputs)`.
 #[derive(Clone, Debug, PartialEq)]
@@ -76,6 +20,13 @@ pub struct Node {
     pub inputs: Vec<TensorId>,
     /// The tensor it writes.
     pub output: TensorId,
+}
+
+impl Node {
+    /// Multiply-accumulates of this node in `graph`.
+    pub fn macs(&self, graph: &Graph) -> u64 {
+        self.op.macs(graph.shape(self.output))
+    }
 }
 
 /// A whole network, nodes in execution order.
@@ -107,17 +58,24 @@ impl Graph {
         self.tensors[t]
     }
 
-    fn push(&mut self, name: &str, op: Op, inputs: Vec<TensorId>, shape: Shape) -> TensorId {
+    /// Adds a node computing `op` over `inputs`, after checking them against the op's shape
+    /// rule; the node's output becomes the graph's output.
+    pub fn add(&mut self, name: &str, op: impl Into<Op>, inputs: &[TensorId]) -> Result<TensorId> {
+        let op = op.into();
+        let shapes: Vec<Shape> = inputs.iter().map(|&t| self.shape(t)).collect();
+        let shape = op
+            .output_shape(&shapes)
+            .map_err(|m| Error::graph(name, m))?;
         self.tensors.push(shape);
         let output = self.tensors.len() - 1;
         self.nodes.push(Node {
             name: name.to_string(),
             op,
-            inputs,
+            inputs: inputs.to_vec(),
             output,
         });
         self.output = output;
-        output
+        Ok(output)
     }
 
     /// Adds a dense conv. `inputs` are concatenated along channels. `weights` are HWIO.
@@ -133,41 +91,19 @@ impl Graph {
         bias: Vec<f32>,
         act: Activation,
     ) -> Result<TensorId> {
-        let s = self.shape(inputs[0]);
-        for &i in &inputs[1..] {
-            let o = self.shape(i);
-            if (o.h, o.w) != (s.h, s.w) {
-                return Err(Error::Weights(format!(
-                    "{name}: concat inputs differ in size ({}x{} vs {}x{})",
-                    s.h, s.w, o.h, o.w
-                )));
-            }
-        }
         let cin = inputs.iter().map(|&i| self.shape(i).c).sum();
-        let (out_h, pad_top) = padding.resolve(s.h, kh, stride)?;
-        let (out_w, pad_left) = padding.resolve(s.w, kw, stride)?;
         let op = Conv2d {
             kh,
             kw,
             stride,
-            pad_top,
-            pad_left,
+            padding,
             cin,
             cout,
             weights,
             bias,
             act,
         };
-        Ok(self.push(
-            name,
-            Op::Conv2d(op),
-            inputs.to_vec(),
-            Shape {
-                h: out_h,
-                w: out_w,
-                c: cout,
-            },
-        ))
+        self.add(name, op, inputs)
     }
 
     /// Adds a depthwise conv. `weights` are `[kh][kw][c]`.
@@ -183,30 +119,17 @@ impl Graph {
         bias: Vec<f32>,
         act: Activation,
     ) -> Result<TensorId> {
-        let s = self.shape(input);
-        let (out_h, pad_top) = padding.resolve(s.h, kh, stride)?;
-        let (out_w, pad_left) = padding.resolve(s.w, kw, stride)?;
         let op = Depthwise {
             kh,
             kw,
             stride,
-            pad_top,
-            pad_left,
-            c: s.c,
+            padding,
+            c: self.shape(input).c,
             weights,
             bias,
             act,
         };
-        Ok(self.push(
-            name,
-            Op::Depthwise(op),
-            vec![input],
-            Shape {
-                h: out_h,
-                w: out_w,
-                c: s.c,
-            },
-        ))
+        self.add(name, op, &[input])
     }
 
     /// Adds a 1x1 conv. `weights` are `[cin][cout]`.
@@ -218,101 +141,71 @@ impl Graph {
         weights: Vec<f32>,
         bias: Vec<f32>,
         act: Activation,
-    ) -> TensorId {
-        let s = self.shape(input);
+    ) -> Result<TensorId> {
         let op = Pointwise {
-            cin: s.c,
+            cin: self.shape(input).c,
             cout,
             weights,
             bias,
             act,
         };
-        self.push(name, Op::Pointwise(op), vec![input], Shape { c: cout, ..s })
+        self.add(name, op, &[input])
     }
 
-    /// Adds a resize to `out_h x out_w`, plus `skip` (same shape as the result) if given.
+    /// Adds a resize to `out`, plus `skip` (same shape as the result) if given.
     pub fn resize(
         &mut self,
         name: &str,
         input: TensorId,
         mode: ResizeMode,
-        (out_h, out_w): (usize, usize),
+        out: Size,
         skip: Option<TensorId>,
     ) -> Result<TensorId> {
-        let s = self.shape(input);
-        let shape = Shape {
-            h: out_h,
-            w: out_w,
-            c: s.c,
+        let op = Resize {
+            mode,
+            out,
+            add_skip: skip.is_some(),
         };
         let mut inputs = vec![input];
-        if let Some(k) = skip {
-            if self.shape(k) != shape {
-                let o = self.shape(k);
-                return Err(Error::Weights(format!(
-                    "{name}: skip tensor is {}x{}x{} but the upsampled tensor is {}x{}x{}",
-                    o.h, o.w, o.c, shape.h, shape.w, shape.c
-                )));
-            }
-            inputs.push(k);
-        }
-        Ok(self.push(
-            name,
-            Op::Resize(Resize { mode, out_h, out_w }),
-            inputs,
-            shape,
-        ))
-    }
-
-    /// Adds an element-wise `scale * sigmoid(x)`.
-    pub fn sigmoid(&mut self, name: &str, input: TensorId, scale: f32) -> TensorId {
-        let s = self.shape(input);
-        self.push(name, Op::Sigmoid(Sigmoid { scale }), vec![input], s)
+        inputs.extend(skip);
+        self.add(name, op, &inputs)
     }
 
     /// Multiply-accumulates of one node, counted as `spec/networks.md` does (convs only).
     pub fn node_macs(&self, node: &Node) -> u64 {
-        let o = self.shape(node.output);
-        let px = (o.h * o.w) as u64;
-        match &node.op {
-            Op::Conv2d(c) => px * (c.cout * c.kh * c.kw * c.cin) as u64,
-            Op::Depthwise(d) => px * (d.c * d.kh * d.kw) as u64,
-            Op::Pointwise(p) => px * (p.cin * p.cout) as u64,
-            Op::Resize(_) | Op::Sigmoid(_) => 0,
-        }
+        node.macs(self)
     }
 
     /// Total multiply-accumulates of the network.
     pub fn macs(&self) -> u64 {
-        self.nodes.iter().map(|n| self.node_macs(n)).sum()
+        self.nodes.iter().map(|n| n.macs(self)).sum()
+    }
+
+    /// Checks that `input` has the network's input shape.
+    pub fn check_input(&self, input: &Tensor) -> Result<()> {
+        let s = self.shape(Self::INPUT);
+        if input.shape() != s.dims() {
+            return Err(Error::InputShape {
+                found: input.shape(),
+                expected: s.dims(),
+            });
+        }
+        Ok(())
     }
 
     /// Runs the network with the CPU reference ops.
     pub fn run_cpu(&self, input: &Tensor) -> Result<Tensor> {
-        let s = self.shape(Self::INPUT);
-        if input.shape() != [s.h, s.w, s.c] {
-            return Err(Error::Input(format!(
-                "input is {}x{}x{} but the network expects {}x{}x{}",
-                input.h, input.w, input.c, s.h, s.w, s.c
-            )));
-        }
+        self.check_input(input)?;
         let mut values: Vec<Option<Tensor>> = vec![None; self.tensors.len()];
         values[Self::INPUT] = Some(input.clone());
         let last_use = self.last_uses();
         for (i, node) in self.nodes.iter().enumerate() {
-            let o = self.shape(node.output);
             let ins: Vec<&Tensor> = node
                 .inputs
                 .iter()
                 .map(|&t| values[t].as_ref().expect("tensor computed"))
                 .collect();
-            let out = match &node.op {
-                Op::Conv2d(p) => reference::conv2d(&ins, p, o.h, o.w),
-                Op::Depthwise(p) => reference::depthwise(ins[0], p, o.h, o.w),
-                Op::Pointwise(p) => reference::pointwise(ins[0], p),
-                Op::Resize(p) => reference::resize(ins[0], p, ins.get(1).copied()),
-                Op::Sigmoid(p) => reference::sigmoid(ins[0], p),
-            };
+            let out = node.op.run_cpu(&ins, self.shape(node.output));
             values[node.output] = Some(out);
             // Free what no later node reads, keeping peak memory near the GPU plan's.
             for &t in &node.inputs {

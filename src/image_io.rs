@@ -6,25 +6,26 @@ use crate::colormap;
 use crate::error::{Error, Result};
 use crate::npy;
 use crate::ops::{Resize, ResizeMode};
+use crate::output::write_atomically;
 use crate::reference;
+use crate::tensor::Size;
 use crate::tensor::Tensor;
-use crate::weights::write_atomically;
 
 /// A network input and the size of the image it came from.
 pub struct Input {
     /// `h x w x 3` at network size.
     pub tensor: Tensor,
-    /// The source's (width, height), to which the colour output is resized back.
-    pub source_size: (usize, usize),
+    /// The source's size, to which the colour output is resized back.
+    pub source_size: Size,
 }
 
 /// Loads `path` for a network of `(width, height)`. Images are converted to RGB, resized
 /// bilinearly (half-pixel, as OpenCV and PIL do) and divided by 255. A `.npy` must be float32
 /// `[H, W, 3]` or `[1, H, W, 3]` at exactly the network size and is used as it is.
-pub fn load_input(path: &Path, (width, height): (usize, usize)) -> Result<Input> {
-    let label = path.display();
+pub fn load_input(path: &Path, size: Size) -> Result<Input> {
+    let (width, height) = (size.w, size.h);
     if !path.exists() {
-        return Err(Error::Input(format!("input '{label}' does not exist")));
+        return Err(Error::input(path, "does not exist"));
     }
     let is_npy = path
         .extension()
@@ -34,31 +35,33 @@ pub fn load_input(path: &Path, (width, height): (usize, usize)) -> Result<Input>
         let dims = match shape.as_slice() {
             [h, w, 3] | [1, h, w, 3] => (*h, *w),
             _ => {
-                return Err(Error::Input(format!(
-                    "input '{label}' has shape {shape:?}; expected [{height}, {width}, 3] or [1, {height}, {width}, 3]"
-                )));
+                return Err(Error::input(
+                    path,
+                    format!(
+                        "has shape {shape:?}; expected [{height}, {width}, 3] or [1, {height}, {width}, 3]"
+                    ),
+                ));
             }
         };
         if dims != (height, width) {
-            return Err(Error::Input(format!(
-                "input '{label}' is {}x{} (HxW) but the network runs at {height}x{width}; .npy inputs are not resized",
-                dims.0, dims.1
-            )));
+            return Err(Error::input(
+                path,
+                format!(
+                    "is {}x{} (HxW) but the network runs at {height}x{width}; .npy inputs are not resized",
+                    dims.0, dims.1
+                ),
+            ));
         }
         return Ok(Input {
             tensor: Tensor::new(height, width, 3, data),
-            source_size: (width, height),
+            source_size: size,
         });
     }
     let img = image::ImageReader::open(path)
         .and_then(|r| r.with_guessed_format())
-        .map_err(|e| Error::Input(format!("cannot read input '{label}': {e}")))?
+        .map_err(|e| Error::input(path, format!("cannot be read: {e}")))?
         .decode()
-        .map_err(|e| {
-            Error::Input(format!(
-                "input '{label}' is not a readable PNG or JPEG image: {e}"
-            ))
-        })?
+        .map_err(|e| Error::input(path, format!("is not a readable PNG or JPEG image: {e}")))?
         .to_rgb8();
     let (sw, sh) = (img.width() as usize, img.height() as usize);
     let pixels: Vec<f32> = img
@@ -74,21 +77,21 @@ pub fn load_input(path: &Path, (width, height): (usize, usize)) -> Result<Input>
             &src,
             &Resize {
                 mode: ResizeMode::HalfPixel,
-                out_h: height,
-                out_w: width,
+                out: size,
+                add_skip: false,
             },
             None,
         )
     };
     Ok(Input {
         tensor,
-        source_size: (sw, sh),
+        source_size: Size::new(sw, sh),
     })
 }
 
 /// Writes a one-channel map as a magma PNG (or JPEG, by extension), min-max normalised and
 /// resized bilinearly to `(width, height)`.
-pub fn write_color(path: &Path, depth: &Tensor, (width, height): (usize, usize)) -> Result<()> {
+pub fn write_color(path: &Path, depth: &Tensor, size: Size) -> Result<()> {
     let label = path.display();
     let format = match path
         .extension()
@@ -99,20 +102,21 @@ pub fn write_color(path: &Path, depth: &Tensor, (width, height): (usize, usize))
         Some("png") => image::ImageFormat::Png,
         Some("jpg" | "jpeg") => image::ImageFormat::Jpeg,
         _ => {
-            return Err(Error::Usage(format!(
-                "--output '{label}' must end in .png, .jpg or .jpeg"
-            )));
+            return Err(Error::argument(
+                "--output",
+                format!("--output '{label}' must end in .png, .jpg or .jpeg"),
+            ));
         }
     };
-    let sized = if (depth.w, depth.h) == (width, height) {
+    let sized = if depth.size() == size {
         depth.clone()
     } else {
         reference::resize(
             depth,
             &Resize {
                 mode: ResizeMode::HalfPixel,
-                out_h: height,
-                out_w: width,
+                out: size,
+                add_skip: false,
             },
             None,
         )
@@ -122,12 +126,12 @@ pub fn write_color(path: &Path, depth: &Tensor, (width, height): (usize, usize))
     image::write_buffer_with_format(
         &mut bytes,
         &rgb,
-        width as u32,
-        height as u32,
+        size.w as u32,
+        size.h as u32,
         image::ExtendedColorType::Rgb8,
         format,
     )
-    .map_err(|e| Error::Output(format!("cannot encode '{label}': {e}")))?;
+    .map_err(|e| Error::output(path, format!("encoding failed: {e}")))?;
     write_atomically(path, bytes.get_ref())
 }
 

@@ -5,10 +5,10 @@
 //!
 //! ```no_run
 //! use wgdepth::gpu::{GpuContext, GpuGraph};
-//! use wgdepth::models::{self, Arch, LoadRequest};
+//! use wgdepth::models::{self, LoadRequest, pydnet};
 //!
 //! # fn main() -> wgdepth::Result<()> {
-//! let req = LoadRequest { arch: Some(Arch::PyDNet), ..Default::default() };
+//! let req = LoadRequest { arch: Some(pydnet::ARCH), ..Default::default() };
 //! let model = models::load(&req)?; // bundled weights; set `weights` for a checkpoint
 //! let ctx = GpuContext::new(None)?; // or Some("llvmpipe"), like --adapter
 //! let gpu = GpuGraph::new(&ctx, &model.graph)?;
@@ -32,6 +32,7 @@ pub mod image_io;
 pub mod models;
 pub mod npy;
 pub mod ops;
+pub mod output;
 pub mod reference;
 pub mod rng;
 pub mod synth;
@@ -39,4 +40,4 @@ pub mod tensor;
 pub mod weights;
 
 pub use error::{Error, Result};
-pub use tensor::Tensor;
+pub use tensor::{Shape, Size, Tensor};

@@ -4,14 +4,15 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
 use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
 use wgdepth::gpu::profiler::TimingMode;
 use wgdepth::gpu::{GpuContext, GpuGraph, GpuOptions, context, roofline};
 use wgdepth::models::{self, Arch, Head, LoadRequest, Upsample};
+use wgdepth::output::write_atomically;
 use wgdepth::weights::{self, StoreDtype};
-use wgdepth::{Error, Result, bench, image_io, synth};
+use wgdepth::{Error, Result, Size, bench, image_io, synth};
 
 #[derive(Parser)]
 #[command(
@@ -46,7 +47,7 @@ enum Command {
     },
     /// Write the deterministic synthetic weights that ship in weights/.
     SynthWeights {
-        /// Which network's weights (default: both).
+        /// Which network's weights (default: every network).
         #[arg(long, value_parser = parse_arch)]
         model: Option<Arch>,
         /// Output directory.
@@ -60,30 +61,27 @@ enum Command {
 
 #[derive(Args)]
 struct ModelArgs {
-    /// pydnet or fastdepth; default: detected from --weights, or fastdepth with bundled weights.
-    #[arg(long, value_parser = parse_arch)]
+    #[arg(long, value_parser = parse_arch, help = model_help())]
     model: Option<Arch>,
     /// A safetensors checkpoint; default: the bundled synthetic weights of the model.
     #[arg(long)]
     weights: Option<PathBuf>,
-    /// Network input size WIDTHxHEIGHT (pydnet: multiples of 64, default 640x384;
-    /// fastdepth: multiples of 32, default 224x224).
-    #[arg(long, value_parser = parse_size)]
-    size: Option<(usize, usize)>,
+    #[arg(long, help = size_help())]
+    size: Option<Size>,
     /// Final activation: none, relu, sigmoid or sigmoid*SCALE; overrides the file's metadata.
     #[arg(long, value_parser = parse_head)]
     head: Option<Head>,
     /// FastDepth decoder upsampling: nearest (release) or bilinear; overrides metadata.
-    #[arg(long, value_parser = parse_upsample)]
+    #[arg(long, value_enum)]
     upsample: Option<Upsample>,
     /// Pick an adapter whose name contains this (e.g. llvmpipe); also WGDEPTH_ADAPTER.
     #[arg(long)]
     adapter: Option<String>,
-    /// Force how conv2d loads weights: per-invocation or subgroup (default: per adapter).
-    #[arg(long, value_parser = parse_conv_weights)]
+    /// Force how conv2d loads weights (default: per adapter).
+    #[arg(long, value_enum)]
     conv_weights: Option<ConvWeightLoads>,
-    /// Force the 1x1 conv kernel: tiled or direct (default: per adapter and layer).
-    #[arg(long, value_parser = parse_pointwise)]
+    /// Force the 1x1 conv kernel (default: per adapter and layer).
+    #[arg(long, value_enum)]
     pointwise: Option<PointwiseVariant>,
 }
 
@@ -121,10 +119,33 @@ struct BenchArgs {
     /// Skip the roofline microbenchmarks (no roof fractions in the table).
     #[arg(long)]
     no_roofline: bool,
-    /// Kernel timing: auto (best the adapter offers), inside-pass, pass-per-kernel, or cpu
-    /// (no timestamps: whole-submission CPU timing only).
-    #[arg(long, default_value = "auto")]
-    timing: String,
+    /// Kernel timing (cpu: no timestamps, whole-submission CPU timing only).
+    #[arg(long, value_enum, default_value_t = Timing::Auto)]
+    timing: Timing,
+}
+
+/// `--timing`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Timing {
+    /// The best the adapter offers.
+    Auto,
+    /// Timestamps between dispatches in one pass.
+    InsidePass,
+    /// One pass per dispatch, timestamps around each.
+    PassPerKernel,
+    /// No GPU timestamps.
+    Cpu,
+}
+
+impl Timing {
+    fn mode(self) -> Option<TimingMode> {
+        match self {
+            Timing::Auto => None,
+            Timing::InsidePass => Some(TimingMode::InsidePass),
+            Timing::PassPerKernel => Some(TimingMode::PassPerKernel),
+            Timing::Cpu => Some(TimingMode::CpuOnly),
+        }
+    }
 }
 
 #[derive(Args)]
@@ -139,41 +160,34 @@ struct ProfileArgs {
     frames: usize,
 }
 
+fn model_help() -> String {
+    format!(
+        "Network: {}; default: detected from --weights, or {} with bundled weights",
+        models::names(),
+        models::DEFAULT_ARCH
+    )
+}
+
+fn size_help() -> String {
+    let rules: Vec<String> = Arch::ALL
+        .iter()
+        .map(|a| {
+            format!(
+                "{a}: multiples of {}, default {}",
+                a.size_multiple(),
+                a.default_size()
+            )
+        })
+        .collect();
+    format!("Network input size WIDTHxHEIGHT ({})", rules.join("; "))
+}
+
 fn parse_arch(s: &str) -> std::result::Result<Arch, String> {
     s.parse().map_err(|e: Error| e.to_string())
 }
 
-fn parse_conv_weights(s: &str) -> std::result::Result<ConvWeightLoads, String> {
-    match s {
-        "per-invocation" => Ok(ConvWeightLoads::PerInvocation),
-        "subgroup" => Ok(ConvWeightLoads::Subgroup),
-        _ => Err(format!("'{s}': expected per-invocation or subgroup")),
-    }
-}
-
-fn parse_pointwise(s: &str) -> std::result::Result<PointwiseVariant, String> {
-    match s {
-        "tiled" => Ok(PointwiseVariant::Tiled),
-        "direct" => Ok(PointwiseVariant::Direct),
-        _ => Err(format!("'{s}': expected tiled or direct")),
-    }
-}
-
 fn parse_head(s: &str) -> std::result::Result<Head, String> {
     s.parse().map_err(|e: Error| e.to_string())
-}
-
-fn parse_upsample(s: &str) -> std::result::Result<Upsample, String> {
-    s.parse().map_err(|e: Error| e.to_string())
-}
-
-fn parse_size(s: &str) -> std::result::Result<(usize, usize), String> {
-    let bad = || format!("'{s}' is not WIDTHxHEIGHT (e.g. 640x384)");
-    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
-    Ok((
-        w.trim().parse().map_err(|_| bad())?,
-        h.trim().parse().map_err(|_| bad())?,
-    ))
 }
 
 impl ModelArgs {
@@ -197,8 +211,9 @@ impl ModelArgs {
 
 fn run(args: &RunArgs) -> Result<()> {
     if args.output.is_none() && args.raw.is_none() {
-        return Err(Error::Usage(
-            "nothing to write: pass --output depth.png and/or --raw depth.npy".into(),
+        return Err(Error::argument(
+            "--output",
+            "nothing to write: pass --output depth.png and/or --raw depth.npy",
         ));
     }
     let t0 = Instant::now();
@@ -208,17 +223,13 @@ fn run(args: &RunArgs) -> Result<()> {
     let (device, depth, infer_ms) = if args.cpu {
         let t = Instant::now();
         let d = model.graph.run_cpu(&input.tensor)?;
-        (
-            "CPU reference".to_string(),
-            d,
-            t.elapsed().as_secs_f64() * 1e3,
-        )
+        ("CPU reference".to_string(), d, ms(t))
     } else {
         let ctx = GpuContext::new(args.model.adapter.as_deref())?;
         let gpu = GpuGraph::with_options(&ctx, &model.graph, args.model.gpu_options())?;
         let t = Instant::now();
         let d = gpu.run(&input.tensor)?;
-        (ctx.describe(), d, t.elapsed().as_secs_f64() * 1e3)
+        (ctx.describe(), d, ms(t))
     };
     if let Some(p) = &args.raw {
         image_io::write_raw(p, &depth)?;
@@ -226,33 +237,30 @@ fn run(args: &RunArgs) -> Result<()> {
     if let Some(p) = &args.output {
         image_io::write_color(p, &depth, input.source_size)?;
     }
-    let (w, h) = cfg.size;
     println!(
-        "{} ({} via {}, head {}{}) at {w}x{h} on {device}: inference {infer_ms:.1} ms, total {:.1} ms",
+        "{} ({} via {}, {}) at {} on {device}: inference {infer_ms:.1} ms, total {:.1} ms",
         cfg.arch,
         display_path(&model.weights_path),
         model.arch_source,
-        cfg.head,
-        if cfg.arch == Arch::FastDepth {
-            format!(", {} upsampling", cfg.upsample)
-        } else {
-            String::new()
-        },
-        t0.elapsed().as_secs_f64() * 1e3
+        cfg.describe_choices(),
+        cfg.size,
+        ms(t0)
     );
     let mut wrote = Vec::new();
     if let Some(p) = &args.output {
-        let (sw, sh) = input.source_size;
         wrote.push(format!(
-            "{} ({sw}x{sh} magma, bright = larger = {})",
+            "{} ({} magma, bright = larger = {})",
             p.display(),
-            brighter(cfg.arch)
+            input.source_size,
+            cfg.arch.larger()
         ));
     }
     if let Some(p) = &args.raw {
         wrote.push(format!(
-            "{} (float32 [{h}, {w}], {})",
+            "{} (float32 [{}, {}], {})",
             p.display(),
+            cfg.size.h,
+            cfg.size.w,
             cfg.arch.output_sense()
         ));
     }
@@ -260,8 +268,12 @@ fn run(args: &RunArgs) -> Result<()> {
     Ok(())
 }
 
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
 fn bench(args: &BenchArgs) -> Result<()> {
-    let timing = TimingMode::parse(&args.timing)?;
+    let timing = args.timing.mode();
     let ctx = GpuContext::new(args.model.adapter.as_deref())?;
     let roofline = if args.no_roofline {
         None
@@ -271,10 +283,10 @@ fn bench(args: &BenchArgs) -> Result<()> {
     };
     let t = Instant::now();
     let model = models::load(&args.model.request())?;
-    let (w, h) = model.config.size;
     eprintln!(
-        "benchmarking {} at {w}x{h} on {}",
+        "benchmarking {} at {} on {}",
         model.config.arch,
+        model.config.size,
         ctx.describe()
     );
     if let Some(mode) = timing {
@@ -284,11 +296,15 @@ fn bench(args: &BenchArgs) -> Result<()> {
             TimingMode::CpuOnly => true,
         };
         if !supported {
-            return Err(Error::Usage(format!(
-                "--timing {} is not supported by {}",
-                args.timing,
-                ctx.describe()
-            )));
+            let name = args.timing.to_possible_value().expect("named");
+            return Err(Error::argument(
+                "--timing",
+                format!(
+                    "--timing {} is not supported by {}",
+                    name.get_name(),
+                    ctx.describe()
+                ),
+            ));
         }
     }
     let opts = bench::BenchOptions {
@@ -300,8 +316,7 @@ fn bench(args: &BenchArgs) -> Result<()> {
     let report = bench::run(&ctx, &model, t, opts, roofline, |m| eprintln!("{m}"))?;
     print!("{}", report.to_text());
     if let Some(p) = &args.json {
-        let text = serde_json::to_string_pretty(&report.to_json()).expect("JSON");
-        weights::write_atomically(p, text.as_bytes())?;
+        write_atomically(p, report.to_json().as_bytes())?;
         println!("wrote {}", p.display());
     }
     Ok(())
@@ -309,7 +324,7 @@ fn bench(args: &BenchArgs) -> Result<()> {
 
 fn profile(args: &ProfileArgs) -> Result<()> {
     if args.frames == 0 {
-        return Err(Error::Usage("--frames must be at least 1".into()));
+        return Err(Error::argument("--frames", "--frames must be at least 1"));
     }
     let ctx = GpuContext::new(args.model.adapter.as_deref())?;
     let model = models::load(&args.model.request())?;
@@ -317,13 +332,13 @@ fn profile(args: &ProfileArgs) -> Result<()> {
     gpu.run(&bench::bench_input(&model.graph))?; // warm-up, not traced
     let doc = bench::trace(&gpu, &model.graph, args.frames)?;
     let text = serde_json::to_string(&doc).expect("JSON");
-    weights::write_atomically(&args.trace, text.as_bytes())?;
-    let (w, h) = model.config.size;
+    write_atomically(&args.trace, text.as_bytes())?;
     println!(
-        "wrote {}: {} frames of {} at {w}x{h}, {} kernel slices per frame, on {} (open in ui.perfetto.dev or chrome://tracing)",
+        "wrote {}: {} frames of {} at {}, {} kernel slices per frame, on {} (open in ui.perfetto.dev or chrome://tracing)",
         args.trace.display(),
         args.frames,
         model.config.arch,
+        model.config.size,
         gpu.dispatches().len(),
         ctx.describe()
     );
@@ -349,30 +364,22 @@ fn roofline_cmd(adapter: Option<&str>) -> Result<()> {
     Ok(())
 }
 
-fn brighter(arch: Arch) -> &'static str {
-    match arch {
-        Arch::PyDNet => "nearer",
-        Arch::FastDepth => "farther",
-    }
-}
-
 fn display_path(p: &Path) -> String {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     p.strip_prefix(root).unwrap_or(p).display().to_string()
 }
 
 fn synth_weights(model: Option<Arch>, out_dir: &Path, seed: u64) -> Result<()> {
-    std::fs::create_dir_all(out_dir)
-        .map_err(|e| Error::Output(format!("cannot create '{}': {e}", out_dir.display())))?;
+    std::fs::create_dir_all(out_dir).map_err(|e| Error::output(out_dir, e))?;
     let archs: Vec<Arch> = model.map_or(Arch::ALL.to_vec(), |a| vec![a]);
     for arch in archs {
-        let (tensors, meta) = synth::for_arch(arch, seed);
+        let (tensors, meta) = arch.synthetic_weights(seed);
         let bytes = weights::to_bytes(&tensors, &meta, StoreDtype::F16)?;
         let name = Path::new(arch.bundled_weights())
             .file_name()
             .expect("file name");
         let path = out_dir.join(name);
-        weights::write_atomically(&path, &bytes)?;
+        write_atomically(&path, &bytes)?;
         let n: usize = tensors.values().map(|(_, v)| v.len()).sum();
         println!(
             "wrote {} ({} tensors, {n} values, f16, seed {seed})",
@@ -431,7 +438,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::FAILURE
+            ExitCode::from(e.exit_code())
         }
     }
 }

@@ -1,6 +1,10 @@
 //! A plain CPU tensor: one image-like feature map stored height x width x channels (HWC,
 //! channels fastest), batch size 1. This is also the layout of every GPU buffer, so uploads
-//! and readbacks are straight copies.
+//! and readbacks are straight copies. Also the two ways sizes are spoken of: a tensor's
+//! [`Shape`] and an image's [`Size`].
+
+use std::fmt;
+use std::str::FromStr;
 
 /// A feature map of `h * w * c` f32 values in HWC order.
 #[derive(Clone, Debug, PartialEq)]
@@ -31,6 +35,11 @@ impl Tensor {
         Tensor::new(h, w, c, vec![0.0; h * w * c])
     }
 
+    /// An all-zero tensor of `shape`.
+    pub fn zeros_of(shape: Shape) -> Self {
+        Tensor::zeros(shape.h, shape.w, shape.c)
+    }
+
     /// The value at row `y`, column `x`, channel `ch`.
     #[inline]
     pub fn at(&self, y: usize, x: usize, ch: usize) -> f32 {
@@ -40,5 +49,106 @@ impl Tensor {
     /// `[h, w, c]`.
     pub fn shape(&self) -> [usize; 3] {
         [self.h, self.w, self.c]
+    }
+
+    /// Its width and height.
+    pub fn size(&self) -> Size {
+        Size {
+            w: self.w,
+            h: self.h,
+        }
+    }
+}
+
+/// Shape of a feature map (HWC, batch 1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shape {
+    /// Height.
+    pub h: usize,
+    /// Width.
+    pub w: usize,
+    /// Channels.
+    pub c: usize,
+}
+
+impl Shape {
+    /// Number of elements.
+    pub fn len(&self) -> usize {
+        self.h * self.w * self.c
+    }
+
+    /// True when the tensor holds no elements.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Its width and height.
+    pub fn size(&self) -> Size {
+        Size {
+            w: self.w,
+            h: self.h,
+        }
+    }
+
+    /// `[h, w, c]`.
+    pub fn dims(&self) -> [usize; 3] {
+        [self.h, self.w, self.c]
+    }
+}
+
+impl fmt::Display for Shape {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}x{}x{}", self.h, self.w, self.c)
+    }
+}
+
+/// An image or network input size. Written `WIDTHxHEIGHT` (e.g. `640x384`), as on the
+/// command line; tensors and shapes are height first.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Size {
+    /// Width in pixels.
+    pub w: usize,
+    /// Height in pixels.
+    pub h: usize,
+}
+
+impl Size {
+    /// `w x h`.
+    pub const fn new(w: usize, h: usize) -> Self {
+        Size { w, h }
+    }
+
+    /// A `c`-channel shape of this size.
+    pub fn with_channels(self, c: usize) -> Shape {
+        Shape {
+            h: self.h,
+            w: self.w,
+            c,
+        }
+    }
+
+    /// Twice as wide and twice as high.
+    pub fn doubled(self) -> Size {
+        Size::new(2 * self.w, 2 * self.h)
+    }
+}
+
+impl fmt::Display for Size {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}x{}", self.w, self.h)
+    }
+}
+
+impl FromStr for Size {
+    type Err = String;
+
+    /// Parses `WIDTHxHEIGHT` (`x` or `X`, spaces allowed around the numbers).
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("'{s}' is not WIDTHxHEIGHT (e.g. 640x384)");
+        let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+        Ok(Size::new(
+            w.trim().parse().map_err(|_| bad())?,
+            h.trim().parse().map_err(|_| bad())?,
+        ))
     }
 }

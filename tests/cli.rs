@@ -9,7 +9,8 @@ use common::{tmp, wgdepth};
 use std::path::Path;
 use std::process::Command;
 
-use wgdepth::models::fastdepth::Channels;
+use wgdepth::models::fastdepth::{self, Channels};
+use wgdepth::models::pydnet;
 use wgdepth::weights::{self, StoreDtype};
 use wgdepth::{npy, synth};
 
@@ -231,7 +232,7 @@ fn bad_inputs_fail_with_one_line() {
 fn bad_checkpoints_fail_with_one_line() {
     let out = tmp("never2.png");
     let photo = "data/images/nyu_indoor.png";
-    let (t, m) = synth::pydnet(11);
+    let (t, m) = synth::for_arch(pydnet::ARCH, 11);
     let good = weights::to_bytes(&t, &m, StoreDtype::F16).unwrap();
 
     assert_fails(
@@ -282,7 +283,7 @@ fn bad_checkpoints_fail_with_one_line() {
 
     let mut ch = Channels::reference();
     ch.decoder[3] = 48;
-    let (ft, fm) = synth::fastdepth(&ch, 3);
+    let (ft, fm) = fastdepth::synthetic(&ch, 3);
     let p = tmp("skip.safetensors");
     std::fs::write(&p, weights::to_bytes(&ft, &fm, StoreDtype::F16).unwrap()).unwrap();
     assert_fails(
@@ -348,7 +349,7 @@ fn jpeg_inputs_and_outputs_work() {
 #[test]
 fn model_flag_that_contradicts_the_file_says_what_the_file_is() {
     let out = tmp("never4.png");
-    let pydnet = wgdepth::models::bundled_weights_path(wgdepth::models::Arch::PyDNet);
+    let pydnet = wgdepth::models::bundled_weights_path(wgdepth::models::pydnet::ARCH);
     let mut a = run_args(
         "data/images/nyu_indoor.png",
         Some(pydnet.to_str().unwrap()),

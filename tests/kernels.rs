@@ -8,9 +8,10 @@ use common::{gpu_matches_cpu, gpu_matches_cpu_with, random_tensor};
 use wgdepth::gpu::GpuOptions;
 use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
 use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
-use wgdepth::graph::{Graph, Shape};
+use wgdepth::graph::Graph;
 use wgdepth::ops::{Activation, Padding, ResizeMode};
 use wgdepth::rng::Rng;
+use wgdepth::{Shape, Size};
 
 /// f32 accumulation in a different order: relative 1e-4 plus absolute 1e-5 (values are O(1)).
 const RTOL: f32 = 1e-4;
@@ -210,7 +211,8 @@ fn pointwise_matches_reference() {
             rng.vec(cin * cout, scale),
             rng.vec(cout, 0.5),
             act,
-        );
+        )
+        .unwrap();
         let x = random_tensor(&mut rng, h, w, cin);
         // Both kernels, whatever this adapter would choose.
         for variant in [PointwiseVariant::Tiled, PointwiseVariant::Direct] {
@@ -244,7 +246,7 @@ fn resize_matches_reference() {
             ResizeMode::Nearest,
         ] {
             let mut g = Graph::new(Shape { h, w, c });
-            g.resize("resize", Graph::INPUT, mode, (oh, ow), None)
+            g.resize("resize", Graph::INPUT, mode, Size::new(ow, oh), None)
                 .unwrap();
             let x = random_tensor(&mut rng, h, w, c);
             gpu_matches_cpu(
@@ -270,7 +272,7 @@ fn resize_with_fused_skip_add_matches_reference() {
                     "big",
                     Graph::INPUT,
                     ResizeMode::Nearest,
-                    (2 * h, 2 * w),
+                    Size::new(2 * w, 2 * h),
                     None,
                 )
                 .unwrap();
@@ -286,8 +288,14 @@ fn resize_with_fused_skip_add_matches_reference() {
                     Activation::None,
                 )
                 .unwrap();
-            g.resize("up_add", Graph::INPUT, mode, (2 * h, 2 * w), Some(skip))
-                .unwrap();
+            g.resize(
+                "up_add",
+                Graph::INPUT,
+                mode,
+                Size::new(2 * w, 2 * h),
+                Some(skip),
+            )
+            .unwrap();
             let x = random_tensor(&mut rng, h, w, c);
             gpu_matches_cpu(
                 &format!("resize+skip {h}x{w}x{c} {mode:?}"),
@@ -297,17 +305,5 @@ fn resize_with_fused_skip_add_matches_reference() {
                 ATOL,
             );
         }
-    }
-}
-
-#[test]
-fn sigmoid_matches_reference() {
-    let mut rng = Rng::new(7);
-    for &(h, w, c, scale) in &[(5, 7, 1, 1.0), (8, 8, 3, 0.3), (1, 1, 1, 1.0)] {
-        let mut g = Graph::new(Shape { h, w, c });
-        g.sigmoid("sigmoid", Graph::INPUT, scale);
-        let mut x = random_tensor(&mut rng, h, w, c);
-        x.data.iter_mut().for_each(|v| *v *= 8.0);
-        gpu_matches_cpu(&format!("sigmoid {h}x{w}x{c} x{scale}"), &g, &x, RTOL, ATOL);
     }
 }

@@ -7,11 +7,11 @@ mod common;
 use std::path::Path;
 
 use common::{gpu_matches_cpu, random_tensor};
+use wgdepth::Size;
 use wgdepth::image_io::load_input;
-use wgdepth::models::fastdepth::Channels;
-use wgdepth::models::{self, Arch, Head, LoadRequest, Upsample};
+use wgdepth::models::fastdepth::{self, Channels};
+use wgdepth::models::{self, Arch, Head, LoadRequest, Upsample, pydnet};
 use wgdepth::rng::Rng;
-use wgdepth::synth;
 use wgdepth::weights::{self, StoreDtype, WeightFile};
 
 /// Some 40 layers of f32 sums in a different order on each side: relative 1e-3 plus
@@ -27,7 +27,7 @@ fn photo(name: &str) -> std::path::PathBuf {
 
 fn check_bundled(
     arch: Arch,
-    size: (usize, usize),
+    size: Size,
     head: Option<Head>,
     upsample: Option<Upsample>,
     image: &str,
@@ -41,30 +41,27 @@ fn check_bundled(
     };
     let model = models::load(&req).unwrap();
     let input = load_input(&photo(image), size).unwrap();
-    let what = format!(
-        "{arch} {}x{} head {} {:?}",
-        size.0, size.1, model.config.head, upsample
-    );
+    let what = format!("{arch} {size} head {} {:?}", model.config.head, upsample);
     gpu_matches_cpu(&what, &model.graph, &input.tensor, RTOL, ATOL);
 }
 
 #[test]
 fn pydnet_gpu_matches_cpu_at_640x384() {
-    check_bundled(Arch::PyDNet, (640, 384), None, None, "street.png");
+    check_bundled(pydnet::ARCH, Size::new(640, 384), None, None, "street.png");
 }
 
 #[test]
 fn pydnet_gpu_matches_cpu_at_320x192_with_sigmoid_heads() {
     check_bundled(
-        Arch::PyDNet,
-        (320, 192),
+        pydnet::ARCH,
+        Size::new(320, 192),
         Some(Head::Sigmoid),
         None,
         "castle.png",
     );
     check_bundled(
-        Arch::PyDNet,
-        (128, 256),
+        pydnet::ARCH,
+        Size::new(128, 256),
         Some(Head::ScaledSigmoid(0.3)),
         None,
         "forest.png",
@@ -74,15 +71,15 @@ fn pydnet_gpu_matches_cpu_at_320x192_with_sigmoid_heads() {
 #[test]
 fn fastdepth_gpu_matches_cpu_at_224_both_decoders() {
     check_bundled(
-        Arch::FastDepth,
-        (224, 224),
+        fastdepth::ARCH,
+        Size::new(224, 224),
         None,
         Some(Upsample::Nearest),
         "nyu_indoor.png",
     );
     check_bundled(
-        Arch::FastDepth,
-        (224, 224),
+        fastdepth::ARCH,
+        Size::new(224, 224),
         Some(Head::Sigmoid),
         Some(Upsample::Bilinear),
         "nyu_indoor.png",
@@ -92,15 +89,15 @@ fn fastdepth_gpu_matches_cpu_at_224_both_decoders() {
 #[test]
 fn fastdepth_gpu_matches_cpu_at_320x192_both_decoders() {
     check_bundled(
-        Arch::FastDepth,
-        (320, 192),
+        fastdepth::ARCH,
+        Size::new(320, 192),
         None,
         Some(Upsample::Nearest),
         "table.png",
     );
     check_bundled(
-        Arch::FastDepth,
-        (320, 192),
+        fastdepth::ARCH,
+        Size::new(320, 192),
         None,
         Some(Upsample::Bilinear),
         "table.png",
@@ -132,17 +129,20 @@ fn pruned_channels(rng: &mut Rng) -> Channels {
 #[test]
 fn pruned_fastdepth_checkpoints_load_and_match() {
     let mut rng = Rng::new(77);
-    for (i, (w, h)) in [(224, 224), (160, 96)].into_iter().enumerate() {
+    for (i, size) in [Size::new(224, 224), Size::new(160, 96)]
+        .into_iter()
+        .enumerate()
+    {
         let ch = pruned_channels(&mut rng);
-        let (tensors, meta) = synth::fastdepth(&ch, 100 + i as u64);
+        let (tensors, meta) = fastdepth::synthetic(&ch, 100 + i as u64);
         let bytes = weights::to_bytes(&tensors, &meta, StoreDtype::F32).unwrap();
         let file = WeightFile::from_bytes(&bytes, "pruned.safetensors").unwrap();
         let (arch, _) = models::detect_arch(&file, None).unwrap();
-        let cfg = models::resolve_config(&file, arch, Some((w, h)), None, None).unwrap();
+        let cfg = models::resolve_config(&file, arch, Some(size), None, None).unwrap();
         let graph = models::build_graph(&file, &cfg).unwrap();
-        let input = random_tensor(&mut rng, h, w, 3);
+        let input = random_tensor(&mut rng, size.h, size.w, 3);
         gpu_matches_cpu(
-            &format!("pruned fastdepth {ch:?} at {w}x{h}"),
+            &format!("pruned fastdepth {ch:?} at {size}"),
             &graph,
             &input,
             RTOL,
@@ -155,17 +155,17 @@ fn pruned_fastdepth_checkpoints_load_and_match() {
 fn macs_match_the_spec() {
     // spec/networks.md: PyDNet 9.24 GMAC at 640x384; FastDepth 0.737 GMAC at 224x224 and
     // 3.608 GMAC at 640x384.
-    let gmac = |arch, size| {
+    let gmac = |arch, (w, h)| {
         let req = LoadRequest {
             arch: Some(arch),
-            size: Some(size),
+            size: Some(Size::new(w, h)),
             ..Default::default()
         };
         models::load(&req).unwrap().graph.macs() as f64 / 1e9
     };
-    assert!((gmac(Arch::PyDNet, (640, 384)) - 9.24).abs() < 0.005);
-    assert!((gmac(Arch::FastDepth, (224, 224)) - 0.737).abs() < 0.0005);
-    assert!((gmac(Arch::FastDepth, (640, 384)) - 3.608).abs() < 0.0005);
+    assert!((gmac(pydnet::ARCH, (640, 384)) - 9.24).abs() < 0.005);
+    assert!((gmac(fastdepth::ARCH, (224, 224)) - 0.737).abs() < 0.0005);
+    assert!((gmac(fastdepth::ARCH, (640, 384)) - 3.608).abs() < 0.0005);
 }
 
 #[test]
@@ -175,11 +175,11 @@ fn fastdepth_with_the_tiled_pointwise_kernel_matches_cpu() {
     use wgdepth::gpu::GpuOptions;
     use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
     let req = LoadRequest {
-        arch: Some(Arch::FastDepth),
+        arch: Some(fastdepth::ARCH),
         ..Default::default()
     };
     let model = models::load(&req).unwrap();
-    let input = load_input(&photo("nyu_indoor.png"), (224, 224)).unwrap();
+    let input = load_input(&photo("nyu_indoor.png"), Size::new(224, 224)).unwrap();
     let opts = GpuOptions {
         pointwise: Some(PointwiseVariant::Tiled),
         ..Default::default()
@@ -205,8 +205,8 @@ fn whole_networks_with_per_invocation_weight_loads_match_cpu() {
         ..Default::default()
     };
     for (arch, size, image) in [
-        (Arch::PyDNet, (320, 192), "castle.png"),
-        (Arch::FastDepth, (224, 224), "nyu_indoor.png"),
+        (pydnet::ARCH, Size::new(320, 192), "castle.png"),
+        (fastdepth::ARCH, Size::new(224, 224), "nyu_indoor.png"),
     ] {
         let req = LoadRequest {
             arch: Some(arch),

@@ -9,16 +9,17 @@ use common::{tmp, wgdepth};
 use std::path::Path;
 use std::time::Instant;
 
+use wgdepth::Size;
 use wgdepth::bench;
 use wgdepth::gpu::GpuGraph;
 use wgdepth::gpu::profiler::TimingMode;
-use wgdepth::models::{self, Arch, LoadRequest};
+use wgdepth::models::{self, Arch, LoadRequest, fastdepth, pydnet};
 
 fn small(arch: Arch) -> models::LoadedModel {
-    let size = if arch == Arch::PyDNet {
-        (256, 128)
+    let size = if arch == pydnet::ARCH {
+        Size::new(256, 128)
     } else {
-        (96, 64)
+        Size::new(96, 64)
     };
     models::load(&LoadRequest {
         arch: Some(arch),
@@ -82,7 +83,7 @@ fn kernel_times_are_positive_and_add_up_to_the_frame() {
 #[test]
 fn bench_json_has_the_documented_schema_and_every_dispatch() {
     let Some(ctx) = common::gpu() else { return };
-    for (arch, size) in [(Arch::PyDNet, "256x128"), (Arch::FastDepth, "96x64")] {
+    for (arch, size) in [(pydnet::ARCH, "256x128"), (fastdepth::ARCH, "96x64")] {
         let json_path = tmp(&format!("{arch}.json"));
         let (code, stdout, stderr) = wgdepth(&[
             "bench",
@@ -170,7 +171,7 @@ fn trace_has_one_gpu_slice_per_kernel_per_frame() {
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(Path::new(&path)).unwrap()).unwrap();
     let events = v["traceEvents"].as_array().unwrap();
-    let model = small(Arch::FastDepth);
+    let model = small(fastdepth::ARCH);
     let n = model.graph.nodes.len();
     let gpu: Vec<&serde_json::Value> = events
         .iter()

@@ -6,8 +6,9 @@ mod common;
 
 use common::{assert_close, gpu};
 use wgdepth::Tensor;
-use wgdepth::graph::{Graph, Shape};
+use wgdepth::graph::Graph;
 use wgdepth::ops::{Activation, Padding, ResizeMode};
+use wgdepth::{Shape, Size};
 
 /// Exact small integers: both sides must reproduce them to float rounding.
 const RTOL: f32 = 1e-6;
@@ -147,8 +148,14 @@ fn tf_legacy_resize_x2_copies_even_averages_odd_and_repeats_the_edge() {
         [30.0, 35.0, 40.0, 45.0, 50.0, 50.0],
     ];
     let mut g = Graph::new(Shape { h: 2, w: 3, c: 1 });
-    g.resize("r", Graph::INPUT, ResizeMode::TfLegacy, (4, 6), None)
-        .unwrap();
+    g.resize(
+        "r",
+        Graph::INPUT,
+        ResizeMode::TfLegacy,
+        Size::new(6, 4),
+        None,
+    )
+    .unwrap();
     check(
         "TF legacy x2",
         &g,
@@ -163,8 +170,14 @@ fn half_pixel_and_nearest_resize() {
     // to 0), 0.25, 0.75, 1.25 (i0 = i1 = 1) -> 0, 2.5, 7.5, 10. Nearest: s = floor(d / 2).
     let input = Tensor::new(1, 2, 1, vec![0.0, 10.0]);
     let mut g = Graph::new(Shape { h: 1, w: 2, c: 1 });
-    g.resize("r", Graph::INPUT, ResizeMode::HalfPixel, (1, 4), None)
-        .unwrap();
+    g.resize(
+        "r",
+        Graph::INPUT,
+        ResizeMode::HalfPixel,
+        Size::new(4, 1),
+        None,
+    )
+    .unwrap();
     check(
         "half-pixel x2",
         &g,
@@ -172,8 +185,14 @@ fn half_pixel_and_nearest_resize() {
         &Tensor::new(1, 4, 1, vec![0.0, 2.5, 7.5, 10.0]),
     );
     let mut g = Graph::new(Shape { h: 1, w: 2, c: 1 });
-    g.resize("r", Graph::INPUT, ResizeMode::Nearest, (1, 4), None)
-        .unwrap();
+    g.resize(
+        "r",
+        Graph::INPUT,
+        ResizeMode::Nearest,
+        Size::new(4, 1),
+        None,
+    )
+    .unwrap();
     check(
         "nearest x2",
         &g,

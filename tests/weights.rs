@@ -5,12 +5,14 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use wgdepth::graph::{Graph, Shape};
+use wgdepth::Shape;
+use wgdepth::Size;
+use wgdepth::graph::Graph;
 use wgdepth::models::fastdepth::{self, Channels};
 use wgdepth::models::{self, Arch, Head, ModelConfig, Upsample, pydnet};
 use wgdepth::ops::{Activation, Padding};
 use wgdepth::rng::Rng;
-use wgdepth::weights::{self, StoreDtype, TensorMap, WeightFile};
+use wgdepth::weights::{self, Dim, StoreDtype, TensorMap, WeightFile};
 use wgdepth::{Error, Tensor, synth};
 
 fn file(tensors: &TensorMap, meta: &HashMap<String, String>, dtype: StoreDtype) -> WeightFile {
@@ -22,10 +24,10 @@ fn file(tensors: &TensorMap, meta: &HashMap<String, String>, dtype: StoreDtype) 
 }
 
 fn config(arch: Arch) -> ModelConfig {
-    let size = if arch == Arch::PyDNet {
-        (128, 64)
+    let size = if arch == pydnet::ARCH {
+        Size::new(128, 64)
     } else {
-        (64, 64)
+        Size::new(64, 64)
     };
     ModelConfig {
         arch,
@@ -130,13 +132,13 @@ fn fastdepth_reference_has_the_spec_parameter_count() {
 
 #[test]
 fn f32_f16_and_bf16_checkpoints_load() {
-    let (t, m) = synth::pydnet(5);
+    let (t, m) = synth::for_arch(pydnet::ARCH, 5);
     let name = "encoder/conv2b/weights";
     let exact = &t[name].1;
     for dtype in [StoreDtype::F32, StoreDtype::F16, StoreDtype::BF16] {
         let w = file(&t, &m, dtype);
         let (shape, got) = w
-            .get(name, &[Some(3), Some(3), Some(32), Some(32)])
+            .get(name, &[Dim::Is(3), Dim::Is(3), Dim::Is(32), Dim::Is(32)])
             .unwrap();
         assert_eq!(shape, vec![3, 3, 32, 32]);
         for (&g, &e) in got.iter().zip(exact) {
@@ -147,7 +149,7 @@ fn f32_f16_and_bf16_checkpoints_load() {
             };
             assert_eq!(g, want, "{dtype:?} value");
         }
-        models::build_graph(&w, &config(Arch::PyDNet)).unwrap();
+        models::build_graph(&w, &config(pydnet::ARCH)).unwrap();
     }
 }
 
@@ -220,7 +222,7 @@ fn architecture_is_detected_from_metadata_then_tensor_names() {
             (arch, "tensor names")
         );
     }
-    let (t, _) = synth::pydnet(1);
+    let (t, _) = synth::for_arch(pydnet::ARCH, 1);
     let meta = HashMap::from([("arch".to_string(), "resnet".to_string())]);
     let e = models::detect_arch(&file(&t, &meta, StoreDtype::F16), None).unwrap_err();
     assert!(e.to_string().contains("metadata arch 'resnet'"), "{e}");
@@ -228,17 +230,17 @@ fn architecture_is_detected_from_metadata_then_tensor_names() {
 
 #[test]
 fn head_comes_from_flag_then_metadata_then_default() {
-    let (t, mut m) = synth::pydnet(1);
+    let (t, mut m) = synth::for_arch(pydnet::ARCH, 1);
     m.insert("head".into(), "sigmoid*0.3".into());
     let w = file(&t, &m, StoreDtype::F16);
     assert_eq!(
-        models::resolve_config(&w, Arch::PyDNet, None, None, None)
+        models::resolve_config(&w, pydnet::ARCH, None, None, None)
             .unwrap()
             .head,
         Head::ScaledSigmoid(0.3)
     );
     assert_eq!(
-        models::resolve_config(&w, Arch::PyDNet, None, Some(Head::Sigmoid), None)
+        models::resolve_config(&w, pydnet::ARCH, None, Some(Head::Sigmoid), None)
             .unwrap()
             .head,
         Head::Sigmoid
@@ -246,7 +248,7 @@ fn head_comes_from_flag_then_metadata_then_default() {
     m.remove("head");
     let w = file(&t, &m, StoreDtype::F16);
     assert_eq!(
-        models::resolve_config(&w, Arch::PyDNet, None, None, None)
+        models::resolve_config(&w, pydnet::ARCH, None, None, None)
             .unwrap()
             .head,
         Head::None
@@ -255,32 +257,32 @@ fn head_comes_from_flag_then_metadata_then_default() {
 
 #[test]
 fn pydnet_missing_tensor_wrong_shape_and_dtype_are_named() {
-    let (mut t, m) = synth::pydnet(2);
+    let (mut t, m) = synth::for_arch(pydnet::ARCH, 2);
     t.remove("decoder/L3/estimator/build_estimator/disp-4/biases");
-    let e = build_err(&file(&t, &m, StoreDtype::F32), Arch::PyDNet);
+    let e = build_err(&file(&t, &m, StoreDtype::F32), pydnet::ARCH);
     assert!(
         e.contains("missing tensor 'decoder/L3/estimator/build_estimator/disp-4/biases'"),
         "{e}"
     );
 
-    let (mut t, m) = synth::pydnet(2);
+    let (mut t, m) = synth::for_arch(pydnet::ARCH, 2);
     t.insert(
         "encoder/conv3a/weights".into(),
         (vec![3, 3, 31, 64], vec![0.0; 9 * 31 * 64]),
     );
-    let e = build_err(&file(&t, &m, StoreDtype::F32), Arch::PyDNet);
+    let e = build_err(&file(&t, &m, StoreDtype::F32), pydnet::ARCH);
     assert!(
         e.contains("'encoder/conv3a/weights' has shape [3, 3, 31, 64], expected [3, 3, 32, _]"),
         "{e}"
     );
 
     // An int64 tensor where a float one belongs (written by hand: our writer only does floats).
-    let (mut t, m) = synth::pydnet(2);
+    let (mut t, m) = synth::for_arch(pydnet::ARCH, 2);
     t.remove("encoder/conv1a/biases");
     let mut bytes = weights::to_bytes(&t, &m, StoreDtype::F32).unwrap();
     bytes = add_i64_tensor(&bytes, "encoder/conv1a/biases", 16);
     let w = WeightFile::from_bytes(&bytes, "test.safetensors").unwrap();
-    let e = build_err(&w, Arch::PyDNet);
+    let e = build_err(&w, pydnet::ARCH);
     assert!(
         e.contains("'encoder/conv1a/biases' has dtype I64; expected F32, F16 or BF16"),
         "{e}"
@@ -301,7 +303,7 @@ fn add_i64_tensor(bytes: &[u8], name: &str, n: usize) -> Vec<u8> {
 
 #[test]
 fn truncated_and_corrupt_files_are_one_line_errors() {
-    let (t, m) = synth::pydnet(3);
+    let (t, m) = synth::for_arch(pydnet::ARCH, 3);
     let bytes = weights::to_bytes(&t, &m, StoreDtype::F16).unwrap();
     for (what, data, needle) in [
         ("truncated", bytes[..bytes.len() / 2].to_vec(), "truncated"),
@@ -317,7 +319,7 @@ fn truncated_and_corrupt_files_are_one_line_errors() {
             .unwrap_or_else(|| panic!("{what} accepted"));
         let s = e.to_string();
         assert!(
-            matches!(e, Error::Weights(_))
+            matches!(e, Error::WeightsCorrupt { .. })
                 && s.contains("x.safetensors")
                 && s.contains(needle)
                 && !s.contains('\n'),
@@ -329,16 +331,16 @@ fn truncated_and_corrupt_files_are_one_line_errors() {
 #[test]
 fn fastdepth_bad_checkpoints_are_named() {
     // Missing batch-norm statistic.
-    let (mut t, m) = synth::fastdepth(&Channels::reference(), 4);
+    let (mut t, m) = fastdepth::synthetic(&Channels::reference(), 4);
     t.remove("conv7.4.running_var");
-    let e = build_err(&file(&t, &m, StoreDtype::F16), Arch::FastDepth);
+    let e = build_err(&file(&t, &m, StoreDtype::F16), fastdepth::ARCH);
     assert!(e.contains("missing tensor 'conv7.4.running_var'"), "{e}");
 
     // Skip channels that disagree: decode_conv3 gives 100 channels, conv3 (x2) gives 128.
     let mut ch = Channels::reference();
     ch.decoder[2] = 100;
-    let (t, m) = synth::fastdepth(&ch, 4);
-    let e = build_err(&file(&t, &m, StoreDtype::F16), Arch::FastDepth);
+    let (t, m) = fastdepth::synthetic(&ch, 4);
+    let e = build_err(&file(&t, &m, StoreDtype::F16), fastdepth::ARCH);
     assert!(
         e.contains("'decode_conv3.1.0.weight' gives 100")
             && e.contains("'conv3.3.weight' gives 128"),
@@ -346,36 +348,36 @@ fn fastdepth_bad_checkpoints_are_named() {
     );
 
     // Wrong rank: a pointwise weight stored as [cout, cin].
-    let (mut t, m) = synth::fastdepth(&Channels::reference(), 4);
+    let (mut t, m) = fastdepth::synthetic(&Channels::reference(), 4);
     let (_, v) = t.remove("conv2.3.weight").unwrap();
     t.insert("conv2.3.weight".into(), (vec![128, 64], v));
-    let e = build_err(&file(&t, &m, StoreDtype::F16), Arch::FastDepth);
+    let e = build_err(&file(&t, &m, StoreDtype::F16), fastdepth::ARCH);
     assert!(
         e.contains("'conv2.3.weight' has shape [128, 64], expected [_, 64, 1, 1]"),
         "{e}"
     );
 
     // num_batches_tracked (int64 in PyTorch) is ignored.
-    let (t, m) = synth::fastdepth(&Channels::reference(), 4);
+    let (t, m) = fastdepth::synthetic(&Channels::reference(), 4);
     let bytes = add_i64_tensor(
         &weights::to_bytes(&t, &m, StoreDtype::F16).unwrap(),
         "conv0.1.num_batches_tracked",
         1,
     );
     let w = WeightFile::from_bytes(&bytes, "t").unwrap();
-    models::build_graph(&w, &config(Arch::FastDepth)).unwrap();
+    models::build_graph(&w, &config(fastdepth::ARCH)).unwrap();
 }
 
 #[test]
 fn bad_sizes_are_rejected_per_architecture() {
     for (arch, size, ok) in [
-        (Arch::PyDNet, (640, 384), true),
-        (Arch::PyDNet, (640, 380), false),
-        (Arch::PyDNet, (96, 64), false),
-        (Arch::FastDepth, (224, 224), true),
-        (Arch::FastDepth, (96, 64), true),
-        (Arch::FastDepth, (225, 224), false),
-        (Arch::FastDepth, (0, 224), false),
+        (pydnet::ARCH, Size::new(640, 384), true),
+        (pydnet::ARCH, Size::new(640, 380), false),
+        (pydnet::ARCH, Size::new(96, 64), false),
+        (fastdepth::ARCH, Size::new(224, 224), true),
+        (fastdepth::ARCH, Size::new(96, 64), true),
+        (fastdepth::ARCH, Size::new(225, 224), false),
+        (fastdepth::ARCH, Size::new(0, 224), false),
     ] {
         let r = arch.check_size(size);
         assert_eq!(r.is_ok(), ok, "{arch} {size:?}: {r:?}");

@@ -4,13 +4,11 @@
 //! buffer holding every dispatch, and one readback of the output.
 
 use super::context::GpuContext;
-use super::kernels::conv2d::ConvWeightLoads;
-use super::kernels::pointwise::PointwiseVariant;
-use super::kernels::{self, Dispatch, KernelFactory, PipelineCache, TensorRef};
+use super::kernels::{Dispatch, GpuOptions, KernelFactory, TensorRef, record_pass};
 use super::profiler::{FrameTiming, Profiler, TimingMode};
 use crate::error::{Error, Result};
-use crate::graph::{Graph, Op, Shape};
-use crate::tensor::Tensor;
+use crate::graph::{Graph, TensorId};
+use crate::tensor::{Shape, Tensor};
 
 /// A network loaded onto a device, ready to run frame after frame.
 pub struct GpuGraph {
@@ -68,47 +66,18 @@ fn plan_buffers(graph: &Graph) -> (Vec<usize>, Vec<usize>) {
     (slot_of, sizes)
 }
 
-/// Kernel choices that are normally made from the adapter, forced (for tests and benchmarks).
-#[derive(Clone, Copy, Debug, Default)]
-pub struct GpuOptions {
-    /// Run every 1x1 conv with this kernel instead of choosing per adapter and layer.
-    pub pointwise: Option<PointwiseVariant>,
-    /// Load conv weights this way instead of choosing per adapter.
-    pub conv_weights: Option<ConvWeightLoads>,
+/// Activation buffers of a graph: one per slot of [`plan_buffers`], shared by tensors whose
+/// lifetimes do not overlap.
+struct Activations {
+    buffers: Vec<wgpu::Buffer>,
+    slot_of: Vec<usize>,
+    bytes: u64,
 }
 
-impl GpuGraph {
-    /// Creates every GPU resource the graph needs, choosing kernels for the adapter. Fails,
-    /// before any GPU work, when a tensor exceeds the adapter's storage binding limit.
-    pub fn new(ctx: &GpuContext, graph: &Graph) -> Result<Self> {
-        Self::with_options(ctx, graph, GpuOptions::default())
-    }
-
-    /// As [`GpuGraph::new`], with kernel choices forced by `options`.
-    pub fn with_options(ctx: &GpuContext, graph: &Graph, options: GpuOptions) -> Result<Self> {
-        let device = &ctx.device;
-        let max_binding = ctx.limits.max_storage_buffer_binding_size;
-        for (t, s) in graph.tensors.iter().enumerate() {
-            if (s.len() * 4) as u64 > max_binding {
-                let what = graph
-                    .nodes
-                    .iter()
-                    .find(|n| n.output == t)
-                    .map_or("the input".to_string(), |n| {
-                        format!("the output of {}", n.name)
-                    });
-                return Err(Error::Gpu(format!(
-                    "{what} ({}x{}x{}, {} MiB) exceeds the adapter's {} MiB storage binding limit; use a smaller --size",
-                    s.h,
-                    s.w,
-                    s.c,
-                    (s.len() * 4) >> 20,
-                    max_binding >> 20
-                )));
-            }
-        }
+impl Activations {
+    fn new(device: &wgpu::Device, graph: &Graph) -> Self {
         let (slot_of, sizes) = plan_buffers(graph);
-        let buffers: Vec<wgpu::Buffer> = sizes
+        let buffers = sizes
             .iter()
             .enumerate()
             .map(|(i, &len)| {
@@ -123,73 +92,69 @@ impl GpuGraph {
                 })
             })
             .collect();
-        let dummy = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("absent input"),
-            size: 16,
-            usage: wgpu::BufferUsages::STORAGE,
-            mapped_at_creation: false,
-        });
-        let loads = options.conv_weights.unwrap_or(ConvWeightLoads::choose(
-            ctx.info.device_type,
-            ctx.fixed_subgroup_size(),
-        ));
-        let conv_subgroup = match loads {
-            ConvWeightLoads::PerInvocation => None,
-            ConvWeightLoads::Subgroup => match ctx.fixed_subgroup_size() {
-                Some(s) if ConvWeightLoads::supports(s) => Some(s),
-                _ => {
-                    return Err(Error::Gpu(format!(
-                        "{} has no fixed subgroup size of 4 to 64 for subgroup weight loads",
-                        ctx.describe()
-                    )));
-                }
-            },
-        };
-        let mut cache = PipelineCache::new(device);
-        let mut factory = KernelFactory {
-            device,
-            cache: &mut cache,
-            dummy: &dummy,
-            max_workgroups: ctx.limits.max_compute_workgroups_per_dimension,
-            conv_subgroup,
-        };
-        let tref = |t: usize| TensorRef {
-            buffer: &buffers[slot_of[t]],
-            shape: graph.shape(t),
-        };
-        let mut dispatches = Vec::with_capacity(graph.nodes.len());
-        // How many 1x1 convs run on each kernel, as chosen below (for reports).
-        let (mut tiled, mut direct) = (0usize, 0usize);
-        for node in &graph.nodes {
-            let ins: Vec<TensorRef> = node.inputs.iter().map(|&t| tref(t)).collect();
-            let out = tref(node.output);
-            let f = &mut factory;
-            let d = match &node.op {
-                Op::Conv2d(p) => kernels::conv2d::build(f, &node.name, p, &ins, out)?,
-                Op::Depthwise(p) => kernels::depthwise::build(f, &node.name, p, ins[0], out)?,
-                Op::Pointwise(p) => {
-                    let variant = options
-                        .pointwise
-                        .unwrap_or(PointwiseVariant::choose(ctx.info.device_type, p.cout));
-                    match variant {
-                        PointwiseVariant::Tiled => tiled += 1,
-                        PointwiseVariant::Direct => direct += 1,
-                    }
-                    kernels::pointwise::build(f, &node.name, p, ins[0], out, variant)?
-                }
-                Op::Resize(p) => {
-                    kernels::resize::build(f, &node.name, p, ins[0], ins.get(1).copied(), out)?
-                }
-                Op::Sigmoid(p) => kernels::sigmoid::build(f, &node.name, p, ins[0], out)?,
-            };
-            dispatches.push(d);
+        Activations {
+            buffers,
+            slot_of,
+            bytes: sizes.iter().map(|&s| s as u64 * 4).sum(),
         }
-        let loads = match conv_subgroup {
-            Some(s) => format!("Subgroup ({s} lanes)"),
-            None => "PerInvocation".to_string(),
-        };
-        let variants =
-            format!("conv2d weight loads {loads}, 1x1 convs {tiled} Tiled / {direct} Direct");
+    }
+
+    fn buffer(&self, t: TensorId) -> &wgpu::Buffer {
+        &self.buffers[self.slot_of[t]]
+    }
+}
+
+/// Fails, naming the tensor, when one exceeds the adapter's storage binding limit.
+fn check_binding_limits(ctx: &GpuContext, graph: &Graph) -> Result<()> {
+    let max_binding = ctx.limits.max_storage_buffer_binding_size;
+    for (t, s) in graph.tensors.iter().enumerate() {
+        if (s.len() * 4) as u64 > max_binding {
+            let what = graph
+                .nodes
+                .iter()
+                .find(|n| n.output == t)
+                .map_or("the input".to_string(), |n| {
+                    format!("the output of {}", n.name)
+                });
+            return Err(Error::Gpu(format!(
+                "{what} ({}x{}x{}, {} MiB) exceeds the adapter's {} MiB storage binding limit; use a smaller --size",
+                s.h,
+                s.w,
+                s.c,
+                (s.len() * 4) >> 20,
+                max_binding >> 20
+            )));
+        }
+    }
+    Ok(())
+}
+
+impl GpuGraph {
+    /// Creates every GPU resource the graph needs, choosing kernels for the adapter. Fails,
+    /// before any GPU work, when a tensor exceeds the adapter's storage binding limit.
+    pub fn new(ctx: &GpuContext, graph: &Graph) -> Result<Self> {
+        Self::with_options(ctx, graph, GpuOptions::default())
+    }
+
+    /// As [`GpuGraph::new`], with kernel choices forced by `options`.
+    pub fn with_options(ctx: &GpuContext, graph: &Graph, options: GpuOptions) -> Result<Self> {
+        check_binding_limits(ctx, graph)?;
+        let device = &ctx.device;
+        let acts = Activations::new(device, graph);
+        let mut factory = KernelFactory::new(ctx, options)?;
+        let dispatches = graph
+            .nodes
+            .iter()
+            .map(|node| {
+                let tref = |t: TensorId| TensorRef {
+                    buffer: acts.buffer(t),
+                    shape: graph.shape(t),
+                };
+                let ins: Vec<TensorRef> = node.inputs.iter().map(|&t| tref(t)).collect();
+                node.op
+                    .encode_gpu(&mut factory, &node.name, &ins, tref(node.output))
+            })
+            .collect::<Result<Vec<_>>>()?;
         let output_shape = graph.shape(graph.output);
         let readback = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
@@ -201,14 +166,14 @@ impl GpuGraph {
             device: device.clone(),
             queue: ctx.queue.clone(),
             dispatches,
-            input: buffers[slot_of[Graph::INPUT]].clone(),
-            output: buffers[slot_of[graph.output]].clone(),
+            input: acts.buffer(Graph::INPUT).clone(),
+            output: acts.buffer(graph.output).clone(),
             readback,
             input_shape: graph.shape(Graph::INPUT),
             output_shape,
-            pipelines: cache.len(),
-            activation_bytes: sizes.iter().map(|&s| s as u64 * 4).sum(),
-            variants,
+            pipelines: factory.pipeline_count(),
+            activation_bytes: acts.bytes,
+            variants: factory.variants(),
         })
     }
 
@@ -245,11 +210,11 @@ impl GpuGraph {
     /// Checks `input` against the network's input shape and queues its upload.
     pub fn upload(&self, input: &Tensor) -> Result<()> {
         let s = self.input_shape;
-        if input.shape() != [s.h, s.w, s.c] {
-            return Err(Error::Input(format!(
-                "input is {}x{}x{} but the network expects {}x{}x{}",
-                input.h, input.w, input.c, s.h, s.w, s.c
-            )));
+        if input.shape() != s.dims() {
+            return Err(Error::InputShape {
+                found: input.shape(),
+                expected: s.dims(),
+            });
         }
         self.queue
             .write_buffer(&self.input, 0, bytemuck::cast_slice(&input.data));
@@ -258,15 +223,7 @@ impl GpuGraph {
 
     /// Records every dispatch into one compute pass of `encoder`, then the output copy.
     pub fn encode(&self, encoder: &mut wgpu::CommandEncoder) {
-        {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("inference"),
-                timestamp_writes: None,
-            });
-            for d in &self.dispatches {
-                d.record(&mut pass);
-            }
-        }
+        record_pass(encoder, "inference", &self.dispatches);
         self.encode_readback_copy(encoder);
     }
 
@@ -316,15 +273,7 @@ impl GpuGraph {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("dispatches"),
             });
-        {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: None,
-                timestamp_writes: None,
-            });
-            for d in &self.dispatches[range] {
-                d.record(&mut pass);
-            }
-        }
+        record_pass(&mut encoder, "dispatches", &self.dispatches[range]);
         self.queue.submit([encoder.finish()]);
         super::wait_idle(&self.device)
     }
@@ -346,17 +295,22 @@ impl GpuGraph {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ops::ResizeMode;
+    use crate::ops::{Activation, ResizeMode};
+    use crate::tensor::Size;
 
     #[test]
     fn buffer_plan_never_aliases_live_tensors() {
         // A chain with a long-lived skip: input -> a -> b -> c(a + up(b)).
         let mut g = Graph::new(Shape { h: 4, w: 4, c: 2 });
-        let a = g.sigmoid("a", Graph::INPUT, 1.0);
-        let b = g.sigmoid("b", a, 1.0);
-        let b2 = g.sigmoid("b2", b, 1.0);
+        let elementwise = |g: &mut Graph, name, x| {
+            g.pointwise(name, x, 2, vec![1.0; 4], vec![0.0; 2], Activation::Sigmoid)
+                .unwrap()
+        };
+        let a = elementwise(&mut g, "a", Graph::INPUT);
+        let b = elementwise(&mut g, "b", a);
+        let b2 = elementwise(&mut g, "b2", b);
         let c = g
-            .resize("c", b2, ResizeMode::Nearest, (4, 4), Some(a))
+            .resize("c", b2, ResizeMode::Nearest, Size::new(4, 4), Some(a))
             .unwrap();
         let (slot, _) = plan_buffers(&g);
         let last = g.last_uses();

@@ -9,7 +9,8 @@ pub mod roofline;
 pub mod shader;
 
 pub use context::GpuContext;
-pub use executor::{GpuGraph, GpuOptions};
+pub use executor::GpuGraph;
+pub use kernels::GpuOptions;
 
 use crate::error::{Error, Result};
 

@@ -3,7 +3,7 @@
 //! and needs exactly one start/end pair per dispatch mapped back to a layer, nothing more.
 //! Profiling is opt-in: [`super::GpuGraph::run`] never touches any of this.
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// How dispatches are timed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -27,19 +27,6 @@ impl TimingMode {
             TimingMode::PassPerKernel
         } else {
             TimingMode::CpuOnly
-        }
-    }
-
-    /// Parses `auto` (None), `inside-pass`, `pass-per-kernel` or `cpu`.
-    pub fn parse(s: &str) -> Result<Option<Self>> {
-        match s {
-            "auto" => Ok(None),
-            "inside-pass" => Ok(Some(TimingMode::InsidePass)),
-            "pass-per-kernel" => Ok(Some(TimingMode::PassPerKernel)),
-            "cpu" => Ok(Some(TimingMode::CpuOnly)),
-            _ => Err(Error::Usage(format!(
-                "unknown timing mode '{s}': expected auto, inside-pass, pass-per-kernel or cpu"
-            ))),
         }
     }
 
@@ -171,15 +158,7 @@ impl Profiler {
                     d.record(&mut pass);
                 }
             }
-            _ => {
-                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("inference"),
-                    timestamp_writes: None,
-                });
-                for d in dispatches {
-                    d.record(&mut pass);
-                }
-            }
+            _ => super::kernels::record_pass(encoder, "inference", dispatches),
         }
         if let (Some(qs), Some(resolve), Some(readback)) = (qs, &self.resolve, &self.readback) {
             encoder.resolve_query_set(qs, 0..self.count as u32, resolve, 0);

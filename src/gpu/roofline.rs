@@ -3,10 +3,42 @@
 //! Kernel reports compare each kernel against the roof that bounds it.
 
 use super::context::GpuContext;
-use super::kernels::{Binding, Dispatch, KernelFactory, PipelineCache};
+use super::kernels::{Bind, Dispatch, GpuOptions, KernelFactory};
 use super::profiler::{Profiler, TimingMode};
-use super::shader::Shader;
+use super::shader::{Binding, Kernel, UniformParams};
 use crate::error::Result;
+use crate::wgsl;
+
+crate::uniform_params! {
+    /// Mirrors `Params` in `shaders/roofline_copy.wgsl`.
+    pub struct CopyParams {
+        count: u32,
+        _pad0: u32,
+        _pad1: u32,
+        _pad2: u32,
+    }
+}
+
+/// `shaders/roofline_fma.wgsl`.
+pub static FMA: Kernel = Kernel {
+    name: "roofline_fma",
+    parts: &[wgsl!("roofline_fma.wgsl")],
+    bindings: &[Binding::ReadWrite],
+    params: None,
+    subgroups: false,
+};
+
+/// `shaders/roofline_copy.wgsl`.
+pub static COPY: Kernel = Kernel {
+    name: "roofline_copy",
+    parts: &[wgsl!("roofline_copy.wgsl")],
+    bindings: &[Binding::Uniform, Binding::Read, Binding::ReadWrite],
+    params: Some(CopyParams::LAYOUT),
+    subgroups: false,
+};
+
+/// The roofline kernels.
+pub static KERNELS: [&Kernel; 2] = [&FMA, &COPY];
 
 /// Attainable compute and bandwidth of an adapter.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -61,20 +93,7 @@ fn time(ctx: &GpuContext, d: &Dispatch) -> Result<f64> {
 /// Measures both roofs (about a second on lavapipe, milliseconds on a real GPU).
 pub fn measure(ctx: &GpuContext) -> Result<Roofline> {
     let device = &ctx.device;
-    let mut cache = PipelineCache::new(device);
-    let dummy = device.create_buffer(&wgpu::BufferDescriptor {
-        label: None,
-        size: 16,
-        usage: wgpu::BufferUsages::STORAGE,
-        mapped_at_creation: false,
-    });
-    let f = KernelFactory {
-        device,
-        cache: &mut cache,
-        dummy: &dummy,
-        max_workgroups: ctx.limits.max_compute_workgroups_per_dimension,
-        conv_subgroup: None,
-    };
+    let mut f = KernelFactory::new(ctx, GpuOptions::default())?;
     let storage = |size: usize| {
         device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("roofline"),
@@ -86,37 +105,33 @@ pub fn measure(ctx: &GpuContext) -> Result<Roofline> {
 
     let invocations = FMA_WORKGROUPS * 64;
     let out = storage(invocations * 16);
-    let (pipeline, layout) = f.cache.get(
-        Shader::RooflineFma,
+    let workgroups = f.fold("roofline/fma", FMA_WORKGROUPS)?;
+    let fma = f.launch(
+        "roofline/fma",
+        &FMA,
         &[("ITERS", FMA_ITERS as f64)],
-        &[Binding::ReadWrite],
+        &[Bind::Buffer(&out)],
+        workgroups,
     );
-    let fma = Dispatch {
-        name: "roofline/fma".into(),
-        op: "fma",
-        bind_group: f.bind_group(&layout, &[&out]),
-        pipeline,
-        workgroups: f.fold("roofline/fma", FMA_WORKGROUPS)?,
-    };
     let flops = invocations as f64 * FMA_ITERS as f64 * 8.0 * 4.0 * 2.0;
     let gflops = flops / time(ctx, &fma)? / 1e9;
 
     let bytes = COPY_BYTES.min(ctx.limits.max_storage_buffer_binding_size as usize) & !15;
     let (src, dst) = (storage(bytes), storage(bytes));
     let count = (bytes / 16) as u32;
-    let uniform = f.uniform("roofline/copy", &[count, 0u32, 0, 0]);
-    let (pipeline, layout) = f.cache.get(
-        Shader::RooflineCopy,
-        &[],
-        &[Binding::Uniform, Binding::Read, Binding::ReadWrite],
-    );
-    let copy = Dispatch {
-        name: "roofline/copy".into(),
-        op: "copy",
-        bind_group: f.bind_group(&layout, &[&uniform, &src, &dst]),
-        pipeline,
-        workgroups: f.fold("roofline/copy", (count as usize).div_ceil(64))?,
+    let params = CopyParams {
+        count,
+        _pad0: 0,
+        _pad1: 0,
+        _pad2: 0,
     };
+    let workgroups = f.fold("roofline/copy", (count as usize).div_ceil(64))?;
+    let binds = [
+        Bind::Params(&params),
+        Bind::Buffer(&src),
+        Bind::Buffer(&dst),
+    ];
+    let copy = f.launch("roofline/copy", &COPY, &[], &binds, workgroups);
     let gbps = 2.0 * bytes as f64 / time(ctx, &copy)? / 1e9;
     Ok(Roofline { gflops, gbps })
 }

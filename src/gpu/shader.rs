@@ -1,79 +1,133 @@
-//! WGSL sources, compiled into the binary. WGSL has no `#include`, so a kernel's source is
-//! its parts concatenated: the shared epilogue (bias + activation) where it produces
-//! activations, a variant prelude where it has one, then the kernel file itself.
+//! WGSL kernels as the engine knows them: their source (compiled into the binary), the
+//! binding slots they declare and the layout of their uniform `Params`. WGSL has no
+//! `#include`, so a kernel's source is its parts concatenated: the shared epilogue (bias +
+//! activation) where it produces activations, a variant prelude where it has one, then the
+//! kernel file itself. The Rust mirror of each kernel (bindings, `Params`) is checked against
+//! the WGSL by reflecting it with naga, in the tests below.
 
-/// One WGSL kernel (or kernel variant) of the engine.
+/// How a kernel uses one binding slot; slot `i` of the list is `@binding(i)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Shader {
-    /// `shaders/conv2d.wgsl` with per-invocation weight loads.
-    Conv2d,
-    /// `shaders/conv2d.wgsl` with subgroup-cooperative weight loads (needs subgroups).
-    Conv2dSubgroup,
-    /// `shaders/depthwise_conv.wgsl`.
-    Depthwise,
-    /// `shaders/pointwise_conv.wgsl`.
-    Pointwise,
-    /// `shaders/resize.wgsl`.
-    Resize,
-    /// `shaders/sigmoid.wgsl`.
-    Sigmoid,
-    /// `shaders/roofline_fma.wgsl` (microbenchmark).
-    RooflineFma,
-    /// `shaders/roofline_copy.wgsl` (microbenchmark).
-    RooflineCopy,
+pub enum Binding {
+    /// `var<uniform>`.
+    Uniform,
+    /// `var<storage, read>`.
+    Read,
+    /// `var<storage, read_write>`.
+    ReadWrite,
 }
 
-macro_rules! wgsl {
-    ($name:literal) => {
-        ($name, include_str!(concat!("../../shaders/", $name)))
+/// One member of a uniform `Params` struct, as the Rust side lays it out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Field {
+    /// Member name (the same in WGSL).
+    pub name: &'static str,
+    /// Byte offset.
+    pub offset: usize,
+    /// WGSL scalar type: `u32`, `i32` or `f32`.
+    pub ty: &'static str,
+}
+
+/// The layout of a Rust `Params` struct that mirrors a shader's uniform.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ParamsLayout {
+    /// The Rust type's name, for messages.
+    pub name: &'static str,
+    /// Size in bytes.
+    pub size: usize,
+    /// Members in order.
+    pub fields: &'static [Field],
+}
+
+/// A scalar that may appear in a uniform `Params` struct.
+pub trait ParamScalar: bytemuck::Pod {
+    /// Its WGSL name.
+    const WGSL: &'static str;
+}
+
+impl ParamScalar for u32 {
+    const WGSL: &'static str = "u32";
+}
+impl ParamScalar for i32 {
+    const WGSL: &'static str = "i32";
+}
+impl ParamScalar for f32 {
+    const WGSL: &'static str = "f32";
+}
+
+/// A uniform `Params` struct: its bytes and its layout, for [`crate::gpu::kernels::Bind`].
+pub trait UniformParams: bytemuck::Pod {
+    /// The layout the struct has.
+    const LAYOUT: ParamsLayout;
+}
+
+/// Declares a `#[repr(C)]` uniform `Params` struct of scalar members, with its
+/// [`ParamsLayout`] derived from the fields, so tests can compare it with the WGSL struct.
+#[macro_export]
+macro_rules! uniform_params {
+    ($(#[$meta:meta])* $vis:vis struct $name:ident { $($(#[$fmeta:meta])* $field:ident : $ty:ty),* $(,)? }) => {
+        $(#[$meta])*
+        #[repr(C)]
+        #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+        $vis struct $name {
+            $(
+                $(#[$fmeta])*
+                #[doc = concat!("`", stringify!($field), "` of the shader's `Params`.")]
+                pub $field: $ty
+            ),*
+        }
+
+        impl $crate::gpu::shader::UniformParams for $name {
+            const LAYOUT: $crate::gpu::shader::ParamsLayout = $crate::gpu::shader::ParamsLayout {
+                name: stringify!($name),
+                size: std::mem::size_of::<$name>(),
+                fields: &[$($crate::gpu::shader::Field {
+                    name: stringify!($field),
+                    offset: std::mem::offset_of!($name, $field),
+                    ty: <$ty as $crate::gpu::shader::ParamScalar>::WGSL,
+                }),*],
+            };
+        }
     };
 }
 
-const EPILOGUE: (&str, &str) = wgsl!("epilogue.wgsl");
-const CONV2D: (&str, &str) = wgsl!("conv2d.wgsl");
-const CONV2D_WEIGHTS: (&str, &str) = wgsl!("conv2d_weights.wgsl");
-const CONV2D_WEIGHTS_SUBGROUP: (&str, &str) = wgsl!("conv2d_weights_subgroup.wgsl");
-
-impl Shader {
-    /// Every shader, for validation and pipeline warm-up.
-    pub const ALL: [Shader; 8] = [
-        Shader::Conv2d,
-        Shader::Conv2dSubgroup,
-        Shader::Depthwise,
-        Shader::Pointwise,
-        Shader::Resize,
-        Shader::Sigmoid,
-        Shader::RooflineFma,
-        Shader::RooflineCopy,
-    ];
-
+/// One WGSL kernel (or kernel variant) of the engine.
+#[derive(Debug)]
+pub struct Kernel {
+    /// Unique name: the pipeline cache key and the label in errors.
+    pub name: &'static str,
     /// The files under `shaders/` that make up its source, in order: (name, text).
-    pub fn parts(self) -> Vec<(&'static str, &'static str)> {
-        match self {
-            Shader::Conv2d => vec![EPILOGUE, CONV2D_WEIGHTS, CONV2D],
-            Shader::Conv2dSubgroup => vec![EPILOGUE, CONV2D_WEIGHTS_SUBGROUP, CONV2D],
-            Shader::Depthwise => vec![EPILOGUE, wgsl!("depthwise_conv.wgsl")],
-            Shader::Pointwise => vec![EPILOGUE, wgsl!("pointwise_conv.wgsl")],
-            Shader::Resize => vec![wgsl!("resize.wgsl")],
-            Shader::Sigmoid => vec![wgsl!("sigmoid.wgsl")],
-            Shader::RooflineFma => vec![wgsl!("roofline_fma.wgsl")],
-            Shader::RooflineCopy => vec![wgsl!("roofline_copy.wgsl")],
-        }
-    }
-
-    /// The kernel's own file (the last part), used as its label.
-    pub fn file(self) -> &'static str {
-        self.parts().last().expect("a shader has parts").0
-    }
-
+    pub parts: &'static [(&'static str, &'static str)],
+    /// Its binding slots, `@group(0) @binding(i)` for slot `i`.
+    pub bindings: &'static [Binding],
+    /// The uniform it reads at its `Uniform` slot, if any.
+    pub params: Option<ParamsLayout>,
     /// True when the source uses subgroup operations (the device needs `Features::SUBGROUP`).
-    pub fn needs_subgroups(self) -> bool {
-        self == Shader::Conv2dSubgroup
+    pub subgroups: bool,
+}
+
+/// `(file name, text)` of a file under `shaders/`.
+#[macro_export]
+macro_rules! wgsl {
+    ($name:literal) => {
+        (
+            $name,
+            include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/shaders/", $name)),
+        )
+    };
+}
+
+/// `shaders/epilogue.wgsl`: bias + activation, prepended to kernels that produce activations.
+pub const EPILOGUE: (&str, &str) = wgsl!("epilogue.wgsl");
+
+impl Kernel {
+    /// The kernel's own file (the last part), used as its label.
+    pub fn file(&self) -> &'static str {
+        self.parts.last().expect("a kernel has parts").0
     }
 
     /// The complete WGSL source the GPU compiles.
-    pub fn source(self) -> String {
-        self.parts()
+    pub fn source(&self) -> String {
+        self.parts
             .iter()
             .map(|(_, text)| *text)
             .collect::<Vec<_>>()
@@ -81,17 +135,28 @@ impl Shader {
     }
 }
 
+/// Every kernel of the engine: the ops' and the roofline microbenchmarks'.
+pub fn all() -> Vec<&'static Kernel> {
+    let mut v = crate::ops::kernels();
+    v.extend(super::roofline::KERNELS);
+    v
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn parse(k: &Kernel, src: &str) -> naga::Module {
+        naga::front::wgsl::parse_str(src)
+            .unwrap_or_else(|e| panic!("{}: {}", k.name, e.emit_to_string(src)))
+    }
+
     /// Parses and validates every shader with naga: a broken kernel fails here, with no GPU.
     #[test]
     fn every_shader_validates_with_naga() {
-        for s in Shader::ALL {
-            let src = s.source();
-            let module = naga::front::wgsl::parse_str(&src)
-                .unwrap_or_else(|e| panic!("{:?}: {}", s, e.emit_to_string(&src)));
+        for k in all() {
+            let src = k.source();
+            let module = parse(k, &src);
             let mut validator = naga::valid::Validator::new(
                 naga::valid::ValidationFlags::all(),
                 naga::valid::Capabilities::all(),
@@ -101,7 +166,7 @@ mod tests {
                 .subgroup_operations(naga::valid::SubgroupOperationSet::all());
             validator
                 .validate(&module)
-                .unwrap_or_else(|e| panic!("{:?}: {}", s, e.emit_to_string(&src)));
+                .unwrap_or_else(|e| panic!("{}: {}", k.name, e.emit_to_string(&src)));
         }
     }
 
@@ -109,48 +174,186 @@ mod tests {
     /// without the capability, or adapters without subgroups could not run them.
     #[test]
     fn only_subgroup_variants_need_subgroups() {
-        for s in Shader::ALL.into_iter().filter(|s| !s.needs_subgroups()) {
-            let src = s.source();
-            let module = naga::front::wgsl::parse_str(&src).unwrap();
+        for k in all() {
+            let src = k.source();
+            let module = parse(k, &src);
             let caps = naga::valid::Capabilities::all() - naga::valid::Capabilities::SUBGROUP;
-            naga::valid::Validator::new(naga::valid::ValidationFlags::all(), caps)
-                .validate(&module)
-                .unwrap_or_else(|e| {
-                    panic!(
-                        "{:?} needs a capability it should not: {}",
-                        s,
-                        e.emit_to_string(&src)
-                    )
-                });
+            let r = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), caps)
+                .validate(&module);
+            if k.subgroups {
+                // The check is not vacuous: the subgroup variant does fail without it.
+                assert!(r.is_err(), "{} validated without SUBGROUP", k.name);
+            } else if let Err(e) = r {
+                panic!(
+                    "{} needs a capability it should not: {}",
+                    k.name,
+                    e.emit_to_string(&src)
+                );
+            }
         }
     }
 
-    /// The check above is not vacuous: the subgroup variant does fail without the capability.
-    #[test]
-    fn subgroup_variant_is_rejected_without_subgroups() {
-        let src = Shader::Conv2dSubgroup.source();
-        let module = naga::front::wgsl::parse_str(&src).unwrap();
-        let caps = naga::valid::Capabilities::all() - naga::valid::Capabilities::SUBGROUP;
-        let r = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), caps)
-            .validate(&module);
-        assert!(
-            r.is_err(),
-            "Conv2dSubgroup validated without the SUBGROUP capability"
-        );
-    }
-
-    /// Every file in shaders/ is part of some shader, so none goes unvalidated.
+    /// Every file in shaders/ is part of some kernel, so none goes unvalidated.
     #[test]
     fn every_wgsl_file_is_known() {
         let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/shaders");
         for entry in std::fs::read_dir(dir).unwrap() {
             let name = entry.unwrap().file_name().into_string().unwrap();
             assert!(
-                Shader::ALL
+                all()
                     .iter()
-                    .any(|s| s.parts().iter().any(|(n, _)| *n == name)),
-                "shaders/{name} is part of no Shader, so it is never validated"
+                    .any(|k| k.parts.iter().any(|(n, _)| *n == name)),
+                "shaders/{name} is part of no Kernel, so it is never validated"
             );
         }
+    }
+
+    #[test]
+    fn kernel_names_are_unique() {
+        let mut names: Vec<_> = all().iter().map(|k| k.name).collect();
+        names.sort_unstable();
+        let n = names.len();
+        names.dedup();
+        assert_eq!(
+            names.len(),
+            n,
+            "two kernels share a name (the pipeline cache key)"
+        );
+    }
+
+    /// Where the Rust side of `k` (its binding list and `Params` layout) disagrees with the
+    /// WGSL `src`, one line per disagreement.
+    fn mirror_errors(k: &Kernel, src: &str) -> Vec<String> {
+        use naga::{AddressSpace, ScalarKind, StorageAccess, TypeInner};
+        let module = parse(k, src);
+        let mut errors = Vec::new();
+        let mut bound: Vec<_> = module
+            .global_variables
+            .iter()
+            .filter_map(|(_, g)| g.binding.map(|b| (b, g)))
+            .collect();
+        bound.sort_by_key(|(b, _)| (b.group, b.binding));
+        let slots: Vec<(u32, u32)> = bound.iter().map(|(b, _)| (b.group, b.binding)).collect();
+        let want: Vec<(u32, u32)> = (0..k.bindings.len() as u32).map(|i| (0, i)).collect();
+        if slots != want {
+            errors.push(format!(
+                "shader binds (group, binding) {slots:?}, the Rust side {want:?}"
+            ));
+        }
+        for ((b, g), &rust) in bound.iter().zip(k.bindings) {
+            let wgsl = match g.space {
+                AddressSpace::Uniform => Binding::Uniform,
+                AddressSpace::Storage { access } if access.contains(StorageAccess::STORE) => {
+                    Binding::ReadWrite
+                }
+                AddressSpace::Storage { .. } => Binding::Read,
+                other => {
+                    errors.push(format!("binding {} is in {other:?}", b.binding));
+                    continue;
+                }
+            };
+            if wgsl != rust {
+                errors.push(format!(
+                    "binding {} is {wgsl:?} in the shader, {rust:?} on the Rust side",
+                    b.binding
+                ));
+            }
+            if wgsl != Binding::Uniform {
+                continue;
+            }
+            let Some(layout) = k.params else {
+                errors.push(format!(
+                    "binding {} is a uniform the Rust side has no Params for",
+                    b.binding
+                ));
+                continue;
+            };
+            let TypeInner::Struct { members, span } = &module.types[g.ty].inner else {
+                errors.push(format!("binding {} is not a struct uniform", b.binding));
+                continue;
+            };
+            for m in members {
+                let name = m.name.as_deref().unwrap_or("?");
+                let ty = match module.types[m.ty].inner {
+                    TypeInner::Scalar(s) if s.width == 4 => match s.kind {
+                        ScalarKind::Uint => "u32",
+                        ScalarKind::Sint => "i32",
+                        ScalarKind::Float => "f32",
+                        _ => "other",
+                    },
+                    _ => "non-scalar",
+                };
+                match layout.fields.iter().find(|f| f.name == name) {
+                    None => errors.push(format!(
+                        "shader Params has member '{name}' that {} lacks",
+                        layout.name
+                    )),
+                    Some(f) if f.offset != m.offset as usize || f.ty != ty => errors.push(format!(
+                        "member '{name}': shader {ty} at offset {}, {} {} at offset {}",
+                        m.offset, layout.name, f.ty, f.offset
+                    )),
+                    Some(_) => {}
+                }
+            }
+            for f in layout.fields {
+                if !members.iter().any(|m| m.name.as_deref() == Some(f.name)) {
+                    errors.push(format!(
+                        "{} has member '{}' that the shader's Params lacks",
+                        layout.name, f.name
+                    ));
+                }
+            }
+            if *span as usize != layout.size {
+                errors.push(format!(
+                    "shader Params is {span} bytes, {} {} bytes",
+                    layout.name, layout.size
+                ));
+            }
+        }
+        if k.params.is_some() && !k.bindings.contains(&Binding::Uniform) {
+            errors.push("the Rust side declares Params but no uniform binding".into());
+        }
+        errors
+    }
+
+    /// The Rust `Params` structs and binding lists mirror their shaders exactly.
+    #[test]
+    fn rust_params_and_bindings_mirror_every_shader() {
+        let mut all_errors = Vec::new();
+        for k in all() {
+            for e in mirror_errors(k, &k.source()) {
+                all_errors.push(format!("{}: {e}", k.name));
+            }
+        }
+        assert!(all_errors.is_empty(), "{}", all_errors.join("\n"));
+    }
+
+    /// The mirror check catches drift: a shader whose `Params` gains a member, or whose
+    /// binding changes kind, is reported.
+    #[test]
+    fn mirror_check_catches_a_member_the_rust_side_lacks() {
+        let k = &crate::gpu::kernels::resize::KERNEL;
+        let src = k
+            .source()
+            .replacen("scale_x: f32,", "scale_x: f32,\n    extra: u32,", 1);
+        let errors = mirror_errors(k, &src);
+        assert!(
+            errors
+                .iter()
+                .any(|e| e.contains("member 'extra' that ResizeParams lacks")),
+            "{errors:?}"
+        );
+        let src = k.source().replacen(
+            "var<storage, read> skip",
+            "var<storage, read_write> skip",
+            1,
+        );
+        let errors = mirror_errors(k, &src);
+        assert!(
+            errors
+                .iter()
+                .any(|e| e.contains("binding 2 is ReadWrite in the shader, Read")),
+            "{errors:?}"
+        );
     }
 }

@@ -3,15 +3,35 @@
 //! batch norm is folded into the conv before it, once, at load. Channel counts come from the
 //! weight shapes, so the authors' pruned release loads unchanged.
 
+use std::collections::HashMap;
+
+use super::{Arch, Head, Larger, ModelConfig, ModelDef};
 use crate::error::{Error, Result};
-use crate::graph::{Graph, Shape, TensorId};
+use crate::graph::{Graph, TensorId};
 use crate::ops::{Activation, Padding, ResizeMode};
-use crate::weights::WeightFile;
+use crate::rng::Rng;
+use crate::synth::uniform_bound;
+use crate::tensor::Size;
+use crate::weights::{Dim, TensorMap, VarStore, Vars};
 
-use super::{ModelConfig, Upsample};
+/// The network's registration.
+pub const ARCH: Arch = Arch::new(&MODEL);
 
-/// A tensor every FastDepth checkpoint has, used to recognise one.
-pub const FIRST_TENSOR: &str = "conv0.0.weight";
+const MODEL: ModelDef = ModelDef {
+    name: "fastdepth",
+    default_size: Size::new(224, 224),
+    size_multiple: 32,
+    default_head: Head::Relu,
+    has_upsample: true,
+    output_meaning: "depth in metres",
+    larger: Larger::Farther,
+    bundled_weights: "weights/fastdepth_synthetic.safetensors",
+    signature_tensor: "conv0.0.weight",
+    scope_separator: '.',
+    build,
+    synth_tensor,
+    synth_metadata: &[("upsample", "nearest")],
+};
 
 /// Batch-norm epsilon of the reference model.
 pub const BN_EPS: f32 = 1e-5;
@@ -45,10 +65,10 @@ pub fn fold_batch_norm(
     (w, b)
 }
 
-/// Reads the batch norm under `prefix` (`.weight`, `.bias`, `.running_mean`, `.running_var`)
-/// for `c` channels and folds it into `weights`.
-fn fold(w: &WeightFile, prefix: &str, weights: &[f32], c: usize) -> Result<(Vec<f32>, Vec<f32>)> {
-    let get = |s: &str| w.get(&format!("{prefix}.{s}"), &[Some(c)]).map(|(_, d)| d);
+/// Reads the batch norm in scope `bn` (`weight`, `bias`, `running_mean`, `running_var`) for
+/// `c` channels and folds it into `weights`.
+fn fold(bn: &Vars, weights: &[f32], c: usize) -> Result<(Vec<f32>, Vec<f32>)> {
+    let get = |s: &str| bn.get(s, &[Dim::Is(c)]).map(|(_, d)| d);
     let (gamma, beta, mean, var) = (
         get("weight")?,
         get("bias")?,
@@ -59,28 +79,30 @@ fn fold(w: &WeightFile, prefix: &str, weights: &[f32], c: usize) -> Result<(Vec<
         .iter()
         .position(|&v| (v + BN_EPS).is_nan() || v + BN_EPS <= 0.0)
     {
-        return Err(Error::Weights(format!(
-            "weights file '{}': tensor '{prefix}.running_var' has a negative or invalid value at index {i}",
-            w.label()
-        )));
+        return Err(Error::checkpoint(
+            bn.label(),
+            format!(
+                "tensor '{}' has a negative or invalid value at index {i}",
+                bn.path("running_var")
+            ),
+        ));
     }
-    Ok(fold_batch_norm(weights, c, gamma, beta, mean, var, BN_EPS))
+    Ok(fold_batch_norm(
+        weights, c, &gamma, &beta, &mean, &var, BN_EPS,
+    ))
 }
 
-#[allow(clippy::too_many_arguments)]
-/// Depthwise `name` ([C,1,k,k], C = the input's channels) + BN `bn`, as a graph node.
+/// Depthwise `conv.weight` ([C,1,k,k], C = the input's channels) + the batch norm `bn`.
 fn depthwise(
     g: &mut Graph,
-    w: &WeightFile,
-    name: &str,
-    bn: &str,
+    (conv, bn): (&Vars, &Vars),
     x: TensorId,
-    k: usize,
-    stride: usize,
+    (k, stride): (usize, usize),
     act: Activation,
 ) -> Result<TensorId> {
     let c = g.shape(x).c;
-    let (_, raw) = w.get(name, &[Some(c), Some(1), Some(k), Some(k)])?;
+    let dims = [Dim::Is(c), Dim::Is(1), Dim::Is(k), Dim::Is(k)];
+    let (_, raw) = conv.get("weight", &dims)?;
     // [c][1][ky][kx] -> [ky][kx][c]
     let mut hwc = vec![0.0; k * k * c];
     for ch in 0..c {
@@ -88,31 +110,23 @@ fn depthwise(
             hwc[t * c + ch] = raw[ch * k * k + t];
         }
     }
-    let (wts, bias) = fold(w, bn, &hwc, c)?;
-    let scope = name.trim_end_matches(".weight");
-    g.depthwise(
-        scope,
-        x,
-        (k, k),
-        stride,
-        Padding::Explicit(k / 2),
-        wts,
-        bias,
-        act,
-    )
+    let (wts, bias) = fold(bn, &hwc, c)?;
+    let pad = Padding::Explicit(k / 2);
+    g.depthwise(conv.prefix(), x, (k, k), stride, pad, wts, bias, act)
 }
 
-/// Pointwise `name` ([cout,cin,1,1], cin = the input's channels) + BN `bn`, as a graph node.
+/// Pointwise `conv.weight` ([cout,cin,1,1], cin = the input's channels, `cout` in the
+/// reference plan) + the batch norm `bn`.
 fn pointwise(
     g: &mut Graph,
-    w: &WeightFile,
-    name: &str,
-    bn: &str,
+    (conv, bn): (&Vars, &Vars),
     x: TensorId,
+    cout: usize,
     act: Activation,
 ) -> Result<TensorId> {
     let cin = g.shape(x).c;
-    let (shape, raw) = w.get(name, &[None, Some(cin), Some(1), Some(1)])?;
+    let dims = [Dim::Any(cout), Dim::Is(cin), Dim::Is(1), Dim::Is(1)];
+    let (shape, raw) = conv.get("weight", &dims)?;
     let cout = shape[0];
     // [cout][cin] -> [cin][cout]
     let mut io = vec![0.0; cin * cout];
@@ -121,21 +135,15 @@ fn pointwise(
             io[ci * cout + co] = raw[co * cin + ci];
         }
     }
-    let (wts, bias) = fold(w, bn, &io, cout)?;
-    Ok(g.pointwise(name.trim_end_matches(".weight"), x, cout, wts, bias, act))
+    let (wts, bias) = fold(bn, &io, cout)?;
+    g.pointwise(conv.prefix(), x, cout, wts, bias, act)
 }
 
-/// Builds FastDepth for `config.size` from `w`.
-pub fn build(w: &WeightFile, config: &ModelConfig) -> Result<Graph> {
-    let (width, height) = config.size;
-    let mut g = Graph::new(Shape {
-        h: height,
-        w: width,
-        c: 3,
-    });
-
-    // conv0: dense 3x3 stride 2, padding 1, OIHW -> HWIO.
-    let (shape, raw) = w.get(FIRST_TENSOR, &[None, Some(3), Some(3), Some(3)])?;
+/// conv0: dense 3x3 stride 2, padding 1, OIHW -> HWIO, + BN, ReLU6.
+fn stem(g: &mut Graph, v: &Vars, plan: &Channels) -> Result<TensorId> {
+    let (conv, bn) = (v.pp("conv0").pp(0), v.pp("conv0").pp(1));
+    let dims = [Dim::Any(plan.stem), Dim::Is(3), Dim::Is(3), Dim::Is(3)];
+    let (shape, raw) = conv.get("weight", &dims)?;
     let c0 = shape[0];
     let mut hwio = vec![0.0; 9 * 3 * c0];
     for co in 0..c0 {
@@ -145,79 +153,82 @@ pub fn build(w: &WeightFile, config: &ModelConfig) -> Result<Graph> {
             }
         }
     }
-    let (wts, bias) = fold(w, "conv0.1", &hwio, c0)?;
-    let mut x = g.conv2d(
-        "conv0.0",
+    let (wts, bias) = fold(&bn, &hwio, c0)?;
+    let pad = Padding::Explicit(1);
+    g.conv2d(
+        conv.prefix(),
         &[Graph::INPUT],
         (3, 3, c0),
         2,
-        Padding::Explicit(1),
+        pad,
         wts,
         bias,
         Activation::Relu6,
-    )?;
+    )
+}
 
-    let mut skips: [(TensorId, String); 3] = Default::default();
+/// The MobileNet encoder after the stem; returns its output and the skip sources x1, x2, x3
+/// (the outputs of conv1, conv3, conv5) with the weight names that sized them.
+fn encoder(
+    g: &mut Graph,
+    v: &Vars,
+    mut x: TensorId,
+    plan: &Channels,
+) -> Result<(TensorId, Vec<(TensorId, String)>)> {
+    let mut skips = Vec::new();
     for (i, &stride) in STRIDES.iter().enumerate() {
         let n = i + 1;
-        x = depthwise(
-            &mut g,
-            w,
-            &format!("conv{n}.0.weight"),
-            &format!("conv{n}.1"),
-            x,
-            3,
-            stride,
-            Activation::Relu6,
-        )?;
-        x = pointwise(
-            &mut g,
-            w,
-            &format!("conv{n}.3.weight"),
-            &format!("conv{n}.4"),
-            x,
-            Activation::Relu6,
-        )?;
-        if let Some(s) = [1, 3, 5].iter().position(|&k| k == n) {
-            skips[s] = (x, format!("conv{n}.3.weight"));
+        let block = v.pp(format!("conv{n}"));
+        let dw = (&block.pp(0), &block.pp(1));
+        x = depthwise(g, dw, x, (3, stride), Activation::Relu6)?;
+        let pw = (&block.pp(3), &block.pp(4));
+        x = pointwise(g, pw, x, plan.encoder[i], Activation::Relu6)?;
+        if [1, 3, 5].contains(&n) {
+            skips.push((x, block.pp(3).path("weight")));
         }
     }
+    Ok((x, skips))
+}
 
+/// The NNConv5 decoder: five depthwise 5x5 + pointwise blocks, each followed by a x2
+/// upsample, the middle three adding x3, x2, x1; then the 1x1 head.
+fn decoder(
+    g: &mut Graph,
+    v: &Vars,
+    mut x: TensorId,
+    skips: &[(TensorId, String)],
+    config: &ModelConfig,
+    plan: &Channels,
+) -> Result<TensorId> {
     let mode = match config.upsample {
-        Upsample::Nearest => ResizeMode::Nearest,
-        Upsample::Bilinear => ResizeMode::HalfPixel,
+        super::Upsample::Nearest => ResizeMode::Nearest,
+        super::Upsample::Bilinear => ResizeMode::HalfPixel,
     };
     for i in 1..=5 {
         let p = format!("decode_conv{i}");
-        x = depthwise(
-            &mut g,
-            w,
-            &format!("{p}.0.0.weight"),
-            &format!("{p}.0.1"),
-            x,
-            5,
-            1,
-            Activation::Relu,
-        )?;
-        let pw = format!("{p}.1.0.weight");
-        x = pointwise(&mut g, w, &pw, &format!("{p}.1.1"), x, Activation::Relu)?;
+        let block = v.pp(&p);
+        let dw = (&block.pp("0.0"), &block.pp("0.1"));
+        x = depthwise(g, dw, x, (5, 1), Activation::Relu)?;
+        let pw = (&block.pp("1.0"), &block.pp("1.1"));
+        x = pointwise(g, pw, x, plan.decoder[i - 1], Activation::Relu)?;
         // decode_conv2 meets x3, decode_conv3 x2, decode_conv4 x1.
         let skip = match i {
-            2 => Some(&skips[2]),
-            3 => Some(&skips[1]),
-            4 => Some(&skips[0]),
+            2..=4 => Some(&skips[4 - i]),
             _ => None,
         };
         let s = g.shape(x);
         if let Some((t, src)) = skip {
             let k = g.shape(*t);
             if k.c != s.c {
-                return Err(Error::Weights(format!(
-                    "weights file '{}': skip add after {p} cannot match channels: '{pw}' gives {} but skip source '{src}' gives {}",
-                    w.label(),
-                    s.c,
-                    k.c
-                )));
+                return Err(Error::checkpoint(
+                    v.label(),
+                    format!(
+                        "skip add after {p} cannot match channels: '{}' gives {} but skip source '{src}' gives {}",
+                        pw.0.path("weight"),
+                        s.c,
+                        k.c
+                    ),
+                ));
             }
         }
         let up = if skip.is_some() {
@@ -225,25 +236,50 @@ pub fn build(w: &WeightFile, config: &ModelConfig) -> Result<Graph> {
         } else {
             format!("{p}/upsample")
         };
-        x = g.resize(&up, x, mode, (2 * s.h, 2 * s.w), skip.map(|(t, _)| *t))?;
+        let doubled = s.size().doubled();
+        x = g.resize(&up, x, mode, doubled, skip.map(|(t, _)| *t))?;
     }
+    let last = v.pp("decode_conv6");
     let head = config.head.activation();
-    let out = pointwise(
-        &mut g,
-        w,
-        "decode_conv6.0.weight",
-        "decode_conv6.1",
-        x,
-        head,
-    )?;
+    let out = pointwise(g, (&last.pp(0), &last.pp(1)), x, 1, head)?;
     let c = g.shape(out).c;
     if c != 1 {
-        return Err(Error::Weights(format!(
-            "weights file '{}': tensor 'decode_conv6.0.weight' has {c} output channels, expected 1",
-            w.label()
-        )));
+        return Err(Error::checkpoint(
+            v.label(),
+            format!(
+                "tensor '{}' has {c} output channels, expected 1",
+                last.pp(0).path("weight")
+            ),
+        ));
     }
+    Ok(out)
+}
+
+/// Builds FastDepth for `config` from `v`; `plan` gives the channel counts to record when
+/// listing tensors (a checkpoint's own counts are read off its shapes).
+fn build_with(v: &Vars, config: &ModelConfig, plan: &Channels) -> Result<Graph> {
+    let mut g = Graph::new(config.size.with_channels(3));
+    let x = stem(&mut g, v, plan)?;
+    let (x, skips) = encoder(&mut g, v, x, plan)?;
+    decoder(&mut g, v, x, &skips, config, plan)?;
     Ok(g)
+}
+
+fn build(v: &Vars, config: &ModelConfig) -> Result<Graph> {
+    build_with(v, config, &Channels::reference())
+}
+
+/// Conv weights uniform with He variance for ReLU (fan-in from OIHW); batch-norm scales and
+/// variances in [0.6, 1.4), other statistics small.
+fn synth_tensor(rng: &mut Rng, name: &str, shape: &[usize]) -> Vec<f32> {
+    let n: usize = shape.iter().product();
+    if let [_, cin, kh, kw] = *shape {
+        rng.vec(n, uniform_bound(2.0 / (cin * kh * kw) as f32))
+    } else if name.ends_with(".running_var") || name.ends_with(".weight") {
+        (0..n).map(|_| rng.uniform(0.6, 1.4)).collect()
+    } else {
+        rng.vec(n, 0.1)
+    }
 }
 
 /// The channel plan of a FastDepth checkpoint: conv0's output, each encoder block's
@@ -272,54 +308,18 @@ impl Channels {
 }
 
 /// Every (name, shape) of a FastDepth checkpoint with channel plan `ch`, grouped per conv:
-/// the weight, then its batch norm's weight, bias, running_mean, running_var.
+/// the weight, then its batch norm's weight, bias, running_mean, running_var. A plan whose
+/// channels do not fit together (a decoder output that cannot meet its skip) lists the
+/// tensors up to where loading a checkpoint of it fails, which is how the tests make such
+/// checkpoints.
 pub fn tensor_specs(ch: &Channels) -> Vec<(String, Vec<usize>)> {
-    let mut v = Vec::new();
-    let mut conv = |name: String, bn: String, shape: Vec<usize>| {
-        let c = shape[0];
-        v.push((name, shape));
-        for s in ["weight", "bias", "running_mean", "running_var"] {
-            v.push((format!("{bn}.{s}"), vec![c]));
-        }
-    };
-    conv(
-        "conv0.0.weight".into(),
-        "conv0.1".into(),
-        vec![ch.stem, 3, 3, 3],
-    );
-    let mut c = ch.stem;
-    for n in 1..=13 {
-        let co = ch.encoder[n - 1];
-        conv(
-            format!("conv{n}.0.weight"),
-            format!("conv{n}.1"),
-            vec![c, 1, 3, 3],
-        );
-        conv(
-            format!("conv{n}.3.weight"),
-            format!("conv{n}.4"),
-            vec![co, c, 1, 1],
-        );
-        c = co;
-    }
-    for i in 1..=5 {
-        let co = ch.decoder[i - 1];
-        conv(
-            format!("decode_conv{i}.0.0.weight"),
-            format!("decode_conv{i}.0.1"),
-            vec![c, 1, 5, 5],
-        );
-        conv(
-            format!("decode_conv{i}.1.0.weight"),
-            format!("decode_conv{i}.1.1"),
-            vec![co, c, 1, 1],
-        );
-        c = co;
-    }
-    conv(
-        "decode_conv6.0.weight".into(),
-        "decode_conv6.1".into(),
-        vec![1, c, 1, 1],
-    );
-    v
+    let store = VarStore::recorder();
+    // An inconsistent plan stops the builder exactly where it would reject the file.
+    let _ = build_with(&store.root('.'), &ModelConfig::defaults(ARCH), ch);
+    store.recorded()
+}
+
+/// Synthetic FastDepth weights with channel plan `ch` and their metadata.
+pub fn synthetic(ch: &Channels, seed: u64) -> (TensorMap, HashMap<String, String>) {
+    ARCH.synthesize(&tensor_specs(ch), seed)
 }

@@ -1,88 +1,211 @@
-//! The two networks: which one a checkpoint holds, its head, its size rules, and the builders
-//! that turn a weight file into a [`Graph`].
+//! The networks. Each is one module that describes itself once, as a [`ModelDef`]: its name,
+//! sizes, head, output sense, bundled weights, how to recognise its checkpoints, and one
+//! builder that reads its weights through [`Vars`] (so the same builder yields its graph and
+//! its tensor list). [`Arch::ALL`] registers them; nothing outside this module asks which
+//! network it is holding.
+//!
+//! Adding a network: its module here and one entry in [`Arch::ALL`] (see the README's
+//! "Adding a network").
 
 pub mod fastdepth;
 pub mod pydnet;
 
 use std::fmt;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
+
+use clap::ValueEnum;
 
 use crate::error::{Error, Result};
 use crate::graph::Graph;
 use crate::ops::Activation;
-use crate::weights::WeightFile;
+use crate::rng::Rng;
+use crate::tensor::Size;
+use crate::weights::{TensorMap, VarStore, Vars, WeightFile};
 
-/// A supported architecture.
+/// What larger output values mean.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Arch {
-    /// PyDNet mobile v2 (TensorFlow names, HWIO).
-    PyDNet,
-    /// FastDepth, MobileNetSkipAdd with the depthwise NNConv5 decoder (PyTorch names, OIHW).
-    FastDepth,
+pub enum Larger {
+    /// Larger = nearer (inverse depth, disparity).
+    Nearer,
+    /// Larger = farther (depth).
+    Farther,
 }
 
+impl fmt::Display for Larger {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Larger::Nearer => "nearer",
+            Larger::Farther => "farther",
+        })
+    }
+}
+
+/// Everything the engine knows about one network, in one place.
+#[derive(Debug)]
+pub struct ModelDef {
+    /// The name on the command line and in checkpoint metadata.
+    pub name: &'static str,
+    /// Default network input size.
+    pub default_size: Size,
+    /// Input sides must be multiples of this.
+    pub size_multiple: usize,
+    /// The head of the authors' release.
+    pub default_head: Head,
+    /// Whether `--upsample` (the decoder's upsampling) applies.
+    pub has_upsample: bool,
+    /// What the output holds ("inverse depth").
+    pub output_meaning: &'static str,
+    /// What larger output values mean.
+    pub larger: Larger,
+    /// The bundled synthetic weights, relative to the crate root.
+    pub bundled_weights: &'static str,
+    /// A tensor every checkpoint of this network has, to recognise one by.
+    pub signature_tensor: &'static str,
+    /// Joins weight scopes in tensor names (`/` for TensorFlow, `.` for PyTorch).
+    pub scope_separator: char,
+    /// Builds the graph for `config` from the weights `vars` gives.
+    pub build: fn(&Vars, &ModelConfig) -> Result<Graph>,
+    /// Synthetic values for one tensor of the list (He-scaled for its layer).
+    pub synth_tensor: fn(&mut Rng, &str, &[usize]) -> Vec<f32>,
+    /// Extra metadata of the synthetic checkpoint (besides arch, head and provenance).
+    pub synth_metadata: &'static [(&'static str, &'static str)],
+}
+
+/// A supported network: a handle on its [`ModelDef`].
+#[derive(Clone, Copy)]
+pub struct Arch(&'static ModelDef);
+
 impl Arch {
-    /// Both architectures.
-    pub const ALL: [Arch; 2] = [Arch::PyDNet, Arch::FastDepth];
+    /// Every network the engine knows: the registry.
+    pub const ALL: [Arch; 2] = [pydnet::ARCH, fastdepth::ARCH];
+
+    /// The network of `def`.
+    pub const fn new(def: &'static ModelDef) -> Self {
+        Arch(def)
+    }
+
+    /// Its definition.
+    pub fn def(self) -> &'static ModelDef {
+        self.0
+    }
 
     /// The name used on the command line and in metadata.
     pub fn name(self) -> &'static str {
-        match self {
-            Arch::PyDNet => "pydnet",
-            Arch::FastDepth => "fastdepth",
-        }
+        self.0.name
     }
 
-    /// Default network input size, (width, height).
-    pub fn default_size(self) -> (usize, usize) {
-        match self {
-            Arch::PyDNet => (640, 384),
-            Arch::FastDepth => (224, 224),
-        }
+    /// Default network input size.
+    pub fn default_size(self) -> Size {
+        self.0.default_size
     }
 
     /// Input sides must be multiples of this.
     pub fn size_multiple(self) -> usize {
-        match self {
-            Arch::PyDNet => 64,
-            Arch::FastDepth => 32,
-        }
+        self.0.size_multiple
     }
 
     /// The head of the authors' release.
     pub fn default_head(self) -> Head {
-        match self {
-            Arch::PyDNet => Head::None,
-            Arch::FastDepth => Head::Relu,
-        }
+        self.0.default_head
     }
 
     /// The bundled synthetic weights, relative to the crate root.
     pub fn bundled_weights(self) -> &'static str {
-        match self {
-            Arch::PyDNet => "weights/pydnet_synthetic.safetensors",
-            Arch::FastDepth => "weights/fastdepth_synthetic.safetensors",
-        }
+        self.0.bundled_weights
     }
 
-    /// What larger output values mean.
-    pub fn output_sense(self) -> &'static str {
-        match self {
-            Arch::PyDNet => "inverse depth, larger = nearer",
-            Arch::FastDepth => "depth in metres, larger = farther",
-        }
+    /// What larger values mean.
+    pub fn larger(self) -> Larger {
+        self.0.larger
     }
 
-    /// Checks a (width, height) against the architecture's size rule.
-    pub fn check_size(self, (w, h): (usize, usize)) -> Result<()> {
+    /// What the output holds and what larger values mean, for reports.
+    pub fn output_sense(self) -> String {
+        format!("{}, larger = {}", self.0.output_meaning, self.0.larger)
+    }
+
+    /// Checks a size against the network's size rule.
+    pub fn check_size(self, size: Size) -> Result<()> {
         let m = self.size_multiple();
-        if w == 0 || h == 0 || w % m != 0 || h % m != 0 {
-            return Err(Error::Usage(format!(
-                "--size {w}x{h} is invalid for {}: width and height must be positive multiples of {m}",
-                self.name()
-            )));
+        if size.w == 0 || size.h == 0 || !size.w.is_multiple_of(m) || !size.h.is_multiple_of(m) {
+            return Err(Error::argument(
+                "--size",
+                format!(
+                    "--size {size} is invalid for {}: width and height must be positive multiples of {m}",
+                    self.name()
+                ),
+            ));
         }
         Ok(())
+    }
+
+    /// Builds the graph of `config` from `weights`, checking every tensor.
+    pub fn build(self, weights: &WeightFile, config: &ModelConfig) -> Result<Graph> {
+        self.check_size(config.size)?;
+        let store = VarStore::file(weights);
+        (self.0.build)(&store.root(self.0.scope_separator), config)
+    }
+
+    /// Every (name, shape) a checkpoint of the reference network holds, in the order the
+    /// builder reads them.
+    pub fn tensor_specs(self) -> Vec<(String, Vec<usize>)> {
+        let store = VarStore::recorder();
+        let config = ModelConfig::defaults(self);
+        (self.0.build)(&store.root(self.0.scope_separator), &config)
+            .expect("every network builds from its own tensor list");
+        store.recorded()
+    }
+
+    /// Deterministic synthetic weights for `specs` and their metadata: what
+    /// `wgdepth synth-weights` writes.
+    pub fn synthesize(
+        self,
+        specs: &[(String, Vec<usize>)],
+        seed: u64,
+    ) -> (TensorMap, std::collections::HashMap<String, String>) {
+        let mut rng = Rng::new(seed);
+        let map = specs
+            .iter()
+            .map(|(name, shape)| {
+                let values = (self.0.synth_tensor)(&mut rng, name, shape);
+                (name.clone(), (shape.clone(), values))
+            })
+            .collect();
+        let mut meta = std::collections::HashMap::from([
+            ("arch".to_string(), self.name().to_string()),
+            ("head".to_string(), self.default_head().to_string()),
+            (
+                "synthetic".to_string(),
+                format!("untrained, seed {seed}; made by `wgdepth synth-weights`"),
+            ),
+        ]);
+        for (k, v) in self.0.synth_metadata {
+            meta.insert(k.to_string(), v.to_string());
+        }
+        (map, meta)
+    }
+
+    /// The bundled synthetic checkpoint of the reference network.
+    pub fn synthetic_weights(
+        self,
+        seed: u64,
+    ) -> (TensorMap, std::collections::HashMap<String, String>) {
+        self.synthesize(&self.tensor_specs(), seed)
+    }
+}
+
+impl PartialEq for Arch {
+    fn eq(&self, other: &Self) -> bool {
+        self.name() == other.name()
+    }
+}
+
+impl Eq for Arch {}
+
+impl fmt::Debug for Arch {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Arch({})", self.name())
     }
 }
 
@@ -92,16 +215,28 @@ impl fmt::Display for Arch {
     }
 }
 
+/// The registered names as "a, b or c".
+pub fn names() -> String {
+    let names: Vec<&str> = Arch::ALL.iter().map(|a| a.name()).collect();
+    match names.split_last() {
+        Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),
+        _ => names.join(""),
+    }
+}
+
 impl FromStr for Arch {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        match s.to_ascii_lowercase().as_str() {
-            "pydnet" => Ok(Arch::PyDNet),
-            "fastdepth" => Ok(Arch::FastDepth),
-            _ => Err(Error::Usage(format!(
-                "unknown model '{s}': expected pydnet or fastdepth"
-            ))),
-        }
+        let lower = s.to_ascii_lowercase();
+        Arch::ALL
+            .into_iter()
+            .find(|a| a.name() == lower)
+            .ok_or_else(|| {
+                Error::argument(
+                    "--model",
+                    format!("unknown model '{s}': expected {}", names()),
+                )
+            })
     }
 }
 
@@ -145,9 +280,12 @@ impl FromStr for Head {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
         let bad = || {
-            Error::Usage(format!(
-                "unknown head '{s}': expected none, relu, sigmoid or sigmoid*SCALE (e.g. sigmoid*0.3)"
-            ))
+            Error::argument(
+                "--head",
+                format!(
+                    "unknown head '{s}': expected none, relu, sigmoid or sigmoid*SCALE (e.g. sigmoid*0.3)"
+                ),
+            )
         };
         match s.trim() {
             "none" => Ok(Head::None),
@@ -165,8 +303,8 @@ impl FromStr for Head {
     }
 }
 
-/// FastDepth's decoder upsampling.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// The decoder's upsampling, where a network lets it be chosen (FastDepth).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Upsample {
     /// Nearest x2 (the authors' release).
     Nearest,
@@ -177,22 +315,19 @@ pub enum Upsample {
 impl FromStr for Upsample {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        match s.trim() {
-            "nearest" => Ok(Upsample::Nearest),
-            "bilinear" => Ok(Upsample::Bilinear),
-            _ => Err(Error::Usage(format!(
-                "unknown upsample '{s}': expected nearest or bilinear"
-            ))),
-        }
+        <Upsample as ValueEnum>::from_str(s.trim(), false).map_err(|_| {
+            Error::argument(
+                "--upsample",
+                format!("unknown upsample '{s}': expected nearest or bilinear"),
+            )
+        })
     }
 }
 
 impl fmt::Display for Upsample {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Upsample::Nearest => "nearest",
-            Upsample::Bilinear => "bilinear",
-        })
+        let v = self.to_possible_value().expect("no skipped variants");
+        f.write_str(v.get_name())
     }
 }
 
@@ -201,12 +336,33 @@ impl fmt::Display for Upsample {
 pub struct ModelConfig {
     /// Architecture.
     pub arch: Arch,
-    /// Input (width, height).
-    pub size: (usize, usize),
+    /// Network input size.
+    pub size: Size,
     /// Final activation.
     pub head: Head,
-    /// FastDepth decoder upsampling (ignored by PyDNet).
+    /// Decoder upsampling (for networks where [`ModelDef::has_upsample`]).
     pub upsample: Upsample,
+}
+
+impl ModelConfig {
+    /// The release configuration of `arch` at its default size.
+    pub fn defaults(arch: Arch) -> Self {
+        ModelConfig {
+            arch,
+            size: arch.default_size(),
+            head: arch.default_head(),
+            upsample: Upsample::Nearest,
+        }
+    }
+
+    /// "head relu, nearest upsampling": the choices that shape this network, for reports.
+    pub fn describe_choices(&self) -> String {
+        if self.arch.def().has_upsample {
+            format!("head {}, {} upsampling", self.head, self.upsample)
+        } else {
+            format!("head {}", self.head)
+        }
+    }
 }
 
 /// Works out the architecture of a checkpoint: `--model` if given, else the `arch` metadata,
@@ -217,49 +373,51 @@ pub fn detect_arch(weights: &WeightFile, requested: Option<Arch>) -> Result<(Arc
     }
     if let Some(a) = weights.meta("arch") {
         let arch = a.parse::<Arch>().map_err(|_| {
-            Error::Weights(format!(
-                "weights file '{}': metadata arch '{a}' is not pydnet or fastdepth",
-                weights.label()
-            ))
+            Error::checkpoint(
+                weights.label(),
+                format!("metadata arch '{a}' is not {}", names()),
+            )
         })?;
         return Ok((arch, "metadata"));
     }
-    if weights.contains(pydnet::FIRST_TENSOR) {
-        Ok((Arch::PyDNet, "tensor names"))
-    } else if weights.contains(fastdepth::FIRST_TENSOR) {
-        Ok((Arch::FastDepth, "tensor names"))
-    } else {
-        Err(Error::Weights(format!(
-            "weights file '{}' is neither PyDNet (no '{}') nor FastDepth (no '{}'); pass --model",
-            weights.label(),
-            pydnet::FIRST_TENSOR,
-            fastdepth::FIRST_TENSOR
-        )))
+    if let Some(a) = Arch::ALL
+        .into_iter()
+        .find(|a| weights.contains(a.def().signature_tensor))
+    {
+        return Ok((a, "tensor names"));
     }
+    let needs: Vec<String> = Arch::ALL
+        .iter()
+        .map(|a| format!("{a} has '{}'", a.def().signature_tensor))
+        .collect();
+    Err(Error::checkpoint(
+        weights.label(),
+        format!(
+            "holds none of the known networks ({}); pass --model",
+            needs.join(", ")
+        ),
+    ))
 }
 
 /// Resolves the full configuration: explicit choices win over metadata, metadata over defaults.
 pub fn resolve_config(
     weights: &WeightFile,
     arch: Arch,
-    size: Option<(usize, usize)>,
+    size: Option<Size>,
     head: Option<Head>,
     upsample: Option<Upsample>,
 ) -> Result<ModelConfig> {
     let size = size.unwrap_or(arch.default_size());
     arch.check_size(size)?;
+    let bad_meta = |e: Error| Error::checkpoint(weights.label(), format!("metadata {e}"));
     let head = match (head, weights.meta("head")) {
         (Some(h), _) => h,
-        (None, Some(m)) => m.parse().map_err(|e: Error| {
-            Error::Weights(format!("weights file '{}': metadata {e}", weights.label()))
-        })?,
+        (None, Some(m)) => m.parse().map_err(bad_meta)?,
         (None, None) => arch.default_head(),
     };
     let upsample = match (upsample, weights.meta("upsample")) {
         (Some(u), _) => u,
-        (None, Some(m)) => m.parse().map_err(|e: Error| {
-            Error::Weights(format!("weights file '{}': metadata {e}", weights.label()))
-        })?,
+        (None, Some(m)) => m.parse().map_err(bad_meta)?,
         (None, None) => Upsample::Nearest,
     };
     Ok(ModelConfig {
@@ -272,11 +430,7 @@ pub fn resolve_config(
 
 /// Builds the graph of `config.arch` from `weights`, checking every tensor.
 pub fn build_graph(weights: &WeightFile, config: &ModelConfig) -> Result<Graph> {
-    config.arch.check_size(config.size)?;
-    match config.arch {
-        Arch::PyDNet => pydnet::build(weights, config),
-        Arch::FastDepth => fastdepth::build(weights, config),
-    }
+    config.arch.build(weights, config)
 }
 
 /// What the user asked for when loading a model; `None` means "decide from the file".
@@ -285,9 +439,9 @@ pub struct LoadRequest {
     /// `--model`.
     pub arch: Option<Arch>,
     /// `--weights`; `None` uses the bundled synthetic weights.
-    pub weights: Option<std::path::PathBuf>,
-    /// `--size` as (width, height).
-    pub size: Option<(usize, usize)>,
+    pub weights: Option<PathBuf>,
+    /// `--size`.
+    pub size: Option<Size>,
     /// `--head`.
     pub head: Option<Head>,
     /// `--upsample`.
@@ -301,17 +455,17 @@ pub struct LoadedModel {
     /// The graph, weights folded in.
     pub graph: Graph,
     /// The weights file it came from.
-    pub weights_path: std::path::PathBuf,
+    pub weights_path: PathBuf,
     /// How the architecture was decided ("--model", "metadata", "tensor names", "default").
     pub arch_source: &'static str,
 }
 
 /// The architecture run when neither `--model` nor `--weights` is given.
-pub const DEFAULT_ARCH: Arch = Arch::FastDepth;
+pub const DEFAULT_ARCH: Arch = fastdepth::ARCH;
 
 /// Path of the bundled synthetic weights of `arch` in this checkout.
-pub fn bundled_weights_path(arch: Arch) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(arch.bundled_weights())
+pub fn bundled_weights_path(arch: Arch) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(arch.bundled_weights())
 }
 
 /// Loads weights, decides the architecture and configuration, and builds the graph. All
@@ -323,10 +477,10 @@ pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
             let arch = req.arch.unwrap_or(DEFAULT_ARCH);
             let p = bundled_weights_path(arch);
             if !p.exists() {
-                return Err(Error::Weights(format!(
-                    "bundled weights '{}' are missing; recreate them with `wgdepth synth-weights`",
-                    p.display()
-                )));
+                return Err(Error::WeightsUnreadable {
+                    file: p.display().to_string(),
+                    reason: "the bundled weights are missing; recreate them with `wgdepth synth-weights`".into(),
+                });
             }
             (p, Some(arch))
         }
@@ -337,13 +491,17 @@ pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
         _ => detect_arch(&weights, req.arch)?,
     };
     let config = resolve_config(&weights, arch, req.size, req.head, req.upsample)?;
-    let graph = build_graph(&weights, &config).map_err(|e| match (e, detect_arch(&weights, None)) {
+    let graph = arch.build(&weights, &config).map_err(|e| {
         // `--model` disagrees with what the file holds: say so rather than only naming the
         // first tensor that is missing.
-        (Error::Weights(m), Ok((found, how))) if found != arch => {
-            Error::Weights(format!("{m} (the file looks like {found} by its {how}; drop --model or pass --model {found})"))
+        match detect_arch(&weights, None) {
+            Ok((found, how)) if found != arch && e.is_checkpoint_mismatch() => Error::WrongModel {
+                source: Box::new(e),
+                found: found.name(),
+                how,
+            },
+            _ => e,
         }
-        (e, _) => e,
     })?;
     Ok(LoadedModel {
         config,

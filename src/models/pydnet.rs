@@ -1,17 +1,46 @@
 //! PyDNet mobile v2, as `spec/networks.md` gives it: a six-level stride-2 encoder and a
-//! coarse-to-fine decoder whose levels read `concat([feature k, up_{k+1}])`.
+//! coarse-to-fine decoder whose levels read `concat([feature k, up_{k+1}])`. TensorFlow
+//! names and layouts (HWIO weights, SAME padding, legacy bilinear resize).
 
+use super::{Arch, Head, Larger, ModelConfig, ModelDef};
 use crate::error::{Error, Result};
-use crate::graph::{Graph, Shape, TensorId};
+use crate::graph::{Graph, TensorId};
 use crate::ops::{Activation, Padding, ResizeMode};
-use crate::weights::WeightFile;
+use crate::rng::Rng;
+use crate::synth::uniform_bound;
+use crate::tensor::Size;
+use crate::weights::{Dim, Vars};
 
-use super::ModelConfig;
+/// The network's registration.
+pub const ARCH: Arch = Arch::new(&MODEL);
 
-/// A tensor every PyDNet checkpoint has, used to recognise one.
-pub const FIRST_TENSOR: &str = "encoder/conv1a/weights";
+const MODEL: ModelDef = ModelDef {
+    name: "pydnet",
+    default_size: Size::new(640, 384),
+    size_multiple: 64,
+    default_head: Head::None,
+    has_upsample: false,
+    output_meaning: "inverse depth",
+    larger: Larger::Nearer,
+    bundled_weights: "weights/pydnet_synthetic.safetensors",
+    signature_tensor: "encoder/conv1a/weights",
+    scope_separator: '/',
+    build,
+    synth_tensor,
+    synth_metadata: &[],
+};
 
 const LRELU: Activation = Activation::LeakyRelu(0.2);
+
+/// Encoder channels of levels 1..6 in the authors' network.
+const ENCODER: [usize; 6] = [16, 32, 64, 96, 128, 192];
+/// Estimator layers of every level and their output channels.
+const ESTIMATOR: [(&str, usize); 4] = [
+    ("disp-3", 96),
+    ("disp-4", 64),
+    ("disp-5", 32),
+    ("disp-6", 8),
+];
 
 /// Scope of level `k`'s estimator layers.
 pub fn estimator_scope(k: usize, layer: &str) -> String {
@@ -27,116 +56,95 @@ pub fn upsampler_scope(k: usize) -> String {
 pub const GET_DISP: &str = "decoder/L1/estimator/get_disp";
 
 /// Adds `<scope>/weights` (HWIO) and `<scope>/biases` as a SAME conv over the concat of
-/// `inputs`; cin must match the inputs, cout is read off the weights.
+/// `inputs`; cin must match the inputs, cout is read off the weights (`cout` in the
+/// authors' network).
 fn conv(
     g: &mut Graph,
-    w: &WeightFile,
-    scope: &str,
+    v: &Vars,
     inputs: &[TensorId],
-    k: usize,
-    stride: usize,
+    (k, stride, cout): (usize, usize, usize),
     act: Activation,
 ) -> Result<TensorId> {
     let cin: usize = inputs.iter().map(|&t| g.shape(t).c).sum();
-    let wname = format!("{scope}/weights");
-    let (shape, wts) = w.get(&wname, &[Some(k), Some(k), Some(cin), None])?;
+    let (shape, wts) = v.get(
+        "weights",
+        &[Dim::Is(k), Dim::Is(k), Dim::Is(cin), Dim::Any(cout)],
+    )?;
     let cout = shape[3];
-    let (_, bias) = w.get(&format!("{scope}/biases"), &[Some(cout)])?;
+    let (_, bias) = v.get("biases", &[Dim::Is(cout)])?;
     g.conv2d(
-        scope,
+        v.prefix(),
         inputs,
         (k, k, cout),
         stride,
         Padding::Same,
-        wts.to_vec(),
-        bias.to_vec(),
+        wts.into_owned(),
+        bias.into_owned(),
         act,
     )
 }
 
-/// Builds PyDNet for `config.size` from `w`.
-pub fn build(w: &WeightFile, config: &ModelConfig) -> Result<Graph> {
-    let (width, height) = config.size;
-    let mut g = Graph::new(Shape {
-        h: height,
-        w: width,
-        c: 3,
-    });
+/// Builds PyDNet for `config` from `v`.
+fn build(v: &Vars, config: &ModelConfig) -> Result<Graph> {
+    let size = config.size;
+    let mut g = Graph::new(size.with_channels(3));
     let mut features = vec![Graph::INPUT];
     let mut x = Graph::INPUT;
-    for k in 1..=6 {
-        x = conv(&mut g, w, &format!("encoder/conv{k}a"), &[x], 3, 2, LRELU)?;
-        x = conv(&mut g, w, &format!("encoder/conv{k}b"), &[x], 3, 1, LRELU)?;
+    let enc = v.pp("encoder");
+    for (k, &c) in (1..=6).zip(&ENCODER) {
+        x = conv(&mut g, &enc.pp(format!("conv{k}a")), &[x], (3, 2, c), LRELU)?;
+        x = conv(&mut g, &enc.pp(format!("conv{k}b")), &[x], (3, 1, c), LRELU)?;
         features.push(x);
     }
     let mut up: Option<TensorId> = None;
     for k in (1..=6).rev() {
-        let mut inputs = vec![features[k]];
-        inputs.extend(up);
-        let mut e = inputs.as_slice().to_vec();
-        for layer in ["disp-3", "disp-4", "disp-5", "disp-6"] {
-            let t = conv(&mut g, w, &estimator_scope(k, layer), &e, 3, 1, LRELU)?;
-            e = vec![t];
+        let mut e: Vec<TensorId> = [features[k]].into_iter().chain(up).collect();
+        for (layer, c) in ESTIMATOR {
+            e = vec![conv(
+                &mut g,
+                &v.pp(estimator_scope(k, layer)),
+                &e,
+                (3, 1, c),
+                LRELU,
+            )?];
         }
         let d = e[0];
         if k > 1 {
-            let s = g.shape(d);
-            let scope = upsampler_scope(k);
-            let r = g.resize(
-                &format!("{scope}/resize"),
-                d,
-                ResizeMode::TfLegacy,
-                (2 * s.h, 2 * s.w),
-                None,
-            )?;
-            up = Some(conv(&mut g, w, &scope, &[r], 2, 1, LRELU)?);
+            let scope = v.pp(upsampler_scope(k));
+            let doubled = g.shape(d).size().doubled();
+            let resize = format!("{}/resize", scope.prefix());
+            let r = g.resize(&resize, d, ResizeMode::TfLegacy, doubled, None)?;
+            up = Some(conv(&mut g, &scope, &[r], (2, 1, 8), LRELU)?);
         } else {
-            let disp = conv(&mut g, w, GET_DISP, &[d], 3, 1, config.head.activation())?;
+            let head = config.head.activation();
+            let disp = conv(&mut g, &v.pp(GET_DISP), &[d], (3, 1, 1), head)?;
             let c = g.shape(disp).c;
             if c != 1 {
-                return Err(Error::Weights(format!(
-                    "weights file '{}': tensor '{GET_DISP}/weights' has {c} output channels, expected 1",
-                    w.label()
-                )));
+                return Err(Error::checkpoint(
+                    v.label(),
+                    format!("tensor '{GET_DISP}/weights' has {c} output channels, expected 1"),
+                ));
             }
-            g.resize(
-                "output/resize",
-                disp,
-                ResizeMode::TfLegacy,
-                (height, width),
-                None,
-            )?;
+            g.resize("output/resize", disp, ResizeMode::TfLegacy, size, None)?;
         }
     }
     Ok(g)
 }
 
+/// Conv weights uniform with He variance for LeakyReLU(0.2), `2 / ((1 + alpha^2) fan_in)`;
+/// biases small.
+fn synth_tensor(rng: &mut Rng, _name: &str, shape: &[usize]) -> Vec<f32> {
+    let n: usize = shape.iter().product();
+    if let [kh, kw, cin, _] = *shape {
+        let fan_in = (kh * kw * cin) as f32;
+        rng.vec(n, uniform_bound(2.0 / (1.04 * fan_in)))
+    } else {
+        rng.vec(n, 0.05)
+    }
+}
+
 /// Every (name, shape) a PyDNet checkpoint with the authors' channel counts holds, in the
 /// order the graph reads them.
 pub fn tensor_specs() -> Vec<(String, Vec<usize>)> {
-    let mut v = Vec::new();
-    let mut push = |scope: String, k: usize, cin: usize, cout: usize| {
-        v.push((format!("{scope}/weights"), vec![k, k, cin, cout]));
-        v.push((format!("{scope}/biases"), vec![cout]));
-    };
-    let enc = [16, 32, 64, 96, 128, 192];
-    let mut c = 3;
-    for (i, &co) in enc.iter().enumerate() {
-        push(format!("encoder/conv{}a", i + 1), 3, c, co);
-        push(format!("encoder/conv{}b", i + 1), 3, co, co);
-        c = co;
-    }
-    for k in (1..=6).rev() {
-        let cin = enc[k - 1] + if k == 6 { 0 } else { 8 };
-        push(estimator_scope(k, "disp-3"), 3, cin, 96);
-        push(estimator_scope(k, "disp-4"), 3, 96, 64);
-        push(estimator_scope(k, "disp-5"), 3, 64, 32);
-        push(estimator_scope(k, "disp-6"), 3, 32, 8);
-        if k > 1 {
-            push(upsampler_scope(k), 2, 8, 8);
-        } else {
-            push(GET_DISP.to_string(), 3, 8, 1);
-        }
-    }
-    v
+    ARCH.tensor_specs()
 }

@@ -1,8 +1,108 @@
-//! The operations the networks are built from, described independently of where they run.
-//! Each op here has a CPU reference in [`crate::reference`] and a WGSL kernel driven from
-//! [`crate::gpu::kernels`]; both read the same parameter struct.
+//! The operations networks are built from. Each op is one type in one module here that
+//! implements [`Operation`]: its parameters, its shape rule, its MAC and parameter counts, and
+//! the two ways it runs, its CPU reference (in [`crate::reference`]) and its GPU driver (in
+//! [`crate::gpu::kernels`], over `shaders/<op>.wgsl`). The graph, the executor, the benchmarks
+//! and the reports only ever go through [`Operation`].
+//!
+//! Adding an op: its module here, its reference, its shader and driver, its tests, and one
+//! line in the `operations!` list below (see the README's "Adding an op").
+
+mod conv2d;
+mod depthwise;
+mod pointwise;
+mod resize;
+
+pub use conv2d::Conv2d;
+pub use depthwise::Depthwise;
+pub use pointwise::Pointwise;
+pub use resize::{Resize, ResizeMode, resize_source};
+
+use std::fmt::Debug;
 
 use crate::error::{Error, Result};
+use crate::gpu::kernels::{Dispatch, KernelFactory, TensorRef};
+use crate::gpu::shader::Kernel;
+use crate::tensor::{Shape, Tensor};
+
+/// What every op provides. Shapes are checked once, by [`Operation::output_shape`], when a
+/// node is added to a graph; the run methods may then rely on them.
+pub trait Operation: Debug {
+    /// Short name for reports, kernel tables and traces.
+    fn label(&self) -> &'static str;
+
+    /// The output shape for inputs of these shapes, or why they do not fit the op.
+    fn output_shape(&self, inputs: &[Shape]) -> std::result::Result<Shape, String>;
+
+    /// Multiply-accumulates to produce an output of shape `out`, counted as
+    /// `spec/networks.md` does (convolutions only).
+    fn macs(&self, _out: Shape) -> u64 {
+        0
+    }
+
+    /// Weight and bias values the op holds (read once per run).
+    fn param_count(&self) -> usize {
+        0
+    }
+
+    /// The CPU reference: the output of shape `out` for `inputs`.
+    fn run_cpu(&self, inputs: &[&Tensor], out: Shape) -> Tensor;
+
+    /// The GPU driver: a dispatch computing `out` from `inputs` (weights uploaded here).
+    fn encode_gpu(
+        &self,
+        f: &mut KernelFactory,
+        layer: &str,
+        inputs: &[TensorRef],
+        out: TensorRef,
+    ) -> Result<Dispatch>;
+}
+
+/// Registers the ops: one line each, `Variant(Type) => kernels`, where `kernels` lists the
+/// WGSL kernels its driver may launch (so every one is validated and mirror-checked).
+macro_rules! operations {
+    ($($variant:ident($ty:ty) => [$($kernel:expr),* $(,)?]),* $(,)?) => {
+        /// One node's operation: a closed set of the registered ops, each delegating to its
+        /// [`Operation`] implementation (through `Deref`).
+        #[derive(Clone, Debug, PartialEq)]
+        pub enum Op {
+            $(
+                #[doc = concat!("[`", stringify!($ty), "`].")]
+                $variant($ty),
+            )*
+        }
+
+        impl std::ops::Deref for Op {
+            type Target = dyn Operation;
+            fn deref(&self) -> &Self::Target {
+                match self {
+                    $(Op::$variant(op) => op,)*
+                }
+            }
+        }
+
+        $(
+            impl From<$ty> for Op {
+                fn from(op: $ty) -> Self {
+                    Op::$variant(op)
+                }
+            }
+        )*
+
+        /// Every kernel a registered op may launch.
+        pub fn kernels() -> Vec<&'static Kernel> {
+            vec![$($(&$kernel,)*)*]
+        }
+    };
+}
+
+use crate::gpu::kernels as k;
+
+operations! {
+    Conv2d(Conv2d) => [k::conv2d::KERNEL, k::conv2d::KERNEL_SUBGROUP],
+    Depthwise(Depthwise) => [k::depthwise::KERNEL],
+    Pointwise(Pointwise) => [k::pointwise::KERNEL],
+    Resize(Resize) => [k::resize::KERNEL],
+}
 
 /// The epilogue fused into a producing kernel after the bias add.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,26 +141,17 @@ impl Activation {
         }
     }
 
-    /// The value of the shaders' `ACT` override constant (see `shaders/epilogue.wgsl`).
-    pub fn code(self) -> u32 {
-        match self {
-            Activation::None => 0,
-            Activation::Relu => 1,
-            Activation::Relu6 => 2,
-            Activation::LeakyRelu(_) => 3,
-            Activation::Sigmoid => 4,
-            Activation::ScaledSigmoid(_) => 5,
-        }
-    }
-
-    /// The value of the shaders' `ACT_PARAM` override constant.
-    pub fn param(self) -> f32 {
-        match self {
-            Activation::LeakyRelu(a) => a,
-            Activation::ScaledSigmoid(s) => s,
-            Activation::Sigmoid => 1.0,
-            _ => 0.0,
-        }
+    /// The shaders' `ACT` and `ACT_PARAM` override constants (see `shaders/epilogue.wgsl`).
+    pub fn constants(self) -> [(&'static str, f64); 2] {
+        let (code, param) = match self {
+            Activation::None => (0, 0.0),
+            Activation::Relu => (1, 0.0),
+            Activation::Relu6 => (2, 0.0),
+            Activation::LeakyRelu(a) => (3, a),
+            Activation::Sigmoid => (4, 1.0),
+            Activation::ScaledSigmoid(s) => (5, s),
+        };
+        [("ACT", code as f64), ("ACT_PARAM", param as f64)]
     }
 }
 
@@ -76,10 +167,20 @@ pub enum Padding {
 impl Padding {
     /// Output size and padding before the first pixel along one axis, per `spec/networks.md`.
     pub fn resolve(self, input: usize, k: usize, stride: usize) -> Result<(usize, usize)> {
+        self.resolve_axis(input, k, stride)
+            .map_err(|m| Error::graph("convolution", m))
+    }
+
+    fn resolve_axis(
+        self,
+        input: usize,
+        k: usize,
+        stride: usize,
+    ) -> std::result::Result<(usize, usize), String> {
         if input == 0 || k == 0 || stride == 0 {
-            return Err(Error::Usage(format!(
+            return Err(format!(
                 "convolution over size {input} with kernel {k} and stride {stride} is empty"
-            )));
+            ));
         }
         match self {
             Padding::Same => {
@@ -89,9 +190,9 @@ impl Padding {
             }
             Padding::Explicit(p) => {
                 if input + 2 * p < k {
-                    return Err(Error::Usage(format!(
+                    return Err(format!(
                         "size {input} with padding {p} is smaller than kernel {k}"
-                    )));
+                    ));
                 }
                 Ok(((input + 2 * p - k) / stride + 1, p))
             }
@@ -99,135 +200,48 @@ impl Padding {
     }
 }
 
-/// A dense 2D convolution over one input or the channel concatenation of two.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Conv2d {
-    /// Kernel height.
-    pub kh: usize,
-    /// Kernel width.
-    pub kw: usize,
-    /// Stride, the same along both axes.
-    pub stride: usize,
-    /// Zero rows added above the input.
-    pub pad_top: usize,
-    /// Zero columns added left of the input.
-    pub pad_left: usize,
-    /// Input channels (the sum over both inputs for a concat).
-    pub cin: usize,
-    /// Output channels.
-    pub cout: usize,
-    /// Weights in HWIO order: `[kh][kw][cin][cout]`.
-    pub weights: Vec<f32>,
-    /// One bias per output channel.
-    pub bias: Vec<f32>,
-    /// Fused epilogue.
-    pub act: Activation,
-}
-
-/// A depthwise convolution (groups = channels, one filter per channel).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Depthwise {
-    /// Kernel height.
-    pub kh: usize,
-    /// Kernel width.
-    pub kw: usize,
-    /// Stride along both axes.
-    pub stride: usize,
-    /// Zero rows above.
-    pub pad_top: usize,
-    /// Zero columns left.
-    pub pad_left: usize,
-    /// Channels in and out.
-    pub c: usize,
-    /// Weights `[kh][kw][c]`.
-    pub weights: Vec<f32>,
-    /// One bias per channel.
-    pub bias: Vec<f32>,
-    /// Fused epilogue.
-    pub act: Activation,
-}
-
-/// A 1x1 convolution: the matrix product `[pixels, cin] x [cin, cout]`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Pointwise {
-    /// Input channels.
-    pub cin: usize,
-    /// Output channels.
-    pub cout: usize,
-    /// Weights `[cin][cout]`.
-    pub weights: Vec<f32>,
-    /// One bias per output channel.
-    pub bias: Vec<f32>,
-    /// Fused epilogue.
-    pub act: Activation,
-}
-
-/// How [`Resize`] maps output coordinates to input coordinates.
+/// Where a sliding window lies over an input: the output size and the padding before the
+/// first row and column. Shared by the convolutions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ResizeMode {
-    /// TF `ResizeBilinear`, `align_corners=false, half_pixel_centers=false`: `s = d * scale`.
-    TfLegacy,
-    /// PyTorch bilinear, `align_corners=False`: `s = max((d + 0.5) * scale - 0.5, 0)`.
-    HalfPixel,
-    /// PyTorch nearest: `s = floor(d * scale)`.
-    Nearest,
-}
-
-impl ResizeMode {
-    /// The value of the resize shader's `MODE` override constant.
-    pub fn code(self) -> u32 {
-        match self {
-            ResizeMode::TfLegacy => 0,
-            ResizeMode::HalfPixel => 1,
-            ResizeMode::Nearest => 2,
-        }
-    }
-}
-
-/// Resizing to an arbitrary output size, optionally adding a skip tensor of the output's shape
-/// (`out = resize(x) + skip`), so that an upsample-and-add is one pass.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Resize {
-    /// Coordinate mapping.
-    pub mode: ResizeMode,
+pub struct Window {
     /// Output height.
     pub out_h: usize,
     /// Output width.
     pub out_w: usize,
+    /// Zero rows above the input.
+    pub pad_top: usize,
+    /// Zero columns left of the input.
+    pub pad_left: usize,
 }
 
-/// `out = scale * sigmoid(x)`, element-wise.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Sigmoid {
-    /// Multiplier (1 for a plain sigmoid).
-    pub scale: f32,
+impl Window {
+    /// The window of a `kh x kw` kernel at `stride` with `padding` over an `h x w` input.
+    pub fn new(
+        (h, w): (usize, usize),
+        (kh, kw): (usize, usize),
+        stride: usize,
+        padding: Padding,
+    ) -> std::result::Result<Self, String> {
+        let (out_h, pad_top) = padding.resolve_axis(h, kh, stride)?;
+        let (out_w, pad_left) = padding.resolve_axis(w, kw, stride)?;
+        Ok(Window {
+            out_h,
+            out_w,
+            pad_top,
+            pad_left,
+        })
+    }
 }
 
-/// One input coordinate pair and blend weight of a resize along one axis:
-/// `value = (1 - t) * v[i0] + t * v[i1]`. Shared by the CPU reference and documentation of
-/// the shader, which computes the same in f32.
-pub fn resize_source(
-    mode: ResizeMode,
-    d: usize,
-    in_size: usize,
-    out_size: usize,
-) -> (usize, usize, f32) {
-    let scale = in_size as f32 / out_size as f32;
-    let last = in_size - 1;
-    match mode {
-        ResizeMode::Nearest => {
-            let i = ((d as f32 * scale).floor() as usize).min(last);
-            (i, i, 0.0)
-        }
-        ResizeMode::TfLegacy | ResizeMode::HalfPixel => {
-            let s = if mode == ResizeMode::TfLegacy {
-                d as f32 * scale
-            } else {
-                ((d as f32 + 0.5) * scale - 0.5).max(0.0)
-            };
-            let i0 = (s.floor() as usize).min(last);
-            let i1 = (i0 + 1).min(last);
-            (i0, i1, s - i0 as f32)
-        }
+/// Checks that `inputs` has `n` tensors, for an op's shape rule.
+pub(crate) fn expect_inputs(
+    inputs: &[Shape],
+    n: usize,
+    what: &str,
+) -> std::result::Result<(), String> {
+    if inputs.len() == n {
+        Ok(())
+    } else {
+        Err(format!("{what} takes {n} input(s), got {}", inputs.len()))
     }
 }

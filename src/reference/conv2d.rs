@@ -1,10 +1,12 @@
 use crate::ops::Conv2d;
-use crate::tensor::Tensor;
+use crate::tensor::{Shape, Tensor};
 
 /// Dense convolution of the channel concatenation of `inputs` (one or two tensors of the same
-/// height and width; the first supplies the first channels) to an `out_h x out_w` map.
-pub fn conv2d(inputs: &[&Tensor], p: &Conv2d, out_h: usize, out_w: usize) -> Tensor {
+/// height and width; the first supplies the first channels) to a map of shape `out`.
+pub fn conv2d(inputs: &[&Tensor], p: &Conv2d, out: Shape) -> Tensor {
     let (in_h, in_w) = (inputs[0].h, inputs[0].w);
+    let (out_h, out_w) = (out.h, out.w);
+    let win = p.window(in_h, in_w);
     let cin: usize = inputs.iter().map(|t| t.c).sum();
     assert_eq!(cin, p.cin, "conv2d input channels");
     let mut out = Tensor::zeros(out_h, out_w, p.cout);
@@ -13,12 +15,12 @@ pub fn conv2d(inputs: &[&Tensor], p: &Conv2d, out_h: usize, out_w: usize) -> Ten
         for ox in 0..out_w {
             acc.copy_from_slice(&p.bias);
             for ky in 0..p.kh {
-                let iy = (oy * p.stride + ky) as isize - p.pad_top as isize;
+                let iy = (oy * p.stride + ky) as isize - win.pad_top as isize;
                 if iy < 0 || iy >= in_h as isize {
                     continue;
                 }
                 for kx in 0..p.kw {
-                    let ix = (ox * p.stride + kx) as isize - p.pad_left as isize;
+                    let ix = (ox * p.stride + kx) as isize - win.pad_left as isize;
                     if ix < 0 || ix >= in_w as isize {
                         continue;
                     }

@@ -7,10 +7,8 @@ mod conv2d;
 mod depthwise;
 mod pointwise;
 mod resize;
-mod sigmoid;
 
 pub use conv2d::conv2d;
 pub use depthwise::depthwise;
 pub use pointwise::pointwise;
 pub use resize::resize;
-pub use sigmoid::sigmoid;

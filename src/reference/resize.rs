@@ -5,21 +5,21 @@ use crate::tensor::Tensor;
 /// element-wise when given.
 pub fn resize(input: &Tensor, p: &Resize, skip: Option<&Tensor>) -> Tensor {
     let c = input.c;
-    let mut out = Tensor::zeros(p.out_h, p.out_w, c);
+    let mut out = Tensor::zeros(p.out.h, p.out.w, c);
     if let Some(s) = skip {
         assert_eq!(s.shape(), out.shape(), "skip shape");
     }
-    let cols: Vec<_> = (0..p.out_w)
-        .map(|x| resize_source(p.mode, x, input.w, p.out_w))
+    let cols: Vec<_> = (0..p.out.w)
+        .map(|x| resize_source(p.mode, x, input.w, p.out.w))
         .collect();
-    for y in 0..p.out_h {
-        let (y0, y1, ty) = resize_source(p.mode, y, input.h, p.out_h);
+    for y in 0..p.out.h {
+        let (y0, y1, ty) = resize_source(p.mode, y, input.h, p.out.h);
         for (x, &(x0, x1, tx)) in cols.iter().enumerate() {
             for ch in 0..c {
                 let top = (1.0 - tx) * input.at(y0, x0, ch) + tx * input.at(y0, x1, ch);
                 let bottom = (1.0 - tx) * input.at(y1, x0, ch) + tx * input.at(y1, x1, ch);
                 let mut v = (1.0 - ty) * top + ty * bottom;
-                let i = (y * p.out_w + x) * c + ch;
+                let i = (y * p.out.w + x) * c + ch;
                 if let Some(s) = skip {
                     v += s.data[i];
                 }

@@ -1,31 +1,30 @@
 //! Driver of `shaders/conv2d.wgsl`.
 
-use super::{Binding, Dispatch, KernelFactory, TensorRef};
+use super::{Bind, Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
-use crate::gpu::shader::Shader;
+use crate::gpu::shader::{Binding, EPILOGUE, Kernel, UniformParams};
 use crate::ops::Conv2d;
+use crate::wgsl;
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    in_h: u32,
-    in_w: u32,
-    c0: u32,
-    c1: u32,
-    out_h: u32,
-    out_w: u32,
-    cout: u32,
-    groups4: u32,
-    pad_top: u32,
-    pad_left: u32,
-    pix_per_row: u32,
-    _pad: u32,
+crate::uniform_params! {
+    /// Mirrors `Params` in `shaders/conv2d.wgsl`.
+    pub struct Conv2dParams {
+        in_h: u32,
+        in_w: u32,
+        c0: u32,
+        c1: u32,
+        out_h: u32,
+        out_w: u32,
+        cout: u32,
+        groups4: u32,
+        pad_top: u32,
+        pad_left: u32,
+        pix_per_row: u32,
+        _pad: u32,
+    }
 }
 
-const WORKGROUP: usize = 64;
-/// Most vec4 accumulators per invocation (the shader's array size).
-const MAX_COB: usize = 4;
-const BINDINGS: [Binding; 6] = [
+const BINDINGS: &[Binding] = &[
     Binding::Uniform,
     Binding::Read,
     Binding::Read,
@@ -34,8 +33,34 @@ const BINDINGS: [Binding; 6] = [
     Binding::ReadWrite,
 ];
 
+/// `shaders/conv2d.wgsl` with per-invocation weight loads.
+pub static KERNEL: Kernel = Kernel {
+    name: "conv2d",
+    parts: &[EPILOGUE, wgsl!("conv2d_weights.wgsl"), wgsl!("conv2d.wgsl")],
+    bindings: BINDINGS,
+    params: Some(Conv2dParams::LAYOUT),
+    subgroups: false,
+};
+
+/// `shaders/conv2d.wgsl` with subgroup-cooperative weight loads (needs subgroups).
+pub static KERNEL_SUBGROUP: Kernel = Kernel {
+    name: "conv2d_subgroup",
+    parts: &[
+        EPILOGUE,
+        wgsl!("conv2d_weights_subgroup.wgsl"),
+        wgsl!("conv2d.wgsl"),
+    ],
+    bindings: BINDINGS,
+    params: Some(Conv2dParams::LAYOUT),
+    subgroups: true,
+};
+
+const WORKGROUP: usize = 64;
+/// Most vec4 accumulators per invocation (the shader's array size).
+const MAX_COB: usize = 4;
+
 /// How conv2d.wgsl loads its weights.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum ConvWeightLoads {
     /// `conv2d_weights.wgsl`: every invocation loads what it uses (GPUs broadcast these
     /// same-address loads from cache).
@@ -92,7 +117,8 @@ pub fn build(
     let npix = out.shape.h * out.shape.w;
     let [x, _, z] = f.fold(name, npix.div_ceil(WORKGROUP))?;
     let (in0, in1) = (inputs[0], inputs.get(1).copied());
-    let params = Params {
+    let win = p.window(in0.shape.h, in0.shape.w);
+    let params = Conv2dParams {
         in_h: in0.shape.h as u32,
         in_w: in0.shape.w as u32,
         c0: in0.shape.c as u32,
@@ -101,46 +127,37 @@ pub fn build(
         out_w: out.shape.w as u32,
         cout: p.cout as u32,
         groups4: groups4 as u32,
-        pad_top: p.pad_top as u32,
-        pad_left: p.pad_left as u32,
+        pad_top: win.pad_top as u32,
+        pad_left: win.pad_left as u32,
         pix_per_row: x * WORKGROUP as u32,
         _pad: 0,
     };
-    let constants = [
+    let vec4_in = params.c0.is_multiple_of(4) && params.c1.is_multiple_of(4);
+    let mut constants = vec![
         ("KH", p.kh as f64),
         ("KW", p.kw as f64),
         ("STRIDE", p.stride as f64),
         ("COB", cob as f64),
-        (
-            "VEC4_IN",
-            (params.c0.is_multiple_of(4) && params.c1.is_multiple_of(4)) as u8 as f64,
-        ),
-        ("ACT", p.act.code() as f64),
-        ("ACT_PARAM", p.act.param() as f64),
+        ("VEC4_IN", vec4_in as u8 as f64),
     ];
-    let (pipeline, layout) = match f.conv_subgroup {
+    constants.extend(p.act.constants());
+    let kernel = match f.conv_subgroup() {
         Some(size) => {
-            let mut c = constants.to_vec();
-            c.push(("SG_SIZE", size as f64));
-            c.push(("NPARTS", (4 * cob).div_ceil(size as usize) as f64));
-            f.cache.get(Shader::Conv2dSubgroup, &c, &BINDINGS)
+            constants.push(("SG_SIZE", size as f64));
+            constants.push(("NPARTS", (4 * cob).div_ceil(size as usize) as f64));
+            &KERNEL_SUBGROUP
         }
-        None => f.cache.get(Shader::Conv2d, &constants, &BINDINGS),
+        None => &KERNEL,
     };
-    let uniform = f.uniform(name, &params);
-    let wbuf = f.storage(name, &w);
-    let bbuf = f.storage(name, &b);
-    let in1_buf = in1.map_or(f.dummy, |t| t.buffer);
-    let bind_group = f.bind_group(
-        &layout,
-        &[&uniform, in0.buffer, in1_buf, &wbuf, &bbuf, out.buffer],
-    );
-    Ok(Dispatch {
-        name: name.to_string(),
-        op: "conv2d",
-        pipeline,
-        bind_group,
-        // z folds pixels past the per-dimension limit; y walks blocks of 4 * COB channels.
-        workgroups: [x, blocks as u32, z],
-    })
+    let in1 = in1.map_or(Bind::Absent, |t| Bind::Buffer(t.buffer));
+    let binds = [
+        Bind::Params(&params),
+        Bind::Buffer(in0.buffer),
+        in1,
+        Bind::Data(&w),
+        Bind::Data(&b),
+        Bind::Buffer(out.buffer),
+    ];
+    // z folds pixels past the per-dimension limit; y walks blocks of 4 * COB channels.
+    Ok(f.launch(name, kernel, &constants, &binds, [x, blocks as u32, z]))
 }

@@ -1,46 +1,37 @@
-//! One driver per WGSL kernel: each turns an op's parameters into a [`Dispatch`] (pipeline,
-//! bind group with its weights and uniform, workgroup counts). Pipelines come from a
-//! [`PipelineCache`] keyed by shader and override constants, so two layers with the same
-//! specialisation share one pipeline, and all are made when a model loads.
+//! One driver per WGSL kernel: each turns an op's parameters into a [`Dispatch`] through
+//! [`KernelFactory::launch`], which makes the uniform, the weight buffers and the bind group,
+//! and fetches the pipeline from a cache keyed by kernel and override constants (so layers
+//! with the same specialisation share one pipeline, all made when a model loads). A driver
+//! keeps only its maths: workgroup shape, constants, parameters, weight layout.
 
 pub mod conv2d;
 pub mod depthwise;
 pub mod pointwise;
 pub mod resize;
-pub mod sigmoid;
 
 use std::collections::HashMap;
 
 use wgpu::util::DeviceExt;
 
-use super::shader::Shader;
+use self::conv2d::ConvWeightLoads;
+use self::pointwise::PointwiseVariant;
+use super::context::GpuContext;
+use super::shader::{Binding, Kernel, UniformParams};
 use crate::error::{Error, Result};
-use crate::graph::Shape;
+use crate::tensor::Shape;
 
-/// How a kernel uses one binding slot; slot `i` of the list is `@binding(i)`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Binding {
-    /// `var<uniform>`.
-    Uniform,
-    /// `var<storage, read>`.
-    Read,
-    /// `var<storage, read_write>`.
-    ReadWrite,
-}
-
-type PipelineKey = (Shader, Vec<(String, u64)>);
+type PipelineKey = (&'static str, Vec<(String, u64)>);
 
 /// Compiled pipelines keyed by their specialisation.
-pub struct PipelineCache {
+struct PipelineCache {
     device: wgpu::Device,
-    modules: HashMap<Shader, wgpu::ShaderModule>,
+    modules: HashMap<&'static str, wgpu::ShaderModule>,
     layouts: HashMap<Vec<Binding>, (wgpu::BindGroupLayout, wgpu::PipelineLayout)>,
     pipelines: HashMap<PipelineKey, wgpu::ComputePipeline>,
 }
 
 impl PipelineCache {
-    /// An empty cache on `device`.
-    pub fn new(device: &wgpu::Device) -> Self {
+    fn new(device: &wgpu::Device) -> Self {
         PipelineCache {
             device: device.clone(),
             modules: HashMap::new(),
@@ -49,26 +40,9 @@ impl PipelineCache {
         }
     }
 
-    /// Number of distinct pipelines created so far.
-    pub fn len(&self) -> usize {
-        self.pipelines.len()
-    }
-
-    /// True when no pipeline has been created.
-    pub fn is_empty(&self) -> bool {
-        self.pipelines.is_empty()
-    }
-
-    /// The pipeline for `shader` specialised with `constants`, and its bind group layout.
-    pub fn get(
-        &mut self,
-        shader: Shader,
-        constants: &[(&str, f64)],
-        bindings: &[Binding],
-    ) -> (wgpu::ComputePipeline, wgpu::BindGroupLayout) {
+    fn layout(&mut self, bindings: &[Binding]) -> (wgpu::BindGroupLayout, wgpu::PipelineLayout) {
         let device = &self.device;
-        let (bgl, pl) = self
-            .layouts
+        self.layouts
             .entry(bindings.to_vec())
             .or_insert_with(|| {
                 let entries: Vec<_> = bindings
@@ -104,9 +78,18 @@ impl PipelineCache {
                 });
                 (bgl, pl)
             })
-            .clone();
+            .clone()
+    }
+
+    /// The pipeline for `kernel` specialised with `constants`, and its bind group layout.
+    fn get(
+        &mut self,
+        kernel: &'static Kernel,
+        constants: &[(&str, f64)],
+    ) -> (wgpu::ComputePipeline, wgpu::BindGroupLayout) {
+        let (bgl, pl) = self.layout(kernel.bindings);
         let key: PipelineKey = (
-            shader,
+            kernel.name,
             constants
                 .iter()
                 .map(|(k, v)| (k.to_string(), v.to_bits()))
@@ -115,14 +98,15 @@ impl PipelineCache {
         if let Some(p) = self.pipelines.get(&key) {
             return (p.clone(), bgl);
         }
-        let module = self.modules.entry(shader).or_insert_with(|| {
+        let device = &self.device;
+        let module = self.modules.entry(kernel.name).or_insert_with(|| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(shader.file()),
-                source: wgpu::ShaderSource::Wgsl(shader.source().into()),
+                label: Some(kernel.file()),
+                source: wgpu::ShaderSource::Wgsl(kernel.source().into()),
             })
         });
         let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some(shader.file()),
+            label: Some(kernel.file()),
             layout: Some(&pl),
             module,
             entry_point: Some("main"),
@@ -137,12 +121,10 @@ impl PipelineCache {
     }
 }
 
-/// One recorded kernel launch of a network.
+/// One recorded kernel launch.
 pub struct Dispatch {
     /// Layer name.
     pub name: String,
-    /// Op kind, as [`crate::graph::Op::kind`].
-    pub op: &'static str,
     /// Specialised pipeline.
     pub pipeline: wgpu::ComputePipeline,
     /// Uniform, weights, inputs and output.
@@ -161,6 +143,17 @@ impl Dispatch {
     }
 }
 
+/// Records `dispatches`, in order, into one compute pass of `encoder`.
+pub fn record_pass(encoder: &mut wgpu::CommandEncoder, label: &str, dispatches: &[Dispatch]) {
+    let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+        label: Some(label),
+        timestamp_writes: None,
+    });
+    for d in dispatches {
+        d.record(&mut pass);
+    }
+}
+
 /// A tensor living in a GPU buffer.
 #[derive(Clone, Copy)]
 pub struct TensorRef<'a> {
@@ -170,50 +163,178 @@ pub struct TensorRef<'a> {
     pub shape: Shape,
 }
 
-/// What a kernel driver needs to build its dispatch.
-pub struct KernelFactory<'a> {
-    /// The device.
-    pub device: &'a wgpu::Device,
-    /// Shared pipelines.
-    pub cache: &'a mut PipelineCache,
-    /// A tiny buffer bound where a kernel's optional input is absent.
-    pub dummy: &'a wgpu::Buffer,
-    /// Largest workgroup count per dimension.
-    pub max_workgroups: u32,
-    /// Subgroup size for the subgroup-cooperative conv weight loads; `None` loads per
-    /// invocation (see [`conv2d::ConvWeightLoads`]).
-    pub conv_subgroup: Option<u32>,
+/// What one binding slot of a launch holds.
+pub enum Bind<'a> {
+    /// The kernel's uniform parameters.
+    Params(&'a dyn ParamsBytes),
+    /// An existing buffer (an activation tensor).
+    Buffer(&'a wgpu::Buffer),
+    /// Constant data (weights, biases) to upload once into a read-only storage buffer.
+    Data(&'a [f32]),
+    /// An optional input that is absent: a tiny placeholder buffer the kernel never reads.
+    Absent,
 }
 
-impl KernelFactory<'_> {
-    /// A read-only storage buffer holding `data` (at least 16 bytes, never empty).
-    pub fn storage(&self, label: &str, data: &[f32]) -> wgpu::Buffer {
-        let mut bytes: Vec<u8> = bytemuck::cast_slice(data).to_vec();
-        bytes.resize(bytes.len().max(16), 0);
-        self.device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents: &bytes,
-                usage: wgpu::BufferUsages::STORAGE,
-            })
+/// A uniform parameter struct seen through its bytes and declared layout.
+pub trait ParamsBytes {
+    /// The struct's bytes.
+    fn bytes(&self) -> &[u8];
+    /// The name of its Rust type (matched against the kernel's declared `Params`).
+    fn layout_name(&self) -> &'static str;
+}
+
+impl<P: UniformParams> ParamsBytes for P {
+    fn bytes(&self) -> &[u8] {
+        bytemuck::bytes_of(self)
+    }
+    fn layout_name(&self) -> &'static str {
+        P::LAYOUT.name
+    }
+}
+
+/// Kernel choices that are normally made from the adapter, forced (for tests and benchmarks).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GpuOptions {
+    /// Run every 1x1 conv with this kernel instead of choosing per adapter and layer.
+    pub pointwise: Option<PointwiseVariant>,
+    /// Load conv weights this way instead of choosing per adapter.
+    pub conv_weights: Option<ConvWeightLoads>,
+}
+
+/// What kernel drivers build their dispatches with: the device, the pipeline cache, the
+/// kernel choices for this adapter, and a count of the choices made, for reports.
+pub struct KernelFactory {
+    device: wgpu::Device,
+    cache: PipelineCache,
+    absent: wgpu::Buffer,
+    max_workgroups: u32,
+    device_type: wgpu::DeviceType,
+    options: GpuOptions,
+    conv_subgroup: Option<u32>,
+    /// 1x1 convs built with each variant: (tiled, direct).
+    pointwise_counts: (usize, usize),
+}
+
+impl KernelFactory {
+    /// A factory for `ctx`, with the choices `options` forces. Fails when a forced variant
+    /// cannot run on the adapter.
+    pub fn new(ctx: &GpuContext, options: GpuOptions) -> Result<Self> {
+        let fixed = ctx.fixed_subgroup_size();
+        let loads = options
+            .conv_weights
+            .unwrap_or(ConvWeightLoads::choose(ctx.info.device_type, fixed));
+        let conv_subgroup = match loads {
+            ConvWeightLoads::PerInvocation => None,
+            ConvWeightLoads::Subgroup => match fixed {
+                Some(s) if ConvWeightLoads::supports(s) => Some(s),
+                _ => {
+                    return Err(Error::Gpu(format!(
+                        "{} has no fixed subgroup size of 4 to 64 for subgroup weight loads",
+                        ctx.describe()
+                    )));
+                }
+            },
+        };
+        let absent = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("absent input"),
+            size: 16,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        });
+        Ok(KernelFactory {
+            device: ctx.device.clone(),
+            cache: PipelineCache::new(&ctx.device),
+            absent,
+            max_workgroups: ctx.limits.max_compute_workgroups_per_dimension,
+            device_type: ctx.info.device_type,
+            options,
+            conv_subgroup,
+            pointwise_counts: (0, 0),
+        })
     }
 
-    /// A uniform buffer holding `params`.
-    pub fn uniform<T: bytemuck::Pod>(&self, label: &str, params: &T) -> wgpu::Buffer {
-        self.device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents: bytemuck::bytes_of(params),
-                usage: wgpu::BufferUsages::UNIFORM,
-            })
+    /// Subgroup size for the subgroup-cooperative conv weight loads; `None` loads per
+    /// invocation (see [`ConvWeightLoads`]).
+    pub fn conv_subgroup(&self) -> Option<u32> {
+        self.conv_subgroup
     }
 
-    /// A bind group whose binding `i` is `buffers[i]`, whole.
-    pub fn bind_group(
-        &self,
-        layout: &wgpu::BindGroupLayout,
-        buffers: &[&wgpu::Buffer],
-    ) -> wgpu::BindGroup {
+    /// The 1x1 kernel for a layer of `cout` outputs (forced, or chosen for the adapter),
+    /// counted for [`KernelFactory::variants`].
+    pub fn pointwise_variant(&mut self, cout: usize) -> PointwiseVariant {
+        let v = self
+            .options
+            .pointwise
+            .unwrap_or(PointwiseVariant::choose(self.device_type, cout));
+        match v {
+            PointwiseVariant::Tiled => self.pointwise_counts.0 += 1,
+            PointwiseVariant::Direct => self.pointwise_counts.1 += 1,
+        }
+        v
+    }
+
+    /// Which kernel variants were built, for reports.
+    pub fn variants(&self) -> String {
+        let loads = match self.conv_subgroup {
+            Some(s) => format!("Subgroup ({s} lanes)"),
+            None => "PerInvocation".to_string(),
+        };
+        let (tiled, direct) = self.pointwise_counts;
+        format!("conv2d weight loads {loads}, 1x1 convs {tiled} Tiled / {direct} Direct")
+    }
+
+    /// Number of distinct pipelines created so far.
+    pub fn pipeline_count(&self) -> usize {
+        self.cache.pipelines.len()
+    }
+
+    /// Builds one launch of `kernel` specialised with `constants`, binding slot `i` to
+    /// `binds[i]`, over `workgroups`. The binds must match the kernel's declared slots (a
+    /// driver bug otherwise, so it panics).
+    pub fn launch(
+        &mut self,
+        layer: &str,
+        kernel: &'static Kernel,
+        constants: &[(&str, f64)],
+        binds: &[Bind],
+        workgroups: [u32; 3],
+    ) -> Dispatch {
+        assert_eq!(
+            binds.len(),
+            kernel.bindings.len(),
+            "{layer}: {} has {} bindings",
+            kernel.name,
+            kernel.bindings.len()
+        );
+        let buffers: Vec<wgpu::Buffer> = binds
+            .iter()
+            .zip(kernel.bindings)
+            .map(|(b, slot)| match (b, slot) {
+                (Bind::Params(p), Binding::Uniform) => {
+                    let declared = kernel.params.map(|l| l.name);
+                    assert_eq!(
+                        Some(p.layout_name()),
+                        declared,
+                        "{layer}: {} params",
+                        kernel.name
+                    );
+                    self.upload(layer, p.bytes(), wgpu::BufferUsages::UNIFORM)
+                }
+                (Bind::Buffer(buf), _) => (*buf).clone(),
+                (Bind::Data(d), Binding::Read) => {
+                    // Never empty, and whole vec4s for kernels that read weights as vec4.
+                    let mut bytes: Vec<u8> = bytemuck::cast_slice(d).to_vec();
+                    bytes.resize(bytes.len().max(16), 0);
+                    self.upload(layer, &bytes, wgpu::BufferUsages::STORAGE)
+                }
+                (Bind::Absent, Binding::Read) => self.absent.clone(),
+                (_, slot) => panic!(
+                    "{layer}: {} cannot bind that to a {slot:?} slot",
+                    kernel.name
+                ),
+            })
+            .collect();
+        let (pipeline, layout) = self.cache.get(kernel, constants);
         let entries: Vec<_> = buffers
             .iter()
             .enumerate()
@@ -222,11 +343,31 @@ impl KernelFactory<'_> {
                 resource: b.as_entire_binding(),
             })
             .collect();
-        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: None,
-            layout,
+        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(layer),
+            layout: &layout,
             entries: &entries,
-        })
+        });
+        Dispatch {
+            name: layer.to_string(),
+            pipeline,
+            bind_group,
+            workgroups,
+        }
+    }
+
+    fn upload(&self, label: &str, bytes: &[u8], usage: wgpu::BufferUsages) -> wgpu::Buffer {
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytes,
+                usage,
+            })
+    }
+
+    /// Largest workgroup count per dimension.
+    pub fn max_workgroups(&self) -> u32 {
+        self.max_workgroups
     }
 
     /// Workgroup counts for `n` workgroups of a 1D kernel, folded into y past the

@@ -1,31 +1,41 @@
 //! Driver of `shaders/pointwise_conv.wgsl`.
 
-use super::{Binding, Dispatch, KernelFactory, TensorRef};
+use super::{Bind, Dispatch, KernelFactory, TensorRef};
 use crate::error::{Error, Result};
-use crate::gpu::shader::Shader;
-use crate::ops::{Conv2d, Pointwise};
+use crate::gpu::shader::{Binding, EPILOGUE, Kernel, UniformParams};
+use crate::ops::{Conv2d, Padding, Pointwise};
+use crate::wgsl;
 
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Params {
-    m: u32,
-    k: u32,
-    n: u32,
-    _pad: u32,
+crate::uniform_params! {
+    /// Mirrors `Params` in `shaders/pointwise_conv.wgsl`.
+    pub struct PointwiseParams {
+        m: u32,
+        k: u32,
+        n: u32,
+        _pad: u32,
+    }
 }
 
 /// Output tile of one workgroup (must match TM and TN in the shader).
 const TILE: usize = 64;
-const BINDINGS: [Binding; 5] = [
-    Binding::Uniform,
-    Binding::Read,
-    Binding::Read,
-    Binding::Read,
-    Binding::ReadWrite,
-];
+
+/// `shaders/pointwise_conv.wgsl`.
+pub static KERNEL: Kernel = Kernel {
+    name: "pointwise",
+    parts: &[EPILOGUE, wgsl!("pointwise_conv.wgsl")],
+    bindings: &[
+        Binding::Uniform,
+        Binding::Read,
+        Binding::Read,
+        Binding::Read,
+        Binding::ReadWrite,
+    ],
+    params: Some(PointwiseParams::LAYOUT),
+    subgroups: false,
+};
 
 /// Which kernel runs a 1x1 conv.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum PointwiseVariant {
     /// `shaders/pointwise_conv.wgsl`: shared-memory tiled matrix product (GPUs).
     Tiled,
@@ -54,15 +64,13 @@ pub fn build(
     p: &Pointwise,
     input: TensorRef,
     out: TensorRef,
-    variant: PointwiseVariant,
 ) -> Result<Dispatch> {
-    if variant == PointwiseVariant::Direct {
+    if f.pointwise_variant(p.cout) == PointwiseVariant::Direct {
         let conv = Conv2d {
             kh: 1,
             kw: 1,
             stride: 1,
-            pad_top: 0,
-            pad_left: 0,
+            padding: Padding::Explicit(0),
             cin: p.cin,
             cout: p.cout,
             // [cin][cout] is HWIO with a 1x1 window.
@@ -70,37 +78,28 @@ pub fn build(
             bias: p.bias.clone(),
             act: p.act,
         };
-        let mut d = super::conv2d::build(f, name, &conv, &[input], out)?;
-        d.op = "pointwise";
-        return Ok(d);
+        return super::conv2d::build(f, name, &conv, &[input], out);
     }
     let m = input.shape.h * input.shape.w;
-    let params = Params {
+    let params = PointwiseParams {
         m: m as u32,
         k: p.cin as u32,
         n: p.cout as u32,
         _pad: 0,
     };
-    let constants = [
-        ("ACT", p.act.code() as f64),
-        ("ACT_PARAM", p.act.param() as f64),
-    ];
-    let (pipeline, layout) = f.cache.get(Shader::Pointwise, &constants, &BINDINGS);
-    let uniform = f.uniform(name, &params);
-    let wbuf = f.storage(name, &p.weights);
-    let bbuf = f.storage(name, &p.bias);
-    let bind_group = f.bind_group(&layout, &[&uniform, input.buffer, &wbuf, &bbuf, out.buffer]);
     let (gx, gy) = (m.div_ceil(TILE), p.cout.div_ceil(TILE));
-    if gx > f.max_workgroups as usize {
+    if gx > f.max_workgroups() as usize {
         return Err(Error::Gpu(format!(
             "{name}: {m} pixels exceed this adapter's workgroup limit"
         )));
     }
-    Ok(Dispatch {
-        name: name.to_string(),
-        op: "pointwise",
-        pipeline,
-        bind_group,
-        workgroups: [gx as u32, gy as u32, 1],
-    })
+    let binds = [
+        Bind::Params(&params),
+        Bind::Buffer(input.buffer),
+        Bind::Data(&p.weights),
+        Bind::Data(&p.bias),
+        Bind::Buffer(out.buffer),
+    ];
+    let constants = p.act.constants();
+    Ok(f.launch(name, &KERNEL, &constants, &binds, [gx as u32, gy as u32, 1]))
 }

@@ -1,0 +1,377 @@
+//! What `wgdepth bench` reports: per-kernel facts and times, the text table and the `--json`
+//! document (schema in the README).
+
+use std::fmt::Write;
+
+use serde::Serialize;
+
+use super::stats::{median, percentile};
+use crate::gpu::profiler::TimingMode;
+use crate::gpu::roofline::Roofline;
+use crate::graph::{Graph, Node};
+use crate::tensor::Size;
+
+/// Static facts of one dispatch: what it computes and the traffic it must move.
+#[derive(Clone, Debug, PartialEq)]
+pub struct KernelInfo {
+    /// Layer name.
+    pub name: String,
+    /// Op label ([`crate::ops::Operation::label`]).
+    pub op: &'static str,
+    /// Output shape `[h, w, c]`.
+    pub shape: [usize; 3],
+    /// Multiply-accumulates.
+    pub macs: u64,
+    /// Compulsory bytes: every input, weight and bias read once, the output written once.
+    pub bytes: u64,
+}
+
+/// Kernel facts of every node of `graph`, in dispatch order.
+pub fn kernel_infos(graph: &Graph) -> Vec<KernelInfo> {
+    graph.nodes.iter().map(|n| kernel_info(graph, n)).collect()
+}
+
+fn kernel_info(graph: &Graph, n: &Node) -> KernelInfo {
+    let o = graph.shape(n.output);
+    let inputs: usize = n.inputs.iter().map(|&t| graph.shape(t).len()).sum();
+    KernelInfo {
+        name: n.name.clone(),
+        op: n.op.label(),
+        shape: o.dims(),
+        macs: n.macs(graph),
+        bytes: 4 * (inputs + n.op.param_count() + o.len()) as u64,
+    }
+}
+
+/// One kernel's row of the report.
+#[derive(Clone, Debug)]
+pub struct KernelRow {
+    /// Static facts.
+    pub info: KernelInfo,
+    /// Median GPU time, microseconds.
+    pub median_us: f64,
+}
+
+/// Everything `wgdepth bench` reports.
+#[derive(Clone, Debug)]
+pub struct BenchReport {
+    /// Adapter description.
+    pub adapter: String,
+    /// Model name.
+    pub model: String,
+    /// Network input size.
+    pub size: Size,
+    /// Multiply-accumulates per frame / 1e9.
+    pub gmac: f64,
+    /// Weights + graph + GPU resources and pipelines, milliseconds.
+    pub load_ms: f64,
+    /// First inference, milliseconds.
+    pub first_ms: f64,
+    /// End-to-end (upload to readback) per frame with profiling off, milliseconds.
+    pub e2e_ms: Vec<f64>,
+    /// The same with per-kernel timestamps on.
+    pub e2e_profiled_ms: Vec<f64>,
+    /// GPU frame time from timestamps, milliseconds (empty without timestamps).
+    pub gpu_ms: Vec<f64>,
+    /// How kernels were timed.
+    pub timing: TimingMode,
+    /// Per-kernel rows, sorted by median time, longest first.
+    pub kernels: Vec<KernelRow>,
+    /// The adapter's roofs, when measured.
+    pub roofline: Option<Roofline>,
+    /// Distinct pipelines.
+    pub pipelines: usize,
+    /// Kernel variants chosen for the adapter.
+    pub variants: String,
+    /// Activation memory after lifetime sharing, bytes.
+    pub activation_bytes: u64,
+}
+
+impl KernelRow {
+    /// Achieved GFLOP/s (2 x MAC / time).
+    pub fn gflops(&self) -> f64 {
+        2.0 * self.info.macs as f64 / (self.median_us * 1e3)
+    }
+
+    /// Achieved GB/s of compulsory traffic.
+    pub fn gbps(&self) -> f64 {
+        self.info.bytes as f64 / (self.median_us * 1e3)
+    }
+
+    /// Fraction of the bounding roof reached and which roof bounds it.
+    pub fn roof_fraction(&self, roof: &Roofline) -> (f64, &'static str) {
+        let flops = 2.0 * self.info.macs as f64;
+        if flops == 0.0 {
+            return (self.gbps() / roof.gbps, "memory");
+        }
+        let (attainable, compute) = roof.attainable(flops, self.info.bytes as f64);
+        (
+            self.gflops() / attainable,
+            if compute { "compute" } else { "memory" },
+        )
+    }
+}
+
+/// `{"median", "p90", "runs"}` of a latency sample.
+#[derive(Serialize)]
+struct Latency {
+    median: f64,
+    p90: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    runs: Option<usize>,
+}
+
+impl Latency {
+    fn of(v: &[f64], with_runs: bool) -> Self {
+        Latency {
+            median: median(v),
+            p90: percentile(v, 90.0),
+            runs: with_runs.then_some(v.len()),
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct GpuTime {
+    median: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct RoofJson {
+    gflops: f64,
+    gbps: f64,
+}
+
+#[derive(Serialize)]
+struct KernelJson<'a> {
+    name: &'a str,
+    op: &'a str,
+    shape: [usize; 3],
+    macs: u64,
+    bytes: u64,
+    median_us: f64,
+    gflops: f64,
+    gbps: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    roof_fraction: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    bound: Option<&'static str>,
+}
+
+/// The `--json` document (schema in the README).
+#[derive(Serialize)]
+struct ReportJson<'a> {
+    adapter: &'a str,
+    model: &'a str,
+    size: [usize; 2],
+    gmac: f64,
+    load_ms: f64,
+    first_ms: f64,
+    e2e_ms: Latency,
+    e2e_profiled_ms: Latency,
+    gpu_ms: GpuTime,
+    fps: f64,
+    timing: String,
+    pipelines: usize,
+    variants: &'a str,
+    activation_bytes: u64,
+    roofline: Option<RoofJson>,
+    kernels: Vec<KernelJson<'a>>,
+}
+
+impl BenchReport {
+    /// Median GPU frame time, ms (NaN without timestamps).
+    pub fn gpu_median_ms(&self) -> f64 {
+        median(&self.gpu_ms)
+    }
+
+    /// Frames per second at the median end-to-end latency.
+    pub fn fps(&self) -> f64 {
+        1e3 / median(&self.e2e_ms)
+    }
+
+    /// The human-readable report: the summary, then the kernel table when there are GPU
+    /// timestamps.
+    pub fn to_text(&self) -> String {
+        let mut s = self.summary_text();
+        if !self.gpu_ms.is_empty() {
+            s.push('\n');
+            s.push_str(&self.kernel_table());
+        }
+        s
+    }
+
+    fn summary_text(&self) -> String {
+        let mut s = String::new();
+        let gpu_ms = self.gpu_median_ms();
+        let mut line = |label: &str, text: String| writeln!(s, "{label:<12} {text}").unwrap();
+        line("adapter", self.adapter.clone());
+        line(
+            "model",
+            format!(
+                "{} at {}: {:.3} GMAC, {} dispatches, {} pipelines",
+                self.model,
+                self.size,
+                self.gmac,
+                self.kernels.len(),
+                self.pipelines
+            ),
+        );
+        line("kernels", self.variants.clone());
+        line(
+            "load",
+            format!(
+                "{:.1} ms (weights, graph, buffers, pipelines); {:.1} MiB of activation buffers",
+                self.load_ms,
+                self.activation_bytes as f64 / (1 << 20) as f64
+            ),
+        );
+        line("first run", format!("{:.1} ms", self.first_ms));
+        line(
+            "end-to-end",
+            format!(
+                "median {:.2} ms, p90 {:.2} ms over {} runs ({:.1} FPS), upload to readback",
+                median(&self.e2e_ms),
+                percentile(&self.e2e_ms, 90.0),
+                self.e2e_ms.len(),
+                self.fps()
+            ),
+        );
+        let overhead = median(&self.e2e_profiled_ms) / median(&self.e2e_ms) - 1.0;
+        line(
+            "profiling",
+            format!(
+                "on: median {:.2} ms, p90 {:.2} ms ({:+.1}% vs off); {}",
+                median(&self.e2e_profiled_ms),
+                percentile(&self.e2e_profiled_ms, 90.0),
+                overhead * 100.0,
+                self.timing.describe()
+            ),
+        );
+        if self.gpu_ms.is_empty() {
+            line("GPU time", "unavailable (no timestamp queries)".into());
+            return s;
+        }
+        line(
+            "GPU time",
+            format!(
+                "median {gpu_ms:.2} ms per frame, {:.2} GFLOP/s achieved",
+                2.0 * self.gmac / (gpu_ms / 1e3)
+            ),
+        );
+        if let Some(r) = &self.roofline {
+            line(
+                "roofline",
+                format!(
+                    "{:.1} GFLOP/s FMA, {:.1} GB/s copy (ridge at {:.2} FLOP/byte)",
+                    r.gflops,
+                    r.gbps,
+                    r.gflops / r.gbps
+                ),
+            );
+        }
+        s
+    }
+
+    fn kernel_table(&self) -> String {
+        let mut s = String::new();
+        let gpu_ms = self.gpu_median_ms();
+        let roof_col = if self.roofline.is_some() {
+            "  % roof (bound)"
+        } else {
+            ""
+        };
+        writeln!(
+            s,
+            "{:<64} {:<15} {:>14} {:>9} {:>9} {:>10} {:>8} {:>7} {:>6}{roof_col}",
+            "kernel", "op", "output HxWxC", "MMAC", "KB", "median us", "GFLOP/s", "GB/s", "share"
+        )
+        .unwrap();
+        let mut sum_us = 0.0;
+        for k in &self.kernels {
+            sum_us += k.median_us;
+            let [oh, ow, oc] = k.info.shape;
+            let roof = self.roofline.as_ref().map_or(String::new(), |r| {
+                let (f, bound) = k.roof_fraction(r);
+                format!("  {:>5.1}% ({bound})", f * 100.0)
+            });
+            writeln!(
+                s,
+                "{:<64} {:<15} {:>14} {:>9.2} {:>9.1} {:>10.1} {:>8.2} {:>7.2} {:>5.1}%{roof}",
+                truncate(&k.info.name, 64),
+                k.info.op,
+                format!("{oh}x{ow}x{oc}"),
+                k.info.macs as f64 / 1e6,
+                k.info.bytes as f64 / 1e3,
+                k.median_us,
+                k.gflops(),
+                k.gbps(),
+                100.0 * k.median_us / (gpu_ms * 1e3)
+            )
+            .unwrap();
+        }
+        writeln!(
+            s,
+            "sum of kernel medians {:.2} ms vs median GPU frame {gpu_ms:.2} ms ({:.1}%)",
+            sum_us / 1e3,
+            100.0 * sum_us / 1e3 / gpu_ms
+        )
+        .unwrap();
+        s
+    }
+
+    /// The `--json` document (schema in the README), pretty-printed.
+    pub fn to_json(&self) -> String {
+        let kernels = self
+            .kernels
+            .iter()
+            .map(|k| {
+                let roof = self.roofline.as_ref().map(|r| k.roof_fraction(r));
+                KernelJson {
+                    name: &k.info.name,
+                    op: k.info.op,
+                    shape: k.info.shape,
+                    macs: k.info.macs,
+                    bytes: k.info.bytes,
+                    median_us: k.median_us,
+                    gflops: k.gflops(),
+                    gbps: k.gbps(),
+                    roof_fraction: roof.map(|(f, _)| f),
+                    bound: roof.map(|(_, b)| b),
+                }
+            })
+            .collect();
+        let doc = ReportJson {
+            adapter: &self.adapter,
+            model: &self.model,
+            size: [self.size.w, self.size.h],
+            gmac: self.gmac,
+            load_ms: self.load_ms,
+            first_ms: self.first_ms,
+            e2e_ms: Latency::of(&self.e2e_ms, true),
+            e2e_profiled_ms: Latency::of(&self.e2e_profiled_ms, false),
+            gpu_ms: GpuTime {
+                median: (!self.gpu_ms.is_empty()).then(|| self.gpu_median_ms()),
+            },
+            fps: self.fps(),
+            timing: format!("{:?}", self.timing),
+            pipelines: self.pipelines,
+            variants: &self.variants,
+            activation_bytes: self.activation_bytes,
+            roofline: self.roofline.map(|r| RoofJson {
+                gflops: r.gflops,
+                gbps: r.gbps,
+            }),
+            kernels,
+        };
+        serde_json::to_string_pretty(&doc).expect("the report serialises")
+    }
+}
+
+fn truncate(s: &str, n: usize) -> String {
+    if s.len() <= n {
+        s.to_string()
+    } else {
+        format!("...{}", &s[s.len() - (n - 3)..])
+    }
+}

@@ -1,0 +1,71 @@
+//! 1x1 convolution, the matrix product `[pixels, cin] x [cin, cout]`.
+
+use super::{Activation, Operation, expect_inputs};
+use crate::error::Result;
+use crate::gpu::kernels::{self, Dispatch, KernelFactory, TensorRef};
+use crate::reference;
+use crate::tensor::{Shape, Tensor};
+
+/// A 1x1 convolution.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pointwise {
+    /// Input channels.
+    pub cin: usize,
+    /// Output channels.
+    pub cout: usize,
+    /// Weights `[cin][cout]`.
+    pub weights: Vec<f32>,
+    /// One bias per output channel.
+    pub bias: Vec<f32>,
+    /// Fused epilogue.
+    pub act: Activation,
+}
+
+impl Operation for Pointwise {
+    fn label(&self) -> &'static str {
+        "pointwise"
+    }
+
+    fn output_shape(&self, inputs: &[Shape]) -> std::result::Result<Shape, String> {
+        expect_inputs(inputs, 1, "pointwise")?;
+        let s = inputs[0];
+        if s.c != self.cin {
+            return Err(format!(
+                "input has {} channels, the weights {}",
+                s.c, self.cin
+            ));
+        }
+        if self.weights.len() != self.cin * self.cout || self.bias.len() != self.cout {
+            return Err(format!(
+                "{} weights and {} biases for {} -> {} channels",
+                self.weights.len(),
+                self.bias.len(),
+                self.cin,
+                self.cout
+            ));
+        }
+        Ok(Shape { c: self.cout, ..s })
+    }
+
+    fn macs(&self, out: Shape) -> u64 {
+        (out.h * out.w) as u64 * (self.cin * self.cout) as u64
+    }
+
+    fn param_count(&self) -> usize {
+        self.weights.len() + self.bias.len()
+    }
+
+    fn run_cpu(&self, inputs: &[&Tensor], _out: Shape) -> Tensor {
+        reference::pointwise(inputs[0], self)
+    }
+
+    fn encode_gpu(
+        &self,
+        f: &mut KernelFactory,
+        layer: &str,
+        inputs: &[TensorRef],
+        out: TensorRef,
+    ) -> Result<Dispatch> {
+        kernels::pointwise::build(f, layer, self, inputs[0], out)
+    }
+}

@@ -1,0 +1,113 @@
+//! Resizing to any size, bilinear (TF legacy or half-pixel) or nearest, with an optional
+//! fused skip add.
+
+use super::Operation;
+use crate::error::Result;
+use crate::gpu::kernels::{self, Dispatch, KernelFactory, TensorRef};
+use crate::reference;
+use crate::tensor::{Shape, Size, Tensor};
+
+/// How [`Resize`] maps output coordinates to input coordinates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ResizeMode {
+    /// TF `ResizeBilinear`, `align_corners=false, half_pixel_centers=false`: `s = d * scale`.
+    TfLegacy,
+    /// PyTorch bilinear, `align_corners=False`: `s = max((d + 0.5) * scale - 0.5, 0)`.
+    HalfPixel,
+    /// PyTorch nearest: `s = floor(d * scale)`.
+    Nearest,
+}
+
+impl ResizeMode {
+    /// The value of the resize shader's `MODE` override constant.
+    pub fn code(self) -> u32 {
+        match self {
+            ResizeMode::TfLegacy => 0,
+            ResizeMode::HalfPixel => 1,
+            ResizeMode::Nearest => 2,
+        }
+    }
+}
+
+/// Resizing to an arbitrary output size; with `add_skip`, a second input of the output's
+/// shape is added (`out = resize(x) + skip`), so that an upsample-and-add is one pass.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Resize {
+    /// Coordinate mapping.
+    pub mode: ResizeMode,
+    /// Output size.
+    pub out: Size,
+    /// Whether a second input is added to the result.
+    pub add_skip: bool,
+}
+
+impl Operation for Resize {
+    fn label(&self) -> &'static str {
+        match (self.add_skip, self.mode) {
+            (true, _) => "resize_add",
+            (false, ResizeMode::TfLegacy) => "resize_tf",
+            (false, ResizeMode::HalfPixel) => "resize_bilinear",
+            (false, ResizeMode::Nearest) => "resize_nearest",
+        }
+    }
+
+    fn output_shape(&self, inputs: &[Shape]) -> std::result::Result<Shape, String> {
+        let n = 1 + self.add_skip as usize;
+        super::expect_inputs(inputs, n, self.label())?;
+        if inputs[0].is_empty() || self.out.w == 0 || self.out.h == 0 {
+            return Err(format!("cannot resize {} to {}", inputs[0], self.out));
+        }
+        let shape = self.out.with_channels(inputs[0].c);
+        if let Some(&skip) = inputs.get(1)
+            && skip != shape
+        {
+            return Err(format!(
+                "skip tensor is {skip} but the upsampled tensor is {shape}"
+            ));
+        }
+        Ok(shape)
+    }
+
+    fn run_cpu(&self, inputs: &[&Tensor], _out: Shape) -> Tensor {
+        reference::resize(inputs[0], self, inputs.get(1).copied())
+    }
+
+    fn encode_gpu(
+        &self,
+        f: &mut KernelFactory,
+        layer: &str,
+        inputs: &[TensorRef],
+        out: TensorRef,
+    ) -> Result<Dispatch> {
+        kernels::resize::build(f, layer, self, inputs[0], inputs.get(1).copied(), out)
+    }
+}
+
+/// One input coordinate pair and blend weight of a resize along one axis:
+/// `value = (1 - t) * v[i0] + t * v[i1]`. Shared by the CPU reference and documentation of
+/// the shader, which computes the same in f32.
+pub fn resize_source(
+    mode: ResizeMode,
+    d: usize,
+    in_size: usize,
+    out_size: usize,
+) -> (usize, usize, f32) {
+    let scale = in_size as f32 / out_size as f32;
+    let last = in_size - 1;
+    match mode {
+        ResizeMode::Nearest => {
+            let i = ((d as f32 * scale).floor() as usize).min(last);
+            (i, i, 0.0)
+        }
+        ResizeMode::TfLegacy | ResizeMode::HalfPixel => {
+            let s = if mode == ResizeMode::TfLegacy {
+                d as f32 * scale
+            } else {
+                ((d as f32 + 0.5) * scale - 0.5).max(0.0)
+            };
+            let i0 = (s.floor() as usize).min(last);
+            let i1 = (i0 + 1).min(last);
+            (i0, i1, s - i0 as f32)
+        }
+    }
+}
