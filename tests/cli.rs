@@ -362,3 +362,14 @@ fn model_flag_that_contradicts_the_file_says_what_the_file_is() {
         &out,
     );
 }
+
+#[test]
+fn usage_mistakes_exit_2_and_other_errors_exit_1() {
+    let out = tmp("never5.png");
+    let photo = "data/images/nyu_indoor.png";
+    let mut a = run_args(photo, None, &out);
+    a.extend(["--size", "100x100"]);
+    assert_eq!(wgdepth(&a).0, 2, "invalid --size value");
+    let a = run_args(photo, Some("no/such.safetensors"), &out);
+    assert_eq!(wgdepth(&a).0, 1, "unreadable weights");
+}

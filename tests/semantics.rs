@@ -259,3 +259,61 @@ fn activations_follow_their_definitions() {
         );
     }
 }
+
+#[test]
+fn graph_topology_errors_are_graph_errors_naming_the_layer() {
+    // Concat of a 4x4 and a 2x2 map: a builder bug, not a checkpoint problem.
+    let mut g = Graph::new(Shape { h: 4, w: 4, c: 1 });
+    let small = g
+        .conv2d(
+            "down",
+            &[Graph::INPUT],
+            (3, 3, 1),
+            2,
+            Padding::Same,
+            vec![1.0; 9],
+            vec![0.0],
+            Activation::None,
+        )
+        .unwrap();
+    let e = g
+        .conv2d(
+            "cat",
+            &[Graph::INPUT, small],
+            (1, 1, 1),
+            1,
+            Padding::Same,
+            vec![1.0; 2],
+            vec![0.0],
+            Activation::None,
+        )
+        .unwrap_err();
+    assert!(
+        matches!(&e, wgdepth::Error::Graph { layer, .. } if layer == "cat"),
+        "{e:?}"
+    );
+    assert!(
+        e.to_string()
+            .contains("concat inputs differ in size (4x4 vs 2x2)"),
+        "{e}"
+    );
+    // A skip add whose tensor is not the upsampled shape.
+    let e = g
+        .resize(
+            "up",
+            small,
+            ResizeMode::Nearest,
+            Size::new(4, 4),
+            Some(small),
+        )
+        .unwrap_err();
+    assert!(
+        matches!(&e, wgdepth::Error::Graph { layer, .. } if layer == "up"),
+        "{e:?}"
+    );
+    assert!(
+        e.to_string()
+            .contains("skip tensor is 2x2x1 but the upsampled tensor is 4x4x1"),
+        "{e}"
+    );
+}

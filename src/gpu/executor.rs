@@ -4,7 +4,7 @@
 //! buffer holding every dispatch, and one readback of the output.
 
 use super::context::GpuContext;
-use super::kernels::{Dispatch, GpuOptions, KernelFactory, TensorRef, record_pass};
+use super::kernels::{Dispatch, GpuOptions, KernelFactory, NodeIo, TensorRef, record_pass};
 use super::profiler::{FrameTiming, Profiler, TimingMode};
 use crate::error::{Error, Result};
 use crate::graph::{Graph, TensorId};
@@ -150,9 +150,13 @@ impl GpuGraph {
                     buffer: acts.buffer(t),
                     shape: graph.shape(t),
                 };
-                let ins: Vec<TensorRef> = node.inputs.iter().map(|&t| tref(t)).collect();
-                node.op
-                    .encode_gpu(&mut factory, &node.name, &ins, tref(node.output))
+                let inputs: Vec<TensorRef> = node.inputs.iter().map(|&t| tref(t)).collect();
+                let io = NodeIo {
+                    layer: &node.name,
+                    inputs: &inputs,
+                    output: tref(node.output),
+                };
+                node.op.encode_gpu(&mut factory, io)
             })
             .collect::<Result<Vec<_>>>()?;
         let output_shape = graph.shape(graph.output);

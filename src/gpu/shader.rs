@@ -16,6 +16,15 @@ pub enum Binding {
     ReadWrite,
 }
 
+/// The slots of a weighted single-input kernel: params, input, weights, biases, output.
+pub const WEIGHTED_BINDINGS: &[Binding] = &[
+    Binding::Uniform,
+    Binding::Read,
+    Binding::Read,
+    Binding::Read,
+    Binding::ReadWrite,
+];
+
 /// One member of a uniform `Params` struct, as the Rust side lays it out.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Field {
@@ -224,7 +233,7 @@ mod tests {
     /// Where the Rust side of `k` (its binding list and `Params` layout) disagrees with the
     /// WGSL `src`, one line per disagreement.
     fn mirror_errors(k: &Kernel, src: &str) -> Vec<String> {
-        use naga::{AddressSpace, ScalarKind, StorageAccess, TypeInner};
+        use naga::{AddressSpace, StorageAccess, TypeInner};
         let module = parse(k, src);
         let mut errors = Vec::new();
         let mut bound: Vec<_> = module
@@ -272,46 +281,59 @@ mod tests {
                 errors.push(format!("binding {} is not a struct uniform", b.binding));
                 continue;
             };
-            for m in members {
-                let name = m.name.as_deref().unwrap_or("?");
-                let ty = match module.types[m.ty].inner {
-                    TypeInner::Scalar(s) if s.width == 4 => match s.kind {
-                        ScalarKind::Uint => "u32",
-                        ScalarKind::Sint => "i32",
-                        ScalarKind::Float => "f32",
-                        _ => "other",
-                    },
-                    _ => "non-scalar",
-                };
-                match layout.fields.iter().find(|f| f.name == name) {
-                    None => errors.push(format!(
-                        "shader Params has member '{name}' that {} lacks",
-                        layout.name
-                    )),
-                    Some(f) if f.offset != m.offset as usize || f.ty != ty => errors.push(format!(
-                        "member '{name}': shader {ty} at offset {}, {} {} at offset {}",
-                        m.offset, layout.name, f.ty, f.offset
-                    )),
-                    Some(_) => {}
-                }
-            }
-            for f in layout.fields {
-                if !members.iter().any(|m| m.name.as_deref() == Some(f.name)) {
-                    errors.push(format!(
-                        "{} has member '{}' that the shader's Params lacks",
-                        layout.name, f.name
-                    ));
-                }
-            }
-            if *span as usize != layout.size {
-                errors.push(format!(
-                    "shader Params is {span} bytes, {} {} bytes",
-                    layout.name, layout.size
-                ));
-            }
+            errors.extend(params_errors(&module, layout, members, *span));
         }
         if k.params.is_some() && !k.bindings.contains(&Binding::Uniform) {
             errors.push("the Rust side declares Params but no uniform binding".into());
+        }
+        errors
+    }
+
+    /// Where the WGSL uniform struct (`members`, `span` bytes) and the Rust `layout` differ.
+    fn params_errors(
+        module: &naga::Module,
+        layout: ParamsLayout,
+        members: &[naga::StructMember],
+        span: u32,
+    ) -> Vec<String> {
+        use naga::{ScalarKind, TypeInner};
+        let mut errors = Vec::new();
+        for m in members {
+            let name = m.name.as_deref().unwrap_or("?");
+            let ty = match module.types[m.ty].inner {
+                TypeInner::Scalar(s) if s.width == 4 => match s.kind {
+                    ScalarKind::Uint => "u32",
+                    ScalarKind::Sint => "i32",
+                    ScalarKind::Float => "f32",
+                    _ => "other",
+                },
+                _ => "non-scalar",
+            };
+            match layout.fields.iter().find(|f| f.name == name) {
+                None => errors.push(format!(
+                    "shader Params has member '{name}' that {} lacks",
+                    layout.name
+                )),
+                Some(f) if f.offset != m.offset as usize || f.ty != ty => errors.push(format!(
+                    "member '{name}': shader {ty} at offset {}, {} {} at offset {}",
+                    m.offset, layout.name, f.ty, f.offset
+                )),
+                Some(_) => {}
+            }
+        }
+        for f in layout.fields {
+            if !members.iter().any(|m| m.name.as_deref() == Some(f.name)) {
+                errors.push(format!(
+                    "{} has member '{}' that the shader's Params lacks",
+                    layout.name, f.name
+                ));
+            }
+        }
+        if span as usize != layout.size {
+            errors.push(format!(
+                "shader Params is {span} bytes, {} {} bytes",
+                layout.name, layout.size
+            ));
         }
         errors
     }

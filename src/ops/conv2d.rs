@@ -1,8 +1,8 @@
 //! Dense 2D convolution over one input or the channel concatenation of two.
 
-use super::{Activation, Operation, Padding, Window};
+use super::{Activation, Operation, Padding, Window, check_weighted};
 use crate::error::Result;
-use crate::gpu::kernels::{self, Dispatch, KernelFactory, TensorRef};
+use crate::gpu::kernels::{self, Dispatch, KernelFactory, NodeIo};
 use crate::reference;
 use crate::tensor::{Shape, Tensor};
 
@@ -58,24 +58,11 @@ impl Operation for Conv2d {
             }
         }
         let cin: usize = inputs.iter().map(|s| s.c).sum();
-        if cin != self.cin {
-            return Err(format!(
-                "inputs have {cin} channels, the weights {}",
-                self.cin
-            ));
-        }
-        let n = self.kh * self.kw * self.cin * self.cout;
-        if self.weights.len() != n || self.bias.len() != self.cout {
-            return Err(format!(
-                "{} weights and {} biases for a {}x{}x{}x{} kernel",
-                self.weights.len(),
-                self.bias.len(),
-                self.kh,
-                self.kw,
-                self.cin,
-                self.cout
-            ));
-        }
+        check_weighted(
+            (cin, self.cin),
+            (self.weights.len(), self.bias.len()),
+            (self.kh * self.kw * self.cin * self.cout, self.cout),
+        )?;
         let win = Window::new(
             (first.h, first.w),
             (self.kh, self.kw),
@@ -101,13 +88,7 @@ impl Operation for Conv2d {
         reference::conv2d(inputs, self, out)
     }
 
-    fn encode_gpu(
-        &self,
-        f: &mut KernelFactory,
-        layer: &str,
-        inputs: &[TensorRef],
-        out: TensorRef,
-    ) -> Result<Dispatch> {
-        kernels::conv2d::build(f, layer, self, inputs, out)
+    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
+        kernels::conv2d::build(f, io.layer, self, io.inputs, io.output)
     }
 }

@@ -1,8 +1,8 @@
 //! Depthwise convolution: groups = channels, one filter per channel.
 
-use super::{Activation, Operation, Padding, Window, expect_inputs};
+use super::{Activation, Operation, Padding, Window, check_weighted, expect_inputs};
 use crate::error::Result;
-use crate::gpu::kernels::{self, Dispatch, KernelFactory, TensorRef};
+use crate::gpu::kernels::{self, Dispatch, KernelFactory, NodeIo};
 use crate::reference;
 use crate::tensor::{Shape, Tensor};
 
@@ -43,22 +43,11 @@ impl Operation for Depthwise {
     fn output_shape(&self, inputs: &[Shape]) -> std::result::Result<Shape, String> {
         expect_inputs(inputs, 1, "depthwise")?;
         let s = inputs[0];
-        if s.c != self.c {
-            return Err(format!(
-                "input has {} channels, the weights {}",
-                s.c, self.c
-            ));
-        }
-        if self.weights.len() != self.kh * self.kw * self.c || self.bias.len() != self.c {
-            return Err(format!(
-                "{} weights and {} biases for a {}x{} kernel over {} channels",
-                self.weights.len(),
-                self.bias.len(),
-                self.kh,
-                self.kw,
-                self.c
-            ));
-        }
+        check_weighted(
+            (s.c, self.c),
+            (self.weights.len(), self.bias.len()),
+            (self.kh * self.kw * self.c, self.c),
+        )?;
         let win = Window::new((s.h, s.w), (self.kh, self.kw), self.stride, self.padding)?;
         Ok(Shape {
             h: win.out_h,
@@ -79,13 +68,7 @@ impl Operation for Depthwise {
         reference::depthwise(inputs[0], self, out)
     }
 
-    fn encode_gpu(
-        &self,
-        f: &mut KernelFactory,
-        layer: &str,
-        inputs: &[TensorRef],
-        out: TensorRef,
-    ) -> Result<Dispatch> {
-        kernels::depthwise::build(f, layer, self, inputs[0], out)
+    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
+        kernels::depthwise::build(f, io.layer, self, io.inputs[0], io.output)
     }
 }

@@ -20,7 +20,7 @@ pub use resize::{Resize, ResizeMode, resize_source};
 use std::fmt::Debug;
 
 use crate::error::{Error, Result};
-use crate::gpu::kernels::{Dispatch, KernelFactory, TensorRef};
+use crate::gpu::kernels::{Dispatch, KernelFactory, NodeIo};
 use crate::gpu::shader::Kernel;
 use crate::tensor::{Shape, Tensor};
 
@@ -47,14 +47,9 @@ pub trait Operation: Debug {
     /// The CPU reference: the output of shape `out` for `inputs`.
     fn run_cpu(&self, inputs: &[&Tensor], out: Shape) -> Tensor;
 
-    /// The GPU driver: a dispatch computing `out` from `inputs` (weights uploaded here).
-    fn encode_gpu(
-        &self,
-        f: &mut KernelFactory,
-        layer: &str,
-        inputs: &[TensorRef],
-        out: TensorRef,
-    ) -> Result<Dispatch>;
+    /// The GPU driver: a dispatch computing the node's output from its inputs (weights
+    /// uploaded here).
+    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch>;
 }
 
 /// Registers the ops: one line each, `Variant(Type) => kernels`, where `kernels` lists the
@@ -244,4 +239,23 @@ pub(crate) fn expect_inputs(
     } else {
         Err(format!("{what} takes {n} input(s), got {}", inputs.len()))
     }
+}
+
+/// Checks a weighted op's input channels and its weight and bias counts, for its shape rule.
+pub(crate) fn check_weighted(
+    (found_c, want_c): (usize, usize),
+    (weights, bias): (usize, usize),
+    (want_w, want_b): (usize, usize),
+) -> std::result::Result<(), String> {
+    if found_c != want_c {
+        return Err(format!(
+            "inputs have {found_c} channels, the weights {want_c}"
+        ));
+    }
+    if (weights, bias) != (want_w, want_b) {
+        return Err(format!(
+            "{weights} weights and {bias} biases where the op needs {want_w} and {want_b}"
+        ));
+    }
+    Ok(())
 }

@@ -1,8 +1,8 @@
 //! 1x1 convolution, the matrix product `[pixels, cin] x [cin, cout]`.
 
-use super::{Activation, Operation, expect_inputs};
+use super::{Activation, Operation, check_weighted, expect_inputs};
 use crate::error::Result;
-use crate::gpu::kernels::{self, Dispatch, KernelFactory, TensorRef};
+use crate::gpu::kernels::{self, Dispatch, KernelFactory, NodeIo};
 use crate::reference;
 use crate::tensor::{Shape, Tensor};
 
@@ -29,21 +29,11 @@ impl Operation for Pointwise {
     fn output_shape(&self, inputs: &[Shape]) -> std::result::Result<Shape, String> {
         expect_inputs(inputs, 1, "pointwise")?;
         let s = inputs[0];
-        if s.c != self.cin {
-            return Err(format!(
-                "input has {} channels, the weights {}",
-                s.c, self.cin
-            ));
-        }
-        if self.weights.len() != self.cin * self.cout || self.bias.len() != self.cout {
-            return Err(format!(
-                "{} weights and {} biases for {} -> {} channels",
-                self.weights.len(),
-                self.bias.len(),
-                self.cin,
-                self.cout
-            ));
-        }
+        check_weighted(
+            (s.c, self.cin),
+            (self.weights.len(), self.bias.len()),
+            (self.cin * self.cout, self.cout),
+        )?;
         Ok(Shape { c: self.cout, ..s })
     }
 
@@ -59,13 +49,7 @@ impl Operation for Pointwise {
         reference::pointwise(inputs[0], self)
     }
 
-    fn encode_gpu(
-        &self,
-        f: &mut KernelFactory,
-        layer: &str,
-        inputs: &[TensorRef],
-        out: TensorRef,
-    ) -> Result<Dispatch> {
-        kernels::pointwise::build(f, layer, self, inputs[0], out)
+    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
+        kernels::pointwise::build(f, io.layer, self, io.inputs[0], io.output)
     }
 }

@@ -3,7 +3,7 @@
 
 use super::Operation;
 use crate::error::Result;
-use crate::gpu::kernels::{self, Dispatch, KernelFactory, TensorRef};
+use crate::gpu::kernels::{self, Dispatch, KernelFactory, NodeIo};
 use crate::reference;
 use crate::tensor::{Shape, Size, Tensor};
 
@@ -72,14 +72,9 @@ impl Operation for Resize {
         reference::resize(inputs[0], self, inputs.get(1).copied())
     }
 
-    fn encode_gpu(
-        &self,
-        f: &mut KernelFactory,
-        layer: &str,
-        inputs: &[TensorRef],
-        out: TensorRef,
-    ) -> Result<Dispatch> {
-        kernels::resize::build(f, layer, self, inputs[0], inputs.get(1).copied(), out)
+    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
+        let skip = io.inputs.get(1).copied();
+        kernels::resize::build(f, io.layer, self, io.inputs[0], skip, io.output)
     }
 }
 

@@ -2,7 +2,7 @@
 
 use super::{Bind, Dispatch, KernelFactory, TensorRef};
 use crate::error::{Error, Result};
-use crate::gpu::shader::{Binding, EPILOGUE, Kernel, UniformParams};
+use crate::gpu::shader::{EPILOGUE, Kernel, UniformParams, WEIGHTED_BINDINGS};
 use crate::ops::Depthwise;
 use crate::wgsl;
 
@@ -24,13 +24,7 @@ crate::uniform_params! {
 pub static KERNEL: Kernel = Kernel {
     name: "depthwise",
     parts: &[EPILOGUE, wgsl!("depthwise_conv.wgsl")],
-    bindings: &[
-        Binding::Uniform,
-        Binding::Read,
-        Binding::Read,
-        Binding::Read,
-        Binding::ReadWrite,
-    ],
+    bindings: WEIGHTED_BINDINGS,
     params: Some(DepthwiseParams::LAYOUT),
     subgroups: false,
 };

@@ -163,6 +163,17 @@ pub struct TensorRef<'a> {
     pub shape: Shape,
 }
 
+/// One node's tensors on the GPU, as an op's driver receives them.
+#[derive(Clone, Copy)]
+pub struct NodeIo<'a> {
+    /// Layer name (labels and errors).
+    pub layer: &'a str,
+    /// The input tensors.
+    pub inputs: &'a [TensorRef<'a>],
+    /// The output tensor.
+    pub output: TensorRef<'a>,
+}
+
 /// What one binding slot of a launch holds.
 pub enum Bind<'a> {
     /// The kernel's uniform parameters.

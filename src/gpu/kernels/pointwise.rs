@@ -2,7 +2,7 @@
 
 use super::{Bind, Dispatch, KernelFactory, TensorRef};
 use crate::error::{Error, Result};
-use crate::gpu::shader::{Binding, EPILOGUE, Kernel, UniformParams};
+use crate::gpu::shader::{EPILOGUE, Kernel, UniformParams, WEIGHTED_BINDINGS};
 use crate::ops::{Conv2d, Padding, Pointwise};
 use crate::wgsl;
 
@@ -23,13 +23,7 @@ const TILE: usize = 64;
 pub static KERNEL: Kernel = Kernel {
     name: "pointwise",
     parts: &[EPILOGUE, wgsl!("pointwise_conv.wgsl")],
-    bindings: &[
-        Binding::Uniform,
-        Binding::Read,
-        Binding::Read,
-        Binding::Read,
-        Binding::ReadWrite,
-    ],
+    bindings: WEIGHTED_BINDINGS,
     params: Some(PointwiseParams::LAYOUT),
     subgroups: false,
 };
