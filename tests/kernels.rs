@@ -307,3 +307,47 @@ fn resize_with_fused_skip_add_matches_reference() {
         }
     }
 }
+
+#[test]
+fn transposed_conv_matches_reference() {
+    use wgdepth::ops::TransposedConv;
+    let mut rng = Rng::new(8);
+    // (h, w, cin, cout, k, stride, padding): PyDNet v1's 2x2/2 upsampler on odd and even
+    // sizes, overlapping windows (k > stride), channels not divisible by 4, 1 channel.
+    let cases = [
+        (7, 10, 8, 8, 2, 2, Padding::Same),
+        (4, 5, 3, 5, 2, 2, Padding::Same),
+        (5, 3, 1, 1, 2, 2, Padding::Same),
+        (6, 7, 5, 3, 3, 2, Padding::Same),
+        (3, 4, 2, 7, 4, 2, Padding::Same),
+        (5, 5, 4, 6, 3, 1, Padding::Same),
+        (4, 6, 6, 2, 3, 2, Padding::Explicit(1)),
+        (3, 3, 1, 13, 5, 3, Padding::Explicit(2)),
+    ];
+    for (i, &(h, w, cin, cout, k, stride, padding)) in cases.iter().enumerate() {
+        let act = ACTS[i % ACTS.len()];
+        let mut g = Graph::new(Shape { h, w, c: cin });
+        let op = TransposedConv {
+            kh: k,
+            kw: k,
+            stride,
+            padding,
+            cin,
+            cout,
+            weights: rng.vec(k * k * cin * cout, 0.5),
+            bias: rng.vec(cout, 0.5),
+            act,
+        };
+        g.add("up", op, &[Graph::INPUT]).unwrap();
+        let x = random_tensor(&mut rng, h, w, cin);
+        gpu_matches_cpu(
+            &format!(
+                "transposed conv case {i} {h}x{w}x{cin}->{cout} k{k} s{stride} {padding:?} {act:?}"
+            ),
+            &g,
+            &x,
+            RTOL,
+            ATOL,
+        );
+    }
+}

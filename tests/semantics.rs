@@ -317,3 +317,64 @@ fn graph_topology_errors_are_graph_errors_naming_the_layer() {
         "{e}"
     );
 }
+
+fn transposed(
+    (h, w): (usize, usize),
+    (kh, kw): (usize, usize),
+    weights: Vec<f32>,
+    bias: f32,
+) -> Graph {
+    let mut g = Graph::new(Shape { h, w, c: 1 });
+    let op = wgdepth::ops::TransposedConv {
+        kh,
+        kw,
+        stride: 2,
+        padding: Padding::Same,
+        cin: 1,
+        cout: 1,
+        weights,
+        bias: vec![bias],
+        act: Activation::None,
+    };
+    g.add("up", op, &[Graph::INPUT]).unwrap();
+    g
+}
+
+#[test]
+fn transposed_conv_2x2_stride2_places_each_pixel_times_the_kernel() {
+    // TF conv2d_transpose SAME, k = stride = 2: out[2y + ky][2x + kx] = x[y][x] * w[ky][kx]
+    // + b, no overlap, no cropping (total padding (2-1)*2 + 2 - 4 = 0).
+    // x = [[1, 2], [3, 4]], w = [[1, 10], [100, 1000]], b = 0.5:
+    let g = transposed((2, 2), (2, 2), vec![1.0, 10.0, 100.0, 1000.0], 0.5);
+    let want = [
+        [1.0, 10.0, 2.0, 20.0],
+        [100.0, 1000.0, 200.0, 2000.0],
+        [3.0, 30.0, 4.0, 40.0],
+        [300.0, 3000.0, 400.0, 4000.0],
+    ]
+    .concat()
+    .iter()
+    .map(|v| v + 0.5)
+    .collect();
+    check(
+        "transposed 2x2/2",
+        &g,
+        &Tensor::new(2, 2, 1, vec![1.0, 2.0, 3.0, 4.0]),
+        &Tensor::new(4, 4, 1, want),
+    );
+}
+
+#[test]
+fn transposed_conv_same_crops_the_odd_overlap_after() {
+    // A 1x3 kernel at stride 2 over width 2: the full output is (2-1)*2 + 3 = 5 wide, SAME
+    // keeps 4 and crops total / 2 = 0 before, so the last column goes. out[o] sums x[i] w[k]
+    // over 2i + k = o: o0 = 1*1, o1 = 1*10, o2 = 1*100 + 2*1 = 102, o3 = 2*10 = 20.
+    // Height 1 -> 2 with kh = 1: row 1 has no tap (1 is odd) and holds the bias alone.
+    let g = transposed((1, 2), (1, 3), vec![1.0, 10.0, 100.0], 0.0);
+    check(
+        "transposed 1x3/2",
+        &g,
+        &Tensor::new(1, 2, 1, vec![1.0, 2.0]),
+        &Tensor::new(2, 4, 1, vec![1.0, 10.0, 102.0, 20.0, 0.0, 0.0, 0.0, 0.0]),
+    );
+}

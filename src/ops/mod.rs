@@ -11,11 +11,13 @@ mod conv2d;
 mod depthwise;
 mod pointwise;
 mod resize;
+mod transposed_conv;
 
 pub use conv2d::Conv2d;
 pub use depthwise::Depthwise;
 pub use pointwise::Pointwise;
 pub use resize::{Resize, ResizeMode, resize_source};
+pub use transposed_conv::{TransposedConv, transposed_axis};
 
 use std::fmt::Debug;
 
@@ -97,6 +99,7 @@ operations! {
     Depthwise(Depthwise) => [k::depthwise::KERNEL],
     Pointwise(Pointwise) => [k::pointwise::KERNEL],
     Resize(Resize) => [k::resize::KERNEL],
+    TransposedConv(TransposedConv) => [k::transposed_conv::KERNEL],
 }
 
 /// The epilogue fused into a producing kernel after the bias add.

@@ -7,8 +7,10 @@ mod conv2d;
 mod depthwise;
 mod pointwise;
 mod resize;
+mod transposed_conv;
 
 pub use conv2d::conv2d;
 pub use depthwise::depthwise;
 pub use pointwise::pointwise;
 pub use resize::resize;
+pub use transposed_conv::transposed_conv;

@@ -8,6 +8,7 @@ pub mod conv2d;
 pub mod depthwise;
 pub mod pointwise;
 pub mod resize;
+pub mod transposed_conv;
 
 use std::collections::HashMap;
 

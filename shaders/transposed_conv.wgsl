@@ -1,0 +1,63 @@
+// Transposed 2D convolution, HWC activations, weights [KH][KW][cin][cout], gathered: one
+// invocation per output element (pixel, channel) sums x[iy, ix, ci] * w[ky, kx, ci, co] over
+// the taps that reach it, iy * STRIDE + ky - crop_top = oy (the same along x). PyDNet's
+// upsamplers are 8 -> 8 channels, 2x2 stride 2: one tap per output, so the loop is short.
+// Requires epilogue.wgsl.
+
+struct Params {
+    in_h: u32,
+    in_w: u32,
+    cin: u32,
+    cout: u32,
+    out_h: u32,
+    out_w: u32,
+    crop_top: u32,
+    crop_left: u32,
+    total: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+override KH: u32 = 2u;
+override KW: u32 = 2u;
+override STRIDE: u32 = 2u;
+
+@group(0) @binding(0) var<uniform> p: Params;
+@group(0) @binding(1) var<storage, read> src: array<f32>;
+@group(0) @binding(2) var<storage, read> wts: array<f32>;
+@group(0) @binding(3) var<storage, read> bias: array<f32>;
+@group(0) @binding(4) var<storage, read_write> dst: array<f32>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * 64u;
+    if (i >= p.total) {
+        return;
+    }
+    let co = i % p.cout;
+    let pix = i / p.cout;
+    let oy = pix / p.out_w;
+    let ox = pix % p.out_w;
+    var acc = bias[co];
+    for (var ky = 0u; ky < KH; ky++) {
+        let ty = oy + p.crop_top;
+        if (ty < ky || (ty - ky) % STRIDE != 0u || (ty - ky) / STRIDE >= p.in_h) {
+            continue;
+        }
+        let iy = (ty - ky) / STRIDE;
+        for (var kx = 0u; kx < KW; kx++) {
+            let tx = ox + p.crop_left;
+            if (tx < kx || (tx - kx) % STRIDE != 0u || (tx - kx) / STRIDE >= p.in_w) {
+                continue;
+            }
+            let ix = (tx - kx) / STRIDE;
+            let x0 = (iy * p.in_w + ix) * p.cin;
+            let w0 = (ky * KW + kx) * p.cin;
+            for (var ci = 0u; ci < p.cin; ci++) {
+                acc += src[x0 + ci] * wts[(w0 + ci) * p.cout + co];
+            }
+        }
+    }
+    dst[i] = activate(acc);
+}

@@ -1,0 +1,75 @@
+//! Driver of `shaders/transposed_conv.wgsl`.
+
+use super::{Bind, Dispatch, KernelFactory, TensorRef};
+use crate::error::Result;
+use crate::gpu::shader::{EPILOGUE, Kernel, UniformParams, WEIGHTED_BINDINGS};
+use crate::ops::TransposedConv;
+use crate::wgsl;
+
+crate::uniform_params! {
+    /// Mirrors `Params` in `shaders/transposed_conv.wgsl`.
+    pub struct TransposedConvParams {
+        in_h: u32,
+        in_w: u32,
+        cin: u32,
+        cout: u32,
+        out_h: u32,
+        out_w: u32,
+        crop_top: u32,
+        crop_left: u32,
+        total: u32,
+        _pad0: u32,
+        _pad1: u32,
+        _pad2: u32,
+    }
+}
+
+/// `shaders/transposed_conv.wgsl`.
+pub static KERNEL: Kernel = Kernel {
+    name: "transposed_conv",
+    parts: &[EPILOGUE, wgsl!("transposed_conv.wgsl")],
+    bindings: WEIGHTED_BINDINGS,
+    params: Some(TransposedConvParams::LAYOUT),
+    subgroups: false,
+};
+
+/// Builds the dispatch of a transposed conv: one invocation per output element.
+pub fn build(
+    f: &mut KernelFactory,
+    name: &str,
+    p: &TransposedConv,
+    input: TensorRef,
+    out: TensorRef,
+) -> Result<Dispatch> {
+    let (_, (top, left)) = p.geometry(input.shape.h, input.shape.w);
+    let total = out.shape.len();
+    let params = TransposedConvParams {
+        in_h: input.shape.h as u32,
+        in_w: input.shape.w as u32,
+        cin: p.cin as u32,
+        cout: p.cout as u32,
+        out_h: out.shape.h as u32,
+        out_w: out.shape.w as u32,
+        crop_top: top as u32,
+        crop_left: left as u32,
+        total: total as u32,
+        _pad0: 0,
+        _pad1: 0,
+        _pad2: 0,
+    };
+    let mut constants = vec![
+        ("KH", p.kh as f64),
+        ("KW", p.kw as f64),
+        ("STRIDE", p.stride as f64),
+    ];
+    constants.extend(p.act.constants());
+    let binds = [
+        Bind::Params(&params),
+        Bind::Buffer(input.buffer),
+        Bind::Data(&p.weights),
+        Bind::Data(&p.bias),
+        Bind::Buffer(out.buffer),
+    ];
+    let workgroups = f.fold(name, total.div_ceil(64))?;
+    Ok(f.launch(name, &KERNEL, &constants, &binds, workgroups))
+}
