@@ -29,6 +29,7 @@ pub mod error;
 pub mod gpu;
 pub mod graph;
 pub mod image_io;
+pub mod import;
 pub mod models;
 pub mod npy;
 pub mod ops;

@@ -9,6 +9,7 @@
 
 pub mod fastdepth;
 pub mod pydnet;
+pub mod pydnet_v1;
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -58,8 +59,12 @@ pub struct ModelDef {
     pub output_meaning: &'static str,
     /// What larger output values mean.
     pub larger: Larger,
-    /// The bundled synthetic weights, relative to the crate root.
-    pub bundled_weights: &'static str,
+    /// Bundled trained weights (any format `--weights` reads), relative to the crate root:
+    /// what runs when no `--weights` is given.
+    pub trained_weights: Option<&'static str>,
+    /// Bundled synthetic weights, relative to the crate root, exactly what `synth-weights`
+    /// writes: for tests and benchmarks, and the default where there are no trained ones.
+    pub synthetic_weights: Option<&'static str>,
     /// A tensor every checkpoint of this network has, to recognise one by.
     pub signature_tensor: &'static str,
     /// Joins weight scopes in tensor names (`/` for TensorFlow, `.` for PyTorch).
@@ -70,6 +75,8 @@ pub struct ModelDef {
     pub synth_tensor: fn(&mut Rng, &str, &[usize]) -> Vec<f32>,
     /// Extra metadata of the synthetic checkpoint (besides arch, head and provenance).
     pub synth_metadata: &'static [(&'static str, &'static str)],
+    /// Maps a TFLite graph of this network onto its tensors, checking its structure.
+    pub from_tflite: Option<fn(&crate::import::tflite::Graph) -> Result<TensorMap>>,
 }
 
 /// A supported network: a handle on its [`ModelDef`].
@@ -78,7 +85,7 @@ pub struct Arch(&'static ModelDef);
 
 impl Arch {
     /// Every network the engine knows: the registry.
-    pub const ALL: [Arch; 2] = [pydnet::ARCH, fastdepth::ARCH];
+    pub const ALL: [Arch; 3] = [pydnet_v1::ARCH, pydnet::ARCH, fastdepth::ARCH];
 
     /// The network of `def`.
     pub const fn new(def: &'static ModelDef) -> Self {
@@ -110,9 +117,13 @@ impl Arch {
         self.0.default_head
     }
 
-    /// The bundled synthetic weights, relative to the crate root.
+    /// The weights run when none are given (trained where bundled, else synthetic),
+    /// relative to the crate root.
     pub fn bundled_weights(self) -> &'static str {
-        self.0.bundled_weights
+        self.0
+            .trained_weights
+            .or(self.0.synthetic_weights)
+            .expect("every network bundles weights")
     }
 
     /// What larger values mean.
@@ -247,6 +258,8 @@ pub enum Head {
     None,
     /// ReLU (FastDepth release).
     Relu,
+    /// LeakyReLU 0.2 (the authors' trained PyDNet v1).
+    LeakyRelu,
     /// Sigmoid (the seed paper's retrained variants).
     Sigmoid,
     /// `scale * sigmoid` (the original 2018 PyDNet used 0.3).
@@ -259,6 +272,7 @@ impl Head {
         match self {
             Head::None => Activation::None,
             Head::Relu => Activation::Relu,
+            Head::LeakyRelu => Activation::LeakyRelu(0.2),
             Head::Sigmoid => Activation::Sigmoid,
             Head::ScaledSigmoid(s) => Activation::ScaledSigmoid(s),
         }
@@ -270,6 +284,7 @@ impl fmt::Display for Head {
         match self {
             Head::None => f.write_str("none"),
             Head::Relu => f.write_str("relu"),
+            Head::LeakyRelu => f.write_str("leaky-relu"),
             Head::Sigmoid => f.write_str("sigmoid"),
             Head::ScaledSigmoid(s) => write!(f, "sigmoid*{s}"),
         }
@@ -283,13 +298,14 @@ impl FromStr for Head {
             Error::argument(
                 "--head",
                 format!(
-                    "unknown head '{s}': expected none, relu, sigmoid or sigmoid*SCALE (e.g. sigmoid*0.3)"
+                    "unknown head '{s}': expected none, relu, leaky-relu, sigmoid or sigmoid*SCALE (e.g. sigmoid*0.3)"
                 ),
             )
         };
         match s.trim() {
             "none" => Ok(Head::None),
             "relu" => Ok(Head::Relu),
+            "leaky-relu" => Ok(Head::LeakyRelu),
             "sigmoid" => Ok(Head::Sigmoid),
             other => {
                 let scale = other.strip_prefix("sigmoid*").ok_or_else(bad)?;
@@ -460,12 +476,59 @@ pub struct LoadedModel {
     pub arch_source: &'static str,
 }
 
-/// The architecture run when neither `--model` nor `--weights` is given.
-pub const DEFAULT_ARCH: Arch = fastdepth::ARCH;
+/// The architecture run when neither `--model` nor `--weights` is given: the authors'
+/// trained PyDNet.
+pub const DEFAULT_ARCH: Arch = pydnet_v1::ARCH;
 
-/// Path of the bundled synthetic weights of `arch` in this checkout.
+/// Path of the weights of `arch` run when none are given, in this checkout.
 pub fn bundled_weights_path(arch: Arch) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(arch.bundled_weights())
+}
+
+/// Path of the bundled synthetic weights of `arch`, if it has them.
+pub fn synthetic_weights_path(arch: Arch) -> Option<PathBuf> {
+    arch.def()
+        .synthetic_weights
+        .map(|p| Path::new(env!("CARGO_MANIFEST_DIR")).join(p))
+}
+
+/// Recognises the network a TFLite graph holds and maps it onto that network's tensors.
+/// When none fits, the error is the mismatch of the network whose mapping got furthest
+/// (the one it looked most like), which names the op or tensor at fault.
+pub fn from_tflite(graph: &crate::import::tflite::Graph) -> Result<(Arch, TensorMap)> {
+    let mut mismatch = None;
+    for arch in Arch::ALL {
+        let Some(map) = arch.def().from_tflite else {
+            continue;
+        };
+        match map(graph) {
+            Ok(t) => return Ok((arch, t)),
+            Err(e) if recognised(&e) => {
+                mismatch.get_or_insert(e);
+            }
+            Err(_) => {}
+        }
+    }
+    let names: Vec<&str> = Arch::ALL
+        .iter()
+        .filter(|a| a.def().from_tflite.is_some())
+        .map(|a| a.name())
+        .collect();
+    Err(mismatch.unwrap_or_else(|| {
+        Error::checkpoint(
+            &graph.label,
+            format!(
+                "holds none of the networks wgdepth reads from TFLite ({})",
+                names.join(", ")
+            ),
+        )
+    }))
+}
+
+/// True when a mapping error got past recognising the network (so it names a real
+/// mismatch rather than "this is another network").
+fn recognised(e: &Error) -> bool {
+    !matches!(e, Error::Checkpoint { problem, .. } if problem.starts_with("not "))
 }
 
 /// Loads weights, decides the architecture and configuration, and builds the graph. All
@@ -485,7 +548,7 @@ pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
             (p, Some(arch))
         }
     };
-    let weights = WeightFile::load(&path)?;
+    let weights = crate::import::load_weights(&path)?;
     let (arch, arch_source) = match (req.arch, default_arch) {
         (None, Some(a)) => (a, "default"),
         _ => detect_arch(&weights, req.arch)?,

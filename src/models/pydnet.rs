@@ -22,18 +22,21 @@ const MODEL: ModelDef = ModelDef {
     has_upsample: false,
     output_meaning: "inverse depth",
     larger: Larger::Nearer,
-    bundled_weights: "weights/pydnet_synthetic.safetensors",
+    trained_weights: None,
+    synthetic_weights: Some("weights/pydnet_synthetic.safetensors"),
     signature_tensor: "encoder/conv1a/weights",
     scope_separator: '/',
     build,
     synth_tensor,
     synth_metadata: &[],
+    from_tflite: None,
 };
 
-const LRELU: Activation = Activation::LeakyRelu(0.2);
+/// PyDNet's LeakyReLU.
+pub(super) const LRELU: Activation = Activation::LeakyRelu(0.2);
 
 /// Encoder channels of levels 1..6 in the authors' network.
-const ENCODER: [usize; 6] = [16, 32, 64, 96, 128, 192];
+pub(super) const ENCODER: [usize; 6] = [16, 32, 64, 96, 128, 192];
 /// Estimator layers of every level and their output channels.
 const ESTIMATOR: [(&str, usize); 4] = [
     ("disp-3", 96),
@@ -58,7 +61,7 @@ pub const GET_DISP: &str = "decoder/L1/estimator/get_disp";
 /// Adds `<scope>/weights` (HWIO) and `<scope>/biases` as a SAME conv over the concat of
 /// `inputs`; cin must match the inputs, cout is read off the weights (`cout` in the
 /// authors' network).
-fn conv(
+pub(super) fn conv(
     g: &mut Graph,
     v: &Vars,
     inputs: &[TensorId],
@@ -84,18 +87,24 @@ fn conv(
     )
 }
 
-/// Builds PyDNet for `config` from `v`.
-fn build(v: &Vars, config: &ModelConfig) -> Result<Graph> {
-    let size = config.size;
-    let mut g = Graph::new(size.with_channels(3));
+/// The six-level encoder (shared by v1 and v2): the input and each level's output.
+pub(super) fn encoder(g: &mut Graph, v: &Vars) -> Result<Vec<TensorId>> {
     let mut features = vec![Graph::INPUT];
     let mut x = Graph::INPUT;
     let enc = v.pp("encoder");
     for (k, &c) in (1..=6).zip(&ENCODER) {
-        x = conv(&mut g, &enc.pp(format!("conv{k}a")), &[x], (3, 2, c), LRELU)?;
-        x = conv(&mut g, &enc.pp(format!("conv{k}b")), &[x], (3, 1, c), LRELU)?;
+        x = conv(g, &enc.pp(format!("conv{k}a")), &[x], (3, 2, c), LRELU)?;
+        x = conv(g, &enc.pp(format!("conv{k}b")), &[x], (3, 1, c), LRELU)?;
         features.push(x);
     }
+    Ok(features)
+}
+
+/// Builds PyDNet for `config` from `v`.
+fn build(v: &Vars, config: &ModelConfig) -> Result<Graph> {
+    let size = config.size;
+    let mut g = Graph::new(size.with_channels(3));
+    let features = encoder(&mut g, v)?;
     let mut up: Option<TensorId> = None;
     for k in (1..=6).rev() {
         let mut e: Vec<TensorId> = [features[k]].into_iter().chain(up).collect();

@@ -80,6 +80,22 @@ impl WeightFile {
         })
     }
 
+    /// A checkpoint held in memory (an imported file), named `label` in errors.
+    pub fn from_tensors(
+        label: &str,
+        tensors: TensorMap,
+        metadata: HashMap<String, String>,
+    ) -> Self {
+        WeightFile {
+            label: label.to_string(),
+            tensors: tensors
+                .into_iter()
+                .map(|(name, (shape, values))| (name, (shape, Stored::F32(values))))
+                .collect(),
+            metadata,
+        }
+    }
+
     /// The file name used in errors.
     pub fn label(&self) -> &str {
         &self.label

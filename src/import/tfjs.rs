@@ -1,0 +1,516 @@
+//! TF.js graph models: a `model.json` whose `weightsManifest` lists groups of weights, each
+//! group stored as the concatenation of its `.bin` shards, the group's weights back to back
+//! in manifest order. This is how the PyDNet authors published their mobile network.
+//!
+//! Everything in `model.json` is untrusted: shapes, dtypes and shard names are checked and
+//! every size is computed with checked arithmetic and compared with the bytes actually read
+//! before anything is sliced or allocated from it, so a bad file ends in one error line that
+//! names it, never in a panic or a huge allocation.
+//!
+//! Stored encodings read: `float32`, `float16`, and the converter's weight quantization
+//! (`uint8`/`uint16` affine, dequantized as `q * scale + min` in f32, or `float16`). Weights
+//! the network does not need (graph models also carry int32 shape constants) are skipped
+//! whatever their type, as long as their size is known.
+
+use std::collections::{HashMap, HashSet};
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use sha2::Digest;
+
+use super::Imported;
+use crate::error::{Error, Result};
+use crate::models::pydnet;
+use crate::weights::TensorMap;
+
+const FORMAT: &str = "TF.js";
+
+/// The parts of `model.json` the importer reads; the topology is left alone, since the
+/// network is built from its own definition and only the weights are taken from the file.
+#[derive(Deserialize)]
+struct ModelJson {
+    #[serde(rename = "weightsManifest")]
+    weights_manifest: Option<Vec<Group>>,
+}
+
+/// One `weightsManifest` entry: shards that concatenate into the group's weight bytes.
+#[derive(Deserialize)]
+struct Group {
+    paths: Vec<String>,
+    weights: Vec<Entry>,
+}
+
+/// One weight of a group.
+#[derive(Deserialize)]
+struct Entry {
+    name: String,
+    shape: Vec<usize>,
+    dtype: String,
+    #[serde(default)]
+    quantization: Option<Quantization>,
+}
+
+/// The converter's weight quantization: `dtype` is how values are stored, the entry's own
+/// `dtype` (or `original_dtype`, which newer converters also write) what they stand for.
+#[derive(Deserialize)]
+struct Quantization {
+    dtype: String,
+    #[serde(default)]
+    min: Option<f64>,
+    #[serde(default)]
+    scale: Option<f64>,
+    #[serde(default)]
+    original_dtype: Option<String>,
+}
+
+/// How a weight's values are stored in the shards.
+#[derive(Clone, Copy, Debug)]
+enum Encoding {
+    F32,
+    F16,
+    /// `bytes`-wide little-endian unsigned integers, value = `q * scale + min`.
+    Affine {
+        bytes: usize,
+        min: f32,
+        scale: f32,
+    },
+    /// A type the network never reads, `bytes` wide: only its size matters.
+    Other {
+        bytes: usize,
+    },
+    /// TF.js strings: each a u32 byte length then the bytes, so the size is in the data.
+    Strings,
+}
+
+/// A weight of the manifest, its size resolved as far as the manifest alone allows.
+struct Layout {
+    name: String,
+    shape: Vec<usize>,
+    count: usize,
+    encoding: Encoding,
+    /// Whether PyDNet reads it (and so it must decode to f32).
+    needed: bool,
+}
+
+/// A group's shards as read: the file of each and how many bytes it held.
+struct Shards {
+    files: Vec<(PathBuf, usize)>,
+    bytes: Vec<u8>,
+}
+
+/// Imports a TF.js graph model of PyDNet mobile v2: the tensors the network reads, in the
+/// names and HWIO layouts the manifest stores them in, with `arch`, `source`,
+/// `source_sha256` (of `model.json`) and `shards_sha256` (of all shards, in order) metadata.
+pub fn import(path: &Path) -> Result<Imported> {
+    let label = path.display().to_string();
+    let json_bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
+        file: label.clone(),
+        reason: e.to_string(),
+    })?;
+    let corrupt = |problem: String| Error::WeightsCorrupt {
+        file: label.clone(),
+        format: FORMAT,
+        problem,
+    };
+    let model: ModelJson = serde_json::from_slice(&json_bytes)
+        .map_err(|e| corrupt(format!("invalid JSON: {}", one_line(&e.to_string()))))?;
+    let groups = model
+        .weights_manifest
+        .ok_or_else(|| corrupt("it has no weightsManifest (not a TF.js model.json?)".into()))?;
+
+    let specs = pydnet::tensor_specs();
+    let spec_shapes: HashMap<&str, &[usize]> = specs
+        .iter()
+        .map(|(name, shape)| (name.as_str(), shape.as_slice()))
+        .collect();
+
+    // Everything the manifest alone can get wrong is reported before any shard is read.
+    let mut layouts: Vec<Vec<Layout>> = Vec::with_capacity(groups.len());
+    let mut seen: HashSet<&str> = HashSet::new();
+    for group in &groups {
+        let mut group_layouts = Vec::with_capacity(group.weights.len());
+        for entry in &group.weights {
+            let want = spec_shapes.get(entry.name.as_str()).copied();
+            let needed = want.is_some();
+            if let Some(want) = want {
+                if !seen.insert(entry.name.as_str()) {
+                    return Err(corrupt(format!(
+                        "tensor '{}' is listed twice in weightsManifest",
+                        entry.name
+                    )));
+                }
+                if entry.shape != want {
+                    return Err(Error::TensorShape {
+                        file: label.clone(),
+                        tensor: entry.name.clone(),
+                        found: entry.shape.clone(),
+                        expected: join_dims(want),
+                    });
+                }
+            }
+            let count = entry
+                .shape
+                .iter()
+                .try_fold(1usize, |n, &d| n.checked_mul(d))
+                .ok_or_else(|| {
+                    corrupt(format!(
+                        "tensor '{}' has shape {:?}, too many values to address",
+                        one_line(&entry.name),
+                        entry.shape
+                    ))
+                })?;
+            let encoding = encoding(entry, needed)
+                .map_err(|p| corrupt(format!("tensor '{}' {p}", one_line(&entry.name))))?;
+            group_layouts.push(Layout {
+                name: entry.name.clone(),
+                shape: entry.shape.clone(),
+                count,
+                encoding,
+                needed,
+            });
+        }
+        layouts.push(group_layouts);
+    }
+    if let Some((name, _)) = specs.iter().find(|(name, _)| !seen.contains(name.as_str())) {
+        return Err(Error::MissingTensor {
+            file: label.clone(),
+            tensor: name.clone(),
+        });
+    }
+
+    let dir = path.parent().unwrap_or(Path::new(""));
+    let mut shard_hash = sha2::Sha256::new();
+    let mut tensors = TensorMap::new();
+    for (g, (group, group_layouts)) in groups.iter().zip(&layouts).enumerate() {
+        let shards = read_shards(dir, &label, g, &group.paths, &mut shard_hash)?;
+        let offsets = locate(&label, g, group_layouts, &shards)?;
+        for (layout, &offset) in group_layouts.iter().zip(&offsets) {
+            if layout.needed {
+                let values = decode(layout, &shards.bytes, offset).ok_or_else(|| {
+                    // `locate` checked every span against the bytes; reaching this means the
+                    // two disagree, which is still reported rather than trusted.
+                    corrupt(format!(
+                        "tensor '{}' does not fit in the shards of weights group {}",
+                        layout.name,
+                        g + 1
+                    ))
+                })?;
+                tensors.insert(layout.name.clone(), (layout.shape.clone(), values));
+            }
+        }
+    }
+
+    let source = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| label.clone());
+    let metadata = HashMap::from([
+        ("arch".to_string(), pydnet::ARCH.name().to_string()),
+        ("source".to_string(), source),
+        ("source_sha256".to_string(), super::sha256_hex(&json_bytes)),
+        (
+            "shards_sha256".to_string(),
+            shard_hash
+                .finalize()
+                .iter()
+                .map(|b| format!("{b:02x}"))
+                .collect(),
+        ),
+    ]);
+    Ok(Imported { tensors, metadata })
+}
+
+/// How `entry` is stored, or why it cannot be read (as a predicate on the tensor). A weight
+/// the network reads must stand for float32 values; one it skips needs only a known size.
+fn encoding(entry: &Entry, needed: bool) -> std::result::Result<Encoding, String> {
+    let Some(q) = &entry.quantization else {
+        return match entry.dtype.as_str() {
+            "float32" => Ok(Encoding::F32),
+            "float16" => Ok(Encoding::F16),
+            other => unread(other, needed),
+        };
+    };
+    let logical = q.original_dtype.as_deref().unwrap_or(&entry.dtype);
+    if needed && logical != "float32" {
+        return Err(format!(
+            "stands for {} values; PyDNet reads float32 weights",
+            quoted(logical)
+        ));
+    }
+    let bytes = match q.dtype.as_str() {
+        "uint8" => 1,
+        "uint16" => 2,
+        "float16" if logical == "float32" => return Ok(Encoding::F16),
+        "float16" => {
+            return Err(format!(
+                "has float16 quantization of {} values; only float32 can be stored as float16",
+                quoted(logical)
+            ));
+        }
+        other => return Err(format!("has unknown quantization dtype {}", quoted(other))),
+    };
+    if !needed {
+        return Ok(Encoding::Other { bytes });
+    }
+    let (Some(min), Some(scale)) = (q.min, q.scale) else {
+        return Err(format!(
+            "has {} quantization without both min and scale",
+            q.dtype
+        ));
+    };
+    let (min, scale) = (min as f32, scale as f32);
+    if !min.is_finite() || !scale.is_finite() {
+        return Err(format!(
+            "has {} quantization with min {min} and scale {scale}; both must be finite",
+            q.dtype
+        ));
+    }
+    Ok(Encoding::Affine { bytes, min, scale })
+}
+
+/// The encoding of an unquantized weight of a type other than float32/float16: skippable
+/// when the network does not read it and its size is known.
+fn unread(dtype: &str, needed: bool) -> std::result::Result<Encoding, String> {
+    if needed {
+        return Err(format!(
+            "has dtype {}; PyDNet reads float32 weights (stored as float32, float16, or \
+             uint8/uint16 quantized)",
+            quoted(dtype)
+        ));
+    }
+    let bytes = match dtype {
+        "complex64" => 8,
+        "int32" => 4,
+        "uint16" => 2,
+        "uint8" | "bool" => 1,
+        "string" => return Ok(Encoding::Strings),
+        other => {
+            return Err(format!(
+                "has unknown dtype {}, so the weights after it cannot be located",
+                quoted(other)
+            ));
+        }
+    };
+    Ok(Encoding::Other { bytes })
+}
+
+/// Reads group `g`'s shards in order, adding their bytes to `hash`.
+fn read_shards(
+    dir: &Path,
+    label: &str,
+    g: usize,
+    paths: &[String],
+    hash: &mut sha2::Sha256,
+) -> Result<Shards> {
+    let mut files = Vec::with_capacity(paths.len());
+    let mut bytes = Vec::new();
+    for (i, name) in paths.iter().enumerate() {
+        let where_ = format!(
+            "shard {} of {} of weights group {}",
+            i + 1,
+            paths.len(),
+            g + 1
+        );
+        // Shard names are relative to model.json, as URLs are in a browser; an absolute one
+        // would silently read some other file.
+        if name.is_empty() || Path::new(name).is_absolute() {
+            return Err(Error::WeightsCorrupt {
+                file: label.to_string(),
+                format: FORMAT,
+                problem: format!(
+                    "{where_} is named {}; shard names must be relative to model.json",
+                    quoted(name)
+                ),
+            });
+        }
+        let file = dir.join(name);
+        let data = std::fs::read(&file).map_err(|e| Error::WeightsCorrupt {
+            file: label.to_string(),
+            format: FORMAT,
+            problem: format!(
+                "{where_}, '{}', cannot be read: {e}",
+                one_line(&file.display().to_string())
+            ),
+        })?;
+        hash.update(&data);
+        bytes.extend_from_slice(&data);
+        files.push((file, data.len()));
+    }
+    Ok(Shards { files, bytes })
+}
+
+/// The byte offset of each weight of group `g` in its shards, after checking that the
+/// shards hold exactly what the weights take.
+fn locate(label: &str, g: usize, layouts: &[Layout], shards: &Shards) -> Result<Vec<usize>> {
+    let have = shards.bytes.len();
+    let mut offsets = Vec::with_capacity(layouts.len());
+    let mut end = 0usize;
+    for layout in layouts {
+        offsets.push(end);
+        let span = match layout.encoding {
+            Encoding::F32 => layout.count.checked_mul(4),
+            Encoding::F16 => layout.count.checked_mul(2),
+            Encoding::Affine { bytes, .. } | Encoding::Other { bytes } => {
+                layout.count.checked_mul(bytes)
+            }
+            Encoding::Strings => match string_span(&shards.bytes, end, layout.count) {
+                Some(span) => Some(span),
+                // The lengths are in the data, which ends inside the strings: the group needs
+                // more than the shards hold, by an amount the data can no longer say.
+                None => return Err(size_mismatch(label, g, shards, Err(&layout.name))),
+            },
+        };
+        end = span
+            .and_then(|s| end.checked_add(s))
+            .ok_or_else(|| Error::WeightsCorrupt {
+                file: label.to_string(),
+                format: FORMAT,
+                problem: format!(
+                    "weights group {} is larger than memory can address (at tensor '{}')",
+                    g + 1,
+                    one_line(&layout.name)
+                ),
+            })?;
+    }
+    if end != have {
+        return Err(size_mismatch(label, g, shards, Ok(end)));
+    }
+    Ok(offsets)
+}
+
+/// Bytes taken by `count` TF.js strings at `offset`, or `None` when the data ends first.
+fn string_span(data: &[u8], offset: usize, count: usize) -> Option<usize> {
+    let mut at = offset;
+    // Each string takes at least its 4-byte length, so a huge claimed count runs out of
+    // data long before it runs out of iterations that matter.
+    for _ in 0..count {
+        let len = data.get(at..at.checked_add(4)?)?;
+        let len = u32::from_le_bytes([len[0], len[1], len[2], len[3]]) as usize;
+        at = at.checked_add(4)?.checked_add(len)?;
+        if at > data.len() {
+            return None;
+        }
+    }
+    Some(at - offset)
+}
+
+/// The error for a group whose shards do not hold what its weights take: `need` bytes, or
+/// `Err(tensor)` when the data ends inside that string tensor, whose size only the data
+/// gives. The converter writes every shard but the last at its full shard size, so a
+/// non-last shard smaller than another is the one cut short; otherwise the last is blamed.
+fn size_mismatch(
+    label: &str,
+    g: usize,
+    shards: &Shards,
+    need: std::result::Result<usize, &str>,
+) -> Error {
+    let have = shards.bytes.len();
+    let Some(((last_file, last_len), earlier)) = shards.files.split_last() else {
+        return Error::WeightsCorrupt {
+            file: label.to_string(),
+            format: FORMAT,
+            problem: format!(
+                "weights group {} lists no shards but its weights take {}",
+                g + 1,
+                need.map_or("some bytes".to_string(), |n| format!("{n} bytes"))
+            ),
+        };
+    };
+    let n = shards.files.len();
+    let total = match need {
+        Ok(need) => format!("{need} bytes"),
+        Err(tensor) => format!(
+            "more than {have} bytes (the data ends inside tensor '{}')",
+            one_line(tensor)
+        ),
+    };
+    let short = need.map_or(true, |need| need > have);
+    let full = earlier.iter().map(|(_, len)| *len).max().unwrap_or(0);
+    let cut = earlier
+        .iter()
+        .enumerate()
+        .find(|(_, (_, len))| *len < full)
+        .filter(|_| short);
+    let (i, file, found, expected) = match cut {
+        Some((i, (file, len))) => (i, file, *len, format!("{full} bytes like the others")),
+        None => {
+            let before = have - last_len;
+            let expected = match need {
+                Ok(need) if need >= before => format!("{} bytes", need - before),
+                Ok(_) => "no bytes: the weights end in an earlier shard".to_string(),
+                Err(_) => format!("more than {last_len} bytes"),
+            };
+            (n - 1, last_file, *last_len, expected)
+        }
+    };
+    Error::WeightsCorrupt {
+        file: one_line(&file.display().to_string()),
+        format: FORMAT,
+        problem: format!(
+            "shard {} of {n} of weights group {} holds {found} bytes, expected {expected} \
+             (the group's weights in {label} take {total}; its shards hold {have})",
+            i + 1,
+            g + 1,
+        ),
+    }
+}
+
+/// The f32 values of `layout` at `offset`, or `None` when its bytes are not all there.
+fn decode(layout: &Layout, data: &[u8], offset: usize) -> Option<Vec<f32>> {
+    let width = match layout.encoding {
+        Encoding::F32 => 4,
+        Encoding::F16 => 2,
+        Encoding::Affine { bytes, .. } => bytes,
+        Encoding::Other { .. } | Encoding::Strings => return None,
+    };
+    let len = layout.count.checked_mul(width)?;
+    let bytes = data.get(offset..offset.checked_add(len)?)?;
+    let values = match layout.encoding {
+        Encoding::F32 => bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect(),
+        Encoding::F16 => bytes
+            .chunks_exact(2)
+            .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32())
+            .collect(),
+        Encoding::Affine {
+            bytes: 1,
+            min,
+            scale,
+        } => bytes.iter().map(|&q| q as f32 * scale + min).collect(),
+        Encoding::Affine { min, scale, .. } => bytes
+            .chunks_exact(2)
+            .map(|b| u16::from_le_bytes([b[0], b[1]]) as f32 * scale + min)
+            .collect(),
+        Encoding::Other { .. } | Encoding::Strings => return None,
+    };
+    Some(values)
+}
+
+/// A shape as the error for a wrong one prints it.
+fn join_dims(dims: &[usize]) -> String {
+    dims.iter()
+        .map(usize::to_string)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// `s` in quotes with control characters escaped, for strings read from the manifest.
+fn quoted(s: &str) -> String {
+    format!("\"{}\"", one_line(s))
+}
+
+/// `s` with control characters escaped, so that a name read from a file cannot break an
+/// error message over several lines.
+fn one_line(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
