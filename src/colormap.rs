@@ -7,20 +7,26 @@ pub fn magma(level: usize) -> [u8; 3] {
     [c.r, c.g, c.b]
 }
 
-/// Maps each value to a magma colour after min-max normalisation (a constant map is all
-/// the darkest colour). Returns interleaved RGB bytes.
+/// Maps each value to a magma colour after normalising the range between its 1st and 99th
+/// percentile to [0, 1] (values outside are clipped), so that a few extreme pixels (a
+/// network's corners often are) do not wash out the map; a constant map is all the darkest
+/// colour. Returns interleaved RGB bytes.
 pub fn colorize(values: &[f32]) -> Vec<u8> {
-    let (lo, hi) = values
-        .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
-            (lo.min(v), hi.max(v))
-        });
+    let mut sorted: Vec<f32> = values.iter().copied().filter(|v| v.is_finite()).collect();
+    sorted.sort_by(f32::total_cmp);
+    let at = |q: f32| {
+        sorted
+            .get(((sorted.len().saturating_sub(1)) as f32 * q).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
+    let (lo, hi) = (at(0.01), at(0.99));
     let range = hi - lo;
     values
         .iter()
         .flat_map(|&v| {
             let t = if range > 0.0 && range.is_finite() {
-                (v - lo) / range
+                ((v - lo) / range).clamp(0.0, 1.0)
             } else {
                 0.0
             };
@@ -39,6 +45,22 @@ mod tests {
         assert_eq!(&rgb[0..3], &magma(0));
         assert_eq!(&rgb[3..6], &magma(255));
         assert_eq!(&rgb[6..9], &magma(128));
+        // 1 .. 200 and one far outlier, 201 values: the 1st and 99th percentiles are the
+        // sorted values at indices round(200 * 0.01) = 2 and round(200 * 0.99) = 198, that
+        // is 3 and 199. The outlier clips to the top instead of darkening everything else.
+        let mut v: Vec<f32> = (1..=200).map(|i| i as f32).collect();
+        v.push(1e6);
+        let rgb = colorize(&v);
+        assert_eq!(&rgb[200 * 3..], &magma(255), "outlier clipped");
+        assert_eq!(&rgb[198 * 3..199 * 3], &magma(255), "199 at the top");
+        assert_eq!(
+            &rgb[0..3],
+            &magma(0),
+            "1, below the 1st percentile, clipped"
+        );
+        assert_eq!(&rgb[2 * 3..3 * 3], &magma(0), "3 at the bottom");
+        // (101 - 3) / (199 - 3) = 0.5: the middle of the map.
+        assert_eq!(&rgb[100 * 3..101 * 3], &magma(128));
         // magma runs from near-black to pale yellow.
         assert!(magma(0).iter().all(|&c| c < 10) && magma(255)[0] > 250 && magma(255)[2] > 180);
     }

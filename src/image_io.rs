@@ -4,6 +4,7 @@ use std::path::Path;
 
 use crate::colormap;
 use crate::error::{Error, Result};
+use crate::models::Larger;
 use crate::npy;
 use crate::ops::{Resize, ResizeMode};
 use crate::output::write_atomically;
@@ -89,9 +90,23 @@ pub fn load_input(path: &Path, size: Size) -> Result<Input> {
     })
 }
 
+/// The size of a `.npy` network input of shape `[H, W, 3]` or `[1, H, W, 3]`, read from
+/// its header: the size to run at when `--size` is not given. `None` for images and other
+/// shapes.
+pub fn npy_input_size(path: &Path) -> Option<Size> {
+    let is_npy = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
+    match npy::shape(path.exists().then_some(path).filter(|_| is_npy)?)?.as_slice() {
+        [h, w, 3] | [1, h, w, 3] => Some(Size::new(*w, *h)),
+        _ => None,
+    }
+}
+
 /// Writes a one-channel map as a magma PNG (or JPEG, by extension), min-max normalised and
-/// resized bilinearly to `(width, height)`.
-pub fn write_color(path: &Path, depth: &Tensor, size: Size) -> Result<()> {
+/// resized bilinearly to `size`. `nearer` says which end is near: the colour map is always
+/// bright = near, so maps whose larger values are farther (depth) are inverted first.
+pub fn write_color(path: &Path, depth: &Tensor, size: Size, nearer: Larger) -> Result<()> {
     let label = path.display();
     let format = match path
         .extension()
@@ -121,7 +136,13 @@ pub fn write_color(path: &Path, depth: &Tensor, size: Size) -> Result<()> {
             None,
         )
     };
-    let rgb = colormap::colorize(&sized.data);
+    // Depth becomes inverse depth, which is what inverse-depth networks output: near is
+    // large, and far detail is compressed as the eye expects.
+    let near_high: Vec<f32> = match nearer {
+        Larger::Nearer => sized.data,
+        Larger::Farther => sized.data.iter().map(|v| 1.0 / v.max(1e-6)).collect(),
+    };
+    let rgb = colormap::colorize(&near_high);
     let mut bytes = std::io::Cursor::new(Vec::new());
     image::write_buffer_with_format(
         &mut bytes,

@@ -45,6 +45,15 @@ enum Command {
         #[arg(long)]
         adapter: Option<String>,
     },
+    /// Convert a trained network (.tflite, or a TF.js model.json with its shards) into a
+    /// safetensors checkpoint, after checking it against the network it holds.
+    Import {
+        /// The .tflite file or TF.js model.json.
+        input: PathBuf,
+        /// The safetensors file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Write the deterministic synthetic weights that ship in weights/.
     SynthWeights {
         /// Which network's weights (default: every network).
@@ -92,7 +101,8 @@ struct RunArgs {
     /// PNG/JPEG image (resized to the network size), or float32 .npy [H,W,3] at network size.
     #[arg(long)]
     input: PathBuf,
-    /// Colour depth map (magma, min-max normalised), at the input image's size.
+    /// Colour depth map (magma, min-max normalised, bright = near for every network), at
+    /// the input image's size.
     #[arg(long)]
     output: Option<PathBuf>,
     /// Raw network output as float32 .npy [H,W] at network resolution.
@@ -217,7 +227,12 @@ fn run(args: &RunArgs) -> Result<()> {
         ));
     }
     let t0 = Instant::now();
-    let model = models::load(&args.model.request())?;
+    let mut request = args.model.request();
+    // An array input has one size; run at it unless --size says otherwise.
+    if request.size.is_none() {
+        request.size = image_io::npy_input_size(&args.input);
+    }
+    let model = models::load(&request)?;
     let cfg = model.config;
     let input = image_io::load_input(&args.input, cfg.size)?;
     let (device, depth, infer_ms) = if args.cpu {
@@ -235,7 +250,7 @@ fn run(args: &RunArgs) -> Result<()> {
         image_io::write_raw(p, &depth)?;
     }
     if let Some(p) = &args.output {
-        image_io::write_color(p, &depth, input.source_size)?;
+        image_io::write_color(p, &depth, input.source_size, cfg.arch.larger())?;
     }
     println!(
         "{} ({} via {}, {}) at {} on {device}: inference {infer_ms:.1} ms, total {:.1} ms",
@@ -249,10 +264,14 @@ fn run(args: &RunArgs) -> Result<()> {
     let mut wrote = Vec::new();
     if let Some(p) = &args.output {
         wrote.push(format!(
-            "{} ({} magma, bright = larger = {})",
+            "{} ({} magma, bright = nearer{})",
             p.display(),
             input.source_size,
-            cfg.arch.larger()
+            if cfg.arch.larger() == models::Larger::Farther {
+                ", the output inverted"
+            } else {
+                ""
+            }
         ));
     }
     if let Some(p) = &args.raw {
@@ -369,15 +388,65 @@ fn display_path(p: &Path) -> String {
     p.strip_prefix(root).unwrap_or(p).display().to_string()
 }
 
+fn import(input: &Path, out: &Path) -> Result<()> {
+    let Some(importer) = wgdepth::import::importer_for(input) else {
+        return Err(Error::argument(
+            "input",
+            format!(
+                "'{}' is not a file wgdepth imports: expected a .tflite file or a TF.js model.json",
+                input.display()
+            ),
+        ));
+    };
+    let imported = importer(input)?;
+    // Build the network at its default size, so the file is checked against everything the
+    // graph reads before anything is written.
+    let file = weights::WeightFile::from_tensors(
+        &input.display().to_string(),
+        imported.tensors.clone(),
+        imported.metadata.clone(),
+    );
+    let (arch, _) = models::detect_arch(&file, None)?;
+    let config = models::resolve_config(&file, arch, None, None, None)?;
+    arch.build(&file, &config)?;
+    let bytes = weights::to_bytes(&imported.tensors, &imported.metadata, StoreDtype::F32)?;
+    write_atomically(out, &bytes)?;
+    let n: usize = imported.tensors.values().map(|(_, v)| v.len()).sum();
+    println!(
+        "wrote {}: {arch} from {} ({} tensors, {n} values, f32)",
+        out.display(),
+        input.display(),
+        imported.tensors.len()
+    );
+    Ok(())
+}
+
 fn synth_weights(model: Option<Arch>, out_dir: &Path, seed: u64) -> Result<()> {
     std::fs::create_dir_all(out_dir).map_err(|e| Error::output(out_dir, e))?;
-    let archs: Vec<Arch> = model.map_or(Arch::ALL.to_vec(), |a| vec![a]);
+    // Without --model: every network that ships synthetic weights, so the shipped files can
+    // be remade exactly.
+    let archs: Vec<Arch> = model.map_or_else(
+        || {
+            Arch::ALL
+                .into_iter()
+                .filter(|a| a.def().synthetic_weights.is_some())
+                .collect()
+        },
+        |a| vec![a],
+    );
     for arch in archs {
         let (tensors, meta) = arch.synthetic_weights(seed);
         let bytes = weights::to_bytes(&tensors, &meta, StoreDtype::F16)?;
-        let name = Path::new(arch.bundled_weights())
-            .file_name()
-            .expect("file name");
+        let name = arch.def().synthetic_weights.map_or_else(
+            || format!("{}_synthetic.safetensors", arch.name()),
+            |p| {
+                Path::new(p)
+                    .file_name()
+                    .expect("file name")
+                    .to_string_lossy()
+                    .into_owned()
+            },
+        );
         let path = out_dir.join(name);
         write_atomically(&path, &bytes)?;
         let n: usize = tensors.values().map(|(_, v)| v.len()).sum();
@@ -416,6 +485,12 @@ fn parse_cli() -> std::result::Result<Cli, ExitCode> {
 }
 
 fn main() -> ExitCode {
+    // Mesa's Vulkan drivers print "error: XDG_RUNTIME_DIR is invalid or not set" on every
+    // device open without it, which reads like a failure; give them the temp directory.
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        // SAFETY: nothing else runs yet, so no thread reads the environment meanwhile.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir()) };
+    }
     let cli = match parse_cli() {
         Ok(c) => c,
         Err(code) => return code,
@@ -428,6 +503,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench(args),
         Command::Profile(args) => profile(args),
         Command::Roofline { adapter } => roofline_cmd(adapter.as_deref()),
+        Command::Import { input, out } => import(input, out),
         Command::SynthWeights {
             model,
             out_dir,

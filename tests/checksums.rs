@@ -12,7 +12,7 @@ use wgdepth::gpu::GpuOptions;
 use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
 use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
 use wgdepth::image_io::load_input;
-use wgdepth::models::{self, LoadRequest};
+use wgdepth::models;
 
 /// The adapter whose GPU outputs are pinned (Mesa 22.3.6 on this machine kind and in CI).
 const PINNED_ADAPTER: &str = "llvmpipe (LLVM 15.0.6, 256 bits)";
@@ -88,10 +88,7 @@ const PINNED: [Pinned; 2] = [
 #[test]
 fn network_outputs_are_bit_for_bit_what_they_were() {
     for p in &PINNED {
-        let req = LoadRequest {
-            arch: Some(p.model.parse().unwrap()),
-            ..Default::default()
-        };
+        let req = common::synthetic(p.model.parse().unwrap());
         let m = models::load(&req).unwrap();
         let photo = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("data/images")

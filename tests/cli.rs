@@ -63,10 +63,12 @@ fn pydnet_runs_on_a_bundled_photo_and_writes_png_and_raw() {
 }
 
 #[test]
-fn fastdepth_is_the_default_on_the_indoor_photo() {
+fn trained_fastdepth_runs_on_the_indoor_photo() {
     let (png, raw) = (tmp("fd.png"), tmp("fd.npy"));
     let mut args = vec![
         "run",
+        "--model",
+        "fastdepth",
         "--input",
         "data/images/nyu_indoor.png",
         "--output",
@@ -77,11 +79,46 @@ fn fastdepth_is_the_default_on_the_indoor_photo() {
     let (code, stdout, stderr) = wgdepth(&args);
     assert_eq!(code, 0, "{stderr}");
     assert!(
-        stdout.contains("fastdepth") && stdout.contains("224x224"),
+        stdout.contains("fastdepth")
+            && stdout.contains("224x224")
+            && stdout.contains("weights/fastdepth_quant.tflite"),
         "{stdout}"
     );
     assert_eq!(png_size(&png), (224, 224));
     assert_eq!(npy::read_f32(&raw).unwrap().0, vec![224, 224]);
+}
+
+#[test]
+fn the_default_is_the_trained_pydnet_v1_at_640x448_and_prints_no_mesa_warning() {
+    let png = tmp("default.png");
+    let mut args = vec![
+        "run",
+        "--input",
+        "data/images/table.png",
+        "--output",
+        png.to_str().unwrap(),
+    ];
+    args.extend(device_args());
+    // Without XDG_RUNTIME_DIR, as on a fresh machine: Mesa must not print its warning.
+    let out = Command::new(env!("CARGO_BIN_EXE_wgdepth"))
+        .args(&args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env_remove("XDG_RUNTIME_DIR")
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("XDG_RUNTIME_DIR"), "{stderr}");
+    assert!(
+        stdout.contains("pydnet-v1 (weights/optimized_pydnet++.tflite via default")
+            && stdout.contains("640x448")
+            && stdout.contains("bright = nearer"),
+        "{stdout}"
+    );
+    assert_eq!(png_size(&png), (640, 320));
 }
 
 #[test]
@@ -175,33 +212,39 @@ fn bad_inputs_fail_with_one_line() {
         npy::to_bytes(&[224, 224], &vec![0.0; 224 * 224]),
     )
     .unwrap();
-    assert_fails(
-        &run_args(wrong_shape.to_str().unwrap(), None, &out),
-        "has shape [224, 224]; expected [224, 224, 3]",
-        &out,
-    );
+    let mut a = run_args(wrong_shape.to_str().unwrap(), None, &out);
+    a.extend(["--model", "fastdepth"]);
+    assert_fails(&a, "has shape [224, 224]; expected [224, 224, 3]", &out);
 
+    // An array runs at its own size unless --size says otherwise.
     let wrong_size = tmp("wrong_size.npy");
     std::fs::write(
         &wrong_size,
         npy::to_bytes(&[32, 32, 3], &vec![0.0; 32 * 32 * 3]),
     )
     .unwrap();
+    let mut a = run_args(wrong_size.to_str().unwrap(), None, &out);
+    a.extend(["--model", "fastdepth", "--size", "224x224"]);
+    assert_fails(&a, "is 32x32 (HxW) but the network runs at 224x224", &out);
+    let mut a = run_args(wrong_size.to_str().unwrap(), None, &out);
+    a.extend(["--model", "pydnet"]);
     assert_fails(
-        &run_args(wrong_size.to_str().unwrap(), None, &out),
-        "is 32x32 (HxW) but the network runs at 224x224",
+        &a,
+        "--size 32x32 is invalid for pydnet: width and height must be positive multiples of 64",
         &out,
     );
 
-    // A float64 array: same header layout with '<f8'.
-    let f64_npy = tmp("f64.npy");
+    // An int32 array: the same header layout with '<i4'.
+    let i32_npy = tmp("i32.npy");
     let mut bytes = npy::to_bytes(&[224, 224, 3], &vec![0.0; 224 * 224 * 3]);
     let at = bytes.windows(4).position(|w| w == b"<f4'").unwrap();
-    bytes[at + 2] = b'8';
-    std::fs::write(&f64_npy, bytes).unwrap();
+    bytes[at + 1] = b'i';
+    std::fs::write(&i32_npy, bytes).unwrap();
+    let mut a = run_args(i32_npy.to_str().unwrap(), None, &out);
+    a.extend(["--model", "fastdepth"]);
     assert_fails(
-        &run_args(f64_npy.to_str().unwrap(), None, &out),
-        "dtype '<f8'; expected float32",
+        &a,
+        "dtype '<i4'; expected float32 ('<f4') or float64 ('<f8')",
         &out,
     );
 

@@ -33,11 +33,10 @@ fn check_bundled(
     image: &str,
 ) {
     let req = LoadRequest {
-        arch: Some(arch),
         size: Some(size),
         head,
         upsample,
-        ..Default::default()
+        ..common::synthetic(arch)
     };
     let model = models::load(&req).unwrap();
     let input = load_input(&photo(image), size).unwrap();
@@ -157,9 +156,8 @@ fn macs_match_the_spec() {
     // 3.608 GMAC at 640x384.
     let gmac = |arch, (w, h)| {
         let req = LoadRequest {
-            arch: Some(arch),
             size: Some(Size::new(w, h)),
-            ..Default::default()
+            ..common::synthetic(arch)
         };
         models::load(&req).unwrap().graph.macs() as f64 / 1e9
     };
@@ -174,10 +172,7 @@ fn fastdepth_with_the_tiled_pointwise_kernel_matches_cpu() {
     // with the tiled one too, so both are covered wherever the tests run.
     use wgdepth::gpu::GpuOptions;
     use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
-    let req = LoadRequest {
-        arch: Some(fastdepth::ARCH),
-        ..Default::default()
-    };
+    let req = common::synthetic(fastdepth::ARCH);
     let model = models::load(&req).unwrap();
     let input = load_input(&photo("nyu_indoor.png"), Size::new(224, 224)).unwrap();
     let opts = GpuOptions {
@@ -209,9 +204,8 @@ fn whole_networks_with_per_invocation_weight_loads_match_cpu() {
         (fastdepth::ARCH, Size::new(224, 224), "nyu_indoor.png"),
     ] {
         let req = LoadRequest {
-            arch: Some(arch),
             size: Some(size),
-            ..Default::default()
+            ..common::synthetic(arch)
         };
         let model = models::load(&req).unwrap();
         let input = load_input(&photo(image), size).unwrap();

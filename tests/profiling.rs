@@ -16,7 +16,7 @@ use wgdepth::gpu::profiler::TimingMode;
 use wgdepth::models::{self, Arch, LoadRequest, fastdepth, pydnet};
 
 fn small(arch: Arch) -> models::LoadedModel {
-    let size = if arch == pydnet::ARCH {
+    let size = if arch.size_multiple() == 64 {
         Size::new(256, 128)
     } else {
         Size::new(96, 64)

@@ -53,9 +53,11 @@ fn bundled_weights_are_exactly_what_synth_weights_writes() {
     // Compared tensor by tensor (safetensors writes metadata in hash order, so whole-file
     // bytes may differ between runs while every tensor's bytes and every key agree).
     for arch in Arch::ALL {
+        let Some(path) = models::synthetic_weights_path(arch) else {
+            continue;
+        };
         let (t, m) = synth::for_arch(arch, synth::DEFAULT_SEED);
         let fresh_bytes = weights::to_bytes(&t, &m, StoreDtype::F16).unwrap();
-        let path = models::bundled_weights_path(arch);
         let shipped_bytes = std::fs::read(&path).unwrap();
         let fresh = safetensors::SafeTensors::deserialize(&fresh_bytes).unwrap();
         let shipped = safetensors::SafeTensors::deserialize(&shipped_bytes).unwrap();

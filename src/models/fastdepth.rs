@@ -26,7 +26,7 @@ const MODEL: ModelDef = ModelDef {
     has_upsample: true,
     output_meaning: "depth in metres",
     larger: Larger::Farther,
-    trained_weights: None,
+    trained_weights: Some("weights/fastdepth_quant.tflite"),
     synthetic_weights: Some("weights/fastdepth_synthetic.safetensors"),
     signature_tensor: "conv0.0.weight",
     scope_separator: '.',
@@ -371,6 +371,8 @@ enum Layer {
         bias: Vec<f32>,
         input: usize,
         output: usize,
+        /// The weight tensor's name and shape in the file, for errors.
+        source: (String, Vec<usize>),
     },
     /// RESIZE_NEAREST_NEIGHBOR x2.
     Upsample { input: usize, output: usize },
@@ -545,6 +547,7 @@ fn tflite_layers(w: &mut Walk) -> Result<(Vec<Layer>, usize, usize)> {
                     bias,
                     input: v.id,
                     output: output.id,
+                    source: (w.name(wt).to_string(), shape),
                 });
                 (output, Layout::Nhwc)
             }
@@ -608,6 +611,8 @@ struct LayerQueue {
     layers: std::vec::IntoIter<Layer>,
     map: TensorMap,
     label: String,
+    /// Channels of each value matched so far.
+    channels: std::collections::HashMap<usize, usize>,
 }
 
 impl LayerQueue {
@@ -635,7 +640,25 @@ impl LayerQueue {
                 bias,
                 input,
                 output,
+                source,
             }) if d == depthwise && (k2, s2, p2, a2, input) == (k, stride, pad, act, x) => {
+                // OIHW: dense convs read [1] channels; depthwise ones as many as they have.
+                let cin = weights.0[if depthwise { 0 } else { 1 }];
+                let have = self.channels.get(&x).copied().unwrap_or(cin);
+                if cin != have {
+                    let expected = if depthwise {
+                        format!("1, {k}, {k}, {have}")
+                    } else {
+                        format!("_, {k}, {k}, {have}")
+                    };
+                    return Err(Error::TensorShape {
+                        file: self.label.clone(),
+                        tensor: source.0,
+                        found: source.1,
+                        expected,
+                    });
+                }
+                self.channels.insert(output, weights.0[0]);
                 self.map
                     .insert(format!("{name}.bias"), (vec![bias.len()], bias));
                 self.map.insert(format!("{name}.weight"), weights);
@@ -654,7 +677,12 @@ impl LayerQueue {
     /// Takes the next layer as the x2 upsampling of `x`.
     fn upsample(&mut self, after: &str, x: usize) -> Result<usize> {
         match self.layers.next() {
-            Some(Layer::Upsample { input, output }) if input == x => Ok(output),
+            Some(Layer::Upsample { input, output }) if input == x => {
+                if let Some(&c) = self.channels.get(&x) {
+                    self.channels.insert(output, c);
+                }
+                Ok(output)
+            }
             other => {
                 let found = describe(other.as_ref());
                 Err(self.error(format!(
@@ -668,6 +696,16 @@ impl LayerQueue {
     fn add(&mut self, after: &str, x: usize, skip: (usize, &str)) -> Result<usize> {
         match self.layers.next() {
             Some(Layer::Add { a, b, output }) if (a, b) == (x, skip.0) || (b, a) == (x, skip.0) => {
+                let (cx, cs) = (self.channels.get(&x), self.channels.get(&skip.0));
+                if cx != cs {
+                    return Err(self.error(format!(
+                        "after {after}: the skip add meets {cx:?} channels with {cs:?} of {}",
+                        skip.1
+                    )));
+                }
+                if let Some(&c) = cx {
+                    self.channels.insert(output, c);
+                }
                 Ok(output)
             }
             other => {
@@ -716,6 +754,7 @@ fn from_tflite(g: &tflite::Graph) -> Result<TensorMap> {
         layers: layers.into_iter(),
         map: TensorMap::new(),
         label: g.label.clone(),
+        channels: std::collections::HashMap::from([(input, 3)]),
     };
     let mut x = q.conv("conv0.0", false, (3, 2, 1), Fused::Relu6, input)?;
     let mut skips = Vec::new();

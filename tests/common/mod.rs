@@ -111,6 +111,16 @@ pub fn conv_weight_variants(ctx: &GpuContext) -> Vec<ConvWeightLoads> {
     v
 }
 
+/// A request for `arch` on its bundled synthetic weights (the trained ones are the default
+/// where a network has them; these tests pin exact arithmetic on synthetic weights).
+pub fn synthetic(arch: wgdepth::models::Arch) -> wgdepth::models::LoadRequest {
+    wgdepth::models::LoadRequest {
+        arch: Some(arch),
+        weights: Some(wgdepth::models::synthetic_weights_path(arch).expect("synthetic weights")),
+        ..Default::default()
+    }
+}
+
 /// A fresh path under this test process's temp directory.
 pub fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("wgdepth-test-{}", std::process::id()));

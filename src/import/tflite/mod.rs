@@ -166,8 +166,18 @@ impl Graph {
                 "it lacks the 'TFL3' identifier (not a TensorFlow Lite model, or truncated)",
             ));
         }
-        let model = fb::root_as_model(bytes)
-            .map_err(|e| corrupt(label, format!("the flatbuffer does not verify: {e}")))?;
+        let model = fb::root_as_model(bytes).map_err(|e| {
+            // The verifier's message spans lines (the error, then the path to it).
+            let text: Vec<String> = e
+                .to_string()
+                .lines()
+                .map(|l| l.trim().to_string())
+                .collect();
+            corrupt(
+                label,
+                format!("the flatbuffer does not verify: {}", text.join(" ")),
+            )
+        })?;
         let subgraphs = model.subgraphs().unwrap_or_default();
         if subgraphs.len() != 1 {
             return Err(corrupt(
@@ -603,6 +613,17 @@ impl<'g> Walk<'g> {
     pub fn floats(&self, t: usize) -> Result<(Vec<usize>, Vec<f32>)> {
         let info = &self.g.tensors[t];
         match &info.constant {
+            Some(Constant::Floats(v))
+                if Some(v.len())
+                    != info.shape.iter().try_fold(1usize, |a, &d| a.checked_mul(d)) =>
+            {
+                Err(self.error(format!(
+                    "tensor '{}' holds {} values for its shape {:?}",
+                    info.name,
+                    v.len(),
+                    info.shape
+                )))
+            }
             Some(Constant::Floats(v)) => Ok((info.shape.clone(), v.clone())),
             Some(Constant::Ints(_)) => Err(self.error(format!(
                 "tensor '{}' holds unscaled integers ({}); expected float or quantized weights",

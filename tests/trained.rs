@@ -1,0 +1,425 @@
+//! The trained networks imported from their TFLite files, against external references: a
+//! float executor of the same files written in Python (tests/data/tflite/, with its numbers
+//! against the authors' runtime, ai-edge-litert), LiteRT's own output, and the fast-depth
+//! authors' PyTorch output. Plus the importer's round trip and its errors. No Python runs
+//! here: the references are committed.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{assert_close, tmp, wgdepth};
+use wgdepth::gpu::GpuGraph;
+use wgdepth::import::{self, tflite};
+use wgdepth::models::{self, Arch, LoadRequest, fastdepth, pydnet_v1};
+use wgdepth::weights::{self, StoreDtype, WeightFile};
+use wgdepth::{Error, Size, Tensor, npy};
+
+fn data(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(rel)
+}
+
+fn weights_file(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("weights")
+        .join(name)
+}
+
+/// A `[h, w]` float reference as a one-channel tensor.
+fn reference(rel: &str) -> Tensor {
+    let (shape, v) = npy::read_f32(&data(rel)).unwrap();
+    Tensor::new(shape[0], shape[1], 1, v)
+}
+
+/// The reference scripts' input: uint8 HWC, exactly `u8 as f32 / 255` as the network input.
+fn u8_input(rel: &str) -> Tensor {
+    let bytes = std::fs::read(data(rel)).unwrap();
+    let npy = npyz::NpyFile::new(&bytes[..]).unwrap();
+    let shape: Vec<usize> = npy.shape().iter().map(|&d| d as usize).collect();
+    let v: Vec<u8> = npy.into_vec().unwrap();
+    Tensor::new(
+        shape[0],
+        shape[1],
+        shape[2],
+        v.into_iter().map(|b| b as f32 / 255.0).collect(),
+    )
+}
+
+fn trained(arch: Arch, size: Size) -> models::LoadedModel {
+    models::load(&LoadRequest {
+        arch: Some(arch),
+        size: Some(size),
+        ..Default::default()
+    })
+    .unwrap()
+}
+
+/// The output of `model` on the CPU and, where there is a GPU, on it.
+fn outputs(model: &models::LoadedModel, input: &Tensor) -> Vec<(&'static str, Tensor)> {
+    let mut v = vec![("CPU", model.graph.run_cpu(input).unwrap())];
+    if let Some(ctx) = common::gpu() {
+        let gpu = GpuGraph::new(ctx, &model.graph).unwrap();
+        v.push(("GPU", gpu.run(input).unwrap()));
+    }
+    v
+}
+
+fn max_abs(t: &Tensor) -> f32 {
+    t.data.iter().fold(0.0, |m, v| m.max(v.abs()))
+}
+
+/// ||a - b|| / ||b||.
+fn relative_rms(a: &Tensor, b: &Tensor) -> f64 {
+    let (mut d, mut n) = (0.0f64, 0.0f64);
+    for (&x, &y) in a.data.iter().zip(&b.data) {
+        d += ((x - y) as f64).powi(2);
+        n += (y as f64).powi(2);
+    }
+    (d / n).sqrt()
+}
+
+#[test]
+fn pydnet_v1_matches_the_float_reference_at_640x448_and_320x256() {
+    // The Python float executor agrees with LiteRT's float kernels to ~1e-6 of the maximum;
+    // f32 sums in another order over 40 layers: 1e-4 of the output's maximum (outputs
+    // reach ~230), plus 1e-4 relative.
+    for (w, h) in [(640, 448), (320, 256)] {
+        let model = trained(pydnet_v1::ARCH, Size::new(w, h));
+        let input = u8_input(&format!("tflite/pydnet_v1_input_{w}x{h}_u8.npy"));
+        let want = reference(&format!("tflite/pydnet_v1_float_{w}x{h}.npy"));
+        for (device, got) in outputs(&model, &input) {
+            let what = format!("pydnet-v1 {w}x{h} {device} vs the float reference");
+            assert_close(&what, &got, &want, 1e-4, 1e-4 * max_abs(&want));
+        }
+    }
+}
+
+#[test]
+fn pydnet_v1_agrees_with_the_authors_runtime_within_its_int8_error() {
+    // LiteRT's hybrid kernels quantize each conv's input to int8 on the fly; measured here
+    // (tests/data/tflite/README.md): relative RMS 0.043 and worst error 0.066 of the maximum
+    // against the exact float graph. wgdepth runs that float graph, so it must sit that
+    // close to LiteRT, not closer and not much farther.
+    let model = trained(pydnet_v1::ARCH, Size::new(640, 448));
+    let input = u8_input("tflite/pydnet_v1_input_640x448_u8.npy");
+    let litert = reference("tflite/pydnet_v1_litert_640x448.npy");
+    let got = model.graph.run_cpu(&input).unwrap();
+    let rms = relative_rms(&got, &litert);
+    let worst = got
+        .data
+        .iter()
+        .zip(&litert.data)
+        .fold(0.0f32, |m, (a, b)| m.max((a - b).abs()))
+        / max_abs(&litert);
+    assert!(
+        (0.02..0.06).contains(&rms),
+        "relative RMS against LiteRT {rms}"
+    );
+    assert!(
+        worst < 0.1,
+        "worst error against LiteRT {worst} of the maximum"
+    );
+}
+
+#[test]
+fn fastdepth_reproduces_the_authors_pytorch_output() {
+    // The authors' test vector: their input (float64 HWC) and their pruned model's output in
+    // metres. In float with the int8 weights dequantized: RMSE 0.0497 m, correlation 0.99878
+    // (tests/data/tflite/README.md, from the Python float executor).
+    let model = trained(fastdepth::ARCH, Size::new(224, 224));
+    let (shape, rgb) = npy::read_f32(&data("fastdepth_official/rgb.npy")).unwrap();
+    assert_eq!(shape, vec![224, 224, 3]);
+    let input = Tensor::new(224, 224, 3, rgb);
+    let (_, pred) = npy::read_f32(&data("fastdepth_official/pred.npy")).unwrap();
+    let float_ref = reference("tflite/fastdepth_float_224.npy");
+    for (device, got) in outputs(&model, &input) {
+        let n = pred.len() as f64;
+        let mse: f64 = got
+            .data
+            .iter()
+            .zip(&pred)
+            .map(|(&a, &b)| ((a - b) as f64).powi(2))
+            .sum::<f64>()
+            / n;
+        let mean = |v: &[f32]| v.iter().map(|&x| x as f64).sum::<f64>() / n;
+        let (ma, mb) = (mean(&got.data), mean(&pred));
+        let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+        for (&a, &b) in got.data.iter().zip(&pred) {
+            let (da, db) = (a as f64 - ma, b as f64 - mb);
+            sab += da * db;
+            saa += da * da;
+            sbb += db * db;
+        }
+        let corr = sab / (saa * sbb).sqrt();
+        let rmse = mse.sqrt();
+        assert!(
+            rmse < 0.055,
+            "{device}: RMSE {rmse} m against the authors' output"
+        );
+        assert!(
+            corr > 0.998,
+            "{device}: correlation {corr} with the authors' output"
+        );
+        assert_close(
+            &format!("fastdepth {device} vs the float reference"),
+            &got,
+            &float_ref,
+            1e-4,
+            1e-5,
+        );
+    }
+}
+
+#[test]
+fn trained_networks_gpu_matches_cpu_at_other_sizes() {
+    let Some(_) = common::gpu() else { return };
+    let mut rng = wgdepth::rng::Rng::new(3);
+    for (arch, size) in [
+        (fastdepth::ARCH, Size::new(320, 256)),
+        (pydnet_v1::ARCH, Size::new(256, 192)),
+    ] {
+        let model = trained(arch, size);
+        let input = Tensor::new(
+            size.h,
+            size.w,
+            3,
+            (0..size.h * size.w * 3).map(|_| rng.unit()).collect(),
+        );
+        let cpu = model.graph.run_cpu(&input).unwrap();
+        let gpu = GpuGraph::new(common::gpu().unwrap(), &model.graph)
+            .unwrap()
+            .run(&input)
+            .unwrap();
+        assert_close(
+            &format!("{arch} {size}"),
+            &gpu,
+            &cpu,
+            1e-4,
+            1e-4 * max_abs(&cpu),
+        );
+    }
+}
+
+#[test]
+fn running_the_tflite_file_equals_running_its_import_bit_for_bit() {
+    for (arch, file, size) in [
+        (
+            pydnet_v1::ARCH,
+            "optimized_pydnet++.tflite",
+            Size::new(320, 256),
+        ),
+        (
+            fastdepth::ARCH,
+            "fastdepth_quant.tflite",
+            Size::new(224, 224),
+        ),
+    ] {
+        let path = weights_file(file);
+        let out = tmp(&format!("{arch}.safetensors"));
+        let (code, stdout, stderr) = wgdepth(&[
+            "import",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{stderr}");
+        assert!(stdout.contains(arch.name()), "{stdout}");
+        let converted = WeightFile::load(&out).unwrap();
+        assert_eq!(converted.meta("arch"), Some(arch.name()));
+        assert_eq!(converted.meta("source"), Some(file));
+        assert_eq!(converted.meta("source_sha256").map(str::len), Some(64));
+        let direct = models::load(&LoadRequest {
+            weights: Some(path),
+            size: Some(size),
+            ..Default::default()
+        })
+        .unwrap();
+        let imported = models::load(&LoadRequest {
+            weights: Some(out),
+            size: Some(size),
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(direct.config.arch, arch);
+        assert_eq!(direct.graph, imported.graph, "{arch}: graphs differ");
+        let input = wgdepth::bench::bench_input(&direct.graph);
+        let (a, b) = (
+            direct.graph.run_cpu(&input).unwrap(),
+            imported.graph.run_cpu(&input).unwrap(),
+        );
+        assert!(
+            a.data
+                .iter()
+                .zip(&b.data)
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{arch}: outputs differ"
+        );
+    }
+}
+
+#[test]
+fn bad_tflite_files_are_one_line_errors() {
+    let real = std::fs::read(weights_file("fastdepth_quant.tflite")).unwrap();
+    let truncated = tmp("truncated.tflite");
+    std::fs::write(&truncated, &real[..real.len() / 2]).unwrap();
+    let random = tmp("random.tflite");
+    let mut rng = wgdepth::rng::Rng::new(5);
+    let bytes: Vec<u8> = (0..4096).map(|_| rng.next_u64() as u8).collect();
+    std::fs::write(&random, bytes).unwrap();
+    let tiny = data("tflite/tiny_conv.tflite");
+    let out = tmp("never.png");
+    for (file, needle) in [
+        (&truncated, "does not verify"),
+        (&random, "lacks the 'TFL3' identifier"),
+        (
+            &tiny,
+            "holds none of the networks wgdepth reads from TFLite",
+        ),
+    ] {
+        for args in [
+            vec![
+                "run",
+                "--weights",
+                file.to_str().unwrap(),
+                "--input",
+                "data/images/nyu_indoor.png",
+                "--output",
+                out.to_str().unwrap(),
+                "--cpu",
+            ],
+            vec![
+                "import",
+                file.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        ] {
+            let (code, _, stderr) = wgdepth(&args);
+            assert_ne!(code, 0, "{args:?} succeeded");
+            assert!(!stderr.contains("panicked"), "{stderr}");
+            assert_eq!(stderr.lines().count(), 1, "{args:?}: {stderr}");
+            assert!(
+                stderr.starts_with("error:")
+                    && stderr.contains(file.file_name().unwrap().to_str().unwrap())
+                    && stderr.contains(needle),
+                "{args:?}: expected '{needle}' in {stderr}"
+            );
+            assert!(!out.exists());
+        }
+    }
+}
+
+/// The parsed graph of a bundled TFLite file.
+fn parsed(file: &str) -> tflite::Graph {
+    let path = weights_file(file);
+    tflite::Graph::parse(&std::fs::read(&path).unwrap(), file).unwrap()
+}
+
+fn one_line(e: &Error) -> String {
+    let s = e.to_string();
+    assert!(!s.contains('\n'), "{s}");
+    s
+}
+
+#[test]
+fn a_tensor_of_the_wrong_shape_is_named() {
+    // PyDNet v1's conv2b weights as [32, 3, 3, 31] instead of [32, 3, 3, 32].
+    let mut g = parsed("optimized_pydnet++.tflite");
+    let t = g
+        .tensors
+        .iter_mut()
+        .find(|t| t.name == "PSD/encoder/conv2b/weights")
+        .unwrap();
+    t.shape = vec![32, 3, 3, 31];
+    if let Some(tflite::Constant::Floats(v)) = &mut t.constant {
+        v.truncate(32 * 9 * 31);
+    }
+    let e = models::from_tflite(&g).unwrap_err();
+    assert!(
+        matches!(&e, Error::TensorShape { tensor, .. } if tensor == "PSD/encoder/conv2b/weights"),
+        "{e:?}"
+    );
+    assert!(
+        one_line(&e).contains("has shape [32, 3, 3, 31], expected [32, 3, 3, 32]"),
+        "{e}"
+    );
+    // FastDepth's stem conv with 4 input channels.
+    let mut g = parsed("fastdepth_quant.tflite");
+    let op = g.ops.iter().find(|o| o.kind == "CONV_2D").unwrap();
+    let w = op.inputs[1].unwrap();
+    g.tensors[w].shape = vec![16, 3, 3, 4];
+    g.tensors[w].constant = Some(tflite::Constant::Floats(vec![0.0; 16 * 9 * 4]));
+    let e = models::from_tflite(&g).unwrap_err();
+    assert!(
+        one_line(&e)
+            .contains("tensor 'convolution' has shape [16, 3, 3, 4], expected [_, 3, 3, 3]"),
+        "{e}"
+    );
+}
+
+#[test]
+fn an_unexpected_op_or_connection_is_named() {
+    // A second consumer of PyDNet's input: an op the network does not have.
+    let mut g = parsed("optimized_pydnet++.tflite");
+    let input = g.inputs[0];
+    let mut extra = g.ops.iter().find(|o| o.kind == "MUL").unwrap().clone();
+    extra.index = g.ops.len();
+    extra.inputs = vec![Some(input), Some(input)];
+    let mut out = g.tensors[input].clone();
+    out.name = "squared".into();
+    g.tensors.push(out);
+    extra.outputs = vec![g.tensors.len() - 1];
+    g.ops.push(extra);
+    let e = models::from_tflite(&g).unwrap_err();
+    assert!(
+        one_line(&e).contains(&format!("unexpected operator {} (MUL)", g.ops.len() - 1)),
+        "{e}"
+    );
+    // FastDepth's first skip add reading conv3's output instead of conv5's.
+    let mut g = parsed("fastdepth_quant.tflite");
+    let adds: Vec<usize> = g
+        .ops
+        .iter()
+        .filter(|o| o.kind == "ADD")
+        .map(|o| o.index)
+        .collect();
+    let (first, second) = (adds[0], adds[1]);
+    g.ops[first].inputs[1] = g.ops[second].inputs[1];
+    let e = models::from_tflite(&g).unwrap_err();
+    assert!(
+        one_line(&e)
+            .contains("after decode_conv2: expected its upsampled output plus the output of conv5"),
+        "{e}"
+    );
+}
+
+#[test]
+fn imported_tensors_are_exactly_dequantized() {
+    // (q - zero_point) * scale in f32, checked on one int8 per-tensor weight of PyDNet v1 by
+    // reading its raw bytes back through the parsed graph: every value is a multiple of one
+    // scale, and the conv1a weights, stored as float32, pass through unchanged.
+    let g = parsed("optimized_pydnet++.tflite");
+    let find = |name: &str| g.tensors.iter().find(|t| t.name == name).unwrap();
+    let t = find("PSD/encoder/conv2b/weights");
+    assert_eq!(t.dtype, "INT8");
+    let Some(tflite::Constant::Floats(v)) = &t.constant else {
+        panic!("not dequantized")
+    };
+    let scale = v.iter().fold(0.0f32, |m, x| m.max(x.abs())) / 127.0;
+    for &x in v {
+        let q = (x / scale).round();
+        assert!((-127.0..=127.0).contains(&q) && (q * scale - x).abs() <= 1e-6 * scale.max(1.0));
+    }
+    let imported = import::tflite::import(&weights_file("optimized_pydnet++.tflite")).unwrap();
+    let (shape, conv1a) = &imported.tensors["encoder/conv1a/weights"];
+    assert_eq!(shape, &vec![3, 3, 3, 16]);
+    let Some(tflite::Constant::Floats(raw)) = &find("PSD/encoder/conv1a/weights").constant else {
+        panic!()
+    };
+    // OHWI [16][3][3][3] -> HWIO [3][3][3][16].
+    assert_eq!(conv1a[(4 * 3 + 2) * 16 + 7], raw[(7 * 9 + 4) * 3 + 2]);
+    let bytes = weights::to_bytes(&imported.tensors, &imported.metadata, StoreDtype::F32).unwrap();
+    WeightFile::from_bytes(&bytes, "x").unwrap();
+}
