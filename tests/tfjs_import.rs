@@ -635,3 +635,46 @@ fn load_reports_importer_errors() {
         "{msg}"
     );
 }
+
+#[test]
+fn wgdepth_import_writes_the_same_tensors_as_safetensors() {
+    let dir = tempfile::tempdir().unwrap();
+    let (map, w) = float32_model(dir.path());
+    let out = dir.path().join("pydnet.safetensors");
+    let result = std::process::Command::new(env!("CARGO_BIN_EXE_wgdepth"))
+        .args([
+            "import",
+            w.json.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    assert!(stdout.contains("pydnet from"), "{stdout}");
+    let file = weights::WeightFile::load(&out).unwrap();
+    assert_eq!(file.meta("arch"), Some("pydnet"));
+    for (name, (shape, values)) in &map {
+        let (s, v) = file
+            .get(
+                name,
+                &shape
+                    .iter()
+                    .map(|&d| weights::Dim::Is(d))
+                    .collect::<Vec<_>>(),
+            )
+            .unwrap();
+        assert_eq!(&s, shape);
+        assert!(
+            v.iter()
+                .zip(values)
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            "{name} differs"
+        );
+    }
+}

@@ -423,3 +423,33 @@ fn imported_tensors_are_exactly_dequantized() {
     let bytes = weights::to_bytes(&imported.tensors, &imported.metadata, StoreDtype::F32).unwrap();
     WeightFile::from_bytes(&bytes, "x").unwrap();
 }
+
+#[test]
+fn every_stored_form_is_dequantized_exactly() {
+    // tests/data/tflite/tiny_dtypes.tflite (make_tiny.py): float16, int8 per channel along
+    // dimension 1 with zero points, an int32 bias past 2^24 with a scale, and plain int32.
+    let bytes = std::fs::read(data("tflite/tiny_dtypes.tflite")).unwrap();
+    let g = tflite::Graph::parse(&bytes, "tiny_dtypes.tflite").unwrap();
+    let constant = |name: &str| {
+        g.tensors
+            .iter()
+            .find(|t| t.name == name)
+            .unwrap()
+            .constant
+            .clone()
+            .unwrap()
+    };
+    use tflite::Constant::{Floats, Ints};
+    assert_eq!(
+        constant("f16"),
+        Floats(vec![1.0, -2.5, half::f16::from_f32(0.1).to_f32(), 65504.0])
+    );
+    // (q - zp) * scale per column: [[1, 2-1, 3+3], [-4, -5-1, 127+3]] * [0.5, 0.25, 2].
+    assert_eq!(
+        constant("int8_per_channel"),
+        Floats(vec![0.5, 0.25, 12.0, -2.0, -1.5, 260.0])
+    );
+    // 16777217 is not an f32: (q - 0) as f32 rounds once to 16777216, then * 0.125.
+    assert_eq!(constant("int32_bias"), Floats(vec![2097152.0, -0.875]));
+    assert_eq!(constant("shape"), Ints(vec![1, 8, 8, 3]));
+}
