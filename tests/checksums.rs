@@ -105,9 +105,11 @@ fn network_outputs_are_bit_for_bit_what_they_were() {
             continue;
         }
         for &(conv_weights, pointwise, want) in &p.gpu {
+            // The kernels as they were: the 4-pixel 3x3 conv (issue 9) sums in another order.
             let opts = GpuOptions {
                 conv_weights: Some(conv_weights),
                 pointwise: Some(pointwise),
+                conv3x3: Some(wgdepth::gpu::Conv3x3::Generic),
             };
             let g = wgdepth::gpu::GpuGraph::with_options(ctx, &m.graph, opts).unwrap();
             let got = checksum(&g.run(&input.tensor).unwrap());

@@ -83,14 +83,18 @@ fn conv2d_matches_reference() {
         .unwrap();
         let x = random_tensor(&mut rng, h, w, cin);
         for loads in conv_weight_variants_or_default() {
-            let what = format!(
-                "conv2d case {i} {h}x{w}x{cin}->{cout} k{k} s{s} {pad:?} {act:?} {loads:?}"
-            );
-            let opts = GpuOptions {
-                conv_weights: Some(loads),
-                ..Default::default()
-            };
-            gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+            // The adapter's choice of 3x3 kernel, and the generic one forced.
+            for conv3x3 in [None, Some(wgdepth::gpu::Conv3x3::Generic)] {
+                let what = format!(
+                    "conv2d case {i} {h}x{w}x{cin}->{cout} k{k} s{s} {pad:?} {act:?} {loads:?} {conv3x3:?}"
+                );
+                let opts = GpuOptions {
+                    conv_weights: Some(loads),
+                    conv3x3,
+                    ..Default::default()
+                };
+                gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+            }
         }
     }
 }
@@ -136,12 +140,16 @@ fn conv2d_reads_a_concat_of_two_inputs() {
             .unwrap();
             let x = random_tensor(&mut rng, h, w, ca);
             for loads in conv_weight_variants_or_default() {
-                let what = format!("concat case {i} {ca}+{cb}->{cout} {act:?} {loads:?}");
-                let opts = GpuOptions {
-                    conv_weights: Some(loads),
-                    ..Default::default()
-                };
-                gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+                for conv3x3 in [None, Some(wgdepth::gpu::Conv3x3::Generic)] {
+                    let what =
+                        format!("concat case {i} {ca}+{cb}->{cout} {act:?} {loads:?} {conv3x3:?}");
+                    let opts = GpuOptions {
+                        conv_weights: Some(loads),
+                        conv3x3,
+                        ..Default::default()
+                    };
+                    gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+                }
             }
         }
     }
@@ -221,6 +229,7 @@ fn pointwise_matches_reference() {
                 let opts = GpuOptions {
                     pointwise: Some(variant),
                     conv_weights: Some(loads),
+                    ..Default::default()
                 };
                 gpu_matches_cpu_with(&format!("{what} {loads:?}"), &g, &x, RTOL, ATOL, opts);
             }
@@ -349,5 +358,78 @@ fn transposed_conv_matches_reference() {
             RTOL,
             ATOL,
         );
+    }
+}
+
+#[test]
+fn conv2d_px4_matches_reference() {
+    use wgdepth::gpu::{Conv3x3, GpuGraph};
+    let Some(ctx) = common::gpu() else { return };
+    if ctx.fixed_subgroup_size() != Some(8) {
+        eprintln!(
+            "{}: no 8-lane subgroups, the 4-pixel conv does not run here",
+            ctx.describe()
+        );
+        return;
+    }
+    let mut rng = Rng::new(9);
+    // (h, w, c_first, c_second, cout, stride, padding): widths that are not multiples of
+    // the 4 pixels, odd and even sizes at stride 2, a concat, couts that are not multiples
+    // of 16 (tails), 4 input channels.
+    let cases = [
+        (8, 8, 16, 0, 16, 1, Padding::Same),
+        (7, 9, 8, 0, 20, 1, Padding::Same),
+        (9, 7, 4, 0, 32, 2, Padding::Same),
+        (10, 10, 12, 0, 48, 2, Padding::Same),
+        (6, 5, 8, 8, 17, 1, Padding::Same),
+        (5, 11, 16, 4, 33, 2, Padding::Same),
+        (11, 13, 4, 0, 24, 2, Padding::Explicit(1)),
+        (3, 3, 8, 0, 16, 1, Padding::Explicit(1)),
+        (1, 6, 4, 0, 16, 1, Padding::Same),
+    ];
+    for (i, &(h, w, ca, cb, cout, stride, pad)) in cases.iter().enumerate() {
+        let act = ACTS[i % ACTS.len()];
+        let mut g = Graph::new(Shape { h, w, c: ca });
+        let mut inputs = vec![Graph::INPUT];
+        if cb > 0 {
+            let b = g
+                .conv2d(
+                    "make_b",
+                    &[Graph::INPUT],
+                    (1, 1, cb),
+                    1,
+                    Padding::Same,
+                    rng.vec(ca * cb, 0.5),
+                    rng.vec(cb, 0.1),
+                    Activation::None,
+                )
+                .unwrap();
+            inputs.push(b);
+        }
+        let cin = ca + cb;
+        g.conv2d(
+            "conv",
+            &inputs,
+            (3, 3, cout),
+            stride,
+            pad,
+            rng.vec(9 * cin * cout, 0.5),
+            rng.vec(cout, 0.5),
+            act,
+        )
+        .unwrap();
+        let x = random_tensor(&mut rng, h, w, ca);
+        let opts = GpuOptions {
+            conv3x3: Some(Conv3x3::Px4),
+            ..Default::default()
+        };
+        let gpu = GpuGraph::with_options(ctx, &g, opts).unwrap();
+        assert!(
+            gpu.variants().contains("3x3 convs on Px4 1"),
+            "case {i} did not run on Px4: {}",
+            gpu.variants()
+        );
+        let what = format!("px4 case {i} {h}x{w}x{ca}+{cb}->{cout} s{stride} {pad:?} {act:?}");
+        gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
     }
 }

@@ -10,7 +10,7 @@ pub mod shader;
 
 pub use context::GpuContext;
 pub use executor::GpuGraph;
-pub use kernels::GpuOptions;
+pub use kernels::{Conv3x3, GpuOptions};
 
 use crate::error::{Error, Result};
 

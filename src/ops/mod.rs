@@ -95,7 +95,12 @@ macro_rules! operations {
 use crate::gpu::kernels as k;
 
 operations! {
-    Conv2d(Conv2d) => [k::conv2d::KERNEL, k::conv2d::KERNEL_SUBGROUP],
+    Conv2d(Conv2d) => [
+        k::conv2d::KERNEL,
+        k::conv2d::KERNEL_SUBGROUP,
+        k::conv2d_px4::KERNEL_S1,
+        k::conv2d_px4::KERNEL_S2,
+    ],
     Depthwise(Depthwise) => [k::depthwise::KERNEL],
     Pointwise(Pointwise) => [k::pointwise::KERNEL],
     Resize(Resize) => [k::resize::KERNEL],

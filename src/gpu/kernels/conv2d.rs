@@ -98,6 +98,10 @@ pub fn build(
     inputs: &[TensorRef],
     out: TensorRef,
 ) -> Result<Dispatch> {
+    let channels = (inputs[0].shape.c, inputs.get(1).map_or(0, |t| t.shape.c));
+    if f.conv_px4(p, channels) {
+        return super::conv2d_px4::build(f, name, p, inputs, out);
+    }
     // Up to 16 output channels per invocation; fewer for narrow layers so little is wasted.
     let cob = p.cout.div_ceil(4).min(MAX_COB);
     let blocks = p.cout.div_ceil(4 * cob);

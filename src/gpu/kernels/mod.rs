@@ -5,6 +5,7 @@
 //! keeps only its maths: workgroup shape, constants, parameters, weight layout.
 
 pub mod conv2d;
+pub mod conv2d_px4;
 pub mod depthwise;
 pub mod pointwise;
 pub mod resize;
@@ -211,6 +212,18 @@ pub struct GpuOptions {
     pub pointwise: Option<PointwiseVariant>,
     /// Load conv weights this way instead of choosing per adapter.
     pub conv_weights: Option<ConvWeightLoads>,
+    /// Run 3x3 convs with this kernel where it fits, instead of choosing per adapter.
+    pub conv3x3: Option<Conv3x3>,
+}
+
+/// Which kernel runs a 3x3 conv.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Conv3x3 {
+    /// `conv2d.wgsl`, one pixel and up to 16 channels per invocation (any adapter).
+    Generic,
+    /// `conv2d_px4_s{1,2}.wgsl`, 4 pixels x 16 channels with broadcast weights: for CPU
+    /// adapters with 8-lane subgroups, where the layer has vec4 inputs and 16+ outputs.
+    Px4,
 }
 
 /// What kernel drivers build their dispatches with: the device, the pipeline cache, the
@@ -225,6 +238,8 @@ pub struct KernelFactory {
     conv_subgroup: Option<u32>,
     /// 1x1 convs built with each variant: (tiled, direct).
     pointwise_counts: (usize, usize),
+    /// 3x3 convs built with the 4-pixel kernel.
+    px4_count: usize,
 }
 
 impl KernelFactory {
@@ -262,6 +277,7 @@ impl KernelFactory {
             options,
             conv_subgroup,
             pointwise_counts: (0, 0),
+            px4_count: 0,
         })
     }
 
@@ -285,6 +301,18 @@ impl KernelFactory {
         v
     }
 
+    /// True when the 3x3 conv `p` over inputs of `c0` and `c1` channels runs on the 4-pixel
+    /// kernel (chosen on CPU adapters with 8-lane subgroups, or forced); counted for reports.
+    pub fn conv_px4(&mut self, p: &crate::ops::Conv2d, channels: (usize, usize)) -> bool {
+        let wanted = match self.options.conv3x3 {
+            Some(c) => c == Conv3x3::Px4,
+            None => self.device_type == wgpu::DeviceType::Cpu,
+        };
+        let px4 = wanted && conv2d_px4::fits(p, channels, self.conv_subgroup);
+        self.px4_count += px4 as usize;
+        px4
+    }
+
     /// Which kernel variants were built, for reports.
     pub fn variants(&self) -> String {
         let loads = match self.conv_subgroup {
@@ -292,7 +320,10 @@ impl KernelFactory {
             None => "PerInvocation".to_string(),
         };
         let (tiled, direct) = self.pointwise_counts;
-        format!("conv2d weight loads {loads}, 1x1 convs {tiled} Tiled / {direct} Direct")
+        format!(
+            "conv2d weight loads {loads}, 3x3 convs on Px4 {}, 1x1 convs {tiled} Tiled / {direct} Direct",
+            self.px4_count
+        )
     }
 
     /// Number of distinct pipelines created so far.
