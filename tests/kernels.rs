@@ -386,6 +386,7 @@ fn conv2d_px4_matches_reference() {
         (11, 13, 4, 0, 24, 2, Padding::Explicit(1)),
         (3, 3, 8, 0, 16, 1, Padding::Explicit(1)),
         (1, 6, 4, 0, 16, 1, Padding::Same),
+        (7, 10, 32, 0, 8, 1, Padding::Same),
     ];
     for (i, &(h, w, ca, cb, cout, stride, pad)) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];

@@ -63,7 +63,7 @@ pub fn fits(p: &Conv2d, (c0, c1): (usize, usize), lanes: Option<u32>) -> bool {
         && matches!(p.stride, 1 | 2)
         && c0.is_multiple_of(4)
         && c1.is_multiple_of(4)
-        && p.cout >= BLOCK
+        && p.cout >= 8
 }
 
 /// The WGSL of the kernel for `stride` (1 or 2), unrolled over taps, pixels, channels.

@@ -222,7 +222,8 @@ pub enum Conv3x3 {
     /// `conv2d.wgsl`, one pixel and up to 16 channels per invocation (any adapter).
     Generic,
     /// `conv2d_px4_s{1,2}.wgsl`, 4 pixels x 16 channels with broadcast weights: for CPU
-    /// adapters with 8-lane subgroups, where the layer has vec4 inputs and 16+ outputs.
+    /// adapters with 8-lane subgroups, where the layer has vec4 inputs and 8+ outputs (a
+    /// narrower layer pads to 16 with zero weights, which still beats the generic kernel).
     Px4,
 }
 
