@@ -1,14 +1,14 @@
 //! Every kernel at the shapes the two networks run it at (their default sizes): each
 //! dispatch of each network timed alone, with an explicit wait for the GPU per iteration.
 //! `cargo bench --bench kernels -- conv2d` filters by name; the adapter is the default one or
-//! `WGDEPTH_ADAPTER`. `conv3x3/...` times PyDNet's largest 3x3 layers (stride 1 and 2, a
+//! `WGDEPTH_ADAPTER`. `conv_kernel/...` times PyDNet's largest 3x3 layers (stride 1 and 2, a
 //! concat) on each 3x3 kernel variant, so a kernel change can be compared layer by layer.
 
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use wgdepth::bench::{bench_context, bench_input, kernel_infos};
-use wgdepth::gpu::{Conv3x3, GpuGraph, GpuOptions};
+use wgdepth::gpu::{ConvKernel, GpuGraph, GpuOptions};
 use wgdepth::models::{self, Arch, LoadRequest};
 
 fn kernels(c: &mut Criterion) {
@@ -32,7 +32,7 @@ fn kernels(c: &mut Criterion) {
     }
 }
 
-fn conv3x3_variants(c: &mut Criterion) {
+fn conv_kernel_variants(c: &mut Criterion) {
     let Some(ctx) = bench_context() else { return };
     let arch = models::pydnet::ARCH;
     let model = models::load(&LoadRequest {
@@ -46,10 +46,10 @@ fn conv3x3_variants(c: &mut Criterion) {
         "decoder/L1/estimator/build_estimator/disp-4",
         "encoder/conv2a",
     ];
-    let mut group = c.benchmark_group("conv3x3");
-    for variant in [Conv3x3::Generic, Conv3x3::Px4] {
+    let mut group = c.benchmark_group("conv_kernel");
+    for variant in [ConvKernel::Generic, ConvKernel::Px4] {
         let opts = GpuOptions {
-            conv3x3: Some(variant),
+            conv_kernel: Some(variant),
             ..Default::default()
         };
         let gpu = GpuGraph::with_options(&ctx, &model.graph, opts).unwrap();
@@ -68,6 +68,6 @@ fn conv3x3_variants(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));
-    targets = kernels, conv3x3_variants
+    targets = kernels, conv_kernel_variants
 }
 criterion_main!(benches);

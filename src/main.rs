@@ -8,7 +8,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
 use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
 use wgdepth::gpu::profiler::TimingMode;
-use wgdepth::gpu::{Conv3x3, GpuContext, GpuGraph, GpuOptions, context, roofline};
+use wgdepth::gpu::{ConvKernel, GpuContext, GpuGraph, GpuOptions, context, roofline};
 use wgdepth::models::{self, Arch, Head, LoadRequest, Upsample};
 use wgdepth::output::write_atomically;
 use wgdepth::weights::{self, StoreDtype};
@@ -92,10 +92,10 @@ struct ModelArgs {
     /// Force the 1x1 conv kernel (default: per adapter and layer).
     #[arg(long, value_enum)]
     pointwise: Option<PointwiseVariant>,
-    /// Force the 3x3 conv kernel where it fits (default: px4 on CPU adapters with 8-lane
-    /// subgroups, generic elsewhere).
+    /// Force the kernel of 3x3 and direct 1x1 convs where it fits (default: px4 on CPU
+    /// adapters with 8-lane subgroups, generic elsewhere).
     #[arg(long, value_enum)]
-    conv3x3: Option<Conv3x3>,
+    conv_kernel: Option<ConvKernel>,
 }
 
 #[derive(Args)]
@@ -209,7 +209,7 @@ impl ModelArgs {
         GpuOptions {
             pointwise: self.pointwise,
             conv_weights: self.conv_weights,
-            conv3x3: self.conv3x3,
+            conv_kernel: self.conv_kernel,
         }
     }
 

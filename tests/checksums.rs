@@ -109,7 +109,7 @@ fn network_outputs_are_bit_for_bit_what_they_were() {
             let opts = GpuOptions {
                 conv_weights: Some(conv_weights),
                 pointwise: Some(pointwise),
-                conv3x3: Some(wgdepth::gpu::Conv3x3::Generic),
+                conv_kernel: Some(wgdepth::gpu::ConvKernel::Generic),
             };
             let g = wgdepth::gpu::GpuGraph::with_options(ctx, &m.graph, opts).unwrap();
             let got = checksum(&g.run(&input.tensor).unwrap());

@@ -84,13 +84,13 @@ fn conv2d_matches_reference() {
         let x = random_tensor(&mut rng, h, w, cin);
         for loads in conv_weight_variants_or_default() {
             // The adapter's choice of 3x3 kernel, and the generic one forced.
-            for conv3x3 in [None, Some(wgdepth::gpu::Conv3x3::Generic)] {
+            for conv_kernel in [None, Some(wgdepth::gpu::ConvKernel::Generic)] {
                 let what = format!(
-                    "conv2d case {i} {h}x{w}x{cin}->{cout} k{k} s{s} {pad:?} {act:?} {loads:?} {conv3x3:?}"
+                    "conv2d case {i} {h}x{w}x{cin}->{cout} k{k} s{s} {pad:?} {act:?} {loads:?} {conv_kernel:?}"
                 );
                 let opts = GpuOptions {
                     conv_weights: Some(loads),
-                    conv3x3,
+                    conv_kernel,
                     ..Default::default()
                 };
                 gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
@@ -140,12 +140,13 @@ fn conv2d_reads_a_concat_of_two_inputs() {
             .unwrap();
             let x = random_tensor(&mut rng, h, w, ca);
             for loads in conv_weight_variants_or_default() {
-                for conv3x3 in [None, Some(wgdepth::gpu::Conv3x3::Generic)] {
-                    let what =
-                        format!("concat case {i} {ca}+{cb}->{cout} {act:?} {loads:?} {conv3x3:?}");
+                for conv_kernel in [None, Some(wgdepth::gpu::ConvKernel::Generic)] {
+                    let what = format!(
+                        "concat case {i} {ca}+{cb}->{cout} {act:?} {loads:?} {conv_kernel:?}"
+                    );
                     let opts = GpuOptions {
                         conv_weights: Some(loads),
-                        conv3x3,
+                        conv_kernel,
                         ..Default::default()
                     };
                     gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
@@ -207,6 +208,8 @@ fn pointwise_matches_reference() {
         (9, 11, 64, 1),
         (16, 16, 100, 33),
         (3, 7, 129, 65),
+        (5, 7, 12, 8),
+        (3, 9, 4, 17),
     ];
     for (i, &(h, w, cin, cout)) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];
@@ -226,12 +229,17 @@ fn pointwise_matches_reference() {
         for variant in [PointwiseVariant::Tiled, PointwiseVariant::Direct] {
             let what = format!("pointwise {variant:?} case {i} {h}x{w} {cin}->{cout} {act:?}");
             for loads in conv_weight_variants_or_default() {
-                let opts = GpuOptions {
-                    pointwise: Some(variant),
-                    conv_weights: Some(loads),
-                    ..Default::default()
-                };
-                gpu_matches_cpu_with(&format!("{what} {loads:?}"), &g, &x, RTOL, ATOL, opts);
+                // Direct 1x1 convs run on the 4-pixel kernel where it fits (lavapipe), or
+                // the generic one when forced.
+                for conv_kernel in [None, Some(wgdepth::gpu::ConvKernel::Generic)] {
+                    let opts = GpuOptions {
+                        pointwise: Some(variant),
+                        conv_weights: Some(loads),
+                        conv_kernel,
+                    };
+                    let what = format!("{what} {loads:?} {conv_kernel:?}");
+                    gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+                }
             }
         }
     }
@@ -363,7 +371,7 @@ fn transposed_conv_matches_reference() {
 
 #[test]
 fn conv2d_px4_matches_reference() {
-    use wgdepth::gpu::{Conv3x3, GpuGraph};
+    use wgdepth::gpu::{ConvKernel, GpuGraph};
     let Some(ctx) = common::gpu() else { return };
     if ctx.fixed_subgroup_size() != Some(8) {
         eprintln!(
@@ -421,12 +429,12 @@ fn conv2d_px4_matches_reference() {
         .unwrap();
         let x = random_tensor(&mut rng, h, w, ca);
         let opts = GpuOptions {
-            conv3x3: Some(Conv3x3::Px4),
+            conv_kernel: Some(ConvKernel::Px4),
             ..Default::default()
         };
         let gpu = GpuGraph::with_options(ctx, &g, opts).unwrap();
         assert!(
-            gpu.variants().contains("3x3 convs on Px4 1"),
+            !gpu.variants().contains(", 0 convs on Px4"),
             "case {i} did not run on Px4: {}",
             gpu.variants()
         );

@@ -10,7 +10,7 @@ pub mod shader;
 
 pub use context::GpuContext;
 pub use executor::GpuGraph;
-pub use kernels::{Conv3x3, GpuOptions};
+pub use kernels::{ConvKernel, GpuOptions};
 
 use crate::error::{Error, Result};
 

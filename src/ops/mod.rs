@@ -98,8 +98,9 @@ operations! {
     Conv2d(Conv2d) => [
         k::conv2d::KERNEL,
         k::conv2d::KERNEL_SUBGROUP,
-        k::conv2d_px4::KERNEL_S1,
-        k::conv2d_px4::KERNEL_S2,
+        k::conv2d_px4::KERNEL_K3S1,
+        k::conv2d_px4::KERNEL_K3S2,
+        k::conv2d_px4::KERNEL_K1S1,
     ],
     Depthwise(Depthwise) => [k::depthwise::KERNEL],
     Pointwise(Pointwise) => [k::pointwise::KERNEL],

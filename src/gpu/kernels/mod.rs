@@ -212,16 +212,17 @@ pub struct GpuOptions {
     pub pointwise: Option<PointwiseVariant>,
     /// Load conv weights this way instead of choosing per adapter.
     pub conv_weights: Option<ConvWeightLoads>,
-    /// Run 3x3 convs with this kernel where it fits, instead of choosing per adapter.
-    pub conv3x3: Option<Conv3x3>,
+    /// Run 3x3 (and direct 1x1) convs with this kernel where it fits, instead of choosing
+    /// per adapter.
+    pub conv_kernel: Option<ConvKernel>,
 }
 
-/// Which kernel runs a 3x3 conv.
+/// Which kernel runs a 3x3 conv (and a 1x1 conv on the direct path).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Conv3x3 {
+pub enum ConvKernel {
     /// `conv2d.wgsl`, one pixel and up to 16 channels per invocation (any adapter).
     Generic,
-    /// `conv2d_px4_s{1,2}.wgsl`, 4 pixels x 16 channels with broadcast weights: for CPU
+    /// `conv2d_px4_*.wgsl`, 4 pixels x 16 channels with broadcast weights: for CPU
     /// adapters with 8-lane subgroups, where the layer has vec4 inputs and 8+ outputs (a
     /// narrower layer pads to 16 with zero weights, which still beats the generic kernel).
     Px4,
@@ -239,7 +240,7 @@ pub struct KernelFactory {
     conv_subgroup: Option<u32>,
     /// 1x1 convs built with each variant: (tiled, direct).
     pointwise_counts: (usize, usize),
-    /// 3x3 convs built with the 4-pixel kernel.
+    /// Convs built with the 4-pixel kernel.
     px4_count: usize,
 }
 
@@ -302,11 +303,11 @@ impl KernelFactory {
         v
     }
 
-    /// True when the 3x3 conv `p` over inputs of `c0` and `c1` channels runs on the 4-pixel
+    /// True when the conv `p` (3x3, or 1x1 on the direct path) over inputs of `c0` and `c1` channels runs on the 4-pixel
     /// kernel (chosen on CPU adapters with 8-lane subgroups, or forced); counted for reports.
     pub fn conv_px4(&mut self, p: &crate::ops::Conv2d, channels: (usize, usize)) -> bool {
-        let wanted = match self.options.conv3x3 {
-            Some(c) => c == Conv3x3::Px4,
+        let wanted = match self.options.conv_kernel {
+            Some(c) => c == ConvKernel::Px4,
             None => self.device_type == wgpu::DeviceType::Cpu,
         };
         let px4 = wanted && conv2d_px4::fits(p, channels, self.conv_subgroup);
@@ -322,7 +323,7 @@ impl KernelFactory {
         };
         let (tiled, direct) = self.pointwise_counts;
         format!(
-            "conv2d weight loads {loads}, 3x3 convs on Px4 {}, 1x1 convs {tiled} Tiled / {direct} Direct",
+            "conv2d weight loads {loads}, {} convs on Px4, 1x1 convs {tiled} Tiled / {direct} Direct",
             self.px4_count
         )
     }
