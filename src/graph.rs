@@ -32,8 +32,12 @@ impl Node {
 /// A whole network, nodes in execution order.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Graph {
-    /// Every tensor's shape; tensor 0 is the input.
+    /// Every tensor's shape; tensor 0 is the (first) input.
     pub tensors: Vec<Shape>,
+    /// The tensors fed from outside, in the order `run_cpu_inputs` takes them: tensor 0,
+    /// then any added by [`Graph::add_input`] (e.g. the full-size photo a depth-of-field
+    /// effect after the network reads).
+    pub inputs: Vec<TensorId>,
     /// Nodes in execution order.
     pub nodes: Vec<Node>,
     /// The network's output tensor.
@@ -45,9 +49,18 @@ impl Graph {
     pub fn new(input: Shape) -> Self {
         Graph {
             tensors: vec![input],
+            inputs: vec![0],
             nodes: Vec::new(),
             output: 0,
         }
+    }
+
+    /// Adds another input tensor of `shape`.
+    pub fn add_input(&mut self, shape: Shape) -> TensorId {
+        self.tensors.push(shape);
+        let t = self.tensors.len() - 1;
+        self.inputs.push(t);
+        t
     }
 
     /// The input tensor's id.
@@ -181,23 +194,42 @@ impl Graph {
         self.nodes.iter().map(|n| n.macs(self)).sum()
     }
 
-    /// Checks that `input` has the network's input shape.
-    pub fn check_input(&self, input: &Tensor) -> Result<()> {
-        let s = self.shape(Self::INPUT);
-        if input.shape() != s.dims() {
-            return Err(Error::InputShape {
-                found: input.shape(),
-                expected: s.dims(),
-            });
+    /// Checks that `inputs` match the graph's input shapes, in order.
+    pub fn check_inputs(&self, inputs: &[&Tensor]) -> Result<()> {
+        if inputs.len() != self.inputs.len() {
+            return Err(Error::graph(
+                "inputs",
+                format!(
+                    "the graph takes {} inputs, {} were given",
+                    self.inputs.len(),
+                    inputs.len()
+                ),
+            ));
+        }
+        for (&t, input) in self.inputs.iter().zip(inputs) {
+            let s = self.shape(t);
+            if input.shape() != s.dims() {
+                return Err(Error::InputShape {
+                    found: input.shape(),
+                    expected: s.dims(),
+                });
+            }
         }
         Ok(())
     }
 
     /// Runs the network with the CPU reference ops.
     pub fn run_cpu(&self, input: &Tensor) -> Result<Tensor> {
-        self.check_input(input)?;
+        self.run_cpu_inputs(&[input])
+    }
+
+    /// Runs a graph of several inputs (in [`Graph::inputs`] order) with the CPU reference.
+    pub fn run_cpu_inputs(&self, inputs: &[&Tensor]) -> Result<Tensor> {
+        self.check_inputs(inputs)?;
         let mut values: Vec<Option<Tensor>> = vec![None; self.tensors.len()];
-        values[Self::INPUT] = Some(input.clone());
+        for (&t, &input) in self.inputs.iter().zip(inputs) {
+            values[t] = Some(input.clone());
+        }
         let last_use = self.last_uses();
         for (i, node) in self.nodes.iter().enumerate() {
             let ins: Vec<&Tensor> = node

@@ -58,19 +58,8 @@ pub fn load_input(path: &Path, size: Size) -> Result<Input> {
             source_size: size,
         });
     }
-    let img = image::ImageReader::open(path)
-        .and_then(|r| r.with_guessed_format())
-        .map_err(|e| Error::input(path, format!("cannot be read: {e}")))?
-        .decode()
-        .map_err(|e| Error::input(path, format!("is not a readable PNG or JPEG image: {e}")))?
-        .to_rgb8();
-    let (sw, sh) = (img.width() as usize, img.height() as usize);
-    let pixels: Vec<f32> = img
-        .into_raw()
-        .into_iter()
-        .map(|v| v as f32 / 255.0)
-        .collect();
-    let src = Tensor::new(sh, sw, 3, pixels);
+    let src = load_photo(path)?;
+    let (sw, sh) = (src.w, src.h);
     let tensor = if (sw, sh) == (width, height) {
         src
     } else {
@@ -88,6 +77,78 @@ pub fn load_input(path: &Path, size: Size) -> Result<Input> {
         tensor,
         source_size: Size::new(sw, sh),
     })
+}
+
+/// A PNG or JPEG at its own size, converted to RGB and divided by 255 (`h x w x 3`).
+pub fn load_photo(path: &Path) -> Result<Tensor> {
+    if !path.exists() {
+        return Err(Error::input(path, "does not exist"));
+    }
+    let img = image::ImageReader::open(path)
+        .and_then(|r| r.with_guessed_format())
+        .map_err(|e| Error::input(path, format!("cannot be read: {e}")))?
+        .decode()
+        .map_err(|e| Error::input(path, format!("is not a readable PNG or JPEG image: {e}")))?
+        .to_rgb8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let pixels: Vec<f32> = img
+        .into_raw()
+        .into_iter()
+        .map(|v| v as f32 / 255.0)
+        .collect();
+    Ok(Tensor::new(h, w, 3, pixels))
+}
+
+/// The image format of an output path, by extension.
+fn output_format(path: &Path, flag: &'static str) -> Result<image::ImageFormat> {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
+        Some("png") => Ok(image::ImageFormat::Png),
+        Some("jpg" | "jpeg") => Ok(image::ImageFormat::Jpeg),
+        _ => Err(Error::argument(
+            flag,
+            format!(
+                "{flag} '{}' must end in .png, .jpg or .jpeg",
+                path.display()
+            ),
+        )),
+    }
+}
+
+/// Writes an `h x w x 3` (RGB) or `h x w x 1` (grey) image of values in [0, 1] (clamped,
+/// rounded to 8 bits), PNG or JPEG by extension. `flag` names the option in errors.
+pub fn write_image(path: &Path, image: &Tensor, flag: &'static str) -> Result<()> {
+    let format = output_format(path, flag)?;
+    let color = match image.c {
+        1 => image::ExtendedColorType::L8,
+        3 => image::ExtendedColorType::Rgb8,
+        c => {
+            return Err(Error::output(
+                path,
+                format!("{c}-channel images cannot be written"),
+            ));
+        }
+    };
+    let bytes: Vec<u8> = image
+        .data
+        .iter()
+        .map(|&v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+        .collect();
+    let mut out = std::io::Cursor::new(Vec::new());
+    image::write_buffer_with_format(
+        &mut out,
+        &bytes,
+        image.w as u32,
+        image.h as u32,
+        color,
+        format,
+    )
+    .map_err(|e| Error::output(path, format!("encoding failed: {e}")))?;
+    write_atomically(path, out.get_ref())
 }
 
 /// The size of a `.npy` network input of shape `[H, W, 3]` or `[1, H, W, 3]`, read from

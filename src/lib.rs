@@ -24,6 +24,7 @@
 #![warn(missing_docs)]
 
 pub mod bench;
+pub mod bokeh;
 pub mod colormap;
 pub mod error;
 pub mod gpu;

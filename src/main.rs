@@ -35,6 +35,9 @@ enum Command {
     },
     /// Run a network on one image or array and write the depth map.
     Run(RunArgs),
+    /// Blur the far side of a photo by its depth, as the seed paper's bokeh filter, on the GPU
+    /// after the network (or from a given depth map).
+    Bokeh(BokehArgs),
     /// Benchmark one model: latency, GPU time per kernel, roofline fractions.
     Bench(BenchArgs),
     /// Write a Chrome trace (Perfetto, chrome://tracing) of profiled frames.
@@ -115,6 +118,51 @@ struct RunArgs {
     /// Run the CPU reference instead of the GPU.
     #[arg(long)]
     cpu: bool,
+}
+
+#[derive(Args)]
+struct BokehArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// The photo (PNG/JPEG); the effect runs at its full resolution.
+    #[arg(long)]
+    input: PathBuf,
+    /// The blurred photo (.png or .jpg).
+    #[arg(long)]
+    output: PathBuf,
+    /// Focus plane in normalised inverse depth (1 = nearest): farther pixels are blurred.
+    #[arg(long, default_value_t = 0.7)]
+    focus: f32,
+    /// Gaussian kernel size (odd).
+    #[arg(long, default_value_t = 25)]
+    kernel: usize,
+    /// Gaussian sigma (default: OpenCV's for the kernel size, 4.1 for 25).
+    #[arg(long)]
+    sigma: Option<f64>,
+    /// Blend over this band of normalised inverse depth instead of a hard step.
+    #[arg(long, default_value_t = 0.0)]
+    feather: f32,
+    /// Also write the focus mask (white = blurred) for inspection.
+    #[arg(long)]
+    mask: Option<PathBuf>,
+    /// Use this depth map (float32/64 .npy [H,W], any resolution) instead of a network.
+    #[arg(long, requires = "sense")]
+    depth: Option<PathBuf>,
+    /// What larger values of --depth mean: inverse (nearer) or depth (farther).
+    #[arg(long, value_enum, requires = "depth")]
+    sense: Option<Sense>,
+    /// Run on the CPU reference instead of the GPU.
+    #[arg(long)]
+    cpu: bool,
+}
+
+/// `--sense`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Sense {
+    /// Larger = nearer (inverse depth, disparity).
+    Inverse,
+    /// Larger = farther (depth).
+    Depth,
 }
 
 #[derive(Args)]
@@ -294,6 +342,104 @@ fn run(args: &RunArgs) -> Result<()> {
 
 fn ms(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
+}
+
+/// A depth map `.npy` of shape [H,W] (leading or trailing 1-dimensions allowed).
+fn load_depth(path: &Path) -> Result<wgdepth::Tensor> {
+    let (shape, data) = wgdepth::npy::read_f32(path)?;
+    let dims: Vec<usize> = shape.iter().copied().filter(|&d| d != 1).collect();
+    let (h, w) = match (dims.as_slice(), shape.as_slice()) {
+        ([h, w], _) => (*h, *w),
+        ([n], [.., 1, _]) => (1, *n),
+        ([n], _) => (*n, 1),
+        _ => {
+            return Err(Error::input(
+                path,
+                format!("has shape {shape:?}; expected a depth map [H, W]"),
+            ));
+        }
+    };
+    Ok(wgdepth::Tensor::new(h, w, 1, data))
+}
+
+fn bokeh(args: &BokehArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let opts = wgdepth::bokeh::BokehOptions {
+        focus: args.focus,
+        kernel: args.kernel,
+        sigma: args.sigma.unwrap_or(0.0),
+        feather: args.feather,
+    };
+    opts.check()?;
+    let photo = image_io::load_photo(&args.input)?;
+    let (mut graph, first, larger, source) = match (&args.depth, args.sense) {
+        (Some(d), Some(sense)) => {
+            let depth = load_depth(d)?;
+            let larger = match sense {
+                Sense::Inverse => models::Larger::Nearer,
+                Sense::Depth => models::Larger::Farther,
+            };
+            let graph = wgdepth::graph::Graph::new(depth.size().with_channels(1));
+            (graph, depth, larger, format!("depth map {}", d.display()))
+        }
+        _ => {
+            let model = models::load(&args.model.request())?;
+            let cfg = model.config;
+            let input = image_io::load_input(&args.input, cfg.size)?;
+            let what = format!(
+                "{} ({}) at {}",
+                cfg.arch,
+                display_path(&model.weights_path),
+                cfg.size
+            );
+            (model.graph, input.tensor, cfg.arch.larger(), what)
+        }
+    };
+    let nodes = wgdepth::bokeh::append(&mut graph, photo.size(), larger, &opts)?;
+    let mut outputs = vec![(nodes.output, &args.output, "--output")];
+    if let Some(m) = &args.mask {
+        outputs.push((nodes.mask, m, "--mask"));
+    }
+    let inputs = [&first, &photo];
+    let ctx = if args.cpu {
+        None
+    } else {
+        Some(GpuContext::new(args.model.adapter.as_deref())?)
+    };
+    let mut infer_ms = 0.0;
+    for (tensor, path, flag) in outputs {
+        graph.output = tensor;
+        let t = Instant::now();
+        let image = match &ctx {
+            None => graph.run_cpu_inputs(&inputs)?,
+            Some(ctx) => GpuGraph::with_options(ctx, &graph, args.model.gpu_options())?
+                .run_inputs(&inputs)?,
+        };
+        infer_ms += ms(t);
+        image_io::write_image(path, &image, flag)?;
+    }
+    let device = ctx
+        .as_ref()
+        .map_or("CPU reference".to_string(), |c| c.describe());
+    println!(
+        "bokeh from {source} on {device}: focus {}, {}x{} Gaussian (sigma {:.2}), feather {}, {} photo: {infer_ms:.1} ms, total {:.1} ms",
+        opts.focus,
+        opts.kernel,
+        opts.kernel,
+        if opts.sigma > 0.0 {
+            opts.sigma
+        } else {
+            0.3 * ((opts.kernel as f64 - 1.0) * 0.5 - 1.0) + 0.8
+        },
+        opts.feather,
+        photo.size(),
+        ms(t0)
+    );
+    let mask = args.mask.as_ref().map_or(String::new(), |m| {
+        format!(" and {} (white = blurred)", m.display())
+    });
+    println!("wrote {} (far side blurred){mask}", args.output.display());
+    Ok(())
 }
 
 fn bench(args: &BenchArgs) -> Result<()> {
@@ -505,6 +651,7 @@ fn main() -> ExitCode {
             context::info_report(adapter.as_deref()).map(|s| print!("{s}"))
         }
         Command::Run(args) => run(args),
+        Command::Bokeh(args) => bokeh(args),
         Command::Bench(args) => bench(args),
         Command::Profile(args) => profile(args),
         Command::Roofline { adapter } => roofline_cmd(adapter.as_deref()),

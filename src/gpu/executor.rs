@@ -15,10 +15,10 @@ pub struct GpuGraph {
     device: wgpu::Device,
     queue: wgpu::Queue,
     dispatches: Vec<Dispatch>,
-    input: wgpu::Buffer,
+    /// The input buffers and shapes, in [`Graph::inputs`] order.
+    inputs: Vec<(wgpu::Buffer, Shape)>,
     output: wgpu::Buffer,
     readback: wgpu::Buffer,
-    input_shape: Shape,
     output_shape: Shape,
     pipelines: usize,
     activation_bytes: u64,
@@ -53,7 +53,9 @@ fn plan_buffers(graph: &Graph) -> (Vec<usize>, Vec<usize>) {
             }
         }
     };
-    slot_of[Graph::INPUT] = take(graph.shape(Graph::INPUT).len(), &mut free, &mut sizes);
+    for &t in &graph.inputs {
+        slot_of[t] = take(graph.shape(t).len(), &mut free, &mut sizes);
+    }
     for (i, node) in graph.nodes.iter().enumerate() {
         // The output is placed before the inputs are released, so it never aliases them.
         slot_of[node.output] = take(graph.shape(node.output).len(), &mut free, &mut sizes);
@@ -170,10 +172,13 @@ impl GpuGraph {
             device: device.clone(),
             queue: ctx.queue.clone(),
             dispatches,
-            input: acts.buffer(Graph::INPUT).clone(),
+            inputs: graph
+                .inputs
+                .iter()
+                .map(|&t| (acts.buffer(t).clone(), graph.shape(t)))
+                .collect(),
             output: acts.buffer(graph.output).clone(),
             readback,
-            input_shape: graph.shape(Graph::INPUT),
             output_shape,
             pipelines: factory.pipeline_count(),
             activation_bytes: acts.bytes,
@@ -213,15 +218,32 @@ impl GpuGraph {
 
     /// Checks `input` against the network's input shape and queues its upload.
     pub fn upload(&self, input: &Tensor) -> Result<()> {
-        let s = self.input_shape;
-        if input.shape() != s.dims() {
-            return Err(Error::InputShape {
-                found: input.shape(),
-                expected: s.dims(),
-            });
+        self.upload_inputs(&[input])
+    }
+
+    /// Checks `inputs` against the graph's input shapes (in [`Graph::inputs`] order) and
+    /// queues their uploads.
+    pub fn upload_inputs(&self, inputs: &[&Tensor]) -> Result<()> {
+        if inputs.len() != self.inputs.len() {
+            return Err(Error::graph(
+                "inputs",
+                format!(
+                    "the graph takes {} inputs, {} were given",
+                    self.inputs.len(),
+                    inputs.len()
+                ),
+            ));
         }
-        self.queue
-            .write_buffer(&self.input, 0, bytemuck::cast_slice(&input.data));
+        for ((buffer, s), input) in self.inputs.iter().zip(inputs) {
+            if input.shape() != s.dims() {
+                return Err(Error::InputShape {
+                    found: input.shape(),
+                    expected: s.dims(),
+                });
+            }
+            self.queue
+                .write_buffer(buffer, 0, bytemuck::cast_slice(&input.data));
+        }
         Ok(())
     }
 
@@ -284,7 +306,12 @@ impl GpuGraph {
 
     /// One inference: upload, one command buffer, one readback.
     pub fn run(&self, input: &Tensor) -> Result<Tensor> {
-        self.upload(input)?;
+        self.run_inputs(&[input])
+    }
+
+    /// One run of a graph of several inputs: uploads, one command buffer, one readback.
+    pub fn run_inputs(&self, inputs: &[&Tensor]) -> Result<Tensor> {
+        self.upload_inputs(inputs)?;
         let mut encoder = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {

@@ -9,12 +9,14 @@
 
 mod conv2d;
 mod depthwise;
+mod image;
 mod pointwise;
 mod resize;
 mod transposed_conv;
 
 pub use conv2d::Conv2d;
 pub use depthwise::Depthwise;
+pub use image::{Axis, Blend, Blur1d, FocusMask, Range, gaussian_kernel, near_high, reflect101};
 pub use pointwise::Pointwise;
 pub use resize::{Resize, ResizeMode, resize_source};
 pub use transposed_conv::{TransposedConv, transposed_axis};
@@ -106,6 +108,10 @@ operations! {
     Pointwise(Pointwise) => [k::pointwise::KERNEL],
     Resize(Resize) => [k::resize::KERNEL],
     TransposedConv(TransposedConv) => [k::transposed_conv::KERNEL],
+    Blur1d(Blur1d) => [k::image::BLUR],
+    Range(Range) => [k::image::RANGE],
+    FocusMask(FocusMask) => [k::image::FOCUS_MASK],
+    Blend(Blend) => [k::image::BLEND],
 }
 
 /// The epilogue fused into a producing kernel after the bias add.

@@ -5,12 +5,14 @@
 
 mod conv2d;
 mod depthwise;
+mod image;
 mod pointwise;
 mod resize;
 mod transposed_conv;
 
 pub use conv2d::conv2d;
 pub use depthwise::depthwise;
+pub use image::{blend, blur1d, focus_mask, range};
 pub use pointwise::pointwise;
 pub use resize::resize;
 pub use transposed_conv::transposed_conv;

@@ -7,6 +7,7 @@
 pub mod conv2d;
 pub mod conv2d_px4;
 pub mod depthwise;
+pub mod image;
 pub mod pointwise;
 pub mod resize;
 pub mod transposed_conv;
