@@ -184,6 +184,10 @@ struct BenchArgs {
     /// Kernel timing (cpu: no timestamps, whole-submission CPU timing only).
     #[arg(long, value_enum, default_value_t = Timing::Auto)]
     timing: Timing,
+    /// Also time the bokeh pipeline (network + depth of field, default options) per frame on
+    /// this photo, at its resolution, beside the network alone.
+    #[arg(long)]
+    bokeh: Option<PathBuf>,
 }
 
 /// `--timing`.
@@ -442,6 +446,52 @@ fn bokeh(args: &BokehArgs) -> Result<()> {
     Ok(())
 }
 
+/// Times the network alone and the network + bokeh graph, alternating (ABBA), on `photo`.
+fn bench_bokeh(
+    ctx: &GpuContext,
+    model: &models::LoadedModel,
+    photo: &Path,
+    args: &BenchArgs,
+) -> Result<()> {
+    let image = image_io::load_photo(photo)?;
+    let input = image_io::load_input(photo, model.config.size)?.tensor;
+    let mut graph = model.graph.clone();
+    let opts = wgdepth::bokeh::BokehOptions::default();
+    wgdepth::bokeh::append(&mut graph, image.size(), model.config.arch.larger(), &opts)?;
+    let net = GpuGraph::with_options(ctx, &model.graph, args.model.gpu_options())?;
+    let full = GpuGraph::with_options(ctx, &graph, args.model.gpu_options())?;
+    let (mut alone, mut with) = (Vec::new(), Vec::new());
+    for i in 0..args.runs.max(1) + 1 {
+        let order = if i % 2 == 0 {
+            [false, true]
+        } else {
+            [true, false]
+        };
+        for bokeh in order {
+            let t = Instant::now();
+            if bokeh {
+                full.run_inputs(&[&input, &image])?;
+            } else {
+                net.run(&input)?;
+            }
+            // The first pair warms up.
+            if i > 0 {
+                if bokeh { &mut with } else { &mut alone }.push(ms(t));
+            }
+        }
+    }
+    let (a, b) = (bench::median(&alone), bench::median(&with));
+    println!(
+        "bokeh        network + depth of field ({}x{} Gaussian) at {}: median {b:.2} ms per frame against {a:.2} ms for the network alone (+{:.2} ms), {} runs each, ABBA",
+        opts.kernel,
+        opts.kernel,
+        image.size(),
+        b - a,
+        alone.len()
+    );
+    Ok(())
+}
+
 fn bench(args: &BenchArgs) -> Result<()> {
     let timing = args.timing.mode();
     let ctx = GpuContext::new(args.model.adapter.as_deref())?;
@@ -485,6 +535,9 @@ fn bench(args: &BenchArgs) -> Result<()> {
     };
     let report = bench::run(&ctx, &model, t, opts, roofline, |m| eprintln!("{m}"))?;
     print!("{}", report.to_text());
+    if let Some(photo) = &args.bokeh {
+        bench_bokeh(&ctx, &model, photo, args)?;
+    }
     if let Some(p) = &args.json {
         write_atomically(p, report.to_json().as_bytes())?;
         println!("wrote {}", p.display());
