@@ -37,6 +37,7 @@ pub mod ops;
 pub mod output;
 pub mod reference;
 pub mod rng;
+pub mod scale;
 pub mod synth;
 pub mod tensor;
 pub mod weights;

@@ -38,6 +38,8 @@ enum Command {
     /// Blur the far side of a photo by its depth, as the seed paper's bokeh filter, on the GPU
     /// after the network (or from a given depth map).
     Bokeh(BokehArgs),
+    /// Fit the network's output to points of known depth (RANSAC) and write it in metres.
+    Scale(ScaleArgs),
     /// Benchmark one model: latency, GPU time per kernel, roofline fractions.
     Bench(BenchArgs),
     /// Write a Chrome trace (Perfetto, chrome://tracing) of profiled frames.
@@ -152,6 +154,42 @@ struct BokehArgs {
     #[arg(long, value_enum, requires = "depth")]
     sense: Option<Sense>,
     /// Run on the CPU reference instead of the GPU.
+    #[arg(long)]
+    cpu: bool,
+}
+
+#[derive(Args)]
+struct ScaleArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// The photo the points are in (PNG/JPEG); the network runs on it unless --pred.
+    #[arg(long)]
+    input: PathBuf,
+    /// CSV of x,y,depth_m rows in the photo's pixel coordinates (a header line allowed).
+    #[arg(long)]
+    points: PathBuf,
+    /// Metric depth (float32 .npy [H,W], metres) at the prediction's resolution.
+    #[arg(long)]
+    raw: PathBuf,
+    /// Also a colour map of it at the photo's size (bright = near).
+    #[arg(long)]
+    output: Option<PathBuf>,
+    /// The model fitted.
+    #[arg(long, value_enum, default_value_t = wgdepth::scale::FitKind::ScaleShift)]
+    fit: wgdepth::scale::FitKind,
+    /// Inlier threshold, relative to each point's depth.
+    #[arg(long, default_value_t = 0.1)]
+    inlier: f32,
+    /// Fit this saved network output (.npy [H,W]) instead of running a network.
+    #[arg(long, requires = "sense")]
+    pred: Option<PathBuf>,
+    /// What larger values of --pred mean: inverse (nearer) or depth (farther).
+    #[arg(long, value_enum, requires = "pred")]
+    sense: Option<Sense>,
+    /// Also write the fit as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Run the network on the CPU reference instead of the GPU.
     #[arg(long)]
     cpu: bool,
 }
@@ -379,10 +417,7 @@ fn bokeh(args: &BokehArgs) -> Result<()> {
     let (mut graph, first, larger, source) = match (&args.depth, args.sense) {
         (Some(d), Some(sense)) => {
             let depth = load_depth(d)?;
-            let larger = match sense {
-                Sense::Inverse => models::Larger::Nearer,
-                Sense::Depth => models::Larger::Farther,
-            };
+            let larger = sense.larger();
             let graph = wgdepth::graph::Graph::new(depth.size().with_channels(1));
             (graph, depth, larger, format!("depth map {}", d.display()))
         }
@@ -488,6 +523,98 @@ fn bench_bokeh(
         image.size(),
         b - a,
         alone.len()
+    );
+    Ok(())
+}
+
+impl Sense {
+    fn larger(self) -> models::Larger {
+        match self {
+            Sense::Inverse => models::Larger::Nearer,
+            Sense::Depth => models::Larger::Farther,
+        }
+    }
+}
+
+/// Runs the model of `args` on `photo`: its raw output and what larger values mean.
+fn predict(
+    model: &ModelArgs,
+    photo: &Path,
+    cpu: bool,
+) -> Result<(wgdepth::Tensor, models::Larger, String)> {
+    let loaded = models::load(&model.request())?;
+    let cfg = loaded.config;
+    let input = image_io::load_input(photo, cfg.size)?;
+    let out = if cpu {
+        loaded.graph.run_cpu(&input.tensor)?
+    } else {
+        let ctx = GpuContext::new(model.adapter.as_deref())?;
+        GpuGraph::with_options(&ctx, &loaded.graph, model.gpu_options())?.run(&input.tensor)?
+    };
+    let what = format!("{} ({})", cfg.arch, display_path(&loaded.weights_path));
+    Ok((out, cfg.arch.larger(), what))
+}
+
+fn scale(args: &ScaleArgs) -> Result<()> {
+    use wgdepth::scale;
+    let photo = image_io::load_photo(&args.input)?.size();
+    let points = scale::read_points(&args.points)?;
+    let (pred, larger, source) = match (&args.pred, args.sense) {
+        (Some(p), Some(sense)) => (load_depth(p)?, sense.larger(), p.display().to_string()),
+        _ => predict(&args.model, &args.input, args.cpu)?,
+    };
+    let opts = scale::FitOptions {
+        kind: args.fit,
+        inlier: args.inlier,
+    };
+    let fit = scale::fit_scale(&pred, photo, &points, larger, &opts)?;
+    let metric = fit.apply(&pred);
+    image_io::write_raw(&args.raw, &metric)?;
+    if let Some(p) = &args.output {
+        image_io::write_color(p, &metric, photo, models::Larger::Farther)?;
+    }
+    let outliers: Vec<usize> = points
+        .iter()
+        .zip(&fit.inliers)
+        .filter(|(_, i)| !**i)
+        .map(|(p, _)| p.line)
+        .collect();
+    let inliers = points.len() - outliers.len();
+    println!(
+        "fit {} to {source}: s = {:.6}, t = {:.6}; {inliers} of {} points inliers (within {:.0}%), RMS relative error {:.2}%{}",
+        fit.formula(),
+        fit.scale,
+        fit.shift,
+        points.len(),
+        args.inlier * 100.0,
+        fit.residual * 100.0,
+        if outliers.is_empty() {
+            String::new()
+        } else {
+            format!("; outliers on lines {outliers:?}")
+        }
+    );
+    if let Some(p) = &args.json {
+        let doc = serde_json::json!({
+            "model": fit.formula(),
+            "fit": format!("{:?}", fit.kind),
+            "scale": fit.scale,
+            "shift": fit.shift,
+            "points": points.len(),
+            "inliers": inliers,
+            "outlier_lines": outliers,
+            "residual": fit.residual,
+        });
+        write_atomically(
+            p,
+            serde_json::to_string_pretty(&doc).expect("JSON").as_bytes(),
+        )?;
+    }
+    println!(
+        "wrote {} (float32 [{}, {}], metres)",
+        args.raw.display(),
+        metric.h,
+        metric.w
     );
     Ok(())
 }
@@ -705,6 +832,7 @@ fn main() -> ExitCode {
         }
         Command::Run(args) => run(args),
         Command::Bokeh(args) => bokeh(args),
+        Command::Scale(args) => scale(args),
         Command::Bench(args) => bench(args),
         Command::Profile(args) => profile(args),
         Command::Roofline { adapter } => roofline_cmd(adapter.as_deref()),
