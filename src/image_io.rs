@@ -99,6 +99,26 @@ pub fn load_photo(path: &Path) -> Result<Tensor> {
     Ok(Tensor::new(h, w, 3, pixels))
 }
 
+/// A PNG (or JPEG) with its alpha channel, divided by 255 (`h x w x 4`; opaque without one).
+pub fn load_rgba(path: &Path) -> Result<Tensor> {
+    if !path.exists() {
+        return Err(Error::input(path, "does not exist"));
+    }
+    let img = image::ImageReader::open(path)
+        .and_then(|r| r.with_guessed_format())
+        .map_err(|e| Error::input(path, format!("cannot be read: {e}")))?
+        .decode()
+        .map_err(|e| Error::input(path, format!("is not a readable PNG or JPEG image: {e}")))?
+        .to_rgba8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let pixels = img
+        .into_raw()
+        .into_iter()
+        .map(|v| v as f32 / 255.0)
+        .collect();
+    Ok(Tensor::new(h, w, 4, pixels))
+}
+
 /// The image format of an output path, by extension.
 fn output_format(path: &Path, flag: &'static str) -> Result<image::ImageFormat> {
     match path

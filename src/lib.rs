@@ -33,6 +33,7 @@ pub mod image_io;
 pub mod import;
 pub mod models;
 pub mod npy;
+pub mod occlusion;
 pub mod ops;
 pub mod output;
 pub mod reference;

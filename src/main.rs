@@ -40,6 +40,8 @@ enum Command {
     Bokeh(BokehArgs),
     /// Fit the network's output to points of known depth (RANSAC) and write it in metres.
     Scale(ScaleArgs),
+    /// Place a virtual object in the photo at a depth, hidden where the scene is nearer.
+    Occlude(OccludeArgs),
     /// Benchmark one model: latency, GPU time per kernel, roofline fractions.
     Bench(BenchArgs),
     /// Write a Chrome trace (Perfetto, chrome://tracing) of profiled frames.
@@ -192,6 +194,46 @@ struct ScaleArgs {
     /// Run the network on the CPU reference instead of the GPU.
     #[arg(long)]
     cpu: bool,
+}
+
+#[derive(Args)]
+struct OccludeArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// The photo (PNG/JPEG).
+    #[arg(long)]
+    input: PathBuf,
+    /// An RGBA sprite (PNG); default: wgdepth's own traffic cone.
+    #[arg(long)]
+    object: Option<PathBuf>,
+    /// Where the object stands (its bottom-centre), photo pixels: X,Y.
+    #[arg(long, value_parser = parse_point)]
+    at: (i32, i32),
+    /// How far away it stands, metres.
+    #[arg(long)]
+    depth: f32,
+    /// The composite (.png or .jpg).
+    #[arg(long)]
+    output: PathBuf,
+    /// Points of known depth (x,y,depth_m CSV) to put a relative network in metres (needed
+    /// unless the network is metric, like FastDepth).
+    #[arg(long)]
+    points: Option<PathBuf>,
+    /// The fit with --points.
+    #[arg(long, value_enum, default_value_t = wgdepth::scale::FitKind::ScaleShift)]
+    fit: wgdepth::scale::FitKind,
+    /// Run on the CPU reference instead of the GPU.
+    #[arg(long)]
+    cpu: bool,
+}
+
+fn parse_point(s: &str) -> std::result::Result<(i32, i32), String> {
+    let bad = || format!("'{s}' is not X,Y (e.g. 320,300)");
+    let (x, y) = s.split_once(',').ok_or_else(bad)?;
+    Ok((
+        x.trim().parse().map_err(|_| bad())?,
+        y.trim().parse().map_err(|_| bad())?,
+    ))
 }
 
 /// `--sense`.
@@ -536,12 +578,8 @@ impl Sense {
     }
 }
 
-/// Runs the model of `args` on `photo`: its raw output and what larger values mean.
-fn predict(
-    model: &ModelArgs,
-    photo: &Path,
-    cpu: bool,
-) -> Result<(wgdepth::Tensor, models::Larger, String)> {
+/// Runs the model of `args` on `photo`: its raw output and the network.
+fn predict(model: &ModelArgs, photo: &Path, cpu: bool) -> Result<(wgdepth::Tensor, Arch, String)> {
     let loaded = models::load(&model.request())?;
     let cfg = loaded.config;
     let input = image_io::load_input(photo, cfg.size)?;
@@ -552,7 +590,7 @@ fn predict(
         GpuGraph::with_options(&ctx, &loaded.graph, model.gpu_options())?.run(&input.tensor)?
     };
     let what = format!("{} ({})", cfg.arch, display_path(&loaded.weights_path));
-    Ok((out, cfg.arch.larger(), what))
+    Ok((out, cfg.arch, what))
 }
 
 fn scale(args: &ScaleArgs) -> Result<()> {
@@ -561,7 +599,10 @@ fn scale(args: &ScaleArgs) -> Result<()> {
     let points = scale::read_points(&args.points)?;
     let (pred, larger, source) = match (&args.pred, args.sense) {
         (Some(p), Some(sense)) => (load_depth(p)?, sense.larger(), p.display().to_string()),
-        _ => predict(&args.model, &args.input, args.cpu)?,
+        _ => {
+            let (pred, arch, what) = predict(&args.model, &args.input, args.cpu)?;
+            (pred, arch.larger(), what)
+        }
     };
     let opts = scale::FitOptions {
         kind: args.fit,
@@ -615,6 +656,62 @@ fn scale(args: &ScaleArgs) -> Result<()> {
         args.raw.display(),
         metric.h,
         metric.w
+    );
+    Ok(())
+}
+
+fn occlude(args: &OccludeArgs) -> Result<()> {
+    let photo = image_io::load_photo(&args.input)?;
+    let sprite = match &args.object {
+        Some(p) => image_io::load_rgba(p)?,
+        None => wgdepth::occlusion::default_sprite(),
+    };
+    let (pred, arch, source) = predict(&args.model, &args.input, args.cpu)?;
+    let (metric, how) = match &args.points {
+        Some(p) => {
+            let points = wgdepth::scale::read_points(p)?;
+            let opts = wgdepth::scale::FitOptions {
+                kind: args.fit,
+                ..Default::default()
+            };
+            let fit =
+                wgdepth::scale::fit_scale(&pred, photo.size(), &points, arch.larger(), &opts)?;
+            let how = format!(
+                "{} fitted to {} points ({})",
+                fit.formula(),
+                points.len(),
+                p.display()
+            );
+            (fit.apply(&pred), how)
+        }
+        None if arch.def().metric => (pred, "metric output".to_string()),
+        None => {
+            return Err(Error::argument(
+                "--points",
+                format!(
+                    "{arch}'s output is not in metres: pass --points x,y,depth_m rows to scale it (or --model fastdepth)"
+                ),
+            ));
+        }
+    };
+    let mut graph = wgdepth::graph::Graph::new(metric.size().with_channels(1));
+    wgdepth::occlusion::append(&mut graph, photo.size(), sprite.size(), args.at, args.depth)?;
+    let inputs = [&metric, &photo, &sprite];
+    let out = if args.cpu {
+        graph.run_cpu_inputs(&inputs)?
+    } else {
+        let ctx = GpuContext::new(args.model.adapter.as_deref())?;
+        GpuGraph::with_options(&ctx, &graph, args.model.gpu_options())?.run_inputs(&inputs)?
+    };
+    image_io::write_image(&args.output, &out, "--output")?;
+    println!(
+        "placed a {} object at {},{} {} m away in {} ({source}, {how}); wrote {}",
+        sprite.size(),
+        args.at.0,
+        args.at.1,
+        args.depth,
+        photo.size(),
+        args.output.display()
     );
     Ok(())
 }
@@ -833,6 +930,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run(args),
         Command::Bokeh(args) => bokeh(args),
         Command::Scale(args) => scale(args),
+        Command::Occlude(args) => occlude(args),
         Command::Bench(args) => bench(args),
         Command::Profile(args) => profile(args),
         Command::Roofline { adapter } => roofline_cmd(adapter.as_deref()),

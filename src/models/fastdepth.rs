@@ -25,6 +25,7 @@ const MODEL: ModelDef = ModelDef {
     default_head: Head::Relu,
     has_upsample: true,
     output_meaning: "depth in metres",
+    metric: true,
     larger: Larger::Farther,
     trained_weights: Some("weights/fastdepth_quant.tflite"),
     synthetic_weights: Some("weights/fastdepth_synthetic.safetensors"),

@@ -59,6 +59,8 @@ pub struct ModelDef {
     pub output_meaning: &'static str,
     /// What larger output values mean.
     pub larger: Larger,
+    /// True when the output is depth in metres (occlusion needs no fit then).
+    pub metric: bool,
     /// Bundled trained weights (any format `--weights` reads), relative to the crate root:
     /// what runs when no `--weights` is given.
     pub trained_weights: Option<&'static str>,

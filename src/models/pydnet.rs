@@ -21,6 +21,7 @@ const MODEL: ModelDef = ModelDef {
     default_head: Head::None,
     has_upsample: false,
     output_meaning: "inverse depth",
+    metric: false,
     larger: Larger::Nearer,
     trained_weights: None,
     synthetic_weights: Some("weights/pydnet_synthetic.safetensors"),

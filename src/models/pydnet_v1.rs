@@ -27,6 +27,7 @@ const MODEL: ModelDef = ModelDef {
     default_head: Head::LeakyRelu,
     has_upsample: false,
     output_meaning: "depth-like values (indoor training, not metres)",
+    metric: false,
     larger: Larger::Farther,
     trained_weights: Some("weights/optimized_pydnet++.tflite"),
     synthetic_weights: None,

@@ -218,3 +218,39 @@ impl Operation for Blend {
         kernels::image::build_blend(f, io)
     }
 }
+
+/// Augmented-reality occlusion: an RGBA sprite composited over an RGB photo with its top-left
+/// corner at `origin` (photo pixels, possibly outside), hidden wherever the scene (a
+/// 1-channel metric depth map at the photo's size) is nearer than the sprite's `depth`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Occlude {
+    /// (x, y) of the sprite's top-left pixel in the photo.
+    pub origin: (i32, i32),
+    /// The sprite's depth in metres.
+    pub depth: f32,
+}
+
+impl Operation for Occlude {
+    fn label(&self) -> &'static str {
+        "occlude"
+    }
+
+    fn output_shape(&self, inputs: &[Shape]) -> std::result::Result<Shape, String> {
+        expect_inputs(inputs, 3, "occlude")?;
+        let (photo, sprite, scene) = (inputs[0], inputs[1], inputs[2]);
+        if photo.c != 3 || sprite.c != 4 || scene != photo.size().with_channels(1) {
+            return Err(format!(
+                "occlusion of a {sprite} sprite over a {photo} photo with a {scene} depth map; expected RGBA, RGB and 1 channel at the photo's size"
+            ));
+        }
+        Ok(photo)
+    }
+
+    fn run_cpu(&self, inputs: &[&Tensor], _out: Shape) -> Tensor {
+        reference::occlude(inputs[0], inputs[1], inputs[2], self)
+    }
+
+    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
+        kernels::image::build_occlude(f, io, self)
+    }
+}

@@ -16,7 +16,9 @@ mod transposed_conv;
 
 pub use conv2d::Conv2d;
 pub use depthwise::Depthwise;
-pub use image::{Axis, Blend, Blur1d, FocusMask, Range, gaussian_kernel, near_high, reflect101};
+pub use image::{
+    Axis, Blend, Blur1d, FocusMask, Occlude, Range, gaussian_kernel, near_high, reflect101,
+};
 pub use pointwise::Pointwise;
 pub use resize::{Resize, ResizeMode, resize_source};
 pub use transposed_conv::{TransposedConv, transposed_axis};
@@ -112,6 +114,7 @@ operations! {
     Range(Range) => [k::image::RANGE],
     FocusMask(FocusMask) => [k::image::FOCUS_MASK],
     Blend(Blend) => [k::image::BLEND],
+    Occlude(Occlude) => [k::image::OCCLUDE],
 }
 
 /// The epilogue fused into a producing kernel after the bias add.

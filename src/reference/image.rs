@@ -1,4 +1,4 @@
-use crate::ops::{Axis, Blur1d, FocusMask, Range, near_high, reflect101};
+use crate::ops::{Axis, Blur1d, FocusMask, Occlude, Range, near_high, reflect101};
 use crate::tensor::Tensor;
 
 /// One separable blur pass, borders reflected (BORDER_REFLECT_101).
@@ -104,4 +104,25 @@ pub fn blend(a: &Tensor, b: &Tensor, w: &Tensor) -> Tensor {
         })
         .collect();
     Tensor::new(a.h, a.w, c, data)
+}
+
+/// The photo with the sprite composited where the scene is not nearer than it.
+pub fn occlude(photo: &Tensor, sprite: &Tensor, scene: &Tensor, p: &Occlude) -> Tensor {
+    let mut out = photo.clone();
+    for y in 0..photo.h {
+        for x in 0..photo.w {
+            let (sx, sy) = (x as i64 - p.origin.0 as i64, y as i64 - p.origin.1 as i64);
+            if sx < 0 || sy < 0 || sx >= sprite.w as i64 || sy >= sprite.h as i64 {
+                continue;
+            }
+            let (sx, sy) = (sx as usize, sy as usize);
+            let visible = !(scene.at(y, x, 0) < p.depth);
+            let a = if visible { sprite.at(sy, sx, 3) } else { 0.0 };
+            for c in 0..3 {
+                let i = (y * photo.w + x) * 3 + c;
+                out.data[i] = photo.data[i] * (1.0 - a) + sprite.at(sy, sx, c) * a;
+            }
+        }
+    }
+    out
 }

@@ -12,7 +12,7 @@ mod transposed_conv;
 
 pub use conv2d::conv2d;
 pub use depthwise::depthwise;
-pub use image::{blend, blur1d, focus_mask, range};
+pub use image::{blend, blur1d, focus_mask, occlude, range};
 pub use pointwise::pointwise;
 pub use resize::resize;
 pub use transposed_conv::transposed_conv;

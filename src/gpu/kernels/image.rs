@@ -5,7 +5,7 @@ use super::{Bind, Dispatch, KernelFactory, NodeIo};
 use crate::error::Result;
 use crate::gpu::shader::{Binding, Kernel, UniformParams};
 use crate::models::Larger;
-use crate::ops::{Axis, Blur1d, FocusMask, Range};
+use crate::ops::{Axis, Blur1d, FocusMask, Occlude, Range};
 use crate::wgsl;
 
 crate::uniform_params! {
@@ -194,4 +194,57 @@ pub fn build_blend(f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
     ];
     let workgroups = f.fold(io.layer, s.len().div_ceil(64))?;
     Ok(f.launch(io.layer, &BLEND, &[], &binds, workgroups))
+}
+
+crate::uniform_params! {
+    /// Mirrors `Params` in `shaders/occlude.wgsl`.
+    pub struct OccludeParams {
+        h: u32,
+        w: u32,
+        sh: u32,
+        sw: u32,
+        x0: i32,
+        y0: i32,
+        depth: f32,
+        total: u32,
+    }
+}
+
+/// `shaders/occlude.wgsl`.
+pub static OCCLUDE: Kernel = Kernel {
+    name: "occlude",
+    parts: &[wgsl!("occlude.wgsl")],
+    bindings: &[
+        Binding::Uniform,
+        Binding::Read,
+        Binding::Read,
+        Binding::Read,
+        Binding::ReadWrite,
+    ],
+    params: Some(OccludeParams::LAYOUT),
+    subgroups: false,
+};
+
+/// The occlusion composite: one invocation per output element.
+pub fn build_occlude(f: &mut KernelFactory, io: NodeIo, p: &Occlude) -> Result<Dispatch> {
+    let (s, sprite) = (io.output.shape, io.inputs[1].shape);
+    let params = OccludeParams {
+        h: s.h as u32,
+        w: s.w as u32,
+        sh: sprite.h as u32,
+        sw: sprite.w as u32,
+        x0: p.origin.0,
+        y0: p.origin.1,
+        depth: p.depth,
+        total: s.len() as u32,
+    };
+    let binds = [
+        Bind::Params(&params),
+        Bind::Buffer(io.inputs[0].buffer),
+        Bind::Buffer(io.inputs[1].buffer),
+        Bind::Buffer(io.inputs[2].buffer),
+        Bind::Buffer(io.output.buffer),
+    ];
+    let workgroups = f.fold(io.layer, s.len().div_ceil(64))?;
+    Ok(f.launch(io.layer, &OCCLUDE, &[], &binds, workgroups))
 }
