@@ -116,8 +116,9 @@ pub fn occlude(photo: &Tensor, sprite: &Tensor, scene: &Tensor, p: &Occlude) -> 
                 continue;
             }
             let (sx, sy) = (sx as usize, sy as usize);
-            let visible = !(scene.at(y, x, 0) < p.depth);
-            let a = if visible { sprite.at(sy, sx, 3) } else { 0.0 };
+            // Hidden where the scene is nearer; a NaN depth hides nothing (as the shader).
+            let hidden = scene.at(y, x, 0) < p.depth;
+            let a = if hidden { 0.0 } else { sprite.at(sy, sx, 3) };
             for c in 0..3 {
                 let i = (y * photo.w + x) * 3 + c;
                 out.data[i] = photo.data[i] * (1.0 - a) + sprite.at(sy, sx, c) * a;
