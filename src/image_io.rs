@@ -171,6 +171,57 @@ pub fn write_image(path: &Path, image: &Tensor, flag: &'static str) -> Result<()
     write_atomically(path, out.get_ref())
 }
 
+/// A one-channel map (depth, a network's raw output) from a `.npy` of shape `[H, W]` (leading
+/// or trailing 1-dimensions allowed, as in `[1, 1, H, W]`), or from a 16-bit (or 8-bit) PNG
+/// whose values are divided by `png_scale` (256 for KITTI, 1000 for millimetres, 5000 for
+/// TUM; 0 stays 0, invalid).
+pub fn read_map(path: &Path, png_scale: Option<f32>) -> Result<Tensor> {
+    let is_png = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if is_png {
+        let Some(scale) = png_scale.filter(|s| *s > 0.0) else {
+            return Err(Error::argument(
+                "--gt-scale",
+                format!(
+                    "'{}' is a PNG: pass --gt-scale (256 for KITTI, 1000 for millimetres, 5000 for TUM)",
+                    path.display()
+                ),
+            ));
+        };
+        if !path.exists() {
+            return Err(Error::input(path, "does not exist"));
+        }
+        let img = image::ImageReader::open(path)
+            .and_then(|r| r.with_guessed_format())
+            .map_err(|e| Error::input(path, format!("cannot be read: {e}")))?
+            .decode()
+            .map_err(|e| Error::input(path, format!("is not a readable PNG: {e}")))?
+            .to_luma16();
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        let data = img
+            .into_raw()
+            .into_iter()
+            .map(|v| v as f32 / scale)
+            .collect();
+        return Ok(Tensor::new(h, w, 1, data));
+    }
+    let (shape, data) = npy::read_f32(path)?;
+    let dims: Vec<usize> = shape.iter().copied().filter(|&d| d != 1).collect();
+    let (h, w) = match (dims.as_slice(), shape.as_slice()) {
+        ([h, w], _) => (*h, *w),
+        ([n], [.., 1, _]) => (1, *n),
+        ([n], _) => (*n, 1),
+        _ => {
+            return Err(Error::input(
+                path,
+                format!("has shape {shape:?}; expected a map [H, W]"),
+            ));
+        }
+    };
+    Ok(Tensor::new(h, w, 1, data))
+}
+
 /// The size of a `.npy` network input of shape `[H, W, 3]` or `[1, H, W, 3]`, read from
 /// its header: the size to run at when `--size` is not given. `None` for images and other
 /// shapes.

@@ -27,6 +27,7 @@ pub mod bench;
 pub mod bokeh;
 pub mod colormap;
 pub mod error;
+pub mod eval;
 pub mod gpu;
 pub mod graph;
 pub mod image_io;

@@ -42,6 +42,8 @@ enum Command {
     Scale(ScaleArgs),
     /// Place a virtual object in the photo at a depth, hidden where the scene is nearer.
     Occlude(OccludeArgs),
+    /// Evaluate predictions against ground truth with the standard depth metrics.
+    Eval(EvalArgs),
     /// Benchmark one model: latency, GPU time per kernel, roofline fractions.
     Bench(BenchArgs),
     /// Write a Chrome trace (Perfetto, chrome://tracing) of profiled frames.
@@ -234,6 +236,38 @@ fn parse_point(s: &str) -> std::result::Result<(i32, i32), String> {
         x.trim().parse().map_err(|_| bad())?,
         y.trim().parse().map_err(|_| bad())?,
     ))
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    /// A prediction (.npy, e.g. a --raw output) or a folder of them.
+    #[arg(long)]
+    pred: PathBuf,
+    /// Ground truth (.npy in metres, or 16-bit PNG with --gt-scale), or a folder, matched
+    /// to the predictions by file stem.
+    #[arg(long)]
+    gt: PathBuf,
+    /// What larger predictions mean: depth (farther) or inverse (nearer).
+    #[arg(long, value_enum, default_value_t = Sense::Depth)]
+    sense: Sense,
+    /// Alignment before the metrics.
+    #[arg(long, value_enum, default_value_t = wgdepth::eval::Align::None)]
+    align: wgdepth::eval::Align,
+    /// Smallest valid depth, metres (exclusive).
+    #[arg(long, default_value_t = 1e-3)]
+    min_depth: f32,
+    /// Largest valid depth, metres.
+    #[arg(long, default_value_t = 10.0)]
+    max_depth: f32,
+    /// Crop.
+    #[arg(long, value_enum, default_value_t = wgdepth::eval::Crop::None)]
+    crop: wgdepth::eval::Crop,
+    /// Divisor of 16-bit PNG ground truth (256 KITTI, 1000 millimetres, 5000 TUM).
+    #[arg(long)]
+    gt_scale: Option<f32>,
+    /// Also write the results as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
 }
 
 /// `--sense`.
@@ -430,20 +464,7 @@ fn ms(t: Instant) -> f64 {
 
 /// A depth map `.npy` of shape [H,W] (leading or trailing 1-dimensions allowed).
 fn load_depth(path: &Path) -> Result<wgdepth::Tensor> {
-    let (shape, data) = wgdepth::npy::read_f32(path)?;
-    let dims: Vec<usize> = shape.iter().copied().filter(|&d| d != 1).collect();
-    let (h, w) = match (dims.as_slice(), shape.as_slice()) {
-        ([h, w], _) => (*h, *w),
-        ([n], [.., 1, _]) => (1, *n),
-        ([n], _) => (*n, 1),
-        _ => {
-            return Err(Error::input(
-                path,
-                format!("has shape {shape:?}; expected a depth map [H, W]"),
-            ));
-        }
-    };
-    Ok(wgdepth::Tensor::new(h, w, 1, data))
+    image_io::read_map(path, None)
 }
 
 fn bokeh(args: &BokehArgs) -> Result<()> {
@@ -716,6 +737,101 @@ fn occlude(args: &OccludeArgs) -> Result<()> {
     Ok(())
 }
 
+/// (name, prediction, ground truth) pairs: two files, or two folders matched by stem.
+fn eval_pairs(pred: &Path, gt: &Path) -> Result<Vec<(String, PathBuf, PathBuf)>> {
+    let stem = |p: &Path| p.file_stem().map(|s| s.to_string_lossy().into_owned());
+    if !pred.is_dir() {
+        let name = stem(pred).unwrap_or_default();
+        return Ok(vec![(name, pred.to_path_buf(), gt.to_path_buf())]);
+    }
+    if !gt.is_dir() {
+        return Err(Error::argument(
+            "--gt",
+            format!(
+                "--pred '{}' is a folder, so --gt must be one too",
+                pred.display()
+            ),
+        ));
+    }
+    let mut files: Vec<PathBuf> = std::fs::read_dir(pred)
+        .map_err(|e| Error::input(pred, format!("cannot be listed: {e}")))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("npy")))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(Error::input(pred, "holds no .npy predictions"));
+    }
+    files
+        .into_iter()
+        .map(|p| {
+            let name = stem(&p).unwrap_or_default();
+            let g = ["npy", "png"]
+                .iter()
+                .map(|ext| gt.join(format!("{name}.{ext}")))
+                .find(|g| g.exists())
+                .ok_or_else(|| {
+                    Error::input(
+                        &p,
+                        format!(
+                            "has no ground truth {name}.npy or {name}.png in '{}'",
+                            gt.display()
+                        ),
+                    )
+                })?;
+            Ok((name, p, g))
+        })
+        .collect()
+}
+
+fn eval(args: &EvalArgs) -> Result<()> {
+    use wgdepth::eval::{self, Metrics};
+    let opts = eval::EvalOptions {
+        align: args.align,
+        min_depth: args.min_depth,
+        max_depth: args.max_depth,
+        crop: args.crop,
+        larger: args.sense.larger(),
+    };
+    let mut frames = Vec::new();
+    for (name, p, g) in eval_pairs(&args.pred, &args.gt)? {
+        let pred = image_io::read_map(&p, None)?;
+        let gt = image_io::read_map(&g, args.gt_scale)?;
+        let r = eval::evaluate(&p.display().to_string(), &pred, &gt, &opts)?;
+        if r.resized {
+            eprintln!(
+                "{name}: prediction {} resized (bilinear) to the ground truth's {}",
+                pred.size(),
+                gt.size()
+            );
+        }
+        frames.push(eval::FrameResult { name, ..r });
+    }
+    let mean = Metrics::mean(&frames.iter().map(|f| f.metrics).collect::<Vec<_>>());
+    let valid: usize = frames.iter().map(|f| f.valid_pixels).sum();
+    println!(
+        "{} frame(s), {valid} valid pixels, align {:?}: abs_rel {:.4}  sq_rel {:.4}  rmse {:.4}  rmse_log {:.4}  d1 {:.4}  d2 {:.4}  d3 {:.4}",
+        frames.len(),
+        args.align,
+        mean.abs_rel,
+        mean.sq_rel,
+        mean.rmse,
+        mean.rmse_log,
+        mean.delta1,
+        mean.delta2,
+        mean.delta3
+    );
+    if let Some(j) = &args.json {
+        let doc = serde_json::json!({"mean": mean, "frames": frames});
+        write_atomically(
+            j,
+            serde_json::to_string_pretty(&doc).expect("JSON").as_bytes(),
+        )?;
+        println!("wrote {}", j.display());
+    }
+    Ok(())
+}
+
 fn bench(args: &BenchArgs) -> Result<()> {
     let timing = args.timing.mode();
     let ctx = GpuContext::new(args.model.adapter.as_deref())?;
@@ -931,6 +1047,7 @@ fn main() -> ExitCode {
         Command::Bokeh(args) => bokeh(args),
         Command::Scale(args) => scale(args),
         Command::Occlude(args) => occlude(args),
+        Command::Eval(args) => eval(args),
         Command::Bench(args) => bench(args),
         Command::Profile(args) => profile(args),
         Command::Roofline { adapter } => roofline_cmd(adapter.as_deref()),

@@ -1,0 +1,263 @@
+//! Depth evaluation with the metrics the seed paper's tables report (Abs Rel, Sq Rel, RMSE,
+//! log RMSE, delta < 1.25, 1.25^2, 1.25^3), after the usual alignments. Ground truth of 0
+//! (or outside `[min_depth, max_depth]`) is invalid; predictions are clamped to that range
+//! after alignment, as the Monodepth evaluation does.
+//!
+//! Predictions of inverse-depth networks are aligned in inverse-depth space (against
+//! `1 / gt`, `scale-shift` there being the MiDaS-style least-squares alignment) and inverted
+//! after; depth predictions align in depth space (`median` is the Monodepth convention).
+
+use clap::ValueEnum;
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::models::Larger;
+use crate::ops::{Resize, ResizeMode};
+use crate::reference;
+use crate::tensor::Tensor;
+
+/// How a prediction is brought to the ground truth's scale before the metrics.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Align {
+    /// As it is.
+    None,
+    /// Times median(target) / median(prediction) over the valid pixels.
+    Median,
+    /// Times the least-squares scale.
+    Scale,
+    /// The least-squares scale and shift.
+    ScaleShift,
+}
+
+/// Which pixels are evaluated besides the valid ones.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Crop {
+    /// All.
+    None,
+    /// KITTI's Garg/Eigen crop: rows 40.8%..99.2%, columns 3.6%..96.4%.
+    Eigen,
+    /// NYU's Eigen crop: rows 45..471 and columns 41..601 of 480x640, scaled to the size.
+    Nyu,
+}
+
+/// Evaluation settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EvalOptions {
+    /// Alignment.
+    pub align: Align,
+    /// Smallest valid depth (exclusive).
+    pub min_depth: f32,
+    /// Largest valid depth (inclusive).
+    pub max_depth: f32,
+    /// Crop.
+    pub crop: Crop,
+    /// What larger predictions mean.
+    pub larger: Larger,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions {
+            align: Align::None,
+            min_depth: 1e-3,
+            max_depth: 10.0,
+            crop: Crop::None,
+            larger: Larger::Farther,
+        }
+    }
+}
+
+/// The seven metrics.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Metrics {
+    /// mean |p - g| / g.
+    pub abs_rel: f64,
+    /// mean (p - g)^2 / g.
+    pub sq_rel: f64,
+    /// sqrt(mean (p - g)^2), metres.
+    pub rmse: f64,
+    /// sqrt(mean (ln p - ln g)^2).
+    pub rmse_log: f64,
+    /// Fraction with max(p / g, g / p) < 1.25.
+    pub delta1: f64,
+    /// ... < 1.25^2.
+    pub delta2: f64,
+    /// ... < 1.25^3.
+    pub delta3: f64,
+}
+
+impl Metrics {
+    /// The mean of several frames' metrics.
+    pub fn mean(all: &[Metrics]) -> Metrics {
+        let n = all.len().max(1) as f64;
+        let sum = |f: fn(&Metrics) -> f64| all.iter().map(f).sum::<f64>() / n;
+        Metrics {
+            abs_rel: sum(|m| m.abs_rel),
+            sq_rel: sum(|m| m.sq_rel),
+            rmse: sum(|m| m.rmse),
+            rmse_log: sum(|m| m.rmse_log),
+            delta1: sum(|m| m.delta1),
+            delta2: sum(|m| m.delta2),
+            delta3: sum(|m| m.delta3),
+        }
+    }
+}
+
+/// One frame's result.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FrameResult {
+    /// The frame (file stem).
+    pub name: String,
+    /// Pixels evaluated.
+    pub valid_pixels: usize,
+    /// Alignment scale (1 without).
+    pub scale: f64,
+    /// Alignment shift (0 without).
+    pub shift: f64,
+    /// The metrics.
+    #[serde(flatten)]
+    pub metrics: Metrics,
+    /// True when the prediction was resized to the ground truth's size.
+    #[serde(skip)]
+    pub resized: bool,
+}
+
+fn in_crop(crop: Crop, y: usize, x: usize, h: usize, w: usize) -> bool {
+    let (fy, fx) = (y as f64, x as f64);
+    let (h, w) = (h as f64, w as f64);
+    match crop {
+        Crop::None => true,
+        Crop::Eigen => {
+            fy >= (0.40810811 * h).floor()
+                && fy < (0.99189189 * h).floor()
+                && fx >= (0.03594771 * w).floor()
+                && fx < (0.96405229 * w).floor()
+        }
+        Crop::Nyu => {
+            fy >= (45.0 / 480.0 * h).floor()
+                && fy < (471.0 / 480.0 * h).floor()
+                && fx >= (41.0 / 640.0 * w).floor()
+                && fx < (601.0 / 640.0 * w).floor()
+        }
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+/// Evaluates one prediction (`h x w x 1`, any size: resized bilinearly to the ground
+/// truth's) against ground-truth depth in metres. `name` names the frame in errors.
+pub fn evaluate(name: &str, pred: &Tensor, gt: &Tensor, opts: &EvalOptions) -> Result<FrameResult> {
+    let resized = pred.size() != gt.size();
+    let pred = if resized {
+        let op = Resize {
+            mode: ResizeMode::HalfPixel,
+            out: gt.size(),
+            add_skip: false,
+        };
+        reference::resize(pred, &op, None)
+    } else {
+        pred.clone()
+    };
+    // Valid pixels: finite ground truth in (min, max], inside the crop, and a prediction
+    // that can be aligned (finite; positive for inverse depth).
+    let valid: Vec<usize> = (0..gt.data.len())
+        .filter(|&i| {
+            let g = gt.data[i];
+            let p = pred.data[i];
+            let (y, x) = (i / gt.w, i % gt.w);
+            g.is_finite()
+                && g > opts.min_depth
+                && g <= opts.max_depth
+                && p.is_finite()
+                && (opts.larger == Larger::Farther || p > 0.0)
+                && in_crop(opts.crop, y, x, gt.h, gt.w)
+        })
+        .collect();
+    if valid.is_empty() {
+        return Err(Error::input(
+            name,
+            format!(
+                "has no valid pixels (ground truth in ({}, {}] m{})",
+                opts.min_depth,
+                opts.max_depth,
+                if opts.crop == Crop::None {
+                    ""
+                } else {
+                    " inside the crop"
+                }
+            ),
+        ));
+    }
+    // The prediction and its target in the space where it is aligned.
+    let target = |g: f32| match opts.larger {
+        Larger::Nearer => 1.0 / g as f64,
+        Larger::Farther => g as f64,
+    };
+    let (p, t): (Vec<f64>, Vec<f64>) = valid
+        .iter()
+        .map(|&i| (pred.data[i] as f64, target(gt.data[i])))
+        .unzip();
+    let n = p.len() as f64;
+    let (scale, shift) = match opts.align {
+        Align::None => (1.0, 0.0),
+        Align::Median => (median(&mut t.clone()) / median(&mut p.clone()), 0.0),
+        Align::Scale => {
+            let pt: f64 = p.iter().zip(&t).map(|(a, b)| a * b).sum();
+            let pp: f64 = p.iter().map(|a| a * a).sum();
+            (pt / pp, 0.0)
+        }
+        Align::ScaleShift => {
+            let (mp, mt) = (p.iter().sum::<f64>() / n, t.iter().sum::<f64>() / n);
+            let cov: f64 = p.iter().zip(&t).map(|(a, b)| (a - mp) * (b - mt)).sum();
+            let var: f64 = p.iter().map(|a| (a - mp) * (a - mp)).sum();
+            let s = if var > 0.0 { cov / var } else { 0.0 };
+            (s, mt - s * mp)
+        }
+    };
+    let (lo, hi) = (opts.min_depth as f64, opts.max_depth as f64);
+    let mut m = Metrics::default();
+    for (&pv, &i) in p.iter().zip(&valid) {
+        let g = gt.data[i] as f64;
+        let a = scale * pv + shift;
+        let d = match opts.larger {
+            Larger::Nearer => 1.0 / a,
+            Larger::Farther => a,
+        };
+        let d = if d.is_nan() { hi } else { d.clamp(lo, hi) };
+        let e = d - g;
+        m.abs_rel += e.abs() / g;
+        m.sq_rel += e * e / g;
+        m.rmse += e * e;
+        m.rmse_log += (d.ln() - g.ln()).powi(2);
+        let ratio = (d / g).max(g / d);
+        m.delta1 += (ratio < 1.25) as u8 as f64;
+        m.delta2 += (ratio < 1.25f64.powi(2)) as u8 as f64;
+        m.delta3 += (ratio < 1.25f64.powi(3)) as u8 as f64;
+    }
+    let metrics = Metrics {
+        abs_rel: m.abs_rel / n,
+        sq_rel: m.sq_rel / n,
+        rmse: (m.rmse / n).sqrt(),
+        rmse_log: (m.rmse_log / n).sqrt(),
+        delta1: m.delta1 / n,
+        delta2: m.delta2 / n,
+        delta3: m.delta3 / n,
+    };
+    Ok(FrameResult {
+        name: name.to_string(),
+        valid_pixels: valid.len(),
+        scale,
+        shift,
+        metrics,
+        resized,
+    })
+}
