@@ -111,16 +111,23 @@ struct ModelArgs {
 struct RunArgs {
     #[command(flatten)]
     model: ModelArgs,
-    /// PNG/JPEG image (resized to the network size), or float32 .npy [H,W,3] at network size.
+    /// PNG/JPEG image (resized to the network size), float32/64 .npy [H,W,3], or a folder
+    /// of PNG/JPEG images (with --output-dir and/or --raw-dir).
     #[arg(long)]
     input: PathBuf,
-    /// Colour depth map (magma, min-max normalised, bright = near for every network), at
+    /// Colour depth map (magma, 1st-99th percentile, bright = near for every network), at
     /// the input image's size.
     #[arg(long)]
     output: Option<PathBuf>,
     /// Raw network output as float32 .npy [H,W] at network resolution.
     #[arg(long)]
     raw: Option<PathBuf>,
+    /// With a folder --input: write each image's colour map here, as <name>.png.
+    #[arg(long)]
+    output_dir: Option<PathBuf>,
+    /// With a folder --input: write each image's raw output here, as <name>.npy.
+    #[arg(long)]
+    raw_dir: Option<PathBuf>,
     /// Run the CPU reference instead of the GPU.
     #[arg(long)]
     cpu: bool,
@@ -390,7 +397,138 @@ impl ModelArgs {
     }
 }
 
+/// The PNG and JPEG images in `dir`, sorted by name.
+fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| Error::input(dir, format!("cannot be listed: {e}")))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg"))
+        })
+        .collect();
+    v.sort();
+    if v.is_empty() {
+        return Err(Error::input(dir, "holds no PNG or JPEG images"));
+    }
+    Ok(v)
+}
+
+/// `run --input DIR`: every image, one model load; a bad image is reported by name and the
+/// rest still run; a summary at the end, non-zero exit if any failed.
+fn run_folder(args: &RunArgs) -> Result<()> {
+    use std::io::IsTerminal;
+    if args.output_dir.is_none() && args.raw_dir.is_none() {
+        return Err(Error::argument(
+            "--output-dir",
+            "nothing to write: with a folder --input pass --output-dir and/or --raw-dir",
+        ));
+    }
+    for d in [&args.output_dir, &args.raw_dir].into_iter().flatten() {
+        std::fs::create_dir_all(d).map_err(|e| Error::output(d, e))?;
+    }
+    let images = images_in(&args.input)?;
+    let model = models::load(&args.model.request())?;
+    let cfg = model.config;
+    let ctx = if args.cpu {
+        None
+    } else {
+        Some(GpuContext::new(args.model.adapter.as_deref())?)
+    };
+    let gpu = match &ctx {
+        Some(c) => Some(GpuGraph::with_options(
+            c,
+            &model.graph,
+            args.model.gpu_options(),
+        )?),
+        None => None,
+    };
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let bar = indicatif::ProgressBar::new(images.len() as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} frames, {per_sec}, ETA {eta} {msg}",
+            )
+            .expect("template"),
+        );
+        bar
+    });
+    let (t0, mut latencies, mut failed) = (Instant::now(), Vec::new(), 0usize);
+    for (i, path) in images.iter().enumerate() {
+        let name = path
+            .file_stem()
+            .map_or(String::new(), |s| s.to_string_lossy().into_owned());
+        let t = Instant::now();
+        let result = (|| -> Result<()> {
+            let input = image_io::load_input(path, cfg.size)?;
+            let depth = match &gpu {
+                Some(g) => g.run(&input.tensor)?,
+                None => model.graph.run_cpu(&input.tensor)?,
+            };
+            if let Some(d) = &args.raw_dir {
+                image_io::write_raw(&d.join(format!("{name}.npy")), &depth)?;
+            }
+            if let Some(d) = &args.output_dir {
+                let p = d.join(format!("{name}.png"));
+                image_io::write_color(&p, &depth, input.source_size, cfg.arch.larger())?;
+            }
+            Ok(())
+        })();
+        let took = ms(t);
+        let line = match &result {
+            Ok(()) => {
+                latencies.push(took);
+                format!("frame {}/{} {name}: {took:.1} ms", i + 1, images.len())
+            }
+            Err(e) => {
+                failed += 1;
+                format!("error: {e}")
+            }
+        };
+        match &bar {
+            Some(b) => {
+                if result.is_err() {
+                    b.println(&line);
+                }
+                b.inc(1);
+            }
+            None => eprintln!("{line}"),
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let total_s = t0.elapsed().as_secs_f64();
+    println!(
+        "{} ({}) at {} on {}: {} of {} frames, latency median {:.1} ms, p90 {:.1} ms, {:.2} frames/s",
+        cfg.arch,
+        display_path(&model.weights_path),
+        cfg.size,
+        ctx.as_ref()
+            .map_or("CPU reference".to_string(), |c| c.describe()),
+        latencies.len(),
+        images.len(),
+        bench::median(&latencies),
+        bench::percentile(&latencies, 90.0),
+        latencies.len() as f64 / total_s
+    );
+    if failed > 0 {
+        return Err(Error::input(
+            &args.input,
+            format!(
+                "had {failed} of {} images that failed (named above)",
+                images.len()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn run(args: &RunArgs) -> Result<()> {
+    if args.input.is_dir() {
+        return run_folder(args);
+    }
     if args.output.is_none() && args.raw.is_none() {
         return Err(Error::argument(
             "--output",

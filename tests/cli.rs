@@ -416,3 +416,67 @@ fn usage_mistakes_exit_2_and_other_errors_exit_1() {
     let a = run_args(photo, Some("no/such.safetensors"), &out);
     assert_eq!(wgdepth(&a).0, 1, "unreadable weights");
 }
+
+#[test]
+fn a_folder_of_20_frames_matches_20_single_runs_and_names_the_bad_one() {
+    let dir = tmp("frames");
+    std::fs::create_dir_all(&dir).unwrap();
+    // 19 frames cut from the bundled photos at different offsets and sizes, and one corrupt.
+    let photos = ["castle", "forest", "street", "table"];
+    for i in 0..19 {
+        let img = image::open(format!("data/images/{}.png", photos[i % 4])).unwrap();
+        let crop = img.crop_imm(8 * i as u32, 4 * i as u32, 300 + 4 * i as u32, 200);
+        crop.to_rgb8()
+            .save(dir.join(format!("frame{i:02}.png")))
+            .unwrap();
+    }
+    std::fs::write(dir.join("frame19.png"), b"not a png").unwrap();
+    let (out, raw) = (tmp("frames_out"), tmp("frames_raw"));
+    let mut args = vec![
+        "run",
+        "--model",
+        "fastdepth",
+        "--input",
+        dir.to_str().unwrap(),
+        "--output-dir",
+        out.to_str().unwrap(),
+        "--raw-dir",
+        raw.to_str().unwrap(),
+    ];
+    args.extend(device_args());
+    let (code, stdout, stderr) = wgdepth(&args);
+    assert_ne!(code, 0, "a failed frame must fail the run");
+    assert!(
+        stderr.contains("frame19.png' is not a readable PNG"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("had 1 of 20 images that failed"),
+        "{stderr}"
+    );
+    assert!(stdout.contains("19 of 20 frames"), "{stdout}");
+    for i in 0..19 {
+        let name = format!("frame{i:02}");
+        let single = tmp(&format!("{name}_single.npy"));
+        let mut one = vec!["run", "--model", "fastdepth", "--input"];
+        let input = dir.join(format!("{name}.png"));
+        one.push(input.to_str().unwrap());
+        one.extend(["--raw", single.to_str().unwrap()]);
+        one.extend(device_args());
+        let (code, _, stderr) = wgdepth(&one);
+        assert_eq!(code, 0, "{stderr}");
+        let (a, b) = (
+            npy::read_f32(&raw.join(format!("{name}.npy"))).unwrap(),
+            npy::read_f32(&single).unwrap(),
+        );
+        assert_eq!(a.0, b.0);
+        assert!(
+            a.1.iter()
+                .zip(&b.1)
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{name}: the folder run differs from the single run"
+        );
+        assert!(out.join(format!("{name}.png")).exists());
+    }
+    assert!(!raw.join("frame19.npy").exists());
+}
