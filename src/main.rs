@@ -247,9 +247,18 @@ fn parse_point(s: &str) -> std::result::Result<(i32, i32), String> {
 
 #[derive(Args)]
 struct EvalArgs {
+    #[command(flatten)]
+    model: ModelArgs,
     /// A prediction (.npy, e.g. a --raw output) or a folder of them.
+    #[arg(long, required_unless_present = "input", conflicts_with = "input")]
+    pred: Option<PathBuf>,
+    /// Instead of --pred: run the network on this image or folder of images and evaluate
+    /// its outputs (--sense is then the network's).
     #[arg(long)]
-    pred: PathBuf,
+    input: Option<PathBuf>,
+    /// Run the network on the CPU reference instead of the GPU (with --input).
+    #[arg(long)]
+    cpu: bool,
     /// Ground truth (.npy in metres, or 16-bit PNG with --gt-scale), or a folder, matched
     /// to the predictions by file stem.
     #[arg(long)]
@@ -932,8 +941,68 @@ fn eval(args: &EvalArgs) -> Result<()> {
         larger: args.sense.larger(),
     };
     let mut frames = Vec::new();
-    for (name, p, g) in eval_pairs(&args.pred, &args.gt)? {
-        let pred = image_io::read_map(&p, None)?;
+    let mut opts = opts;
+    // With --input, the network's outputs by image stem, run here.
+    let mut predicted = std::collections::HashMap::new();
+    let pairs = match (&args.pred, &args.input) {
+        (Some(p), _) => eval_pairs(p, &args.gt)?,
+        (None, Some(input)) => {
+            let images = if input.is_dir() {
+                images_in(input)?
+            } else {
+                vec![input.clone()]
+            };
+            let model = models::load(&args.model.request())?;
+            opts.larger = model.config.arch.larger();
+            let gpu = if args.cpu {
+                None
+            } else {
+                let ctx = GpuContext::new(args.model.adapter.as_deref())?;
+                Some(GpuGraph::with_options(
+                    &ctx,
+                    &model.graph,
+                    args.model.gpu_options(),
+                )?)
+            };
+            let mut pairs = Vec::new();
+            for image in images {
+                let tensor = image_io::load_input(&image, model.config.size)?.tensor;
+                let out = match &gpu {
+                    Some(g) => g.run(&tensor)?,
+                    None => model.graph.run_cpu(&tensor)?,
+                };
+                let name = image
+                    .file_stem()
+                    .map_or(String::new(), |s| s.to_string_lossy().into_owned());
+                let gt = if args.gt.is_dir() {
+                    ["npy", "png"]
+                        .iter()
+                        .map(|ext| args.gt.join(format!("{name}.{ext}")))
+                        .find(|g| g.exists())
+                        .ok_or_else(|| {
+                            Error::input(
+                                &image,
+                                format!(
+                                    "has no ground truth {name}.npy or {name}.png in '{}'",
+                                    args.gt.display()
+                                ),
+                            )
+                        })?
+                } else {
+                    args.gt.clone()
+                };
+                predicted.insert(image.clone(), out);
+                pairs.push((name, image, gt));
+            }
+            pairs
+        }
+        (None, None) => unreachable!("clap requires --pred or --input"),
+    };
+    for (name, p, g) in pairs {
+        let pred = match predicted.remove(&p) {
+            Some(t) => t,
+            None => image_io::read_map(&p, None)?,
+        };
         let gt = image_io::read_map(&g, args.gt_scale)?;
         let r = eval::evaluate(&p.display().to_string(), &pred, &gt, &opts)?;
         if r.resized {

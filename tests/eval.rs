@@ -244,3 +244,26 @@ fn eval_command_over_folders_with_png_ground_truth() {
         "{stderr}"
     );
 }
+
+#[test]
+fn eval_runs_the_network_in_one_go() {
+    let mut args = vec![
+        "eval",
+        "--model",
+        "fastdepth",
+        "--input",
+        "data/images/nyu_indoor.png",
+        "--gt",
+        "tests/data/fastdepth_official/depth.npy",
+    ];
+    if common::gpu().is_none() {
+        args.push("--cpu");
+    }
+    let (code, stdout, stderr) = wgdepth(&args);
+    assert_eq!(code, 0, "{stderr}");
+    // nyu_indoor.png is the authors' input frame: the same 0.624 m as from their rgb.npy.
+    assert!(
+        stdout.contains("1 frame(s), 50176 valid pixels") && stdout.contains("rmse 0.62"),
+        "{stdout}"
+    );
+}
