@@ -7,11 +7,18 @@ pub fn magma(level: usize) -> [u8; 3] {
     [c.r, c.g, c.b]
 }
 
-/// Maps each value to a magma colour after normalising the range between its 1st and 99th
-/// percentile to [0, 1] (values outside are clipped), so that a few extreme pixels (a
-/// network's corners often are) do not wash out the map; a constant map is all the darkest
-/// colour. Returns interleaved RGB bytes.
+/// Maps each value to a magma colour after [`normalize`]. Returns interleaved RGB bytes.
 pub fn colorize(values: &[f32]) -> Vec<u8> {
+    normalize(values)
+        .into_iter()
+        .flat_map(|t| magma((t * 255.0).round() as usize))
+        .collect()
+}
+
+/// Each value in [0, 1] after normalising the range between the values' 1st and 99th
+/// percentile (values outside are clipped), so that a few extreme pixels (a network's
+/// corners often are) do not wash out a map; a constant map is all 0.
+pub fn normalize(values: &[f32]) -> Vec<f32> {
     let mut sorted: Vec<f32> = values.iter().copied().filter(|v| v.is_finite()).collect();
     sorted.sort_by(f32::total_cmp);
     let at = |q: f32| {
@@ -24,13 +31,12 @@ pub fn colorize(values: &[f32]) -> Vec<u8> {
     let range = hi - lo;
     values
         .iter()
-        .flat_map(|&v| {
-            let t = if range > 0.0 && range.is_finite() {
+        .map(|&v| {
+            if range > 0.0 && range.is_finite() {
                 ((v - lo) / range).clamp(0.0, 1.0)
             } else {
                 0.0
-            };
-            magma((t * 255.0).round() as usize)
+            }
         })
         .collect()
 }

@@ -44,6 +44,9 @@ enum Command {
     Occlude(OccludeArgs),
     /// Evaluate predictions against ground truth with the standard depth metrics.
     Eval(EvalArgs),
+    /// Depth for a stream of raw frames: rgb24 frames of --size on stdin, depth frames on
+    /// stdout (for ffmpeg pipes).
+    Stream(StreamArgs),
     /// Benchmark one model: latency, GPU time per kernel, roofline fractions.
     Bench(BenchArgs),
     /// Write a Chrome trace (Perfetto, chrome://tracing) of profiled frames.
@@ -128,6 +131,10 @@ struct RunArgs {
     /// With a folder --input: write each image's raw output here, as <name>.npy.
     #[arg(long)]
     raw_dir: Option<PathBuf>,
+    /// With a folder --input: one frame at a time instead of the next frame's decode and
+    /// upload overlapping the GPU's work on this one.
+    #[arg(long)]
+    no_pipeline: bool,
     /// Run the CPU reference instead of the GPU.
     #[arg(long)]
     cpu: bool,
@@ -284,6 +291,40 @@ struct EvalArgs {
     /// Also write the results as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct StreamArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// The frames' pixel format.
+    #[arg(long, value_enum, default_value_t = FrameFormat::Rgb24)]
+    format: FrameFormat,
+    /// What each output frame holds: the raw output (little-endian f32), or 8- or 16-bit
+    /// grey (near = bright, normalised per frame between its 1st and 99th percentile).
+    #[arg(long, value_enum, default_value_t = StreamOut::Gray8)]
+    out: StreamOut,
+    /// One frame at a time instead of reading and writing while the GPU works.
+    #[arg(long)]
+    no_pipeline: bool,
+}
+
+/// `--format`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum FrameFormat {
+    /// 3 bytes per pixel, R G B, rows top to bottom.
+    Rgb24,
+}
+
+/// `--out` of `stream`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum StreamOut {
+    /// f32 per pixel, little-endian, the network's own values.
+    RawF32,
+    /// 1 byte per pixel.
+    Gray8,
+    /// 2 bytes per pixel, little-endian.
+    Gray16,
 }
 
 /// `--sense`.
@@ -464,45 +505,72 @@ fn run_folder(args: &RunArgs) -> Result<()> {
         bar
     });
     let (t0, mut latencies, mut failed) = (Instant::now(), Vec::new(), 0usize);
-    for (i, path) in images.iter().enumerate() {
+    let report = |line: String, error: bool| match &bar {
+        Some(b) => {
+            if error {
+                b.println(&line);
+            }
+            b.inc(1);
+        }
+        None => eprintln!("{line}"),
+    };
+    // Writes one frame's outputs; returns its latency (from when it was read).
+    let write =
+        |name: &str, size: Size, started: Instant, depth: &wgdepth::Tensor| -> Result<f64> {
+            if let Some(d) = &args.raw_dir {
+                image_io::write_raw(&d.join(format!("{name}.npy")), depth)?;
+            }
+            if let Some(d) = &args.output_dir {
+                let p = d.join(format!("{name}.png"));
+                image_io::write_color(&p, depth, size, cfg.arch.larger())?;
+            }
+            Ok(ms(started))
+        };
+    let mut pipeline = gpu
+        .as_ref()
+        .map(|g| g.pipeline::<(String, Size, Instant)>(if args.no_pipeline { 1 } else { 2 }));
+    let count = images.len();
+    let finish = |done: ((String, Size, Instant), wgdepth::Tensor),
+                  latencies: &mut Vec<f64>,
+                  failed: &mut usize| {
+        let ((name, size, started), depth) = done;
+        match write(&name, size, started, &depth) {
+            Ok(took) => {
+                latencies.push(took);
+                let n = latencies.len() + *failed;
+                report(format!("frame {n}/{count} {name}: {took:.1} ms"), false);
+            }
+            Err(e) => {
+                *failed += 1;
+                report(format!("error: {e}"), true);
+            }
+        }
+    };
+    for path in &images {
         let name = path
             .file_stem()
             .map_or(String::new(), |s| s.to_string_lossy().into_owned());
         let t = Instant::now();
-        let result = (|| -> Result<()> {
+        let step = (|| -> Result<Option<((String, Size, Instant), wgdepth::Tensor)>> {
             let input = image_io::load_input(path, cfg.size)?;
-            let depth = match &gpu {
-                Some(g) => g.run(&input.tensor)?,
-                None => model.graph.run_cpu(&input.tensor)?,
-            };
-            if let Some(d) = &args.raw_dir {
-                image_io::write_raw(&d.join(format!("{name}.npy")), &depth)?;
+            let tag = (name.clone(), input.source_size, t);
+            match &mut pipeline {
+                Some(p) => p.submit(&[&input.tensor], tag),
+                None => Ok(Some((tag, model.graph.run_cpu(&input.tensor)?))),
             }
-            if let Some(d) = &args.output_dir {
-                let p = d.join(format!("{name}.png"));
-                image_io::write_color(&p, &depth, input.source_size, cfg.arch.larger())?;
-            }
-            Ok(())
         })();
-        let took = ms(t);
-        let line = match &result {
-            Ok(()) => {
-                latencies.push(took);
-                format!("frame {}/{} {name}: {took:.1} ms", i + 1, images.len())
-            }
+        match step {
+            Ok(Some(done)) => finish(done, &mut latencies, &mut failed),
+            Ok(None) => {}
             Err(e) => {
                 failed += 1;
-                format!("error: {e}")
+                report(format!("error: {e}"), true);
             }
-        };
-        match &bar {
-            Some(b) => {
-                if result.is_err() {
-                    b.println(&line);
-                }
-                b.inc(1);
-            }
-            None => eprintln!("{line}"),
+        }
+    }
+    if let Some(p) = &mut pipeline {
+        while let Some(done) = p.pop()? {
+            finish(done, &mut latencies, &mut failed);
         }
     }
     if let Some(b) = bar {
@@ -510,7 +578,7 @@ fn run_folder(args: &RunArgs) -> Result<()> {
     }
     let total_s = t0.elapsed().as_secs_f64();
     println!(
-        "{} ({}) at {} on {}: {} of {} frames, latency median {:.1} ms, p90 {:.1} ms, {:.2} frames/s",
+        "{} ({}) at {} on {}: {} of {} frames, latency median {:.1} ms, p90 {:.1} ms, {:.2} frames/s{}",
         cfg.arch,
         display_path(&model.weights_path),
         cfg.size,
@@ -520,7 +588,12 @@ fn run_folder(args: &RunArgs) -> Result<()> {
         images.len(),
         bench::median(&latencies),
         bench::percentile(&latencies, 90.0),
-        latencies.len() as f64 / total_s
+        latencies.len() as f64 / total_s,
+        if gpu.is_some() && !args.no_pipeline {
+            ", 2 frames in flight"
+        } else {
+            ""
+        }
     );
     if failed > 0 {
         return Err(Error::input(
@@ -1039,6 +1112,112 @@ fn eval(args: &EvalArgs) -> Result<()> {
     Ok(())
 }
 
+/// Reads one frame of `len` bytes; `None` at a clean end of the stream.
+fn read_frame(input: &mut impl std::io::Read, buf: &mut [u8], frame: usize) -> Result<Option<()>> {
+    let mut got = 0;
+    while got < buf.len() {
+        match input.read(&mut buf[got..]) {
+            Ok(0) => break,
+            Ok(n) => got += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(Error::input("stdin", format!("cannot be read: {e}"))),
+        }
+    }
+    match got {
+        0 => Ok(None),
+        n if n == buf.len() => Ok(Some(())),
+        n => Err(Error::input(
+            "stdin",
+            format!("ends inside frame {frame}: {n} of its {} bytes", buf.len()),
+        )),
+    }
+}
+
+/// One depth frame as bytes.
+fn encode_frame(depth: &wgdepth::Tensor, out: StreamOut, larger: models::Larger) -> Vec<u8> {
+    match out {
+        StreamOut::RawF32 => depth.data.iter().flat_map(|v| v.to_le_bytes()).collect(),
+        StreamOut::Gray8 | StreamOut::Gray16 => {
+            let near: Vec<f32> = depth
+                .data
+                .iter()
+                .map(|&v| wgdepth::ops::near_high(v, larger))
+                .collect();
+            let t = wgdepth::colormap::normalize(&near);
+            if out == StreamOut::Gray8 {
+                t.iter().map(|v| (v * 255.0).round() as u8).collect()
+            } else {
+                t.iter()
+                    .flat_map(|v| ((v * 65535.0).round() as u16).to_le_bytes())
+                    .collect()
+            }
+        }
+    }
+}
+
+fn stream(args: &StreamArgs) -> Result<()> {
+    use std::io::Write;
+    let Some(size) = args.model.size else {
+        return Err(Error::argument(
+            "--size",
+            "--size WxH (the frames' size, which the network runs at) is required",
+        ));
+    };
+    let FrameFormat::Rgb24 = args.format;
+    let model = models::load(&args.model.request())?;
+    let larger = model.config.arch.larger();
+    let ctx = GpuContext::new(args.model.adapter.as_deref())?;
+    let gpu = GpuGraph::with_options(&ctx, &model.graph, args.model.gpu_options())?;
+    let mut pipeline = gpu.pipeline::<usize>(if args.no_pipeline { 1 } else { 2 });
+    let (mut stdin, stdout) = (std::io::stdin().lock(), std::io::stdout());
+    let mut stdout = std::io::BufWriter::new(stdout.lock());
+    let mut buf = vec![0u8; size.w * size.h * 3];
+    let t0 = Instant::now();
+    let mut written = 0usize;
+    // A closed stdout (the reader went away) ends the stream quietly.
+    let mut emit = |depth: &wgdepth::Tensor| -> Result<bool> {
+        let bytes = encode_frame(depth, args.out, larger);
+        match stdout.write_all(&bytes).and_then(|_| stdout.flush()) {
+            Ok(()) => {
+                written += 1;
+                Ok(true)
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(false),
+            Err(e) => Err(Error::output("stdout", e)),
+        }
+    };
+    let mut frame = 0;
+    while read_frame(&mut stdin, &mut buf, frame + 1)?.is_some() {
+        frame += 1;
+        let data = buf.iter().map(|&b| b as f32 / 255.0).collect();
+        let input = wgdepth::Tensor::new(size.h, size.w, 3, data);
+        if let Some((_, depth)) = pipeline.submit(&[&input], frame)? {
+            if !emit(&depth)? {
+                return Ok(());
+            }
+        }
+    }
+    while let Some((_, depth)) = pipeline.pop()? {
+        if !emit(&depth)? {
+            return Ok(());
+        }
+    }
+    let secs = t0.elapsed().as_secs_f64();
+    eprintln!(
+        "{} frames of {} at {size} on {}: {:.2} frames/s{}",
+        written,
+        model.config.arch,
+        ctx.describe(),
+        written as f64 / secs.max(1e-9),
+        if args.no_pipeline {
+            ""
+        } else {
+            ", 2 frames in flight"
+        }
+    );
+    Ok(())
+}
+
 fn bench(args: &BenchArgs) -> Result<()> {
     let timing = args.timing.mode();
     let ctx = GpuContext::new(args.model.adapter.as_deref())?;
@@ -1255,6 +1434,7 @@ fn main() -> ExitCode {
         Command::Scale(args) => scale(args),
         Command::Occlude(args) => occlude(args),
         Command::Eval(args) => eval(args),
+        Command::Stream(args) => stream(args),
         Command::Bench(args) => bench(args),
         Command::Profile(args) => profile(args),
         Command::Roofline { adapter } => roofline_cmd(adapter.as_deref()),

@@ -480,3 +480,85 @@ fn a_folder_of_20_frames_matches_20_single_runs_and_names_the_bad_one() {
     }
     assert!(!raw.join("frame19.npy").exists());
 }
+
+#[test]
+fn stream_pipes_frames_like_single_runs() {
+    use std::io::Write;
+    let (w, h, n) = (96usize, 64usize, 6usize);
+    let mut rng = wgdepth::rng::Rng::new(12);
+    let frames: Vec<u8> = (0..w * h * 3 * n).map(|_| rng.next_u64() as u8).collect();
+    let run_stream = |bytes: &[u8], extra: &[&str]| {
+        let mut args = vec!["stream", "--model", "fastdepth", "--size", "96x64"];
+        args.extend(extra);
+        let mut child = Command::new(env!("CARGO_BIN_EXE_wgdepth"))
+            .args(&args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut stdin = child.stdin.take().unwrap();
+        let data = bytes.to_vec();
+        let writer = std::thread::spawn(move || {
+            let _ = stdin.write_all(&data);
+        });
+        let out = child.wait_with_output().unwrap();
+        writer.join().unwrap();
+        out
+    };
+    let Some(_) = common::gpu() else { return };
+    for extra in [
+        &["--out", "raw-f32"][..],
+        &["--out", "raw-f32", "--no-pipeline"][..],
+    ] {
+        let out = run_stream(&frames, extra);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(out.stdout.len(), n * w * h * 4, "{extra:?}: frame count");
+        for k in 0..n {
+            // The same frame as an .npy input to a single run.
+            let pixels: Vec<f32> = frames[k * w * h * 3..(k + 1) * w * h * 3]
+                .iter()
+                .map(|&b| b as f32 / 255.0)
+                .collect();
+            let input = tmp(&format!("frame{k}.npy"));
+            std::fs::write(&input, npy::to_bytes(&[h, w, 3], &pixels)).unwrap();
+            let raw = tmp(&format!("frame{k}_out.npy"));
+            let (code, _, stderr) = wgdepth(&[
+                "run",
+                "--model",
+                "fastdepth",
+                "--input",
+                input.to_str().unwrap(),
+                "--raw",
+                raw.to_str().unwrap(),
+            ]);
+            assert_eq!(code, 0, "{stderr}");
+            let (_, want) = npy::read_f32(&raw).unwrap();
+            let got: Vec<f32> = out.stdout[k * w * h * 4..(k + 1) * w * h * 4]
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect();
+            assert!(
+                got.iter()
+                    .zip(&want)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{extra:?}: frame {k} differs from its single run"
+            );
+        }
+    }
+    // Grey frames: one byte per pixel; a short last frame is an error naming it.
+    let out = run_stream(&frames, &[]);
+    assert_eq!(out.stdout.len(), n * w * h);
+    let out = run_stream(&frames[..frames.len() - 10], &[]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains(&format!("ends inside frame {n}")),
+        "{stderr}"
+    );
+}

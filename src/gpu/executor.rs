@@ -323,6 +323,82 @@ impl GpuGraph {
     }
 }
 
+/// Frames in flight on one [`GpuGraph`]: each [`Pipeline::submit`] uploads and submits a
+/// frame and hands back the oldest one once `depth` are in flight, so the GPU runs frame N
+/// while the caller reads back N-1 and prepares N+1. Readback buffers rotate; nothing is
+/// allocated per frame. A depth of 1 is the plain, unpipelined loop.
+pub struct Pipeline<'g, T> {
+    gpu: &'g GpuGraph,
+    readbacks: Vec<wgpu::Buffer>,
+    in_flight: std::collections::VecDeque<(usize, wgpu::SubmissionIndex, T)>,
+    next: usize,
+}
+
+impl GpuGraph {
+    /// A pipeline keeping up to `depth` (at least 1) frames in flight.
+    pub fn pipeline<T>(&self, depth: usize) -> Pipeline<'_, T> {
+        let readbacks = (0..depth.max(1))
+            .map(|i| {
+                self.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(&format!("readback {i}")),
+                    size: (self.output_shape.len() * 4).max(16) as u64,
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
+            })
+            .collect();
+        Pipeline {
+            gpu: self,
+            readbacks,
+            in_flight: std::collections::VecDeque::new(),
+            next: 0,
+        }
+    }
+}
+
+impl<T> Pipeline<'_, T> {
+    /// Submits the frame of `inputs` (tagged `tag`); returns the oldest frame's output when
+    /// the pipeline is full.
+    pub fn submit(&mut self, inputs: &[&Tensor], tag: T) -> Result<Option<(T, Tensor)>> {
+        let done = if self.in_flight.len() == self.readbacks.len() {
+            self.pop()?
+        } else {
+            None
+        };
+        let g = self.gpu;
+        g.upload_inputs(inputs)?;
+        let slot = self.next % self.readbacks.len();
+        self.next += 1;
+        let mut encoder = g
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("frame"),
+            });
+        record_pass(&mut encoder, "inference", &g.dispatches);
+        let bytes = (g.output_shape.len() * 4) as u64;
+        encoder.copy_buffer_to_buffer(&g.output, 0, &self.readbacks[slot], 0, bytes);
+        let index = g.queue.submit([encoder.finish()]);
+        self.in_flight.push_back((slot, index, tag));
+        Ok(done)
+    }
+
+    /// Waits for and returns the oldest frame in flight.
+    pub fn pop(&mut self) -> Result<Option<(T, Tensor)>> {
+        let Some((slot, index, tag)) = self.in_flight.pop_front() else {
+            return Ok(None);
+        };
+        let s = self.gpu.output_shape;
+        let data = super::read_buffer_after(
+            &self.gpu.device,
+            &self.readbacks[slot],
+            s.len(),
+            "the output",
+            Some(index),
+        )?;
+        Ok(Some((tag, Tensor::new(s.h, s.w, s.c, data))))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

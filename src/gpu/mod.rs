@@ -9,7 +9,7 @@ pub mod roofline;
 pub mod shader;
 
 pub use context::GpuContext;
-pub use executor::GpuGraph;
+pub use executor::{GpuGraph, Pipeline};
 pub use kernels::{ConvKernel, GpuOptions};
 
 use crate::error::{Error, Result};
@@ -33,12 +33,29 @@ pub fn read_buffer<T: bytemuck::Pod>(
     len: usize,
     what: &str,
 ) -> Result<Vec<T>> {
+    read_buffer_after(device, buffer, len, what, None)
+}
+
+/// As [`read_buffer`], waiting only for submission `index` (and those before it), so later
+/// submissions keep running: how frames stay in flight.
+pub fn read_buffer_after<T: bytemuck::Pod>(
+    device: &wgpu::Device,
+    buffer: &wgpu::Buffer,
+    len: usize,
+    what: &str,
+    index: Option<wgpu::SubmissionIndex>,
+) -> Result<Vec<T>> {
     let slice = buffer.slice(..);
     let (tx, rx) = std::sync::mpsc::channel();
     slice.map_async(wgpu::MapMode::Read, move |r| {
         let _ = tx.send(r);
     });
-    wait_idle(device)?;
+    device
+        .poll(wgpu::PollType::Wait {
+            submission_index: index,
+            timeout: None,
+        })
+        .map_err(|e| Error::Gpu(format!("waiting for the GPU failed: {e}")))?;
     rx.recv()
         .map_err(|_| Error::Gpu(format!("{what} was never mapped")))?
         .map_err(|e| Error::Gpu(format!("mapping {what} failed: {e}")))?;
