@@ -465,6 +465,9 @@ fn images_in(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(v)
 }
 
+/// A folder frame in flight: (name, source size, when it was read) and its output.
+type FolderFrame = ((String, Size, Instant), wgdepth::Tensor);
+
 /// `run --input DIR`: every image, one model load; a bad image is reported by name and the
 /// rest still run; a summary at the end, non-zero exit if any failed.
 fn run_folder(args: &RunArgs) -> Result<()> {
@@ -530,9 +533,7 @@ fn run_folder(args: &RunArgs) -> Result<()> {
         .as_ref()
         .map(|g| g.pipeline::<(String, Size, Instant)>(if args.no_pipeline { 1 } else { 2 }));
     let count = images.len();
-    let finish = |done: ((String, Size, Instant), wgdepth::Tensor),
-                  latencies: &mut Vec<f64>,
-                  failed: &mut usize| {
+    let finish = |done: FolderFrame, latencies: &mut Vec<f64>, failed: &mut usize| {
         let ((name, size, started), depth) = done;
         match write(&name, size, started, &depth) {
             Ok(took) => {
@@ -551,7 +552,7 @@ fn run_folder(args: &RunArgs) -> Result<()> {
             .file_stem()
             .map_or(String::new(), |s| s.to_string_lossy().into_owned());
         let t = Instant::now();
-        let step = (|| -> Result<Option<((String, Size, Instant), wgdepth::Tensor)>> {
+        let step = (|| -> Result<Option<FolderFrame>> {
             let input = image_io::load_input(path, cfg.size)?;
             let tag = (name.clone(), input.source_size, t);
             match &mut pipeline {
