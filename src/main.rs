@@ -1192,10 +1192,10 @@ fn stream(args: &StreamArgs) -> Result<()> {
         frame += 1;
         let data = buf.iter().map(|&b| b as f32 / 255.0).collect();
         let input = wgdepth::Tensor::new(size.h, size.w, 3, data);
-        if let Some((_, depth)) = pipeline.submit(&[&input], frame)? {
-            if !emit(&depth)? {
-                return Ok(());
-            }
+        if let Some((_, depth)) = pipeline.submit(&[&input], frame)?
+            && !emit(&depth)?
+        {
+            return Ok(());
         }
     }
     while let Some((_, depth)) = pipeline.pop()? {
