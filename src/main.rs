@@ -579,7 +579,7 @@ fn run_folder(args: &RunArgs) -> Result<()> {
     }
     let total_s = t0.elapsed().as_secs_f64();
     println!(
-        "{} ({}) at {} on {}: {} of {} frames, latency median {:.1} ms, p90 {:.1} ms, {:.2} frames/s{}",
+        "{} ({}) at {} on {}: {} of {} frames, latency mean {:.1} ms, median {:.1} ms, p90 {:.1} ms, {:.2} frames/s{}",
         cfg.arch,
         display_path(&model.weights_path),
         cfg.size,
@@ -587,6 +587,7 @@ fn run_folder(args: &RunArgs) -> Result<()> {
             .map_or("CPU reference".to_string(), |c| c.describe()),
         latencies.len(),
         images.len(),
+        latencies.iter().sum::<f64>() / latencies.len().max(1) as f64,
         bench::median(&latencies),
         bench::percentile(&latencies, 90.0),
         latencies.len() as f64 / total_s,
