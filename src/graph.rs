@@ -6,6 +6,29 @@ use crate::error::{Error, Result};
 use crate::ops::{Activation, Conv2d, Depthwise, Op, Padding, Pointwise, Resize, ResizeMode};
 use crate::tensor::{Shape, Size, Tensor};
 
+/// Checks `inputs` against `shapes`, in order: their count, then each shape.
+pub fn check_input_shapes(shapes: &[Shape], inputs: &[&Tensor]) -> Result<()> {
+    if inputs.len() != shapes.len() {
+        return Err(Error::graph(
+            "inputs",
+            format!(
+                "the graph takes {} inputs, {} were given",
+                shapes.len(),
+                inputs.len()
+            ),
+        ));
+    }
+    for (s, input) in shapes.iter().zip(inputs) {
+        if input.shape() != s.dims() {
+            return Err(Error::InputShape {
+                found: input.shape(),
+                expected: s.dims(),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Index of a tensor in [`Graph::tensors`].
 pub type TensorId = usize;
 
@@ -196,26 +219,8 @@ impl Graph {
 
     /// Checks that `inputs` match the graph's input shapes, in order.
     pub fn check_inputs(&self, inputs: &[&Tensor]) -> Result<()> {
-        if inputs.len() != self.inputs.len() {
-            return Err(Error::graph(
-                "inputs",
-                format!(
-                    "the graph takes {} inputs, {} were given",
-                    self.inputs.len(),
-                    inputs.len()
-                ),
-            ));
-        }
-        for (&t, input) in self.inputs.iter().zip(inputs) {
-            let s = self.shape(t);
-            if input.shape() != s.dims() {
-                return Err(Error::InputShape {
-                    found: input.shape(),
-                    expected: s.dims(),
-                });
-            }
-        }
-        Ok(())
+        let shapes: Vec<Shape> = self.inputs.iter().map(|&t| self.shape(t)).collect();
+        check_input_shapes(&shapes, inputs)
     }
 
     /// Runs the network with the CPU reference ops.

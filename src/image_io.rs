@@ -79,17 +79,21 @@ pub fn load_input(path: &Path, size: Size) -> Result<Input> {
     })
 }
 
-/// A PNG or JPEG at its own size, converted to RGB and divided by 255 (`h x w x 3`).
-pub fn load_photo(path: &Path) -> Result<Tensor> {
+/// Decodes an image file, naming it in errors.
+fn decode(path: &Path) -> Result<image::DynamicImage> {
     if !path.exists() {
         return Err(Error::input(path, "does not exist"));
     }
-    let img = image::ImageReader::open(path)
+    image::ImageReader::open(path)
         .and_then(|r| r.with_guessed_format())
         .map_err(|e| Error::input(path, format!("cannot be read: {e}")))?
         .decode()
-        .map_err(|e| Error::input(path, format!("is not a readable PNG or JPEG image: {e}")))?
-        .to_rgb8();
+        .map_err(|e| Error::input(path, format!("is not a readable PNG or JPEG image: {e}")))
+}
+
+/// A PNG or JPEG at its own size, converted to RGB and divided by 255 (`h x w x 3`).
+pub fn load_photo(path: &Path) -> Result<Tensor> {
+    let img = decode(path)?.to_rgb8();
     let (w, h) = (img.width() as usize, img.height() as usize);
     let pixels: Vec<f32> = img
         .into_raw()
@@ -101,15 +105,7 @@ pub fn load_photo(path: &Path) -> Result<Tensor> {
 
 /// A PNG (or JPEG) with its alpha channel, divided by 255 (`h x w x 4`; opaque without one).
 pub fn load_rgba(path: &Path) -> Result<Tensor> {
-    if !path.exists() {
-        return Err(Error::input(path, "does not exist"));
-    }
-    let img = image::ImageReader::open(path)
-        .and_then(|r| r.with_guessed_format())
-        .map_err(|e| Error::input(path, format!("cannot be read: {e}")))?
-        .decode()
-        .map_err(|e| Error::input(path, format!("is not a readable PNG or JPEG image: {e}")))?
-        .to_rgba8();
+    let img = decode(path)?.to_rgba8();
     let (w, h) = (img.width() as usize, img.height() as usize);
     let pixels = img
         .into_raw()
@@ -189,15 +185,7 @@ pub fn read_map(path: &Path, png_scale: Option<f32>) -> Result<Tensor> {
                 ),
             ));
         };
-        if !path.exists() {
-            return Err(Error::input(path, "does not exist"));
-        }
-        let img = image::ImageReader::open(path)
-            .and_then(|r| r.with_guessed_format())
-            .map_err(|e| Error::input(path, format!("cannot be read: {e}")))?
-            .decode()
-            .map_err(|e| Error::input(path, format!("is not a readable PNG: {e}")))?
-            .to_luma16();
+        let img = decode(path)?.to_luma16();
         let (w, h) = (img.width() as usize, img.height() as usize);
         let data = img
             .into_raw()

@@ -224,23 +224,9 @@ impl GpuGraph {
     /// Checks `inputs` against the graph's input shapes (in [`Graph::inputs`] order) and
     /// queues their uploads.
     pub fn upload_inputs(&self, inputs: &[&Tensor]) -> Result<()> {
-        if inputs.len() != self.inputs.len() {
-            return Err(Error::graph(
-                "inputs",
-                format!(
-                    "the graph takes {} inputs, {} were given",
-                    self.inputs.len(),
-                    inputs.len()
-                ),
-            ));
-        }
-        for ((buffer, s), input) in self.inputs.iter().zip(inputs) {
-            if input.shape() != s.dims() {
-                return Err(Error::InputShape {
-                    found: input.shape(),
-                    expected: s.dims(),
-                });
-            }
+        let shapes: Vec<Shape> = self.inputs.iter().map(|(_, s)| *s).collect();
+        crate::graph::check_input_shapes(&shapes, inputs)?;
+        for ((buffer, _), input) in self.inputs.iter().zip(inputs) {
             self.queue
                 .write_buffer(buffer, 0, bytemuck::cast_slice(&input.data));
         }

@@ -120,23 +120,8 @@ pub fn build(
 
     let npix = out.shape.h * out.shape.w;
     let [x, _, z] = f.fold(name, npix.div_ceil(WORKGROUP))?;
-    let (in0, in1) = (inputs[0], inputs.get(1).copied());
-    let win = p.window(in0.shape.h, in0.shape.w);
-    let params = Conv2dParams {
-        in_h: in0.shape.h as u32,
-        in_w: in0.shape.w as u32,
-        c0: in0.shape.c as u32,
-        c1: in1.map_or(0, |t| t.shape.c as u32),
-        out_h: out.shape.h as u32,
-        out_w: out.shape.w as u32,
-        cout: p.cout as u32,
-        groups4: groups4 as u32,
-        pad_top: win.pad_top as u32,
-        pad_left: win.pad_left as u32,
-        pix_per_row: x * WORKGROUP as u32,
-        _pad: 0,
-    };
-    let vec4_in = params.c0.is_multiple_of(4) && params.c1.is_multiple_of(4);
+    let (c0, c1) = (inputs[0].shape.c, inputs.get(1).map_or(0, |t| t.shape.c));
+    let vec4_in = c0.is_multiple_of(4) && c1.is_multiple_of(4);
     let mut constants = vec![
         ("KH", p.kh as f64),
         ("KW", p.kw as f64),
@@ -153,15 +138,66 @@ pub fn build(
         }
         None => &KERNEL,
     };
-    let in1 = in1.map_or(Bind::Absent, |t| Bind::Buffer(t.buffer));
+    // z folds pixels past the per-dimension limit; y walks blocks of 4 * COB channels.
+    let launch = ConvLaunch {
+        kernel,
+        constants: &constants,
+        weights: &w,
+        bias: &b,
+        groups4,
+        workgroups: [x, blocks as u32, z],
+    };
+    Ok(launch_conv(f, name, p, (inputs, out), launch))
+}
+
+/// What differs between the conv kernels' launches (all read [`Conv2dParams`] and bind
+/// params, both inputs, weights, biases and the output).
+pub(super) struct ConvLaunch<'a> {
+    /// The kernel.
+    pub kernel: &'static Kernel,
+    /// Its override constants.
+    pub constants: &'a [(&'a str, f64)],
+    /// Weights in the kernel's layout.
+    pub weights: &'a [f32],
+    /// Biases padded to the kernel's channel blocks.
+    pub bias: &'a [f32],
+    /// Padded output channels / 4.
+    pub groups4: usize,
+    /// Workgroups; x times the 64-invocation workgroup is a dispatch row's invocations.
+    pub workgroups: [u32; 3],
+}
+
+/// Launches a conv kernel over `inputs` (one, or two read as a channel concat).
+pub(super) fn launch_conv(
+    f: &mut KernelFactory,
+    name: &str,
+    p: &Conv2d,
+    (inputs, out): (&[TensorRef], TensorRef),
+    l: ConvLaunch,
+) -> Dispatch {
+    let (in0, in1) = (inputs[0], inputs.get(1).copied());
+    let win = p.window(in0.shape.h, in0.shape.w);
+    let params = Conv2dParams {
+        in_h: in0.shape.h as u32,
+        in_w: in0.shape.w as u32,
+        c0: in0.shape.c as u32,
+        c1: in1.map_or(0, |t| t.shape.c as u32),
+        out_h: out.shape.h as u32,
+        out_w: out.shape.w as u32,
+        cout: p.cout as u32,
+        groups4: l.groups4 as u32,
+        pad_top: win.pad_top as u32,
+        pad_left: win.pad_left as u32,
+        pix_per_row: l.workgroups[0] * WORKGROUP as u32,
+        _pad: 0,
+    };
     let binds = [
         Bind::Params(&params),
         Bind::Buffer(in0.buffer),
-        in1,
-        Bind::Data(&w),
-        Bind::Data(&b),
+        in1.map_or(Bind::Absent, |t| Bind::Buffer(t.buffer)),
+        Bind::Data(l.weights),
+        Bind::Data(l.bias),
         Bind::Buffer(out.buffer),
     ];
-    // z folds pixels past the per-dimension limit; y walks blocks of 4 * COB channels.
-    Ok(f.launch(name, kernel, &constants, &binds, [x, blocks as u32, z]))
+    f.launch(name, l.kernel, l.constants, &binds, l.workgroups)
 }

@@ -14,8 +14,8 @@
 //! WGSL wants the broadcast lane as a constant, and llvmpipe does not unroll loops, so the
 //! unrolled body is generated here; the files in `shaders/` are its output, checked by a test.
 
-use super::conv2d::Conv2dParams;
-use super::{Bind, Dispatch, KernelFactory, TensorRef};
+use super::conv2d::{Conv2dParams, ConvLaunch, launch_conv};
+use super::{Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
 use crate::gpu::shader::{Binding, EPILOGUE, Kernel, UniformParams};
 use crate::ops::Conv2d;
@@ -272,38 +272,21 @@ pub fn build(
     let w = repack(p);
     let cells = out.shape.h * out.shape.w.div_ceil(PIXELS);
     let [x, _, z] = f.fold(name, cells.div_ceil(64))?;
-    let (in0, in1) = (inputs[0], inputs.get(1).copied());
-    let win = p.window(in0.shape.h, in0.shape.w);
-    let params = Conv2dParams {
-        in_h: in0.shape.h as u32,
-        in_w: in0.shape.w as u32,
-        c0: in0.shape.c as u32,
-        c1: in1.map_or(0, |t| t.shape.c as u32),
-        out_h: out.shape.h as u32,
-        out_w: out.shape.w as u32,
-        cout: p.cout as u32,
-        groups4: (blocks * 4) as u32,
-        pad_top: win.pad_top as u32,
-        pad_left: win.pad_left as u32,
-        pix_per_row: x * 64,
-        _pad: 0,
-    };
     let kernel = VARIANTS
         .iter()
         .find(|&&(k, s, _, _)| (k, s) == (p.kw, p.stride))
         .map(|&(_, _, kernel, _)| kernel)
         .expect("fits() was checked");
     let constants = p.act.constants();
-    let in1 = in1.map_or(Bind::Absent, |t| Bind::Buffer(t.buffer));
-    let binds = [
-        Bind::Params(&params),
-        Bind::Buffer(in0.buffer),
-        in1,
-        Bind::Data(&w),
-        Bind::Data(&b),
-        Bind::Buffer(out.buffer),
-    ];
-    Ok(f.launch(name, kernel, &constants, &binds, [x, blocks as u32, z]))
+    let launch = ConvLaunch {
+        kernel,
+        constants: &constants,
+        weights: &w,
+        bias: &b,
+        groups4: blocks * 4,
+        workgroups: [x, blocks as u32, z],
+    };
+    Ok(launch_conv(f, name, p, (inputs, out), launch))
 }
 
 #[cfg(test)]
