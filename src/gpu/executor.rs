@@ -17,6 +17,9 @@ pub struct GpuGraph {
     dispatches: Vec<Dispatch>,
     /// The input buffers and shapes, in [`Graph::inputs`] order.
     inputs: Vec<(wgpu::Buffer, Shape)>,
+    /// Held through a frame's upload, submit and readback: frames from several threads take
+    /// turns instead of sharing the input and readback buffers.
+    frame: std::sync::Mutex<()>,
     output: wgpu::Buffer,
     readback: wgpu::Buffer,
     output_shape: Shape,
@@ -183,6 +186,7 @@ impl GpuGraph {
             pipelines: factory.pipeline_count(),
             activation_bytes: acts.bytes,
             variants: factory.variants(),
+            frame: std::sync::Mutex::new(()),
         })
     }
 
@@ -264,6 +268,7 @@ impl GpuGraph {
         input: &Tensor,
         profiler: &Profiler,
     ) -> Result<(Tensor, Option<FrameTiming>)> {
+        let _frame = self.frame.lock().unwrap_or_else(|e| e.into_inner());
         self.upload(input)?;
         let mut encoder = self
             .device
@@ -297,6 +302,7 @@ impl GpuGraph {
 
     /// One run of a graph of several inputs: uploads, one command buffer, one readback.
     pub fn run_inputs(&self, inputs: &[&Tensor]) -> Result<Tensor> {
+        let _frame = self.frame.lock().unwrap_or_else(|e| e.into_inner());
         self.upload_inputs(inputs)?;
         let mut encoder = self
             .device
