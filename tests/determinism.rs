@@ -74,7 +74,9 @@ fn frames_graphs_and_threads_agree_bit_for_bit() {
     });
     // One graph from two threads: their frames take turns.
     std::thread::scope(|s| {
-        let t: Vec<_> = (0..2).map(|_| s.spawn(|| bits(&ga.run(&xa).unwrap()))).collect();
+        let t: Vec<_> = (0..2)
+            .map(|_| s.spawn(|| bits(&ga.run(&xa).unwrap())))
+            .collect();
         for h in t {
             assert_eq!(h.join().unwrap(), first, "one graph, two threads");
         }

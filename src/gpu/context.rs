@@ -17,6 +17,8 @@ pub struct GpuContext {
     pub features: wgpu::Features,
     /// The device's limits (the adapter's own, so large feature maps fit).
     pub limits: wgpu::Limits,
+    /// Errors that escaped every scope, and the device's loss.
+    pub health: super::errors::DeviceHealth,
 }
 
 fn instance() -> wgpu::Instance {
@@ -83,12 +85,14 @@ impl GpuContext {
             ..Default::default()
         }))
         .map_err(|e| Error::Gpu(format!("cannot open a device on '{}': {e}", info.name)))?;
+        let health = super::errors::DeviceHealth::watch(&device);
         Ok(GpuContext {
             device,
             queue,
             info,
             features,
             limits,
+            health,
         })
     }
 

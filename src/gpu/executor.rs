@@ -20,6 +20,8 @@ pub struct GpuGraph {
     /// Held through a frame's upload, submit and readback: frames from several threads take
     /// turns instead of sharing the input and readback buffers.
     frame: std::sync::Mutex<()>,
+    /// The device's recorded failures.
+    health: super::errors::DeviceHealth,
     output: wgpu::Buffer,
     readback: wgpu::Buffer,
     output_shape: Shape,
@@ -143,7 +145,14 @@ impl GpuGraph {
 
     /// As [`GpuGraph::new`], with kernel choices forced by `options`.
     pub fn with_options(ctx: &GpuContext, graph: &Graph, options: GpuOptions) -> Result<Self> {
+        ctx.health.check()?;
         check_binding_limits(ctx, graph)?;
+        super::errors::scoped(&ctx.device, "creating the network on the GPU", || {
+            Self::create(ctx, graph, options)
+        })
+    }
+
+    fn create(ctx: &GpuContext, graph: &Graph, options: GpuOptions) -> Result<Self> {
         let device = &ctx.device;
         let acts = Activations::new(device, graph);
         let mut factory = KernelFactory::new(ctx, options)?;
@@ -187,6 +196,7 @@ impl GpuGraph {
             activation_bytes: acts.bytes,
             variants: factory.variants(),
             frame: std::sync::Mutex::new(()),
+            health: ctx.health.clone(),
         })
     }
 
@@ -303,15 +313,28 @@ impl GpuGraph {
     /// One run of a graph of several inputs: uploads, one command buffer, one readback.
     pub fn run_inputs(&self, inputs: &[&Tensor]) -> Result<Tensor> {
         let _frame = self.frame.lock().unwrap_or_else(|e| e.into_inner());
-        self.upload_inputs(inputs)?;
-        let mut encoder = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("frame"),
-            });
-        self.encode(&mut encoder);
-        self.queue.submit([encoder.finish()]);
+        self.health.check()?;
+        super::errors::scoped(&self.device, "running a frame", || {
+            self.upload_inputs(inputs)?;
+            let mut encoder = self
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("frame"),
+                });
+            self.encode(&mut encoder);
+            self.queue.submit([encoder.finish()]);
+            Ok(())
+        })?;
         self.read_output()
+    }
+
+    /// Breaks the first dispatch (its workgroup count past the adapter's limit), so tests can
+    /// check that a GPU validation error comes back as an error. Not for other uses.
+    #[doc(hidden)]
+    pub fn break_first_dispatch_for_tests(&mut self) {
+        if let Some(d) = self.dispatches.first_mut() {
+            d.workgroups = [u32::MAX, 1, 1];
+        }
     }
 }
 
@@ -358,18 +381,21 @@ impl<T> Pipeline<'_, T> {
             None
         };
         let g = self.gpu;
-        g.upload_inputs(inputs)?;
+        g.health.check()?;
         let slot = self.next % self.readbacks.len();
         self.next += 1;
-        let mut encoder = g
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("frame"),
-            });
-        record_pass(&mut encoder, "inference", &g.dispatches);
-        let bytes = (g.output_shape.len() * 4) as u64;
-        encoder.copy_buffer_to_buffer(&g.output, 0, &self.readbacks[slot], 0, bytes);
-        let index = g.queue.submit([encoder.finish()]);
+        let index = super::errors::scoped(&g.device, "running a frame", || {
+            g.upload_inputs(inputs)?;
+            let mut encoder = g
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("frame"),
+                });
+            record_pass(&mut encoder, "inference", &g.dispatches);
+            let bytes = (g.output_shape.len() * 4) as u64;
+            encoder.copy_buffer_to_buffer(&g.output, 0, &self.readbacks[slot], 0, bytes);
+            Ok(g.queue.submit([encoder.finish()]))
+        })?;
         self.in_flight.push_back((slot, index, tag));
         Ok(done)
     }

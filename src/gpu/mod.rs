@@ -2,6 +2,7 @@
 //! kernel, and the executor that turns a [`crate::graph::Graph`] into one command buffer.
 
 pub mod context;
+pub mod errors;
 pub mod executor;
 pub mod kernels;
 pub mod profiler;
