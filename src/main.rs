@@ -47,6 +47,8 @@ enum Command {
     /// Depth for a stream of raw frames: rgb24 frames of --size on stdin, depth frames on
     /// stdout (for ffmpeg pipes).
     Stream(StreamArgs),
+    /// Run many frames, watching memory, wgpu's resource counts and latency drift.
+    Soak(SoakArgs),
     /// Benchmark one model: latency, GPU time per kernel, roofline fractions.
     Bench(BenchArgs),
     /// Write a Chrome trace (Perfetto, chrome://tracing) of profiled frames.
@@ -325,6 +327,15 @@ enum StreamOut {
     Gray8,
     /// 2 bytes per pixel, little-endian.
     Gray16,
+}
+
+#[derive(Args)]
+struct SoakArgs {
+    #[command(flatten)]
+    model: ModelArgs,
+    /// Frames to run.
+    #[arg(long, default_value_t = 1000)]
+    frames: usize,
 }
 
 /// `--sense`.
@@ -1220,6 +1231,43 @@ fn stream(args: &StreamArgs) -> Result<()> {
     Ok(())
 }
 
+fn soak(args: &SoakArgs) -> Result<()> {
+    if args.frames == 0 {
+        return Err(Error::argument("--frames", "--frames must be at least 1"));
+    }
+    let ctx = GpuContext::new(args.model.adapter.as_deref())?;
+    let model = models::load(&args.model.request())?;
+    println!(
+        "soak: {} frames of {} at {} on {}",
+        args.frames,
+        model.config.arch,
+        model.config.size,
+        ctx.describe()
+    );
+    let report = bench::soak::soak(&ctx, &model, args.frames, args.model.gpu_options(), |s| {
+        println!(
+            "frame {:>7}: RSS {:>8.1} MiB, wgpu buffers {} ({:.1} MiB), bind groups {}, command encoders {}",
+            s.frame,
+            s.rss_kib as f64 / 1024.0,
+            s.buffers,
+            s.buffer_memory as f64 / (1 << 20) as f64,
+            s.bind_groups,
+            s.command_encoders
+        );
+    })?;
+    let (first, last) = (report.samples[1], report.samples[report.samples.len() - 1]);
+    println!(
+        "after the first tenth: RSS {:+.1} MiB, buffers {:+}, bind groups {:+}; latency median {:.2} ms in the first tenth, {:.2} ms in the last ({:+.1}%)",
+        (last.rss_kib as f64 - first.rss_kib as f64) / 1024.0,
+        last.buffers - first.buffers,
+        last.bind_groups - first.bind_groups,
+        report.first_ms,
+        report.last_ms,
+        100.0 * (report.last_ms / report.first_ms - 1.0)
+    );
+    Ok(())
+}
+
 fn bench(args: &BenchArgs) -> Result<()> {
     let timing = args.timing.mode();
     let ctx = GpuContext::new(args.model.adapter.as_deref())?;
@@ -1437,6 +1485,7 @@ fn main() -> ExitCode {
         Command::Occlude(args) => occlude(args),
         Command::Eval(args) => eval(args),
         Command::Stream(args) => stream(args),
+        Command::Soak(args) => soak(args),
         Command::Bench(args) => bench(args),
         Command::Profile(args) => profile(args),
         Command::Roofline { adapter } => roofline_cmd(adapter.as_deref()),

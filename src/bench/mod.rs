@@ -3,6 +3,7 @@
 //! and a Chrome trace of whole frames ([`trace`]).
 
 pub mod report;
+pub mod soak;
 pub mod stats;
 pub mod trace;
 
