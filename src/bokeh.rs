@@ -105,17 +105,7 @@ pub fn append(
         ));
     }
     let image = graph.add_input(photo.with_channels(3));
-    let sized = if graph.shape(depth).size() == photo {
-        depth
-    } else {
-        graph.resize(
-            "bokeh/depth_resize",
-            depth,
-            ResizeMode::HalfPixel,
-            photo,
-            None,
-        )?
-    };
+    let sized = graph.resize_to("bokeh/depth_resize", depth, ResizeMode::HalfPixel, photo)?;
     let range = graph.add("bokeh/range", Range { larger }, &[sized])?;
     let mask = graph.add(
         "bokeh/mask",

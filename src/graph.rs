@@ -207,6 +207,22 @@ impl Graph {
         self.add(name, op, &inputs)
     }
 
+    /// `input` resized to `out` with `mode`, or `input` itself where it already has that size
+    /// (so an appended stage adds no node when the network runs at the photo's size).
+    pub fn resize_to(
+        &mut self,
+        name: &str,
+        input: TensorId,
+        mode: ResizeMode,
+        out: Size,
+    ) -> Result<TensorId> {
+        if self.shape(input).size() == out {
+            Ok(input)
+        } else {
+            self.resize(name, input, mode, out, None)
+        }
+    }
+
     /// Multiply-accumulates of one node, counted as `spec/networks.md` does (convs only).
     pub fn node_macs(&self, node: &Node) -> u64 {
         node.macs(self)

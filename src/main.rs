@@ -791,26 +791,17 @@ fn bench_bokeh(
     wgdepth::bokeh::append(&mut graph, image.size(), model.config.arch.larger(), &opts)?;
     let net = GpuGraph::with_options(ctx, &model.graph, args.model.gpu_options())?;
     let full = GpuGraph::with_options(ctx, &graph, args.model.gpu_options())?;
-    let (mut alone, mut with) = (Vec::new(), Vec::new());
-    for i in 0..args.runs.max(1) + 1 {
-        let order = if i % 2 == 0 {
-            [false, true]
+    let (mut alone, mut with) = bench::abba(args.runs.max(1) + 1, |bokeh| {
+        if bokeh {
+            full.run_inputs(&[&input, &image])?;
         } else {
-            [true, false]
-        };
-        for bokeh in order {
-            let t = Instant::now();
-            if bokeh {
-                full.run_inputs(&[&input, &image])?;
-            } else {
-                net.run(&input)?;
-            }
-            // The first pair warms up.
-            if i > 0 {
-                if bokeh { &mut with } else { &mut alone }.push(ms(t));
-            }
+            net.run(&input)?;
         }
-    }
+        Ok(())
+    })?;
+    // The first pair warms up.
+    alone.remove(0);
+    with.remove(0);
     let (a, b) = (bench::median(&alone), bench::median(&with));
     println!(
         "bokeh        network + depth of field ({}x{} Gaussian) at {}: median {b:.2} ms per frame against {a:.2} ms for the network alone (+{:.2} ms), {} runs each, ABBA",

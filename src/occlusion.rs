@@ -44,17 +44,12 @@ pub fn append(
     let scene = graph.output;
     let image = graph.add_input(photo.with_channels(3));
     let object = graph.add_input(sprite.with_channels(4));
-    let sized = if graph.shape(scene).size() == photo {
-        scene
-    } else {
-        graph.resize(
-            "occlusion/depth_resize",
-            scene,
-            ResizeMode::HalfPixel,
-            photo,
-            None,
-        )?
-    };
+    let sized = graph.resize_to(
+        "occlusion/depth_resize",
+        scene,
+        ResizeMode::HalfPixel,
+        photo,
+    )?;
     let op = Occlude {
         origin: origin(sprite, at),
         depth,

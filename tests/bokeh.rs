@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{assert_close, gpu, random_tensor, tmp, wgdepth};
+use common::{assert_close, gpu, random_tensor, tmp, wgdepth, wgdepth_on_any};
 use wgdepth::bokeh::{self, BokehOptions};
 use wgdepth::gpu::GpuGraph;
 use wgdepth::graph::Graph;
@@ -298,7 +298,7 @@ fn bokeh_keeps_the_near_square_and_blurs_the_far_plane() {
 #[test]
 fn bokeh_command_writes_the_photo_and_mask_and_rejects_bad_options() {
     let (out, mask) = (tmp("bokeh.png"), tmp("mask.png"));
-    let mut args = vec![
+    let args = vec![
         "bokeh",
         "--model",
         "fastdepth",
@@ -311,10 +311,7 @@ fn bokeh_command_writes_the_photo_and_mask_and_rejects_bad_options() {
         "--kernel",
         "9",
     ];
-    if gpu().is_none() {
-        args.push("--cpu");
-    }
-    let (code, stdout, stderr) = wgdepth(&args);
+    let (code, stdout, stderr) = wgdepth_on_any(&args);
     assert_eq!(code, 0, "{stderr}");
     assert!(stdout.contains("far side blurred"), "{stdout}");
     assert_eq!(image::image_dimensions(&out).unwrap(), (224, 224));
@@ -324,7 +321,7 @@ fn bokeh_command_writes_the_photo_and_mask_and_rejects_bad_options() {
     let d: Vec<f32> = (0..56 * 56).map(|i| 1.0 + (i % 56) as f32).collect();
     std::fs::write(&depth, wgdepth::npy::to_bytes(&[56, 56], &d)).unwrap();
     let from_depth = tmp("bokeh_depth.png");
-    let mut args = vec![
+    let args = vec![
         "bokeh",
         "--input",
         "data/images/nyu_indoor.png",
@@ -335,10 +332,7 @@ fn bokeh_command_writes_the_photo_and_mask_and_rejects_bad_options() {
         "--sense",
         "depth",
     ];
-    if gpu().is_none() {
-        args.push("--cpu");
-    }
-    let (code, stdout, stderr) = wgdepth(&args);
+    let (code, stdout, stderr) = wgdepth_on_any(&args);
     assert_eq!(code, 0, "{stderr}");
     assert!(stdout.contains("bokeh from depth map"), "{stdout}");
     assert_eq!(image::image_dimensions(&from_depth).unwrap(), (224, 224));

@@ -4,11 +4,11 @@
 
 mod common;
 
-use common::{tmp, wgdepth};
+use common::{tmp, wgdepth_on_any};
 use wgdepth::Size;
 use wgdepth::gpu::{GpuContext, GpuGraph};
 use wgdepth::graph::Graph;
-use wgdepth::models::{self, LoadRequest, fastdepth, pydnet_v1};
+use wgdepth::models::{self, fastdepth, pydnet_v1};
 
 fn assert_send_sync<T: Send + Sync>() {}
 
@@ -26,20 +26,11 @@ fn bits(t: &wgdepth::Tensor) -> Vec<u32> {
     t.data.iter().map(|v| v.to_bits()).collect()
 }
 
-fn model(arch: models::Arch, size: Size) -> models::LoadedModel {
-    models::load(&LoadRequest {
-        arch: Some(arch),
-        size: Some(size),
-        ..Default::default()
-    })
-    .unwrap()
-}
-
 #[test]
 fn frames_graphs_and_threads_agree_bit_for_bit() {
     let Some(ctx) = common::gpu() else { return };
-    let a = model(pydnet_v1::ARCH, Size::new(256, 192));
-    let b = model(fastdepth::ARCH, Size::new(160, 128));
+    let a = common::load(pydnet_v1::ARCH, Size::new(256, 192));
+    let b = common::load(fastdepth::ARCH, Size::new(160, 128));
     let (xa, xb) = (
         wgdepth::bench::bench_input(&a.graph),
         wgdepth::bench::bench_input(&b.graph),
@@ -88,7 +79,7 @@ fn two_processes_give_the_same_bits() {
     let outs: Vec<Vec<u8>> = (0..2)
         .map(|i| {
             let raw = tmp(&format!("process{i}.npy"));
-            let mut args = vec![
+            let args = vec![
                 "run",
                 "--model",
                 "fastdepth",
@@ -97,10 +88,7 @@ fn two_processes_give_the_same_bits() {
                 "--raw",
                 raw.to_str().unwrap(),
             ];
-            if common::gpu().is_none() {
-                args.push("--cpu");
-            }
-            let (code, _, stderr) = wgdepth(&args);
+            let (code, _, stderr) = wgdepth_on_any(&args);
             assert_eq!(code, 0, "{stderr}");
             std::fs::read(&raw).unwrap()
         })

@@ -5,7 +5,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{tmp, wgdepth};
+use common::{tmp, wgdepth, wgdepth_on_any};
 use wgdepth::eval::{self, Align, Crop, EvalOptions};
 use wgdepth::models::Larger;
 use wgdepth::{Tensor, image_io};
@@ -247,7 +247,7 @@ fn eval_command_over_folders_with_png_ground_truth() {
 
 #[test]
 fn eval_runs_the_network_in_one_go() {
-    let mut args = vec![
+    let args = vec![
         "eval",
         "--model",
         "fastdepth",
@@ -256,10 +256,7 @@ fn eval_runs_the_network_in_one_go() {
         "--gt",
         "tests/data/fastdepth_official/depth.npy",
     ];
-    if common::gpu().is_none() {
-        args.push("--cpu");
-    }
-    let (code, stdout, stderr) = wgdepth(&args);
+    let (code, stdout, stderr) = wgdepth_on_any(&args);
     assert_eq!(code, 0, "{stderr}");
     // nyu_indoor.png is the authors' input frame: the same 0.624 m as from their rgb.npy.
     assert!(

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{assert_close, gpu, random_tensor, tmp, wgdepth};
+use common::{assert_close, gpu, random_tensor, tmp, wgdepth, wgdepth_on_any};
 use wgdepth::gpu::GpuGraph;
 use wgdepth::graph::Graph;
 use wgdepth::occlusion;
@@ -115,7 +115,7 @@ fn occlude_needs_metres() {
 #[test]
 fn occlude_runs_on_the_trained_fastdepth_and_with_points() {
     let out = tmp("occluded.png");
-    let mut args = vec![
+    let args = vec![
         "occlude",
         "--model",
         "fastdepth",
@@ -128,17 +128,14 @@ fn occlude_runs_on_the_trained_fastdepth_and_with_points() {
         "--output",
         out.to_str().unwrap(),
     ];
-    if gpu().is_none() {
-        args.push("--cpu");
-    }
-    let (code, stdout, stderr) = wgdepth(&args);
+    let (code, stdout, stderr) = wgdepth_on_any(&args);
     assert_eq!(code, 0, "{stderr}");
     assert!(stdout.contains("metric output"), "{stdout}");
     assert_eq!(image::image_dimensions(&out).unwrap(), (224, 224));
     // pydnet-v1 with a scale-only fit from one point.
     let points = tmp("one_point.csv");
     std::fs::write(&points, "x,y,depth_m\n320,300,1.5\n").unwrap();
-    let mut args = vec![
+    let args = vec![
         "occlude",
         "--input",
         "data/images/table.png",
@@ -153,10 +150,7 @@ fn occlude_runs_on_the_trained_fastdepth_and_with_points() {
         "--output",
         out.to_str().unwrap(),
     ];
-    if gpu().is_none() {
-        args.push("--cpu");
-    }
-    let (code, stdout, stderr) = wgdepth(&args);
+    let (code, stdout, stderr) = wgdepth_on_any(&args);
     assert_eq!(code, 0, "{stderr}");
     assert!(stdout.contains("fitted to 1 points"), "{stdout}");
 }

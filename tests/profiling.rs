@@ -13,7 +13,7 @@ use wgdepth::Size;
 use wgdepth::bench;
 use wgdepth::gpu::GpuGraph;
 use wgdepth::gpu::profiler::TimingMode;
-use wgdepth::models::{self, Arch, LoadRequest, fastdepth, pydnet};
+use wgdepth::models::{self, Arch, fastdepth, pydnet};
 
 fn small(arch: Arch) -> models::LoadedModel {
     let size = if arch.size_multiple() == 64 {
@@ -21,12 +21,7 @@ fn small(arch: Arch) -> models::LoadedModel {
     } else {
         Size::new(96, 64)
     };
-    models::load(&LoadRequest {
-        arch: Some(arch),
-        size: Some(size),
-        ..Default::default()
-    })
-    .unwrap()
+    common::load(arch, size)
 }
 
 #[test]

@@ -6,7 +6,7 @@ mod common;
 use wgdepth::Size;
 use wgdepth::bench::soak;
 use wgdepth::gpu::GpuOptions;
-use wgdepth::models::{self, LoadRequest, fastdepth};
+use wgdepth::models::fastdepth;
 
 /// Resident memory may move by allocator noise; a leak of even 30 KB per frame would pass
 /// this over 270 frames.
@@ -15,12 +15,7 @@ const RSS_BOUND_KIB: u64 = 8 * 1024;
 #[test]
 fn three_hundred_frames_do_not_grow() {
     let Some(ctx) = common::gpu() else { return };
-    let model = models::load(&LoadRequest {
-        arch: Some(fastdepth::ARCH),
-        size: Some(Size::new(64, 64)),
-        ..Default::default()
-    })
-    .unwrap();
+    let model = common::load(fastdepth::ARCH, Size::new(64, 64));
     let r = soak::soak(ctx, &model, 300, GpuOptions::default(), |_| {}).unwrap();
     assert_eq!(r.samples.len(), 11, "start and every tenth");
     let (warm, end) = (r.samples[1], r.samples[10]);

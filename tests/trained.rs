@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use common::{assert_close, tmp, wgdepth};
 use wgdepth::gpu::GpuGraph;
 use wgdepth::import::{self, tflite};
-use wgdepth::models::{self, Arch, LoadRequest, fastdepth, pydnet_v1};
+use wgdepth::models::{self, LoadRequest, fastdepth, pydnet_v1};
 use wgdepth::weights::{self, StoreDtype, WeightFile};
 use wgdepth::{Error, Size, Tensor, npy};
 
@@ -47,15 +47,6 @@ fn u8_input(rel: &str) -> Tensor {
     )
 }
 
-fn trained(arch: Arch, size: Size) -> models::LoadedModel {
-    models::load(&LoadRequest {
-        arch: Some(arch),
-        size: Some(size),
-        ..Default::default()
-    })
-    .unwrap()
-}
-
 /// The output of `model` on the CPU and, where there is a GPU, on it.
 fn outputs(model: &models::LoadedModel, input: &Tensor) -> Vec<(&'static str, Tensor)> {
     let mut v = vec![("CPU", model.graph.run_cpu(input).unwrap())];
@@ -86,7 +77,7 @@ fn pydnet_v1_matches_the_float_reference_at_640x448_and_320x256() {
     // f32 sums in another order over 40 layers: 1e-4 of the output's maximum (outputs
     // reach ~230), plus 1e-4 relative.
     for (w, h) in [(640, 448), (320, 256)] {
-        let model = trained(pydnet_v1::ARCH, Size::new(w, h));
+        let model = common::load(pydnet_v1::ARCH, Size::new(w, h));
         let input = u8_input(&format!("tflite/pydnet_v1_input_{w}x{h}_u8.npy"));
         let want = reference(&format!("tflite/pydnet_v1_float_{w}x{h}.npy"));
         for (device, got) in outputs(&model, &input) {
@@ -102,7 +93,7 @@ fn pydnet_v1_agrees_with_the_authors_runtime_within_its_int8_error() {
     // (tests/data/tflite/README.md): relative RMS 0.043 and worst error 0.066 of the maximum
     // against the exact float graph. wgdepth runs that float graph, so it must sit that
     // close to LiteRT, not closer and not much farther.
-    let model = trained(pydnet_v1::ARCH, Size::new(640, 448));
+    let model = common::load(pydnet_v1::ARCH, Size::new(640, 448));
     let input = u8_input("tflite/pydnet_v1_input_640x448_u8.npy");
     let litert = reference("tflite/pydnet_v1_litert_640x448.npy");
     let got = model.graph.run_cpu(&input).unwrap();
@@ -128,7 +119,7 @@ fn fastdepth_reproduces_the_authors_pytorch_output() {
     // The authors' test vector: their input (float64 HWC) and their pruned model's output in
     // metres. In float with the int8 weights dequantized: RMSE 0.0497 m, correlation 0.99878
     // (tests/data/tflite/README.md, from the Python float executor).
-    let model = trained(fastdepth::ARCH, Size::new(224, 224));
+    let model = common::load(fastdepth::ARCH, Size::new(224, 224));
     let (shape, rgb) = npy::read_f32(&data("fastdepth_official/rgb.npy")).unwrap();
     assert_eq!(shape, vec![224, 224, 3]);
     let input = Tensor::new(224, 224, 3, rgb);
@@ -180,7 +171,7 @@ fn trained_networks_gpu_matches_cpu_at_other_sizes() {
         (fastdepth::ARCH, Size::new(320, 256)),
         (pydnet_v1::ARCH, Size::new(256, 192)),
     ] {
-        let model = trained(arch, size);
+        let model = common::load(arch, size);
         let input = Tensor::new(
             size.h,
             size.w,

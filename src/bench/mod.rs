@@ -68,38 +68,50 @@ struct Samples {
     frames: Vec<FrameTiming>,
 }
 
-/// Times `runs` frames with profiling off and `runs` with it on, interleaved in ABBA order
-/// (whichever runs second in a pair is not always the same one), so drift hits both alike.
+/// Runs `pairs` pairs of frames, `frame(false)` and `frame(true)`, interleaved in ABBA order
+/// (whichever runs second in a pair is not always the same one) so drift hits both alike;
+/// returns each side's wall-clock milliseconds, `false`'s first.
+pub fn abba(
+    pairs: usize,
+    mut frame: impl FnMut(bool) -> Result<()>,
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    let (mut a, mut b) = (Vec::with_capacity(pairs), Vec::with_capacity(pairs));
+    for i in 0..pairs {
+        let order = if i % 2 == 0 {
+            [false, true]
+        } else {
+            [true, false]
+        };
+        for side in order {
+            let t = Instant::now();
+            frame(side)?;
+            if side { &mut b } else { &mut a }.push(ms(t));
+        }
+    }
+    Ok((a, b))
+}
+
+/// Times `runs` frames with profiling off and `runs` with it on, interleaved ([`abba`]).
 fn time_frames(
     gpu: &GpuGraph,
     input: &Tensor,
     profiler: &Profiler,
     runs: usize,
 ) -> Result<Samples> {
-    let mut s = Samples {
-        e2e_ms: Vec::with_capacity(runs),
-        e2e_profiled_ms: Vec::with_capacity(runs),
-        frames: Vec::new(),
-    };
-    for i in 0..runs {
-        let order = if i % 2 == 0 {
-            [false, true]
+    let mut timings = Vec::with_capacity(runs);
+    let (e2e_ms, e2e_profiled_ms) = abba(runs, |profiled| {
+        if profiled {
+            timings.push(gpu.run_profiled(input, profiler)?.1);
         } else {
-            [true, false]
-        };
-        for profiled in order {
-            let t = Instant::now();
-            if profiled {
-                let (_, timing) = gpu.run_profiled(input, profiler)?;
-                s.e2e_profiled_ms.push(ms(t));
-                s.frames.extend(timing);
-            } else {
-                gpu.run(input)?;
-                s.e2e_ms.push(ms(t));
-            }
+            gpu.run(input)?;
         }
-    }
-    Ok(s)
+        Ok(())
+    })?;
+    Ok(Samples {
+        e2e_ms,
+        e2e_profiled_ms,
+        frames: timings.into_iter().flatten().collect(),
+    })
 }
 
 /// Per-kernel rows from the frames' timings, longest median first.

@@ -88,6 +88,29 @@ pub(super) fn conv(
     )
 }
 
+/// Adds the one-channel 3x3 conv at `scope` over the finest decoder features `d`, then the
+/// legacy resize to the output `size` (the head of v1 and v2); a checkpoint whose head has
+/// more than one output channel is an error naming the tensor.
+pub(super) fn head(
+    g: &mut Graph,
+    v: &Vars,
+    scope: &str,
+    d: TensorId,
+    act: Activation,
+    size: Size,
+) -> Result<()> {
+    let disp = conv(g, &v.pp(scope), &[d], (3, 1, 1), act)?;
+    let c = g.shape(disp).c;
+    if c != 1 {
+        return Err(Error::checkpoint(
+            v.label(),
+            format!("tensor '{scope}/weights' has {c} output channels, expected 1"),
+        ));
+    }
+    g.resize("output/resize", disp, ResizeMode::TfLegacy, size, None)?;
+    Ok(())
+}
+
 /// The six-level encoder (shared by v1 and v2): the input and each level's output.
 pub(super) fn encoder(g: &mut Graph, v: &Vars) -> Result<Vec<TensorId>> {
     let mut features = vec![Graph::INPUT];
@@ -126,16 +149,7 @@ fn build(v: &Vars, config: &ModelConfig) -> Result<Graph> {
             let r = g.resize(&resize, d, ResizeMode::TfLegacy, doubled, None)?;
             up = Some(conv(&mut g, &scope, &[r], (2, 1, 8), LRELU)?);
         } else {
-            let head = config.head.activation();
-            let disp = conv(&mut g, &v.pp(GET_DISP), &[d], (3, 1, 1), head)?;
-            let c = g.shape(disp).c;
-            if c != 1 {
-                return Err(Error::checkpoint(
-                    v.label(),
-                    format!("tensor '{GET_DISP}/weights' has {c} output channels, expected 1"),
-                ));
-            }
-            g.resize("output/resize", disp, ResizeMode::TfLegacy, size, None)?;
+            head(&mut g, v, GET_DISP, d, config.head.activation(), size)?;
         }
     }
     Ok(g)

@@ -6,12 +6,12 @@
 //! farther), not metres. TensorFlow names; HWIO conv weights, `[out, kh, kw, in]` for the
 //! transposed convs (`weights_transposed`, as the authors name and store them).
 
-use super::pydnet::{ENCODER, LRELU, conv, encoder};
+use super::pydnet::{ENCODER, LRELU, conv, encoder, head};
 use super::{Arch, Head, Larger, ModelConfig, ModelDef};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::graph::{Graph, TensorId};
 use crate::import::tflite::{self, OpOptions, Walk};
-use crate::ops::{Activation, Padding, ResizeMode, TransposedConv};
+use crate::ops::{Activation, Padding, TransposedConv};
 use crate::rng::Rng;
 use crate::synth::uniform_bound;
 use crate::tensor::Size;
@@ -112,16 +112,7 @@ fn build(v: &Vars, config: &ModelConfig) -> Result<Graph> {
         if k > 1 {
             up = Some(upsample(&mut g, &v.pp(upsampler(k)), d)?);
         } else {
-            let head = config.head.activation();
-            let out = conv(&mut g, &v.pp(HEAD), &[d], (3, 1, 1), head)?;
-            let c = g.shape(out).c;
-            if c != 1 {
-                return Err(Error::checkpoint(
-                    v.label(),
-                    format!("tensor '{HEAD}/weights' has {c} output channels, expected 1"),
-                ));
-            }
-            g.resize("output/resize", out, ResizeMode::TfLegacy, size, None)?;
+            head(&mut g, v, HEAD, d, config.head.activation(), size)?;
         }
     }
     Ok(g)

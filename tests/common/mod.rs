@@ -121,11 +121,31 @@ pub fn synthetic(arch: wgdepth::models::Arch) -> wgdepth::models::LoadRequest {
     }
 }
 
+/// `arch` at `size` on its default weights (the trained ones where the network has them).
+pub fn load(arch: wgdepth::models::Arch, size: wgdepth::Size) -> wgdepth::models::LoadedModel {
+    wgdepth::models::load(&wgdepth::models::LoadRequest {
+        arch: Some(arch),
+        size: Some(size),
+        ..Default::default()
+    })
+    .unwrap()
+}
+
 /// A fresh path under this test process's temp directory.
 pub fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("wgdepth-test-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d.join(name)
+}
+
+/// Runs the wgdepth binary with `args` on the GPU where this machine has one, else with
+/// `--cpu` (in CI a missing adapter has already failed in [`gpu`]).
+pub fn wgdepth_on_any(args: &[&str]) -> (i32, String, String) {
+    let mut args = args.to_vec();
+    if gpu().is_none() {
+        args.push("--cpu");
+    }
+    wgdepth(&args)
 }
 
 /// Runs the wgdepth binary in the crate root; returns (exit code, stdout, stderr without
