@@ -206,8 +206,9 @@ struct ScaleArgs {
     /// What larger values of --pred mean: inverse (nearer) or depth (farther).
     #[arg(long, value_enum, requires = "pred")]
     sense: Option<Sense>,
-    /// Also write the fit as JSON.
-    #[arg(long)]
+    /// Also give the fit as JSON: to this file, or to stdout with no value or `-` (the summary
+    /// lines then go to stderr).
+    #[arg(long, value_name = "PATH", num_args = 0..=1, default_missing_value = "-")]
     json: Option<PathBuf>,
     /// Run the network on the CPU reference instead of the GPU.
     #[arg(long)]
@@ -866,7 +867,15 @@ fn scale(args: &ScaleArgs) -> Result<()> {
         .map(|(p, _)| p.line)
         .collect();
     let inliers = points.len() - outliers.len();
-    println!(
+    let json_to_stdout = args.json.as_deref() == Some(Path::new("-"));
+    let say = |line: String| {
+        if json_to_stdout {
+            eprintln!("{line}");
+        } else {
+            println!("{line}");
+        }
+    };
+    say(format!(
         "fit {} to {source}: s = {:.6}, t = {:.6}; {inliers} of {} points inliers (within {:.0}%), RMS relative error {:.2}%{}",
         fit.formula(),
         fit.scale,
@@ -879,7 +888,7 @@ fn scale(args: &ScaleArgs) -> Result<()> {
         } else {
             format!("; outliers on lines {outliers:?}")
         }
-    );
+    ));
     if let Some(p) = &args.json {
         let doc = serde_json::json!({
             "model": fit.formula(),
@@ -891,17 +900,19 @@ fn scale(args: &ScaleArgs) -> Result<()> {
             "outlier_lines": outliers,
             "residual": fit.residual,
         });
-        write_atomically(
-            p,
-            serde_json::to_string_pretty(&doc).expect("JSON").as_bytes(),
-        )?;
+        let text = serde_json::to_string_pretty(&doc).expect("JSON");
+        if json_to_stdout {
+            println!("{text}");
+        } else {
+            write_atomically(p, text.as_bytes())?;
+        }
     }
-    println!(
+    say(format!(
         "wrote {} (float32 [{}, {}], metres)",
         args.raw.display(),
         metric.h,
         metric.w
-    );
+    ));
     Ok(())
 }
 

@@ -194,4 +194,29 @@ fn scale_command_fits_a_saved_prediction() {
         "{v}"
     );
     assert_eq!(v["inliers"], 2);
+    // A bare --json prints the fit on stdout alone; the summary moves to stderr.
+    let (code, stdout, stderr) = wgdepth(&[
+        "scale",
+        "--input",
+        photo.to_str().unwrap(),
+        "--points",
+        points.to_str().unwrap(),
+        "--raw",
+        raw.to_str().unwrap(),
+        "--pred",
+        pred_path.to_str().unwrap(),
+        "--sense",
+        "depth",
+        "--json",
+        "--fit",
+        "scale",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("2 of 2 points"), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).expect("stdout is the JSON alone");
+    assert!(
+        (v["scale"].as_f64().unwrap() - 1.0 / 3.0).abs() < 1e-6,
+        "{v}"
+    );
+    assert_eq!(v["inliers"], 2);
 }
