@@ -9,7 +9,8 @@ struct Params {
     _pad: u32,
 }
 
-override FARTHER: bool = false;
+// SENSE: 0 larger = nearer (v), 1 larger = farther (1 / max(v, 1e-6)), 2 negated nearer (-v).
+override SENSE: u32 = 0u;
 
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> src: array<f32>;
@@ -23,8 +24,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
     var v = src[i];
-    if (FARTHER) {
+    if (SENSE == 1u) {
         v = 1.0 / max(v, 1e-6);
+    } else if (SENSE == 2u) {
+        v = -v;
     }
     let lo = range[0];
     let span = range[1] - lo;

@@ -1,5 +1,5 @@
 // The robust range [lo, hi] of a 1-channel map's near-high values (the map where larger =
-// nearer, its inverse 1 / max(d, 1e-6) where FARTHER), non-finite values ignored: the 1st
+// nearer, its inverse 1 / max(d, 1e-6) where larger = farther, its negative for SENSE 2), non-finite values ignored: the 1st
 // and 99th percentiles, read off a 1024-bin histogram between the minimum and maximum, so a
 // few extreme pixels (networks' corners often are) do not decide the normalisation. One
 // workgroup strides over the map twice (min/max, then the histogram) and reduces in
@@ -12,7 +12,8 @@ struct Params {
     _pad2: u32,
 }
 
-override FARTHER: bool = false;
+// SENSE: 0 larger = nearer (v), 1 larger = farther (1 / max(v, 1e-6)), 2 negated nearer (-v).
+override SENSE: u32 = 0u;
 
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> src: array<f32>;
@@ -28,8 +29,10 @@ var<workgroup> count: atomic<u32>;
 
 fn near(i: u32) -> f32 {
     var v = src[i];
-    if (FARTHER) {
+    if (SENSE == 1u) {
         v = 1.0 / max(v, 1e-6);
+    } else if (SENSE == 2u) {
+        v = -v;
     }
     return v;
 }

@@ -1,8 +1,10 @@
 // Resize of an HWC tensor to any size, one invocation per output element, with an optional
 // skip tensor added (out = resize(x) + skip) so FastDepth's upsample-and-add is one pass.
 // MODE: 0 TF legacy bilinear (s = d * scale), 1 PyTorch half-pixel bilinear
-// (s = max((d + 0.5) * scale - 0.5, 0)), 2 nearest (s = floor(d * scale)).
-// scale = in / out, computed in f32 on the host exactly as the CPU reference does.
+// (s = max((d + 0.5) * scale - 0.5, 0)), 2 nearest (s = floor(d * scale)), 3 bilinear with
+// align_corners (s = d * scale again; only the scale differs).
+// scale = in / out, or (in - 1) / (out - 1) for MODE 3, computed in f32 on the host exactly
+// as the CPU reference does (ops::ResizeMode::scale).
 
 struct Params {
     in_h: u32,

@@ -156,6 +156,12 @@ fn median(v: &mut [f64]) -> f64 {
 /// Evaluates one prediction (`h x w x 1`, any size: resized bilinearly to the ground
 /// truth's) against ground-truth depth in metres. `name` names the frame in errors.
 pub fn evaluate(name: &str, pred: &Tensor, gt: &Tensor, opts: &EvalOptions) -> Result<FrameResult> {
+    if opts.larger == Larger::NegatedNearer {
+        // Evaluated as the inverse depth it is the negative of.
+        let (larger, disparity) = opts.larger.canonical_map(pred);
+        let opts = EvalOptions { larger, ..*opts };
+        return evaluate(name, &disparity, gt, &opts);
+    }
     let resized = pred.size() != gt.size();
     let pred = if resized {
         let op = Resize {
@@ -199,7 +205,7 @@ pub fn evaluate(name: &str, pred: &Tensor, gt: &Tensor, opts: &EvalOptions) -> R
     }
     // The prediction and its target in the space where it is aligned.
     let target = |g: f32| match opts.larger {
-        Larger::Nearer => 1.0 / g as f64,
+        Larger::Nearer | Larger::NegatedNearer => 1.0 / g as f64,
         Larger::Farther => g as f64,
     };
     let (p, t): (Vec<f64>, Vec<f64>) = valid
@@ -229,7 +235,7 @@ pub fn evaluate(name: &str, pred: &Tensor, gt: &Tensor, opts: &EvalOptions) -> R
         let g = gt.data[i] as f64;
         let a = scale * pv + shift;
         let d = match opts.larger {
-            Larger::Nearer => 1.0 / a,
+            Larger::Nearer | Larger::NegatedNearer => 1.0 / a,
             Larger::Farther => a,
         };
         let d = if d.is_nan() { hi } else { d.clamp(lo, hi) };

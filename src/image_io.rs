@@ -79,28 +79,77 @@ pub fn load_input(path: &Path, size: Size) -> Result<Input> {
     })
 }
 
+/// The largest image side decoded. Photos are a few thousand pixels wide; a header that claims
+/// more is refused before its pixels are allocated.
+pub const MAX_IMAGE_SIDE: u32 = 16_384;
+
+/// The most pixels decoded (50 MP, a large camera's photo): its f32 RGB tensor is 600 MB.
+pub const MAX_IMAGE_PIXELS: u64 = 50_000_000;
+
+/// The most memory one decode may allocate (the decoder's own buffers), 512 MiB.
+pub const MAX_DECODE_BYTES: u64 = 512 << 20;
+
 /// Decodes an image file, naming it in errors.
 fn decode(path: &Path) -> Result<image::DynamicImage> {
     if !path.exists() {
         return Err(Error::input(path, "does not exist"));
     }
-    image::ImageReader::open(path)
-        .and_then(|r| r.with_guessed_format())
-        .map_err(|e| Error::input(path, format!("cannot be read: {e}")))?
-        .decode()
-        .map_err(|e| Error::input(path, format!("is not a readable PNG or JPEG image: {e}")))
+    let bytes =
+        std::fs::read(path).map_err(|e| Error::input(path, format!("cannot be read: {e}")))?;
+    decode_bytes(&bytes, path)
+}
+
+/// Decodes a PNG or JPEG held in memory (the format from its bytes); `path` names it in
+/// errors. Sides over [`MAX_IMAGE_SIDE`], more than [`MAX_IMAGE_PIXELS`] and decodes needing
+/// more than [`MAX_DECODE_BYTES`] are errors from the header, before the pixels are allocated:
+/// a small compressed file can claim a huge image.
+pub fn decode_bytes(bytes: &[u8], path: &Path) -> Result<image::DynamicImage> {
+    use image::ImageDecoder;
+    let unreadable = |e: image::ImageError| {
+        Error::input(path, format!("is not a readable PNG or JPEG image: {e}"))
+    };
+    let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| Error::input(path, format!("cannot be read: {e}")))?;
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_IMAGE_SIDE);
+    limits.max_image_height = Some(MAX_IMAGE_SIDE);
+    limits.max_alloc = Some(MAX_DECODE_BYTES);
+    reader.limits(limits);
+    let decoder = reader.into_decoder().map_err(unreadable)?;
+    let (w, h) = decoder.dimensions();
+    if u64::from(w) * u64::from(h) > MAX_IMAGE_PIXELS {
+        return Err(Error::input(
+            path,
+            format!(
+                "is {w}x{h}, {:.0} MP; wgdepth reads images of up to {} MP",
+                (u64::from(w) * u64::from(h)) as f64 / 1e6,
+                MAX_IMAGE_PIXELS / 1_000_000
+            ),
+        ));
+    }
+    image::DynamicImage::from_decoder(decoder).map_err(unreadable)
+}
+
+/// [`load_photo`] of a file's bytes already in memory; `path` names it in errors.
+pub fn photo_from_bytes(bytes: &[u8], path: &Path) -> Result<Tensor> {
+    Ok(to_rgb_tensor(decode_bytes(bytes, path)?))
 }
 
 /// A PNG or JPEG at its own size, converted to RGB and divided by 255 (`h x w x 3`).
 pub fn load_photo(path: &Path) -> Result<Tensor> {
-    let img = decode(path)?.to_rgb8();
+    Ok(to_rgb_tensor(decode(path)?))
+}
+
+fn to_rgb_tensor(img: image::DynamicImage) -> Tensor {
+    let img = img.to_rgb8();
     let (w, h) = (img.width() as usize, img.height() as usize);
     let pixels: Vec<f32> = img
         .into_raw()
         .into_iter()
         .map(|v| v as f32 / 255.0)
         .collect();
-    Ok(Tensor::new(h, w, 3, pixels))
+    Tensor::new(h, w, 3, pixels)
 }
 
 /// A PNG (or JPEG) with its alpha channel, divided by 255 (`h x w x 4`; opaque without one).
@@ -258,10 +307,11 @@ pub fn write_color(path: &Path, depth: &Tensor, size: Size, nearer: Larger) -> R
     };
     // Depth becomes inverse depth, which is what inverse-depth networks output: near is
     // large, and far detail is compressed as the eye expects.
-    let near_high: Vec<f32> = match nearer {
-        Larger::Nearer => sized.data,
-        Larger::Farther => sized.data.iter().map(|v| 1.0 / v.max(1e-6)).collect(),
-    };
+    let near_high: Vec<f32> = sized
+        .data
+        .iter()
+        .map(|&v| crate::ops::near_high(v, nearer))
+        .collect();
     let rgb = colormap::colorize(&near_high);
     let mut bytes = std::io::Cursor::new(Vec::new());
     image::write_buffer_with_format(

@@ -28,6 +28,7 @@ pub mod bokeh;
 pub mod colormap;
 pub mod error;
 pub mod eval;
+pub mod fuzzing;
 pub mod gpu;
 pub mod graph;
 pub mod image_io;

@@ -672,10 +672,10 @@ fn run(args: &RunArgs) -> Result<()> {
             "{} ({} magma, bright = nearer{})",
             p.display(),
             input.source_size,
-            if cfg.arch.larger() == models::Larger::Farther {
-                ", the output inverted"
-            } else {
-                ""
+            match cfg.arch.larger() {
+                models::Larger::Nearer => "",
+                models::Larger::Farther => ", the output inverted",
+                models::Larger::NegatedNearer => ", the output negated",
             }
         ));
     }
@@ -683,8 +683,8 @@ fn run(args: &RunArgs) -> Result<()> {
         wrote.push(format!(
             "{} (float32 [{}, {}], {})",
             p.display(),
-            cfg.size.h,
-            cfg.size.w,
+            depth.h,
+            depth.w,
             cfg.arch.output_sense()
         ));
     }

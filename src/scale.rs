@@ -35,6 +35,11 @@ pub struct Point {
 pub fn read_points(path: &Path) -> Result<Vec<Point>> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| Error::input(path, format!("cannot be read: {e}")))?;
+    parse_points(&text, path)
+}
+
+/// [`read_points`] of text already in memory; `path` names it in errors.
+pub fn parse_points(text: &str, path: &Path) -> Result<Vec<Point>> {
     let mut points = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = raw.trim();
@@ -70,7 +75,7 @@ pub fn read_points(path: &Path) -> Result<Vec<Point>> {
                 points.push(p);
             }
             // A header: a first line of words.
-            (None, _) if points.is_empty() && i == first_content_line(&text) => {}
+            (None, _) if points.is_empty() && i == first_content_line(text) => {}
             _ => {
                 return Err(Error::input(
                     path,
@@ -149,6 +154,8 @@ impl Fit {
     /// The model in words, e.g. `1/depth = s * pred + t`.
     pub fn formula(&self) -> &'static str {
         match (self.larger, self.kind) {
+            (Larger::NegatedNearer, FitKind::Scale) => "depth = s / (-pred)",
+            (Larger::NegatedNearer, FitKind::ScaleShift) => "1/depth = s * (-pred) + t",
             (Larger::Nearer, FitKind::Scale) => "depth = s / pred",
             (Larger::Nearer, FitKind::ScaleShift) => "1/depth = s * pred + t",
             (Larger::Farther, FitKind::Scale) => "depth = s * pred",
@@ -158,11 +165,12 @@ impl Fit {
 
     /// The metric depth of a prediction value (NaN where the model gives none).
     pub fn depth(&self, pred: f32) -> f32 {
-        let p = pred as f64;
-        let d = match (self.larger, self.kind) {
+        let (larger, sign) = self.larger.canonical();
+        let p = (sign * pred) as f64;
+        let d = match (larger, self.kind) {
             (Larger::Nearer, FitKind::Scale) => self.scale / p,
             (Larger::Nearer, FitKind::ScaleShift) => 1.0 / (self.scale * p + self.shift),
-            (Larger::Farther, _) => self.scale * p + self.shift,
+            (Larger::Farther | Larger::NegatedNearer, _) => self.scale * p + self.shift,
         };
         if d.is_finite() && d > 0.0 {
             d as f32
@@ -197,7 +205,7 @@ pub fn sample(pred: &Tensor, photo: Size, x: f32, y: f32) -> f32 {
 /// (feature, target) of a point in the space where the model is linear.
 fn linear(pred: f64, depth: f64, larger: Larger) -> (f64, f64) {
     match larger {
-        Larger::Nearer => (pred, 1.0 / depth),
+        Larger::Nearer | Larger::NegatedNearer => (pred, 1.0 / depth),
         Larger::Farther => (pred, depth),
     }
 }
@@ -219,6 +227,13 @@ pub fn fit_scale(
                 opts.inlier
             ),
         ));
+    }
+    if larger == Larger::NegatedNearer {
+        // Fitted as the inverse depth it is the negative of.
+        let (sense, disparity) = larger.canonical_map(pred);
+        let mut fit = fit_scale(&disparity, photo, points, sense, opts)?;
+        fit.larger = larger;
+        return Ok(fit);
     }
     for p in points {
         if !(0.0..photo.w as f32).contains(&p.x) || !(0.0..photo.h as f32).contains(&p.y) {

@@ -70,3 +70,40 @@ fn an_absurd_tensor_is_refused_before_any_allocation() {
         Ok(_) => panic!("a 256 GiB tensor was accepted"),
     }
 }
+
+#[test]
+fn an_allocation_the_device_refuses_is_an_error_and_the_device_goes_on() {
+    // A real out-of-memory cannot be forced on lavapipe: llvmpipe allocates lazily, and 40
+    // buffers of 2 GiB (80 GiB on this 24 GiB machine) were all accepted when tried. What the
+    // device does refuse at once is a buffer past its limits, reported through the same
+    // scopes a frame runs in; the device must stay usable after it.
+    let Some(ctx) = common::gpu() else { return };
+    let size = 1u64 << 40;
+    let r = wgdepth::gpu::errors::scoped(&ctx.device, "allocating 1 TiB", || {
+        Ok(ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("absurd"),
+            size,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        }))
+    });
+    match r {
+        Err(Error::Gpu(m)) => {
+            assert!(m.starts_with("allocating 1 TiB: the GPU reported"), "{m}");
+            assert!(!m.contains('\n'), "{m}");
+        }
+        Err(e) => panic!("unexpected error {e:?}"),
+        Ok(_) => panic!("a 1 TiB buffer was accepted"),
+    }
+    ctx.health.check().unwrap();
+    let g = small_graph();
+    let x = Tensor::new(8, 8, 4, vec![0.25; 256]);
+    let got = GpuGraph::new(ctx, &g).unwrap().run(&x).unwrap();
+    common::assert_close(
+        "after the refusal",
+        &got,
+        &g.run_cpu(&x).unwrap(),
+        1e-4,
+        1e-5,
+    );
+}

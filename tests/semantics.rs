@@ -202,6 +202,52 @@ fn half_pixel_and_nearest_resize() {
 }
 
 #[test]
+fn align_corners_resize_x2_maps_corner_to_corner() {
+    // 2x3 [[0,10,20],[30,40,50]] to 4x6 with align_corners: s = d * (in - 1) / (out - 1).
+    // Columns: scale 2/5, s = 0, .4, .8, 1.2, 1.6, 2 -> 0, 4, 8, 12, 16, 20 on row 0.
+    // Rows: scale 1/3, s = 0, 1/3, 2/3, 1 -> each row adds 30 * s = 0, 10, 20, 30.
+    // The four corners are the input's (0, 20, 30, 50); nothing is repeated at the edge.
+    let input = Tensor::new(2, 3, 1, vec![0.0, 10.0, 20.0, 30.0, 40.0, 50.0]);
+    let want = [
+        [0.0, 4.0, 8.0, 12.0, 16.0, 20.0],
+        [10.0, 14.0, 18.0, 22.0, 26.0, 30.0],
+        [20.0, 24.0, 28.0, 32.0, 36.0, 40.0],
+        [30.0, 34.0, 38.0, 42.0, 46.0, 50.0],
+    ];
+    let mut g = Graph::new(Shape { h: 2, w: 3, c: 1 });
+    g.resize(
+        "r",
+        Graph::INPUT,
+        ResizeMode::AlignCorners,
+        Size::new(6, 4),
+        None,
+    )
+    .unwrap();
+    check(
+        "align_corners x2",
+        &g,
+        &input,
+        &Tensor::new(4, 6, 1, want.concat()),
+    );
+    // A 1-pixel output takes the first input pixel (scale 0), not a division by zero.
+    let mut g = Graph::new(Shape { h: 2, w: 3, c: 1 });
+    g.resize(
+        "r",
+        Graph::INPUT,
+        ResizeMode::AlignCorners,
+        Size::new(1, 1),
+        None,
+    )
+    .unwrap();
+    check(
+        "align_corners to 1x1",
+        &g,
+        &input,
+        &Tensor::new(1, 1, 1, vec![0.0]),
+    );
+}
+
+#[test]
 fn concat_reads_the_first_input_first() {
     // 1x1 conv over concat([a, b]) with weights [1, 10] picks a + 10 b: a = input (1 ch),
     // b = input * 2 + 1 (made by a 1x1 conv), so out = x + 10 (2x + 1) = 21x + 10.

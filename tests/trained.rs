@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use common::{assert_close, tmp, wgdepth};
 use wgdepth::gpu::GpuGraph;
 use wgdepth::import::{self, tflite};
-use wgdepth::models::{self, LoadRequest, fastdepth, pydnet_v1};
+use wgdepth::models::{self, LoadRequest, fastdepth, pydnet_kitti, pydnet_v1};
 use wgdepth::weights::{self, StoreDtype, WeightFile};
 use wgdepth::{Error, Size, Tensor, npy};
 
@@ -115,6 +115,57 @@ fn pydnet_v1_agrees_with_the_authors_runtime_within_its_int8_error() {
 }
 
 #[test]
+fn pydnet_kitti_matches_the_float_reference_at_640x192_and_384x128() {
+    // The Python float executor agrees with LiteRT running a float-weight copy of the file to
+    // ~1.4e-7 relative RMS (tests/data/tflite/README.md). Outputs lie in about [-0.31, -0.01]:
+    // 1e-4 relative, plus 1e-4 of the largest magnitude for values near zero.
+    for (w, h) in [(640, 192), (384, 128)] {
+        let model = common::load(pydnet_kitti::ARCH, Size::new(w, h));
+        let input = u8_input(&format!("tflite/pydnet_kitti_input_{w}x{h}_u8.npy"));
+        let want = reference(&format!("tflite/pydnet_kitti_float_{w}x{h}.npy"));
+        assert_eq!(
+            (want.w, want.h),
+            (w / 2, h / 2),
+            "the output is at half resolution"
+        );
+        for (device, got) in outputs(&model, &input) {
+            let what = format!("pydnet-kitti {w}x{h} {device} vs the float reference");
+            assert_close(&what, &got, &want, 1e-4, 1e-4 * max_abs(&want));
+        }
+    }
+}
+
+#[test]
+fn pydnet_kitti_agrees_with_the_authors_runtime_within_its_int8_error() {
+    // LiteRT's hybrid kernels quantize each conv's input to int8 on the fly; against the exact
+    // float graph its output is off by a median 0.585% per pixel (relative RMS 0.71%),
+    // measured in tests/data/tflite/README.md. wgdepth runs the float graph, so it must sit
+    // that close to LiteRT: under 1% median, and not suspiciously closer than the int8 error.
+    let model = common::load(pydnet_kitti::ARCH, Size::new(640, 192));
+    let input = u8_input("tflite/pydnet_kitti_input_640x192_u8.npy");
+    let litert = reference("tflite/pydnet_kitti_litert_640x192.npy");
+    let got = model.graph.run_cpu(&input).unwrap();
+    let mut rel: Vec<f64> = got
+        .data
+        .iter()
+        .zip(&litert.data)
+        .map(|(&a, &b)| ((a - b) / b).abs() as f64)
+        .collect();
+    rel.sort_by(f64::total_cmp);
+    let median = rel[rel.len() / 2];
+    assert!(
+        (0.003..0.01).contains(&median),
+        "median relative error against LiteRT {median}"
+    );
+    let rms = relative_rms(&got, &litert);
+    assert!(rms < 0.015, "relative RMS against LiteRT {rms}");
+    assert!(
+        got.data.iter().all(|&v| v < 0.0),
+        "the network's own output is negative"
+    );
+}
+
+#[test]
 fn fastdepth_reproduces_the_authors_pytorch_output() {
     // The authors' test vector: their input (float64 HWC) and their pruned model's output in
     // metres. In float with the int8 weights dequantized: RMSE 0.0497 m, correlation 0.99878
@@ -170,6 +221,7 @@ fn trained_networks_gpu_matches_cpu_at_other_sizes() {
     for (arch, size) in [
         (fastdepth::ARCH, Size::new(320, 256)),
         (pydnet_v1::ARCH, Size::new(256, 192)),
+        (pydnet_kitti::ARCH, Size::new(256, 320)),
     ] {
         let model = common::load(arch, size);
         let input = Tensor::new(
@@ -205,6 +257,11 @@ fn running_the_tflite_file_equals_running_its_import_bit_for_bit() {
             fastdepth::ARCH,
             "fastdepth_quant.tflite",
             Size::new(224, 224),
+        ),
+        (
+            pydnet_kitti::ARCH,
+            "pydnet_kitti.tflite",
+            Size::new(384, 128),
         ),
     ] {
         let path = weights_file(file);
@@ -255,6 +312,9 @@ fn bad_tflite_files_are_one_line_errors() {
     let real = std::fs::read(weights_file("fastdepth_quant.tflite")).unwrap();
     let truncated = tmp("truncated.tflite");
     std::fs::write(&truncated, &real[..real.len() / 2]).unwrap();
+    let kitti = std::fs::read(weights_file("pydnet_kitti.tflite")).unwrap();
+    let kitti_truncated = tmp("kitti_truncated.tflite");
+    std::fs::write(&kitti_truncated, &kitti[..kitti.len() - 1000]).unwrap();
     let random = tmp("random.tflite");
     let mut rng = wgdepth::rng::Rng::new(5);
     let bytes: Vec<u8> = (0..4096).map(|_| rng.next_u64() as u8).collect();
@@ -263,6 +323,7 @@ fn bad_tflite_files_are_one_line_errors() {
     let out = tmp("never.png");
     for (file, needle) in [
         (&truncated, "does not verify"),
+        (&kitti_truncated, "does not verify"),
         (&random, "lacks the 'TFL3' identifier"),
         (
             &tiny,
@@ -348,6 +409,55 @@ fn a_tensor_of_the_wrong_shape_is_named() {
             .contains("tensor 'convolution' has shape [16, 3, 3, 4], expected [_, 3, 3, 3]"),
         "{e}"
     );
+    // The KITTI PyDNet's second conv reading 15 channels instead of 16.
+    let mut g = parsed("pydnet_kitti.tflite");
+    let op = g.ops.iter().filter(|o| o.kind == "CONV_2D").nth(1).unwrap();
+    let w = op.inputs[1].unwrap();
+    let name = g.tensors[w].name.clone();
+    g.tensors[w].shape = vec![16, 3, 3, 15];
+    g.tensors[w].constant = Some(tflite::Constant::Floats(vec![0.0; 16 * 9 * 15]));
+    let e = models::from_tflite(&g).unwrap_err();
+    assert!(
+        matches!(&e, Error::TensorShape { tensor, .. } if *tensor == name),
+        "{e:?}"
+    );
+    assert!(
+        one_line(&e).contains("has shape [16, 3, 3, 15], expected [_, 3, 3, 16]"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_kitti_pydnets_shared_upsampler_must_be_one_tensor() {
+    // Every level's upsampler conv reads the same weights; one reading a copy is not the
+    // network (whose levels share one upsampler) and is named.
+    let mut g = parsed("pydnet_kitti.tflite");
+    let ups: Vec<usize> = g
+        .ops
+        .iter()
+        .filter(|o| o.kind == "CONV_2D" && g.tensors[o.inputs[1].unwrap()].shape[1] == 2)
+        .map(|o| o.index)
+        .collect();
+    assert_eq!(ups.len(), 5, "one upsampler conv per level 6..2");
+    let shared = g.ops[ups[0]].inputs[1].unwrap();
+    assert!(ups.iter().all(|&i| g.ops[i].inputs[1] == Some(shared)));
+    let mut copy = g.tensors[shared].clone();
+    copy.name = "upsampler_copy".into();
+    g.tensors.push(copy);
+    g.ops[ups[2]].inputs[1] = Some(g.tensors.len() - 1);
+    let e = models::from_tflite(&g).unwrap_err();
+    assert!(
+        one_line(&e).contains(
+            "conv decoder.deconv.2 is applied more than once, but its weights 'upsampler_copy'"
+        ),
+        "{e}"
+    );
+    // As imported, the shared convs are one tensor each.
+    let map =
+        pydnet_kitti::ARCH.def().from_tflite.unwrap()(&parsed("pydnet_kitti.tflite")).unwrap();
+    assert_eq!(map.len(), 76);
+    assert_eq!(map["decoder.deconv.2.weight"].0, vec![8, 8, 2, 2]);
+    assert_eq!(map["decoder.regressor.weight"].0, vec![1, 8, 3, 3]);
 }
 
 #[test]
@@ -382,6 +492,19 @@ fn an_unexpected_op_or_connection_is_named() {
     assert!(
         one_line(&e)
             .contains("after decode_conv2: expected its upsampled output plus the output of conv5"),
+        "{e}"
+    );
+    // The KITTI PyDNet's level-5 concat taking the encoder's level 4 twice.
+    let mut g = parsed("pydnet_kitti.tflite");
+    let cat = g
+        .ops
+        .iter()
+        .position(|o| o.kind == "CONCATENATION")
+        .unwrap();
+    g.ops[cat].inputs[1] = g.ops[cat].inputs[0];
+    let e = models::from_tflite(&g).unwrap_err();
+    assert!(
+        one_line(&e).contains("before decoder.decoder4: expected the concat"),
         "{e}"
     );
 }

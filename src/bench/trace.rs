@@ -42,7 +42,9 @@ pub fn trace(gpu: &GpuGraph, graph: &Graph, frames: usize) -> Result<Value> {
         gpu.queue().submit([enc.finish()]);
         let t2 = Instant::now();
         gpu.read_output()?;
-        let timing = profiler.read(gpu.device())?.expect("timestamps");
+        let timing = profiler
+            .read(gpu.device())?
+            .ok_or_else(|| Error::Gpu("the frame's timestamps were not recorded".into()))?;
         let t3 = Instant::now();
         let fa = json!({"frame": frame});
         for (name, a, b) in [

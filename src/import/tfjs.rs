@@ -107,12 +107,43 @@ pub fn import(path: &Path) -> Result<Imported> {
         file: label.clone(),
         reason: e.to_string(),
     })?;
+    let dir = path.parent().unwrap_or(Path::new(""));
+    let source = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| label.clone());
+    let mut read_shard = |name: &str| {
+        let file = dir.join(name);
+        match std::fs::read(&file) {
+            Ok(bytes) => Ok((file, bytes)),
+            Err(e) => Err(std::io::Error::new(
+                e.kind(),
+                format!("{}: {e}", file.display()),
+            )),
+        }
+    };
+    import_from(&json_bytes, &label, &source, &mut read_shard)
+}
+
+/// Reads a shard by its manifest name: the path it stands for (named in errors) and its bytes.
+pub type ShardReader<'a> = dyn FnMut(&str) -> std::io::Result<(PathBuf, Vec<u8>)> + 'a;
+
+/// [`import`] of a `model.json` already in memory (`label` names it in errors, `source` goes
+/// in the metadata), its shards read through `read_shard`: from files next to it, fetched
+/// bytes, or a fuzzer's input.
+pub fn import_from(
+    json_bytes: &[u8],
+    label: &str,
+    source: &str,
+    read_shard: &mut ShardReader,
+) -> Result<Imported> {
+    let label = label.to_string();
     let corrupt = |problem: String| Error::WeightsCorrupt {
         file: label.clone(),
         format: FORMAT,
         problem,
     };
-    let model: ModelJson = serde_json::from_slice(&json_bytes)
+    let model: ModelJson = serde_json::from_slice(json_bytes)
         .map_err(|e| corrupt(format!("invalid JSON: {}", one_line(&e.to_string()))))?;
     let groups = model
         .weights_manifest
@@ -178,11 +209,10 @@ pub fn import(path: &Path) -> Result<Imported> {
         });
     }
 
-    let dir = path.parent().unwrap_or(Path::new(""));
     let mut shard_hash = sha2::Sha256::new();
     let mut tensors = TensorMap::new();
     for (g, (group, group_layouts)) in groups.iter().zip(&layouts).enumerate() {
-        let shards = read_shards(dir, &label, g, &group.paths, &mut shard_hash)?;
+        let shards = read_shards(read_shard, &label, g, &group.paths, &mut shard_hash)?;
         let offsets = locate(&label, g, group_layouts, &shards)?;
         for (layout, &offset) in group_layouts.iter().zip(&offsets) {
             if layout.needed {
@@ -200,14 +230,10 @@ pub fn import(path: &Path) -> Result<Imported> {
         }
     }
 
-    let source = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| label.clone());
     let metadata = HashMap::from([
         ("arch".to_string(), pydnet::ARCH.name().to_string()),
-        ("source".to_string(), source),
-        ("source_sha256".to_string(), super::sha256_hex(&json_bytes)),
+        ("source".to_string(), source.to_string()),
+        ("source_sha256".to_string(), super::sha256_hex(json_bytes)),
         (
             "shards_sha256".to_string(),
             shard_hash
@@ -296,7 +322,7 @@ fn unread(dtype: &str, needed: bool) -> std::result::Result<Encoding, String> {
 
 /// Reads group `g`'s shards in order, adding their bytes to `hash`.
 fn read_shards(
-    dir: &Path,
+    read_shard: &mut ShardReader,
     label: &str,
     g: usize,
     paths: &[String],
@@ -323,14 +349,10 @@ fn read_shards(
                 ),
             });
         }
-        let file = dir.join(name);
-        let data = std::fs::read(&file).map_err(|e| Error::WeightsCorrupt {
+        let (file, data) = read_shard(name).map_err(|e| Error::WeightsCorrupt {
             file: label.to_string(),
             format: FORMAT,
-            problem: format!(
-                "{where_}, '{}', cannot be read: {e}",
-                one_line(&file.display().to_string())
-            ),
+            problem: format!("{where_}, '{}', cannot be read: {e}", one_line(name)),
         })?;
         hash.update(&data);
         bytes.extend_from_slice(&data);

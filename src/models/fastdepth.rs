@@ -8,7 +8,8 @@ use std::collections::HashMap;
 use super::{Arch, Head, Larger, ModelConfig, ModelDef};
 use crate::error::{Error, Result};
 use crate::graph::{Graph, TensorId};
-use crate::import::tflite::{self, Fused, OpOptions, Walk};
+use crate::import::tflite::layers::{self, ConvSpec, Layers, Pad};
+use crate::import::tflite::{self, Fused, Walk};
 use crate::ops::{Activation, Padding, ResizeMode};
 use crate::rng::Rng;
 use crate::synth::uniform_bound;
@@ -343,405 +344,6 @@ pub fn synthetic(ch: &Channels, seed: u64) -> (TensorMap, HashMap<String, String
     ARCH.synthesize(&tensor_specs(ch), seed)
 }
 
-/// A value of the TFLite graph, whatever layout (NCHW or NHWC) a tensor holds it in, with
-/// the zero padding a PAD added to it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-struct Value {
-    id: usize,
-    pad: usize,
-}
-
-/// The layout of a 4D activation tensor.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Layout {
-    Nchw,
-    Nhwc,
-}
-
-/// One computing layer of the TFLite graph.
-#[derive(Debug)]
-enum Layer {
-    /// CONV_2D or DEPTHWISE_CONV_2D over a padded value, with PyTorch-layout weights.
-    Conv {
-        depthwise: bool,
-        k: usize,
-        stride: usize,
-        pad: usize,
-        act: Fused,
-        weights: (Vec<usize>, Vec<f32>),
-        bias: Vec<f32>,
-        input: usize,
-        output: usize,
-        /// The weight tensor's name and shape in the file, for errors.
-        source: (String, Vec<usize>),
-    },
-    /// RESIZE_NEAREST_NEIGHBOR x2.
-    Upsample { input: usize, output: usize },
-    /// ADD of two values.
-    Add { a: usize, b: usize, output: usize },
-}
-
-/// Reads the TFLite graph op by op in file order, folding away the layout plumbing
-/// (TRANSPOSE, QUANTIZE, DEQUANTIZE, the final RESHAPE) and PAD, and returns the layers and
-/// the values of the graph's input and output.
-fn tflite_layers(w: &mut Walk) -> Result<(Vec<Layer>, usize, usize)> {
-    let g = w.graph();
-    let input = match g.inputs.as_slice() {
-        [i] if matches!(g.tensor(*i).shape.as_slice(), [1, 3, _, _]) => *i,
-        _ => return Err(w.error("not a FastDepth graph: its input is not one NCHW RGB image")),
-    };
-    let mut values: Vec<Option<(Value, Layout)>> = vec![None; g.tensors.len()];
-    values[input] = Some((Value { id: 0, pad: 0 }, Layout::Nchw));
-    w.mark(input);
-    let mut next = 1;
-    let mut layers = Vec::new();
-    for op in &g.ops {
-        w.take(op.index);
-        let value_of = |slot: usize| -> Result<(Value, Layout)> {
-            let t = w.input(op, slot)?;
-            values[t].ok_or_else(|| {
-                w.error(format!(
-                    "operator {} ({}) reads '{}', which is not an activation of the network",
-                    op.index,
-                    op.kind,
-                    w.name(t)
-                ))
-            })
-        };
-        let out = w.output(op)?;
-        let fresh = |next: &mut usize| {
-            *next += 1;
-            Value {
-                id: *next - 1,
-                pad: 0,
-            }
-        };
-        let result = match op.kind.as_str() {
-            "QUANTIZE" | "DEQUANTIZE" => value_of(0)?,
-            "TRANSPOSE" => {
-                let (v, layout) = value_of(0)?;
-                let perm = w.ints(w.input(op, 1)?)?;
-                match (layout, perm.as_slice()) {
-                    (Layout::Nchw, [0, 2, 3, 1]) => (v, Layout::Nhwc),
-                    (Layout::Nhwc, [0, 3, 1, 2]) => (v, Layout::Nchw),
-                    _ => {
-                        return Err(w.error(format!(
-                            "operator {} (TRANSPOSE) permutes {layout:?} by {perm:?}",
-                            op.index
-                        )));
-                    }
-                }
-            }
-            "RESHAPE" => {
-                // Only the final [1,H,W,1] -> [1,1,H,W]: a layout change since C = 1.
-                let (v, layout) = value_of(0)?;
-                let from = &g.tensor(w.input(op, 0)?).shape;
-                let to = &g.tensor(out).shape;
-                match (layout, from.as_slice(), to.as_slice()) {
-                    (Layout::Nhwc, [1, h, wd, 1], [1, 1, h2, w2]) if (h, wd) == (h2, w2) => {
-                        (v, Layout::Nchw)
-                    }
-                    _ => {
-                        return Err(w.error(format!(
-                            "operator {} (RESHAPE) from {from:?} to {to:?} is not a layout change",
-                            op.index
-                        )));
-                    }
-                }
-            }
-            "PAD" => {
-                let (v, layout) = value_of(0)?;
-                let p = w.ints(w.input(op, 1)?)?;
-                let spatial = match layout {
-                    Layout::Nchw => [4, 6],
-                    Layout::Nhwc => [2, 4],
-                };
-                let pad = p.get(spatial[0]).copied().unwrap_or(-1);
-                let symmetric = p.len() == 8
-                    && p.iter().enumerate().all(|(i, &q)| {
-                        if spatial.contains(&(i & !1)) {
-                            q == pad
-                        } else {
-                            q == 0
-                        }
-                    });
-                if !symmetric || pad < 0 || v.pad != 0 {
-                    return Err(w.error(format!(
-                        "operator {} (PAD) pads {p:?}; expected the same zeros on every side of H and W",
-                        op.index
-                    )));
-                }
-                (
-                    Value {
-                        id: v.id,
-                        pad: pad as usize,
-                    },
-                    layout,
-                )
-            }
-            "CONV_2D" | "DEPTHWISE_CONV_2D" => {
-                let depthwise = op.kind == "DEPTHWISE_CONV_2D";
-                let (v, layout) = value_of(0)?;
-                let OpOptions::Conv {
-                    stride: (sy, sx),
-                    dilation: (1, 1),
-                    same: false,
-                    act,
-                    multiplier: 1,
-                } = op.options
-                else {
-                    return Err(w.error(format!(
-                        "operator {} ({}) has options {:?}; expected a VALID undilated conv",
-                        op.index, op.kind, op.options
-                    )));
-                };
-                if layout != Layout::Nhwc || sy != sx {
-                    return Err(w.error(format!(
-                        "operator {} ({}) reads {layout:?} or has strides {sy} and {sx}",
-                        op.index, op.kind
-                    )));
-                }
-                let wt = w.input(op, 1)?;
-                let (shape, raw) = w.floats(wt)?;
-                let (k, weights) = match (depthwise, shape.as_slice()) {
-                    // [1][kh][kw][c] -> [c][1][kh][kw]
-                    (true, &[1, kh, kw, c]) if kh == kw => {
-                        let mut v = vec![0.0; raw.len()];
-                        for ch in 0..c {
-                            for t in 0..kh * kw {
-                                v[ch * kh * kw + t] = raw[t * c + ch];
-                            }
-                        }
-                        (kh, (vec![c, 1, kh, kw], v))
-                    }
-                    // [o][kh][kw][i] -> [o][i][kh][kw]
-                    (false, &[o, kh, kw, i]) if kh == kw => {
-                        let mut v = vec![0.0; raw.len()];
-                        for oc in 0..o {
-                            for t in 0..kh * kw {
-                                for ic in 0..i {
-                                    v[(oc * i + ic) * kh * kw + t] =
-                                        raw[(oc * kh * kw + t) * i + ic];
-                                }
-                            }
-                        }
-                        (kh, (vec![o, i, kh, kw], v))
-                    }
-                    _ => {
-                        return Err(w.error(format!(
-                            "tensor '{}' has shape {shape:?}, which is no square {} kernel",
-                            w.name(wt),
-                            op.kind
-                        )));
-                    }
-                };
-                let c = weights.0[0];
-                let bias = w.weights(w.input(op, 2)?, &[c])?;
-                let output = fresh(&mut next);
-                layers.push(Layer::Conv {
-                    depthwise,
-                    k,
-                    stride: sy,
-                    pad: v.pad,
-                    act,
-                    weights,
-                    bias,
-                    input: v.id,
-                    output: output.id,
-                    source: (w.name(wt).to_string(), shape),
-                });
-                (output, Layout::Nhwc)
-            }
-            "RESIZE_NEAREST_NEIGHBOR" => {
-                let (v, layout) = value_of(0)?;
-                let from = &g.tensor(w.input(op, 0)?).shape;
-                let size = w.ints(w.input(op, 1)?)?;
-                let doubles = from.len() == 4 && size == [2 * from[1] as i64, 2 * from[2] as i64];
-                if layout != Layout::Nhwc || v.pad != 0 || !doubles {
-                    return Err(w.error(format!(
-                        "operator {} (RESIZE_NEAREST_NEIGHBOR) is not a x2 upsampling",
-                        op.index
-                    )));
-                }
-                let output = fresh(&mut next);
-                layers.push(Layer::Upsample {
-                    input: v.id,
-                    output: output.id,
-                });
-                (output, Layout::Nhwc)
-            }
-            "ADD" => {
-                let ((a, la), (b, lb)) = (value_of(0)?, value_of(1)?);
-                if la != lb
-                    || a.pad != 0
-                    || b.pad != 0
-                    || op.options != (OpOptions::Elementwise { act: Fused::None })
-                {
-                    return Err(w.error(format!(
-                        "operator {} (ADD) is not a plain skip add",
-                        op.index
-                    )));
-                }
-                let output = fresh(&mut next);
-                layers.push(Layer::Add {
-                    a: a.id,
-                    b: b.id,
-                    output: output.id,
-                });
-                (output, la)
-            }
-            other => {
-                return Err(w.error(format!(
-                    "unexpected operator {} ({other}) for FastDepth",
-                    op.index
-                )));
-            }
-        };
-        values[out] = Some(result);
-    }
-    let output = match g.outputs.as_slice() {
-        [o] => values[*o].map(|(v, _)| v.id),
-        _ => None,
-    };
-    let output = output.ok_or_else(|| w.error("the graph's output is not the network's"))?;
-    Ok((layers, 0, output))
-}
-
-/// The layers of a FastDepth TFLite graph, consumed in order as the network is matched.
-struct LayerQueue {
-    layers: std::vec::IntoIter<Layer>,
-    map: TensorMap,
-    label: String,
-    /// Channels of each value matched so far.
-    channels: std::collections::HashMap<usize, usize>,
-}
-
-impl LayerQueue {
-    fn error(&self, problem: String) -> Error {
-        Error::checkpoint(&self.label, problem)
-    }
-
-    /// Takes the next layer as the conv `name` reading value `x`; returns its output.
-    fn conv(
-        &mut self,
-        name: &str,
-        depthwise: bool,
-        (k, stride, pad): (usize, usize, usize),
-        act: Fused,
-        x: usize,
-    ) -> Result<usize> {
-        match self.layers.next() {
-            Some(Layer::Conv {
-                depthwise: d,
-                k: k2,
-                stride: s2,
-                pad: p2,
-                act: a2,
-                weights,
-                bias,
-                input,
-                output,
-                source,
-            }) if d == depthwise && (k2, s2, p2, a2, input) == (k, stride, pad, act, x) => {
-                // OIHW: dense convs read [1] channels; depthwise ones as many as they have.
-                let cin = weights.0[if depthwise { 0 } else { 1 }];
-                let have = self.channels.get(&x).copied().unwrap_or(cin);
-                if cin != have {
-                    let expected = if depthwise {
-                        format!("1, {k}, {k}, {have}")
-                    } else {
-                        format!("_, {k}, {k}, {have}")
-                    };
-                    return Err(Error::TensorShape {
-                        file: self.label.clone(),
-                        tensor: source.0,
-                        found: source.1,
-                        expected,
-                    });
-                }
-                self.channels.insert(output, weights.0[0]);
-                self.map
-                    .insert(format!("{name}.bias"), (vec![bias.len()], bias));
-                self.map.insert(format!("{name}.weight"), weights);
-                Ok(output)
-            }
-            other => {
-                let kind = if depthwise { "depthwise" } else { "dense" };
-                let found = describe(other.as_ref());
-                Err(self.error(format!(
-                    "layer {name}: expected a {kind} {k}x{k} conv, stride {stride}, padding {pad}, {act:?}, reading the layer before; found {found}"
-                )))
-            }
-        }
-    }
-
-    /// Takes the next layer as the x2 upsampling of `x`.
-    fn upsample(&mut self, after: &str, x: usize) -> Result<usize> {
-        match self.layers.next() {
-            Some(Layer::Upsample { input, output }) if input == x => {
-                if let Some(&c) = self.channels.get(&x) {
-                    self.channels.insert(output, c);
-                }
-                Ok(output)
-            }
-            other => {
-                let found = describe(other.as_ref());
-                Err(self.error(format!(
-                    "after {after}: expected a x2 upsampling of it, found {found}"
-                )))
-            }
-        }
-    }
-
-    /// Takes the next layer as `x + skip`.
-    fn add(&mut self, after: &str, x: usize, skip: (usize, &str)) -> Result<usize> {
-        match self.layers.next() {
-            Some(Layer::Add { a, b, output }) if (a, b) == (x, skip.0) || (b, a) == (x, skip.0) => {
-                let (cx, cs) = (self.channels.get(&x), self.channels.get(&skip.0));
-                if cx != cs {
-                    return Err(self.error(format!(
-                        "after {after}: the skip add meets {cx:?} channels with {cs:?} of {}",
-                        skip.1
-                    )));
-                }
-                if let Some(&c) = cx {
-                    self.channels.insert(output, c);
-                }
-                Ok(output)
-            }
-            other => {
-                let found = describe(other.as_ref());
-                Err(self.error(format!(
-                    "after {after}: expected its upsampled output plus the output of {}, found {found}",
-                    skip.1
-                )))
-            }
-        }
-    }
-}
-
-/// A layer in a few words, for errors.
-fn describe(layer: Option<&Layer>) -> String {
-    match layer {
-        None => "the end of the graph".into(),
-        Some(Layer::Conv {
-            depthwise,
-            k,
-            stride,
-            pad,
-            act,
-            weights,
-            ..
-        }) => format!(
-            "a {} {k}x{k} conv, stride {stride}, padding {pad}, {act:?}, weights {:?}",
-            if *depthwise { "depthwise" } else { "dense" },
-            weights.0
-        ),
-        Some(Layer::Upsample { .. }) => "an upsampling".into(),
-        Some(Layer::Add { .. }) => "an add".into(),
-    }
-}
-
 /// Maps the TFLite export of the pruned FastDepth (from ONNX: NCHW, PAD + VALID convs,
 /// batch norm folded) onto this network's tensors in their folded form: `<conv>.weight`
 /// (OIHW) and `<conv>.bias`, by position, checking kernel sizes, strides, paddings,
@@ -749,43 +351,47 @@ fn describe(layer: Option<&Layer>) -> String {
 /// conv1, conv3 and conv5).
 fn from_tflite(g: &tflite::Graph) -> Result<TensorMap> {
     let mut w = Walk::new(g);
-    let (layers, input, output) = tflite_layers(&mut w)?;
+    if !g.ops.iter().any(|o| o.kind == "DEPTHWISE_CONV_2D") {
+        return Err(w.error("not a FastDepth graph: it has no depthwise convolutions"));
+    }
+    let lowered = layers::lower(&mut w, "FastDepth")?;
     w.finish()?;
-    let mut q = LayerQueue {
-        layers: layers.into_iter(),
-        map: TensorMap::new(),
-        label: g.label.clone(),
-        channels: std::collections::HashMap::from([(input, 3)]),
+    let mut q = Layers::new(&g.label, lowered);
+    let conv = |depthwise, k, stride, pad, act| ConvSpec {
+        depthwise,
+        k,
+        stride,
+        pad: Pad::all(pad),
+        act,
     };
-    let mut x = q.conv("conv0.0", false, (3, 2, 1), Fused::Relu6, input)?;
+    let mut x = q.conv("conv0.0", conv(false, 3, 2, 1, Fused::Relu6), layers::INPUT)?;
     let mut skips = Vec::new();
     for (i, &stride) in STRIDES.iter().enumerate() {
         let n = i + 1;
-        x = q.conv(&format!("conv{n}.0"), true, (3, stride, 1), Fused::Relu6, x)?;
-        x = q.conv(&format!("conv{n}.3"), false, (1, 1, 0), Fused::Relu6, x)?;
+        x = q.conv(
+            &format!("conv{n}.0"),
+            conv(true, 3, stride, 1, Fused::Relu6),
+            x,
+        )?;
+        x = q.conv(&format!("conv{n}.3"), conv(false, 1, 1, 0, Fused::Relu6), x)?;
         if [1, 3, 5].contains(&n) {
             skips.push((x, format!("conv{n}")));
         }
     }
     for i in 1..=5 {
         let block = format!("decode_conv{i}");
-        x = q.conv(&format!("{block}.0.0"), true, (5, 1, 2), Fused::Relu, x)?;
-        x = q.conv(&format!("{block}.1.0"), false, (1, 1, 0), Fused::Relu, x)?;
-        x = q.upsample(&block, x)?;
+        x = q.conv(&format!("{block}.0.0"), conv(true, 5, 1, 2, Fused::Relu), x)?;
+        x = q.conv(
+            &format!("{block}.1.0"),
+            conv(false, 1, 1, 0, Fused::Relu),
+            x,
+        )?;
+        x = q.upsample(&block, ResizeMode::Nearest, x)?;
         if (2..=4).contains(&i) {
             let (skip, name) = &skips[4 - i];
             x = q.add(&block, x, (*skip, name))?;
         }
     }
-    x = q.conv("decode_conv6.0", false, (1, 1, 0), Fused::Relu, x)?;
-    if let Some(extra) = q.layers.next() {
-        return Err(q.error(format!(
-            "unexpected layer after the head: {}",
-            describe(Some(&extra))
-        )));
-    }
-    if x != output {
-        return Err(q.error("the head's output is not the graph's output".into()));
-    }
-    Ok(q.map)
+    x = q.conv("decode_conv6.0", conv(false, 1, 1, 0, Fused::Relu), x)?;
+    q.finish(x, "the head")
 }

@@ -9,6 +9,7 @@
 
 pub mod fastdepth;
 pub mod pydnet;
+pub mod pydnet_kitti;
 pub mod pydnet_v1;
 
 use std::fmt;
@@ -31,6 +32,30 @@ pub enum Larger {
     Nearer,
     /// Larger = farther (depth).
     Farther,
+    /// Smaller (more negative) = nearer: the negative of an inverse-depth map, as the KITTI
+    /// PyDNet outputs (`-v` is its disparity).
+    NegatedNearer,
+}
+
+impl Larger {
+    /// The sense of the map `sign * v` with `sign` 1 or -1, for code that reads only
+    /// [`Larger::Nearer`] and [`Larger::Farther`]: a negated inverse depth is negated back.
+    pub fn canonical(self) -> (Larger, f32) {
+        match self {
+            Larger::NegatedNearer => (Larger::Nearer, -1.0),
+            other => (other, 1.0),
+        }
+    }
+
+    /// `pred` in the sense of [`Larger::canonical`] (a copy negated where it says so).
+    pub fn canonical_map(self, pred: &crate::tensor::Tensor) -> (Larger, crate::tensor::Tensor) {
+        let (sense, sign) = self.canonical();
+        let mut t = pred.clone();
+        if sign < 0.0 {
+            t.data.iter_mut().for_each(|v| *v = -*v);
+        }
+        (sense, t)
+    }
 }
 
 impl fmt::Display for Larger {
@@ -38,6 +63,7 @@ impl fmt::Display for Larger {
         f.write_str(match self {
             Larger::Nearer => "nearer",
             Larger::Farther => "farther",
+            Larger::NegatedNearer => "farther (the negative of an inverse depth)",
         })
     }
 }
@@ -87,7 +113,12 @@ pub struct Arch(&'static ModelDef);
 
 impl Arch {
     /// Every network the engine knows: the registry.
-    pub const ALL: [Arch; 3] = [pydnet_v1::ARCH, pydnet::ARCH, fastdepth::ARCH];
+    pub const ALL: [Arch; 4] = [
+        pydnet_v1::ARCH,
+        pydnet::ARCH,
+        fastdepth::ARCH,
+        pydnet_kitti::ARCH,
+    ];
 
     /// The network of `def`.
     pub const fn new(def: &'static ModelDef) -> Self {

@@ -103,6 +103,7 @@ pub fn near_high(v: f32, larger: Larger) -> f32 {
     match larger {
         Larger::Nearer => v,
         Larger::Farther => 1.0 / v.max(1e-6),
+        Larger::NegatedNearer => -v,
     }
 }
 

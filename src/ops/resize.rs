@@ -16,6 +16,9 @@ pub enum ResizeMode {
     HalfPixel,
     /// PyTorch nearest: `s = floor(d * scale)`.
     Nearest,
+    /// Bilinear with `align_corners=True` (PyTorch and TF alike): the corner pixels of input
+    /// and output coincide, `s = d * (in - 1) / (out - 1)`.
+    AlignCorners,
 }
 
 impl ResizeMode {
@@ -25,6 +28,19 @@ impl ResizeMode {
             ResizeMode::TfLegacy => 0,
             ResizeMode::HalfPixel => 1,
             ResizeMode::Nearest => 2,
+            ResizeMode::AlignCorners => 3,
+        }
+    }
+
+    /// The source step per output pixel along an axis of `in_size` -> `out_size`, in f32 as
+    /// both the shader (which gets it as a uniform) and the CPU reference use it.
+    pub fn scale(self, in_size: usize, out_size: usize) -> f32 {
+        match self {
+            ResizeMode::AlignCorners if out_size > 1 => {
+                (in_size - 1) as f32 / (out_size - 1) as f32
+            }
+            ResizeMode::AlignCorners => 0.0,
+            _ => in_size as f32 / out_size as f32,
         }
     }
 }
@@ -48,6 +64,7 @@ impl Operation for Resize {
             (false, ResizeMode::TfLegacy) => "resize_tf",
             (false, ResizeMode::HalfPixel) => "resize_bilinear",
             (false, ResizeMode::Nearest) => "resize_nearest",
+            (false, ResizeMode::AlignCorners) => "resize_aligned",
         }
     }
 
@@ -87,18 +104,18 @@ pub fn resize_source(
     in_size: usize,
     out_size: usize,
 ) -> (usize, usize, f32) {
-    let scale = in_size as f32 / out_size as f32;
+    let scale = mode.scale(in_size, out_size);
     let last = in_size - 1;
     match mode {
         ResizeMode::Nearest => {
             let i = ((d as f32 * scale).floor() as usize).min(last);
             (i, i, 0.0)
         }
-        ResizeMode::TfLegacy | ResizeMode::HalfPixel => {
-            let s = if mode == ResizeMode::TfLegacy {
-                d as f32 * scale
-            } else {
+        ResizeMode::TfLegacy | ResizeMode::HalfPixel | ResizeMode::AlignCorners => {
+            let s = if mode == ResizeMode::HalfPixel {
                 ((d as f32 + 0.5) * scale - 0.5).max(0.0)
+            } else {
+                d as f32 * scale
             };
             let i0 = (s.floor() as usize).min(last);
             let i1 = (i0 + 1).min(last);

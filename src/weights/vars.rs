@@ -143,7 +143,12 @@ impl<'a> Vars<'a> {
             VarStore::Recorder(r) => {
                 let shape: Vec<usize> = dims.iter().map(|d| d.recorded()).collect();
                 let n = shape.iter().product();
-                r.borrow_mut().push((full, shape.clone()));
+                // A tensor several nodes share (one upsampler for every level) is one
+                // entry of the list.
+                let mut recorded = r.borrow_mut();
+                if !recorded.iter().any(|(n, _)| *n == full) {
+                    recorded.push((full, shape.clone()));
+                }
                 Ok((shape, Cow::Owned(vec![0.0; n])))
             }
         }

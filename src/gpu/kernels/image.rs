@@ -104,8 +104,14 @@ pub static BLEND: Kernel = Kernel {
     subgroups: false,
 };
 
+/// The `SENSE` constant of the range and focus-mask shaders: how a map shows near as high.
 fn farther(larger: Larger) -> (&'static str, f64) {
-    ("FARTHER", (larger == Larger::Farther) as u8 as f64)
+    let code = match larger {
+        Larger::Nearer => 0,
+        Larger::Farther => 1,
+        Larger::NegatedNearer => 2,
+    };
+    ("SENSE", code as f64)
 }
 
 /// One blur pass: one invocation per output element.

@@ -52,8 +52,8 @@ pub fn build(
         out_h: p.out.h as u32,
         out_w: p.out.w as u32,
         // Same f32 division as ops::resize_source, so both sides sample the same points.
-        scale_y: input.shape.h as f32 / p.out.h as f32,
-        scale_x: input.shape.w as f32 / p.out.w as f32,
+        scale_y: p.mode.scale(input.shape.h, p.out.h),
+        scale_x: p.mode.scale(input.shape.w, p.out.w),
     };
     let constants = [
         ("MODE", p.mode.code() as f64),

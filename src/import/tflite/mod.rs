@@ -5,6 +5,7 @@
 //! operators with the options the networks use. The networks map such a graph onto their
 //! own tensors by structure ([`Walk`]).
 
+pub mod layers;
 #[allow(
     clippy::all,
     dead_code,
@@ -108,6 +109,20 @@ pub enum OpOptions {
         /// Fused activation.
         act: Fused,
     },
+    /// LEAKY_RELU.
+    LeakyRelu {
+        /// The slope below zero.
+        alpha: f32,
+    },
+    /// STRIDED_SLICE: the masks (bit `i` for axis `i`).
+    StridedSlice {
+        /// Axes whose begin is ignored (from the start).
+        begin_mask: i32,
+        /// Axes whose end is ignored (to the end).
+        end_mask: i32,
+        /// Any of the ellipsis, new-axis and shrink-axis masks set.
+        other_masks: bool,
+    },
     /// Anything else.
     Other,
 }
@@ -160,7 +175,8 @@ fn index(label: &str, what: &str, i: i32, len: usize) -> Result<usize> {
 impl Graph {
     /// Verifies and reads a `.tflite` image; `label` names it in errors.
     pub fn parse(bytes: &[u8], label: &str) -> Result<Self> {
-        if !fb::model_buffer_has_identifier(bytes) {
+        // The identifier check asserts (panics) on fewer than 8 bytes.
+        if bytes.len() < 8 || !fb::model_buffer_has_identifier(bytes) {
             return Err(corrupt(
                 label,
                 "it lacks the 'TFL3' identifier (not a TensorFlow Lite model, or truncated)",
@@ -316,6 +332,18 @@ fn read_options(op: &fb::Operator) -> OpOptions {
     if let Some(o) = op.builtin_options_as_mul_options() {
         return OpOptions::Elementwise {
             act: Fused::of(o.fused_activation_function()),
+        };
+    }
+    if let Some(o) = op.builtin_options_as_leaky_relu_options() {
+        return OpOptions::LeakyRelu { alpha: o.alpha() };
+    }
+    if let Some(o) = op.builtin_options_as_strided_slice_options() {
+        return OpOptions::StridedSlice {
+            begin_mask: o.begin_mask(),
+            end_mask: o.end_mask(),
+            other_masks: o.ellipsis_mask() != 0
+                || o.new_axis_mask() != 0
+                || o.shrink_axis_mask() != 0,
         };
     }
     OpOptions::Other
@@ -480,16 +508,21 @@ pub fn import(path: &Path) -> Result<Imported> {
         file: label.clone(),
         reason: e.to_string(),
     })?;
-    let graph = Graph::parse(&bytes, &label)?;
+    let source = path
+        .file_name()
+        .map_or(label.clone(), |n| n.to_string_lossy().into_owned());
+    import_bytes(&bytes, &label, &source)
+}
+
+/// [`import`] of a file's bytes already in memory: `label` names it in errors, `source` goes
+/// in the metadata.
+pub fn import_bytes(bytes: &[u8], label: &str, source: &str) -> Result<Imported> {
+    let graph = Graph::parse(bytes, label)?;
     let (arch, tensors) = crate::models::from_tflite(&graph)?;
     let metadata = std::collections::HashMap::from([
         ("arch".to_string(), arch.to_string()),
-        (
-            "source".to_string(),
-            path.file_name()
-                .map_or(label.clone(), |n| n.to_string_lossy().into_owned()),
-        ),
-        ("source_sha256".to_string(), super::sha256_hex(&bytes)),
+        ("source".to_string(), source.to_string()),
+        ("source_sha256".to_string(), super::sha256_hex(bytes)),
     ]);
     Ok(Imported { tensors, metadata })
 }

@@ -103,7 +103,8 @@ def load_model(path):
     """Parse a .tflite file into plain python structures.
 
     Returns dict with keys: version, description, inputs, outputs (tensor ids),
-    tensors (list of dicts: name, shape, dtype, data (np array or None), quant),
+    tensors (list of dicts: name, shape, shape_signature (list or None), dtype,
+             data (np array or None), quant),
     ops (list of dicts: index, opcode, version, inputs, outputs, options_name, options).
     """
     raw = open(path, "rb").read()
@@ -117,6 +118,8 @@ def load_model(path):
         t = sg.Tensors(i)
         dtype = TYPE_NAMES.get(t.Type(), str(t.Type()))
         shape = [int(s) for s in t.ShapeAsNumpy()] if t.ShapeLength() else []
+        # shape_signature: -1 marks a dimension only known at run time (None when absent)
+        sig = [int(s) for s in t.ShapeSignatureAsNumpy()] if t.ShapeSignatureLength() else None
         data = None
         b = _buffer_bytes(model, t.Buffer(), raw)
         if b is not None:
@@ -136,6 +139,7 @@ def load_model(path):
                 "index": i,
                 "name": t.Name().decode(),
                 "shape": shape,
+                "shape_signature": sig,
                 "dtype": dtype,
                 "buffer": int(t.Buffer()),
                 "data": data,
@@ -276,9 +280,17 @@ def summary_line(m, op):
                 extra.append("no bias input")
             extra.append("output_shape=%s" % T[op["inputs"][0]]["data"].tolist())
     elif name in ("RESIZE_BILINEAR", "RESIZE_NEAREST_NEIGHBOR"):
-        extra.append("size=%s align_corners=%s half_pixel_centers=%s" % (T[op["inputs"][1]]["data"].tolist(), o.get("AlignCorners"), o.get("HalfPixelCenters")))
+        sz = T[op["inputs"][1]]
+        sz = sz["data"].tolist() if sz["data"] is not None else "t%d (computed)" % op["inputs"][1]
+        extra.append("size=%s align_corners=%s half_pixel_centers=%s" % (sz, o.get("AlignCorners"), o.get("HalfPixelCenters")))
     elif name in ("PAD", "TRANSPOSE", "RESHAPE", "STRIDED_SLICE"):
         extra.append(" ".join(str(T[i]["data"].reshape(-1).tolist()) for i in consts))
+    elif name in ("PADV2", "SPLIT", "CAST", "SHAPE"):
+        extra.append(" ".join(str(T[i]["data"].reshape(-1).tolist()) for i in consts))
+        if name == "SPLIT":
+            extra.append("num_splits=%s" % o.get("NumSplits"))
+    elif name == "LEAKY_RELU":
+        extra.append("alpha=%g" % o.get("Alpha"))
     elif name in ("ADD", "MUL", "SUB", "MAXIMUM", "MINIMUM"):
         for i in consts:
             d = T[i]["data"]

@@ -22,7 +22,18 @@ Command line (runs one graph on an .npy input and writes every graph output):
 When the input's spatial size differs from the one stored in the graph, pass
 --adapt-shapes: TRANSPOSE_CONV output_shape constants are recomputed from the
 input (in * stride for SAME padding) and RESIZE_* size constants are scaled by
-actual/declared input size (this is what lets pydnet-v1 run at 320x256).
+actual/declared input size (this is what lets pydnet-v1 run at 320x256). RESIZE
+sizes computed inside the graph (pydnet-kitti: SHAPE -> STRIDED_SLICE -> CAST -> MUL
+-> CAST) are never scaled; they follow the input by themselves.
+
+pydnet-kitti's input is NCHW [1,3,H,W]: for the command line, pass an NCHW array
+(np.transpose(u8_hwc, (2,0,1))[None]).
+
+Ops: CONV_2D, DEPTHWISE_CONV_2D, TRANSPOSE_CONV, RESIZE_BILINEAR,
+RESIZE_NEAREST_NEIGHBOR, PAD, PADV2, TRANSPOSE, RESHAPE, STRIDED_SLICE, SPLIT,
+SPLIT_V, CONCATENATION, SHAPE, CAST, ADD, SUB, MUL (float32, or integer when both
+inputs are integers), MAXIMUM, MINIMUM, RELU, RELU6, LEAKY_RELU (alpha from the
+options), QUANTIZE/DEQUANTIZE (identities).
 """
 import math
 import sys
@@ -300,17 +311,21 @@ class FloatGraph:
                                    (o["StrideH"], o["StrideW"]), o["Padding"], act)]
         if name in ("RESIZE_BILINEAR", "RESIZE_NEAREST_NEIGHBOR"):
             size = [int(v) for v in ins[1]]
-            if adapt is not None:
+            # only a constant size bakes in the input size; a size computed at run time
+            # (SHAPE -> STRIDED_SLICE -> CAST -> MUL -> CAST, pydnet-kitti) adapts by itself
+            if adapt is not None and op["inputs"][1] in self.consts:
                 (dh, dw), (ah, aw) = adapt
                 size = [size[0] * ah // dh, size[1] * aw // dw]
             fn = resize_bilinear if name == "RESIZE_BILINEAR" else resize_nearest
             return [fn(ins[0], size, o.get("AlignCorners", False), o.get("HalfPixelCenters", False))]
-        if name == "ADD":
-            return [_act((ins[0] + ins[1]).astype(f32), act)]
-        if name == "SUB":
-            return [_act((ins[0] - ins[1]).astype(f32), act)]
-        if name == "MUL":
-            return [_act((ins[0] * ins[1]).astype(f32), act)]
+        if name in ("ADD", "SUB", "MUL"):
+            a, b = np.asarray(ins[0]), np.asarray(ins[1])
+            fn = {"ADD": np.add, "SUB": np.subtract, "MUL": np.multiply}[name]
+            if a.dtype.kind in "iu" and b.dtype.kind in "iu":
+                # integer arithmetic (shape computations) stays in the output tensor's dtype
+                dt = self._out_dtype(op, np.result_type(a, b))
+                return [_act(fn(a.astype(dt), b.astype(dt)), act)]
+            return [_act(fn(a.astype(f32), b.astype(f32)), act)]
         if name == "MAXIMUM":
             return [np.maximum(ins[0], ins[1]).astype(f32)]
         if name == "MINIMUM":
@@ -328,6 +343,32 @@ class FloatGraph:
         if name == "PAD":
             p = np.asarray(ins[1]).reshape(-1, 2)
             return [np.pad(ins[0], [(int(a), int(b)) for a, b in p])]
+        if name == "PADV2":
+            # like PAD, with an explicit scalar pad value (input 2; 0 when absent)
+            p = np.asarray(ins[1]).reshape(-1, 2)
+            cv = ins[2] if len(ins) > 2 and ins[2] is not None else 0
+            cv = np.asarray(cv).reshape(-1)[0] if np.size(cv) else 0
+            return [np.pad(ins[0], [(int(a), int(b)) for a, b in p], constant_values=ins[0].dtype.type(cv))]
+        if name == "SPLIT":
+            # inputs (axis, x); num_splits equal parts along axis (num_splits=1 is an identity)
+            ax = int(np.asarray(ins[0]).reshape(-1)[0])
+            n = int(o.get("NumSplits", len(op["outputs"])))
+            return [np.ascontiguousarray(v) for v in np.split(ins[1], n, axis=ax)]
+        if name == "SPLIT_V":
+            sizes = [int(v) for v in np.asarray(ins[1]).reshape(-1)]
+            ax = int(np.asarray(ins[2]).reshape(-1)[0])
+            if -1 in sizes:
+                k = sizes.index(-1)
+                sizes[k] = ins[0].shape[ax] - (sum(sizes) + 1)
+            return [np.ascontiguousarray(v) for v in np.split(ins[0], np.cumsum(sizes)[:-1], axis=ax)]
+        if name == "SHAPE":
+            # OutType: TensorType enum (2 INT32, 4 INT64); the output tensor's dtype decides
+            dt = self._out_dtype(op, np.int32)
+            return [np.array(ins[0].shape, dt)]
+        if name == "CAST":
+            # TFLite Cast is a static_cast: float -> int truncates toward zero
+            dt = self._out_dtype(op, f32)
+            return [np.asarray(ins[0]).astype(dt)]
         if name == "TRANSPOSE":
             return [np.ascontiguousarray(np.transpose(ins[0], [int(v) for v in ins[1]]))]
         if name == "RESHAPE":
@@ -341,6 +382,26 @@ class FloatGraph:
         if name in ("QUANTIZE", "DEQUANTIZE"):
             return [ins[0].astype(f32)]
         raise NotImplementedError(name)
+
+    def _out_dtype(self, op, default):
+        from dump_ops import NP_DTYPES
+
+        return NP_DTYPES.get(self.tensors[op["outputs"][0]]["dtype"], default)
+
+    def _check_shape(self, op, ti, v):
+        """Assert that a computed value matches the tensor's declared shape. Dimensions
+        marked -1 in shape_signature are only known at run time (their stored shape is a
+        placeholder such as 1, e.g. after pydnet-kitti's computed-size RESIZE_BILINEAR)
+        and are not checked."""
+        t = self.tensors[ti]
+        decl, sig = t["shape"], t.get("shape_signature")
+        ok = v.ndim == len(decl)
+        if ok:
+            for k, d in enumerate(decl):
+                if sig is not None and len(sig) == len(decl) and sig[k] == -1:
+                    continue
+                ok = ok and v.shape[k] == d
+        assert ok, (op["index"], op["opcode"], v.shape, decl, sig)
 
     def run(self, x, adapt_shapes=False):
         """Run the graph on input x (float32 array in the graph's input layout).
@@ -365,7 +426,7 @@ class FloatGraph:
             outs = self.run_op(op, vals, adapt)
             for ti, v in zip(op["outputs"], outs):
                 if adapt is None:
-                    assert list(v.shape) == list(self.tensors[ti]["shape"]), (op["index"], op["opcode"], v.shape, self.tensors[ti]["shape"])
+                    self._check_shape(op, ti, v)
                 vals[ti] = v
         return vals
 

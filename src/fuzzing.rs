@@ -1,0 +1,110 @@
+//! The harnesses of the fuzz targets in `fuzz/`: each takes a file's bytes and runs them
+//! through what wgdepth does with that kind of file, up to the point where GPU work would
+//! start. They live in the library so that `cargo test` replays every committed crash and
+//! seed through exactly the code the fuzzer ran (`tests/fuzz_regressions.rs`). An `Err` is
+//! the expected outcome for most inputs; a panic, a hang or a huge allocation is the bug.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::Result;
+use crate::import::{Imported, tfjs, tflite};
+use crate::models;
+use crate::ops::{Resize, ResizeMode};
+use crate::scale::{self, FitKind, FitOptions};
+use crate::tensor::{Size, Tensor};
+use crate::weights::WeightFile;
+
+const LABEL: &str = "fuzz-input";
+
+/// A safetensors checkpoint: parsed, its network detected, its size resolved and the graph
+/// built, as `wgdepth run --weights` does before creating GPU buffers.
+pub fn checkpoint(bytes: &[u8]) -> Result<()> {
+    let file = WeightFile::from_bytes(bytes, LABEL)?;
+    build(&file)
+}
+
+/// Builds the graph of a checkpoint at its default size (as `run` and `import` do), then for
+/// the file's arch at a second, small size: both sizes go through the size rule.
+fn build(file: &WeightFile) -> Result<()> {
+    let (arch, _) = models::detect_arch(file, None)?;
+    let config = models::resolve_config(file, arch, None, None, None)?;
+    arch.build(file, &config)?;
+    let small = models::resolve_config(file, arch, Some(Size::new(64, 64)), None, None)?;
+    arch.build(file, &small)?;
+    Ok(())
+}
+
+fn build_imported(imported: Imported) -> Result<()> {
+    build(&WeightFile::from_tensors(
+        LABEL,
+        imported.tensors,
+        imported.metadata,
+    ))
+}
+
+/// A `.tflite` file: imported by structure, then built (as `wgdepth import` checks it).
+pub fn tflite(bytes: &[u8]) -> Result<()> {
+    build_imported(tflite::import_bytes(bytes, LABEL, LABEL)?)
+}
+
+/// A TF.js `model.json` followed by a NUL byte and the bytes that every shard name reads (no
+/// NUL: every shard is missing); imported, then built.
+pub fn tfjs(bytes: &[u8]) -> Result<()> {
+    let (json, shard) = match bytes.iter().position(|&b| b == 0) {
+        Some(i) => (&bytes[..i], Some(&bytes[i + 1..])),
+        None => (bytes, None),
+    };
+    let mut read_shard = |name: &str| match shard {
+        Some(s) => Ok((PathBuf::from(name), s.to_vec())),
+        None => Err(std::io::Error::from(std::io::ErrorKind::NotFound)),
+    };
+    build_imported(tfjs::import_from(json, LABEL, LABEL, &mut read_shard)?)
+}
+
+/// A `.npy` file: read, then checked as a network input of its own size would be.
+pub fn npy(bytes: &[u8]) -> Result<()> {
+    let path = Path::new("fuzz-input.npy");
+    let (shape, values) = crate::npy::parse_f32(bytes, path)?;
+    if let [h, w, 3] | [1, h, w, 3] = shape.as_slice() {
+        // A network input: the tensor the run would upload.
+        let _ = Tensor::new(*h, *w, 3, values);
+    }
+    Ok(())
+}
+
+/// An input image: decoded, converted and resized to a network's size as `run` does.
+pub fn image(bytes: &[u8]) -> Result<()> {
+    let photo = crate::image_io::photo_from_bytes(bytes, Path::new("fuzz-input.png"))?;
+    let out = Size::new(64, 32);
+    crate::reference::resize(
+        &photo,
+        &Resize {
+            mode: ResizeMode::HalfPixel,
+            out,
+            add_skip: false,
+        },
+        None,
+    );
+    Ok(())
+}
+
+/// A points CSV: read (UTF-8, as `read_points` requires), then fitted to a small prediction
+/// for both kinds of network and both fits, as `wgdepth scale` does.
+pub fn points(bytes: &[u8]) -> Result<()> {
+    let path = Path::new("fuzz-points.csv");
+    let Ok(text) = std::str::from_utf8(bytes) else {
+        return Ok(());
+    };
+    let points = scale::parse_points(text, path)?;
+    let pred = Tensor::new(3, 5, 1, (0..15).map(|i| 0.1 + i as f32 * 0.37).collect());
+    let photo = Size::new(640, 320);
+    for larger in [models::Larger::Nearer, models::Larger::Farther] {
+        for kind in [FitKind::Scale, FitKind::ScaleShift] {
+            let opts = FitOptions { kind, inlier: 0.1 };
+            if let Ok(fit) = scale::fit_scale(&pred, photo, &points, larger, &opts) {
+                fit.apply(&pred);
+            }
+        }
+    }
+    Ok(())
+}
