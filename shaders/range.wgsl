@@ -20,7 +20,9 @@ override SENSE: u32 = 0u;
 @group(0) @binding(2) var<storage, read_write> dst: array<f32>;
 
 const BINS: u32 = 1024u;
-const F32_MAX: f32 = 3.40282347e38;
+// The largest finite f32, exactly (a decimal literal rounds to it only after conversion, which
+// Chrome's WGSL compiler rejects as out of range).
+const F32_MAX: f32 = 0x1.fffffep+127f;
 
 var<workgroup> lo_s: array<f32, 256>;
 var<workgroup> hi_s: array<f32, 256>;

@@ -98,7 +98,11 @@ pub fn points(bytes: &[u8]) -> Result<()> {
     let points = scale::parse_points(text, path)?;
     let pred = Tensor::new(3, 5, 1, (0..15).map(|i| 0.1 + i as f32 * 0.37).collect());
     let photo = Size::new(640, 320);
-    for larger in [models::Larger::Nearer, models::Larger::Farther] {
+    for larger in [
+        models::Larger::Nearer,
+        models::Larger::Farther,
+        models::Larger::NegatedNearer,
+    ] {
         for kind in [FitKind::Scale, FitKind::ScaleShift] {
             let opts = FitOptions { kind, inlier: 0.1 };
             if let Ok(fit) = scale::fit_scale(&pred, photo, &points, larger, &opts) {

@@ -59,24 +59,49 @@ pub fn load_input(path: &Path, size: Size) -> Result<Input> {
         });
     }
     let src = load_photo(path)?;
-    let (sw, sh) = (src.w, src.h);
-    let tensor = if (sw, sh) == (width, height) {
-        src
-    } else {
-        reference::resize(
-            &src,
-            &Resize {
-                mode: ResizeMode::HalfPixel,
-                out: size,
-                add_skip: false,
-            },
-            None,
-        )
-    };
     Ok(Input {
-        tensor,
-        source_size: Size::new(sw, sh),
+        tensor: resized(&src, size),
+        source_size: src.size(),
     })
+}
+
+/// An image or map at `size`: resized bilinearly (half-pixel, as OpenCV and PIL do) unless
+/// it already is that size. How photos become network inputs, and maps are shown at the
+/// photo's size.
+pub fn resized(image: &Tensor, size: Size) -> Tensor {
+    if image.size() == size {
+        return image.clone();
+    }
+    reference::resize(
+        image,
+        &Resize {
+            mode: ResizeMode::HalfPixel,
+            out: size,
+            add_skip: false,
+        },
+        None,
+    )
+}
+
+/// An RGBA8 image (a canvas's `ImageData`) as an RGB photo divided by 255; `what` names it in
+/// errors.
+pub fn photo_from_rgba(rgba: &[u8], size: Size, what: &str) -> Result<Tensor> {
+    if size.w == 0 || size.h == 0 || Some(rgba.len()) != size.w.checked_mul(size.h * 4) {
+        return Err(Error::input(
+            what,
+            format!(
+                "holds {} bytes; a {size} RGBA image has {}",
+                rgba.len(),
+                size.w * size.h * 4
+            ),
+        ));
+    }
+    let data = rgba
+        .chunks_exact(4)
+        .flat_map(|p| [p[0], p[1], p[2]])
+        .map(|v| v as f32 / 255.0)
+        .collect();
+    Ok(Tensor::new(size.h, size.w, 3, data))
 }
 
 /// The largest image side decoded. Photos are a few thousand pixels wide; a header that claims
@@ -292,27 +317,7 @@ pub fn write_color(path: &Path, depth: &Tensor, size: Size, nearer: Larger) -> R
             ));
         }
     };
-    let sized = if depth.size() == size {
-        depth.clone()
-    } else {
-        reference::resize(
-            depth,
-            &Resize {
-                mode: ResizeMode::HalfPixel,
-                out: size,
-                add_skip: false,
-            },
-            None,
-        )
-    };
-    // Depth becomes inverse depth, which is what inverse-depth networks output: near is
-    // large, and far detail is compressed as the eye expects.
-    let near_high: Vec<f32> = sized
-        .data
-        .iter()
-        .map(|&v| crate::ops::near_high(v, nearer))
-        .collect();
-    let rgb = colormap::colorize(&near_high);
+    let rgb = color_map(depth, size, nearer);
     let mut bytes = std::io::Cursor::new(Vec::new());
     image::write_buffer_with_format(
         &mut bytes,
@@ -324,6 +329,20 @@ pub fn write_color(path: &Path, depth: &Tensor, size: Size, nearer: Larger) -> R
     )
     .map_err(|e| Error::output(path, format!("encoding failed: {e}")))?;
     write_atomically(path, bytes.get_ref())
+}
+
+/// The colour image of a 1-channel map at `size` (resized half-pixel where it differs),
+/// magma with near bright, as RGB8 bytes: what `--output` writes and the web page shows.
+pub fn color_map(depth: &Tensor, size: Size, nearer: Larger) -> Vec<u8> {
+    let sized = resized(depth, size);
+    // Depth becomes inverse depth, which is what inverse-depth networks output: near is
+    // large, and far detail is compressed as the eye expects.
+    let near_high: Vec<f32> = sized
+        .data
+        .iter()
+        .map(|&v| crate::ops::near_high(v, nearer))
+        .collect();
+    colormap::colorize(&near_high)
 }
 
 /// Writes a one-channel map as float32 `.npy` of shape `[H, W]`.

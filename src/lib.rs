@@ -43,6 +43,8 @@ pub mod rng;
 pub mod scale;
 pub mod synth;
 pub mod tensor;
+#[cfg(target_arch = "wasm32")]
+pub mod web;
 pub mod weights;
 
 pub use error::{Error, Result};

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
+use web_time::Instant;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;

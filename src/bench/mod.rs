@@ -11,7 +11,7 @@ pub use report::{BenchReport, KernelInfo, KernelRow, kernel_infos};
 pub use stats::{median, percentile};
 pub use trace::trace;
 
-use std::time::Instant;
+use web_time::Instant;
 
 use crate::error::{Error, Result};
 use crate::gpu::profiler::{FrameTiming, Profiler, TimingMode};

@@ -2,7 +2,7 @@
 //! wgpu's resource counters, and the latency drift from the first tenth of the run to the
 //! last. A long run must not grow.
 
-use std::time::Instant;
+use web_time::Instant;
 
 use super::{bench_input, median};
 use crate::error::Result;

@@ -1,6 +1,6 @@
 //! `wgdepth profile`: a Chrome trace event document of whole profiled frames.
 
-use std::time::Instant;
+use web_time::Instant;
 
 use serde_json::{Value, json};
 

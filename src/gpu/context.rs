@@ -38,12 +38,17 @@ const NO_ADAPTER_HELP: &str = "no GPU adapter found; for software Vulkan (lavapi
 /// Picks an adapter: the one whose name contains `selector` (case-insensitive), else the one
 /// named by `WGDEPTH_ADAPTER`, else the high-performance default.
 pub fn select_adapter(selector: Option<&str>) -> Result<wgpu::Adapter> {
+    pollster::block_on(select_adapter_async(selector))
+}
+
+/// [`select_adapter`] without blocking (for the browser).
+pub async fn select_adapter_async(selector: Option<&str>) -> Result<wgpu::Adapter> {
     let env = std::env::var(ADAPTER_ENV).ok().filter(|s| !s.is_empty());
     let wanted = selector.map(str::to_string).or(env);
     let inst = instance();
     match wanted {
         Some(name) => {
-            let adapters = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()));
+            let adapters = inst.enumerate_adapters(wgpu::Backends::all()).await;
             let lower = name.to_lowercase();
             let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
             adapters
@@ -60,31 +65,42 @@ pub fn select_adapter(selector: Option<&str>) -> Result<wgpu::Adapter> {
                     }
                 })
         }
-        None => pollster::block_on(inst.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            ..Default::default()
-        }))
-        .map_err(|_| Error::Gpu(NO_ADAPTER_HELP.to_string())),
+        None => inst
+            .request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                ..Default::default()
+            })
+            .await
+            .map_err(|_| Error::Gpu(NO_ADAPTER_HELP.to_string())),
     }
 }
 
 impl GpuContext {
     /// Opens a device on the adapter chosen by [`select_adapter`].
     pub fn new(selector: Option<&str>) -> Result<Self> {
-        let adapter = select_adapter(selector)?;
+        pollster::block_on(Self::request(selector))
+    }
+
+    /// [`GpuContext::new`] without blocking: what the browser build calls. Features are only
+    /// requested where the adapter grants them, so the web's (no subgroups) gets kernels
+    /// without subgroup operations.
+    pub async fn request(selector: Option<&str>) -> Result<Self> {
+        let adapter = select_adapter_async(selector).await?;
         let info = adapter.get_info();
         let wanted = wgpu::Features::TIMESTAMP_QUERY
             | wgpu::Features::TIMESTAMP_QUERY_INSIDE_PASSES
             | wgpu::Features::SUBGROUP;
         let features = adapter.features() & wanted;
         let limits = adapter.limits();
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("wgdepth"),
-            required_features: features,
-            required_limits: limits.clone(),
-            ..Default::default()
-        }))
-        .map_err(|e| Error::Gpu(format!("cannot open a device on '{}': {e}", info.name)))?;
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("wgdepth"),
+                required_features: features,
+                required_limits: limits.clone(),
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| Error::Gpu(format!("cannot open a device on '{}': {e}", info.name)))?;
         let health = super::errors::DeviceHealth::watch(&device);
         Ok(GpuContext {
             device,
@@ -121,7 +137,13 @@ pub fn describe(info: &wgpu::AdapterInfo) -> String {
     } else {
         format!(", {}", info.driver)
     };
-    format!("{} ({:?}{driver})", info.name, info.backend)
+    // Browsers may withhold the adapter's name.
+    let name = if info.name.is_empty() {
+        "unnamed adapter"
+    } else {
+        &info.name
+    };
+    format!("{name} ({:?}{driver})", info.backend)
 }
 
 /// The `wgdepth info` report: every adapter, the chosen one, and the features and limits that

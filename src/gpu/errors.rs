@@ -57,11 +57,21 @@ fn one_line(s: &str) -> String {
 /// Runs `f` inside validation and out-of-memory error scopes of `device`: an error the GPU
 /// reports becomes [`Error::Gpu`] beginning with `what`.
 pub fn scoped<T>(device: &wgpu::Device, what: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+    pollster::block_on(scoped_async(device, what, f))
+}
+
+/// [`scoped`] without blocking on the scopes' results (the browser answers them only from
+/// its event loop).
+pub async fn scoped_async<T>(
+    device: &wgpu::Device,
+    what: &str,
+    f: impl FnOnce() -> Result<T>,
+) -> Result<T> {
     let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
     let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
     let result = f();
-    let v = pollster::block_on(validation.pop());
-    let o = pollster::block_on(oom.pop());
+    let v = validation.pop().await;
+    let o = oom.pop().await;
     if let Some(e) = v {
         return Err(Error::Gpu(format!(
             "{what}: the GPU reported a validation error: {}",

@@ -145,11 +145,21 @@ impl GpuGraph {
 
     /// As [`GpuGraph::new`], with kernel choices forced by `options`.
     pub fn with_options(ctx: &GpuContext, graph: &Graph, options: GpuOptions) -> Result<Self> {
+        pollster::block_on(Self::create_async(ctx, graph, options))
+    }
+
+    /// [`GpuGraph::with_options`] without blocking (for the browser).
+    pub async fn create_async(
+        ctx: &GpuContext,
+        graph: &Graph,
+        options: GpuOptions,
+    ) -> Result<Self> {
         ctx.health.check()?;
         check_binding_limits(ctx, graph)?;
-        super::errors::scoped(&ctx.device, "creating the network on the GPU", || {
+        super::errors::scoped_async(&ctx.device, "creating the network on the GPU", || {
             Self::create(ctx, graph, options)
         })
+        .await
     }
 
     fn create(ctx: &GpuContext, graph: &Graph, options: GpuOptions) -> Result<Self> {
@@ -261,8 +271,15 @@ impl GpuGraph {
 
     /// Waits for the submitted work and reads the output back.
     pub fn read_output(&self) -> Result<Tensor> {
+        pollster::block_on(self.read_output_async())
+    }
+
+    /// [`GpuGraph::read_output`] without blocking.
+    pub async fn read_output_async(&self) -> Result<Tensor> {
         let s = self.output_shape;
-        let data = super::read_buffer(&self.device, &self.readback, s.len(), "the output")?;
+        let data =
+            super::read_buffer_async(&self.device, &self.readback, s.len(), "the output", None)
+                .await?;
         Ok(Tensor::new(s.h, s.w, s.c, data))
     }
 
@@ -313,8 +330,23 @@ impl GpuGraph {
     /// One run of a graph of several inputs: uploads, one command buffer, one readback.
     pub fn run_inputs(&self, inputs: &[&Tensor]) -> Result<Tensor> {
         let _frame = self.frame.lock().unwrap_or_else(|e| e.into_inner());
+        pollster::block_on(self.frame_async(inputs))
+    }
+
+    /// [`GpuGraph::run`] without blocking (for the browser). Await one frame before starting
+    /// the next on the same graph: its readback buffer is mapped for the frame's duration.
+    pub async fn run_async(&self, input: &Tensor) -> Result<Tensor> {
+        self.frame_async(&[input]).await
+    }
+
+    /// [`GpuGraph::run_inputs`] without blocking.
+    pub async fn run_inputs_async(&self, inputs: &[&Tensor]) -> Result<Tensor> {
+        self.frame_async(inputs).await
+    }
+
+    async fn frame_async(&self, inputs: &[&Tensor]) -> Result<Tensor> {
         self.health.check()?;
-        super::errors::scoped(&self.device, "running a frame", || {
+        super::errors::scoped_async(&self.device, "running a frame", || {
             self.upload_inputs(inputs)?;
             let mut encoder = self
                 .device
@@ -324,8 +356,9 @@ impl GpuGraph {
             self.encode(&mut encoder);
             self.queue.submit([encoder.finish()]);
             Ok(())
-        })?;
-        self.read_output()
+        })
+        .await?;
+        self.read_output_async().await
     }
 
     /// Breaks the first dispatch (its workgroup count past the adapter's limit), so tests can

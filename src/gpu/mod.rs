@@ -46,18 +46,32 @@ pub fn read_buffer_after<T: bytemuck::Pod>(
     what: &str,
     index: Option<wgpu::SubmissionIndex>,
 ) -> Result<Vec<T>> {
+    pollster::block_on(read_buffer_async(device, buffer, len, what, index))
+}
+
+/// [`read_buffer_after`] without blocking, for the browser, where the mapping completes only
+/// once control returns to its event loop (native: the poll waits and the mapping is done
+/// when awaited).
+pub async fn read_buffer_async<T: bytemuck::Pod>(
+    device: &wgpu::Device,
+    buffer: &wgpu::Buffer,
+    len: usize,
+    what: &str,
+    index: Option<wgpu::SubmissionIndex>,
+) -> Result<Vec<T>> {
     let slice = buffer.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
+    let (tx, rx) = futures_channel::oneshot::channel();
     slice.map_async(wgpu::MapMode::Read, move |r| {
         let _ = tx.send(r);
     });
+    // Native: blocks until the work is done. The web backend has nothing to poll.
     device
         .poll(wgpu::PollType::Wait {
             submission_index: index,
             timeout: None,
         })
         .map_err(|e| Error::Gpu(format!("waiting for the GPU failed: {e}")))?;
-    rx.recv()
+    rx.await
         .map_err(|_| Error::Gpu(format!("{what} was never mapped")))?
         .map_err(|e| Error::Gpu(format!("mapping {what} failed: {e}")))?;
     let data = {

@@ -78,7 +78,7 @@ fn time(ctx: &GpuContext, d: &Dispatch) -> Result<f64> {
     for _ in 0..REPEATS + 1 {
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         profiler.encode(&mut enc, std::slice::from_ref(d));
-        let t = std::time::Instant::now();
+        let t = web_time::Instant::now();
         ctx.queue.submit([enc.finish()]);
         let timing = profiler.read(&ctx.device)?;
         super::wait_idle(&ctx.device)?;

@@ -582,6 +582,38 @@ pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
         }
     };
     let weights = crate::import::load_weights(&path)?;
+    from_weights(weights, path, default_arch, req)
+}
+
+/// [`load`] of a weights file already in memory (fetched by a web page, or embedded): a
+/// `.tflite` file or a safetensors checkpoint, told apart by `name`'s extension, which also
+/// names it in errors. With `req.weights` unset and `req.arch` given, the bytes stand for
+/// that network's bundled weights.
+pub fn load_bytes(bytes: &[u8], name: &str, req: &LoadRequest) -> Result<LoadedModel> {
+    let path = PathBuf::from(name);
+    let weights = match path.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("tflite") => {
+            let imported = crate::import::tflite::import_bytes(bytes, name, name)?;
+            WeightFile::from_tensors(name, imported.tensors, imported.metadata)
+        }
+        Some(e) if e.eq_ignore_ascii_case("safetensors") => WeightFile::from_bytes(bytes, name)?,
+        _ => {
+            return Err(Error::argument(
+                "weights",
+                format!("'{name}' must be a .tflite or .safetensors file to load from memory"),
+            ));
+        }
+    };
+    from_weights(weights, path, None, req)
+}
+
+/// The rest of [`load`]: the architecture, the configuration and the graph.
+fn from_weights(
+    weights: WeightFile,
+    path: PathBuf,
+    default_arch: Option<Arch>,
+    req: &LoadRequest,
+) -> Result<LoadedModel> {
     let (arch, arch_source) = match (req.arch, default_arch) {
         (None, Some(a)) => (a, "default"),
         _ => detect_arch(&weights, req.arch)?,

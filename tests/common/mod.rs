@@ -2,16 +2,21 @@
 //! deterministic random tensors, and an element-wise comparison that names the worst element.
 #![allow(dead_code)]
 
+#[cfg(not(target_arch = "wasm32"))]
 use std::sync::OnceLock;
 
 use wgdepth::Tensor;
+use wgdepth::gpu::GpuContext;
+#[cfg(not(target_arch = "wasm32"))]
+use wgdepth::gpu::GpuOptions;
 use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
-use wgdepth::gpu::{GpuContext, GpuOptions};
+#[cfg(not(target_arch = "wasm32"))]
 use wgdepth::graph::Graph;
 use wgdepth::rng::Rng;
 
 /// The shared GPU context, or `None` (with a note on stderr) when this machine has no adapter.
 /// With `CI=true` a missing adapter panics: CI must never silently skip GPU tests.
+#[cfg(not(target_arch = "wasm32"))]
 pub fn gpu() -> Option<&'static GpuContext> {
     static CTX: OnceLock<Option<GpuContext>> = OnceLock::new();
     CTX.get_or_init(|| match GpuContext::new(None) {
@@ -78,11 +83,13 @@ pub fn assert_close(what: &str, got: &Tensor, want: &Tensor, rtol: f32, atol: f3
 }
 
 /// Runs `graph` on the GPU (when there is one) and on the CPU, and compares every element.
+#[cfg(not(target_arch = "wasm32"))]
 pub fn gpu_matches_cpu(what: &str, graph: &Graph, input: &Tensor, rtol: f32, atol: f32) {
     gpu_matches_cpu_with(what, graph, input, rtol, atol, GpuOptions::default());
 }
 
 /// As [`gpu_matches_cpu`] with forced kernel choices.
+#[cfg(not(target_arch = "wasm32"))]
 pub fn gpu_matches_cpu_with(
     what: &str,
     graph: &Graph,
@@ -140,6 +147,7 @@ pub fn tmp(name: &str) -> std::path::PathBuf {
 
 /// Runs the wgdepth binary with `args` on the GPU where this machine has one, else with
 /// `--cpu` (in CI a missing adapter has already failed in [`gpu`]).
+#[cfg(not(target_arch = "wasm32"))]
 pub fn wgdepth_on_any(args: &[&str]) -> (i32, String, String) {
     let mut args = args.to_vec();
     if gpu().is_none() {

@@ -557,11 +557,7 @@ type Weights = (Vec<usize>, Vec<f32>);
 /// TFLite conv weights in PyTorch's layout, with the kernel size: `[o][kh][kw][i]` to
 /// `[o][i][kh][kw]`, depthwise `[1][kh][kw][c]` to `[c][1][kh][kw]`. `None` for a kernel that
 /// is not square (or a depthwise one with a multiplier).
-fn pytorch_layout(
-    depthwise: bool,
-    shape: &[usize],
-    raw: &[f32],
-) -> Option<(usize, Weights)> {
+fn pytorch_layout(depthwise: bool, shape: &[usize], raw: &[f32]) -> Option<(usize, Weights)> {
     let mut v = vec![0.0; raw.len()];
     match (depthwise, shape) {
         (true, &[1, kh, kw, c]) if kh == kw => {

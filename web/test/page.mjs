@@ -1,0 +1,103 @@
+// The page test: serves the repository on 127.0.0.1, opens the demo in headless Chromium
+// (Debian's, driven by playwright-core) with WebGPU on SwiftShader, runs the trained PyDNet on
+// a bundled photo, and checks the depth canvas against the native build's colour image of the
+// same photo (data/results/table_depth.png, written by `wgdepth run`); then the same for the
+// bokeh toggle (data/results/table_bokeh.png). Saves a screenshot of the page.
+//   node web/test/page.mjs [screenshot.png]     (after sh web/build.sh)
+import { createServer } from "node:http";
+import { readFile } from "node:fs/promises";
+import { extname, join, normalize, resolve } from "node:path";
+import { fileURLToPath } from "node:url";
+import { chromium } from "playwright-core";
+
+const ROOT = resolve(fileURLToPath(import.meta.url), "../../..");
+const SHOT = process.argv[2] ?? join(ROOT, "target", "web-demo.png");
+const CHROMIUM = process.env.CHROMIUM ?? "/usr/bin/chromium";
+// Colour images from two GPUs: f32 sums in other orders move a few pixels by a level or two
+// of the 8-bit map. Bounds on the per-channel absolute difference, in levels of 255.
+const MEAN_MAX = 1.0;
+const WITHIN = 4;
+const WITHIN_SHARE = 0.99;
+
+const TYPES = {
+  ".html": "text/html", ".js": "text/javascript", ".css": "text/css", ".wasm": "application/wasm",
+  ".png": "image/png", ".jpg": "image/jpeg", ".tflite": "application/octet-stream",
+  ".safetensors": "application/octet-stream", ".json": "application/json",
+};
+
+const server = createServer(async (req, res) => {
+  let path = normalize(join(ROOT, decodeURIComponent(new URL(req.url, "http://x").pathname)));
+  if (!path.startsWith(ROOT)) return res.writeHead(403).end();
+  if (path.endsWith("/")) path = join(path, "index.html");
+  try {
+    const body = await readFile(path);
+    res.writeHead(200, { "content-type": TYPES[extname(path)] ?? "application/octet-stream" });
+    res.end(body);
+  } catch {
+    res.writeHead(404).end();
+  }
+});
+await new Promise((ok) => server.listen(0, "127.0.0.1", ok));
+const base = `http://127.0.0.1:${server.address().port}`;
+
+const browser = await chromium.launch({
+  executablePath: CHROMIUM,
+  args: ["--headless=new", "--no-sandbox", "--enable-unsafe-webgpu", "--disable-background-networking",
+         "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"],
+});
+let failed = false;
+try {
+  const page = await browser.newPage({ viewport: { width: 1400, height: 620 } });
+  page.on("console", (m) => m.type() === "error" && console.error(`page: ${m.text()}`));
+  await page.goto(`${base}/web/?model=pydnet-v1&photo=table.png`);
+  const check = async (what, reference) => {
+    await page.waitForSelector("body[data-state=done], body[data-state=error]", { timeout: 300000 });
+    const status = await page.textContent("#status");
+    if ((await page.getAttribute("body", "data-state")) === "error") throw new Error(status);
+    const stats = await page.evaluate(async (src) => {
+      const c = document.getElementById("depth");
+      const got = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+      const img = new Image();
+      img.src = src;
+      await img.decode();
+      if (img.naturalWidth !== c.width || img.naturalHeight !== c.height) {
+        return { error: `canvas ${c.width}x${c.height}, reference ${img.naturalWidth}x${img.naturalHeight}` };
+      }
+      const r = new OffscreenCanvas(c.width, c.height).getContext("2d");
+      r.drawImage(img, 0, 0);
+      const want = r.getImageData(0, 0, c.width, c.height).data;
+      let sum = 0, within = 0, n = 0, lo = 255, hi = 0;
+      for (let i = 0; i < got.length; i += 4) {
+        for (let k = 0; k < 3; k++) {
+          const d = Math.abs(got[i + k] - want[i + k]);
+          sum += d; n++;
+          if (d <= 4) within++;
+          lo = Math.min(lo, got[i + k]); hi = Math.max(hi, got[i + k]);
+        }
+      }
+      return { mean: sum / n, within: within / n, range: [lo, hi], ...window.wgdepth };
+    }, `${base}/${reference}`);
+    if (stats.error) throw new Error(`${what}: ${stats.error}`);
+    console.log(`${what}: ${status}`);
+    console.log(`${what}: mean |diff| ${stats.mean.toFixed(3)} levels, ${(100 * stats.within).toFixed(2)}% within ${WITHIN}, canvas values ${stats.range[0]}..${stats.range[1]}`);
+    if (stats.range[1] - stats.range[0] < 64) throw new Error(`${what}: the canvas is blank or flat`);
+    if (!(stats.mean <= MEAN_MAX && stats.within >= WITHIN_SHARE)) {
+      throw new Error(`${what}: differs from ${reference} (mean ${stats.mean}, ${stats.within} within ${WITHIN}; bounds ${MEAN_MAX}, ${WITHIN_SHARE})`);
+    }
+    return stats;
+  };
+  await check("depth", "data/results/table_depth.png");
+  await page.screenshot({ path: SHOT });
+  console.log(`screenshot: ${SHOT}`);
+  await page.evaluate(() => { document.body.dataset.state = "loading"; });
+  await page.check("#bokeh");
+  await check("bokeh", "data/results/table_bokeh.png");
+} catch (e) {
+  console.error(`page test FAILED: ${e.message}`);
+  failed = true;
+} finally {
+  await browser.close();
+  server.close();
+}
+console.log(failed ? "page test: FAILED" : "page test: ok");
+process.exit(failed ? 1 : 0);
