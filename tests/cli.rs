@@ -262,6 +262,14 @@ fn bad_inputs_fail_with_one_line() {
         "--size 640x380 is invalid for pydnet: width and height must be positive multiples of 64",
         &out,
     );
+    // A size typed by mistake is refused before anything that size is allocated.
+    let mut a = run_args(photo, None, &out);
+    a.extend(["--model", "pydnet", "--size", "64000x64000", "--cpu"]);
+    assert_fails(
+        &a,
+        "--size 64000x64000 is too large: wgdepth runs networks at up to 8192 pixels a side",
+        &out,
+    );
     let mut a = run_args(photo, None, &out);
     a.extend(["--size", "big"]);
     assert_fails(&a, "'big' is not WIDTHxHEIGHT", &out);

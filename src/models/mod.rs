@@ -107,6 +107,11 @@ pub struct ModelDef {
     pub from_tflite: Option<fn(&crate::import::tflite::Graph) -> Result<TensorMap>>,
 }
 
+/// The largest network input side accepted. An 8192x8192 input is 768 MiB in f32 and its
+/// first feature maps several GiB: past what any GPU binds, and a size typed by mistake would
+/// otherwise be allocated (and filled) on the CPU before the GPU refuses it.
+pub const MAX_SIDE: usize = 8192;
+
 /// A supported network: a handle on its [`ModelDef`].
 #[derive(Clone, Copy)]
 pub struct Arch(&'static ModelDef);
@@ -178,6 +183,14 @@ impl Arch {
                 format!(
                     "--size {size} is invalid for {}: width and height must be positive multiples of {m}",
                     self.name()
+                ),
+            ));
+        }
+        if size.w > MAX_SIDE || size.h > MAX_SIDE {
+            return Err(Error::argument(
+                "--size",
+                format!(
+                    "--size {size} is too large: wgdepth runs networks at up to {MAX_SIDE} pixels a side"
                 ),
             ));
         }

@@ -272,7 +272,7 @@ def main():
         for name, path, inp in cases:
             for th in (2, 1):
                 for rn, rs in (("default", None), ("no-delegates", NOD)):
-                    med, lo, hi = time_kitti(path, inp, th, rs)
+                    med, lo, hi = mr.time_litert(path, inp, th, resolver=rs)
                     log("  %-42s threads=%d %-12s %8.2f ms [%.2f-%.2f]" % (name, th, rn, med, lo, hi))
         log("  numpy float reference (OPENBLAS_NUM_THREADS=%s): 640x192 %.0f ms, 384x128 %.0f ms (median of 3)" % (
             os.environ["OPENBLAS_NUM_THREADS"], time_float_ref(g, x640), time_float_ref(g, x384)))
@@ -306,27 +306,6 @@ def xnnpack_partitions(path):
     log("")
     log("default resolver: XNNPACK makes %d DELEGATE partitions covering %d of %d ops: %s; left to the builtin kernels: %s" % (
         len(ops) - n, len(taken), n, dict(c_in), dict(c_out)))
-
-
-def time_kitti(path, x, threads, resolver, n=10, warm=3):
-    kw = dict(model_path=path, num_threads=threads)
-    if resolver is not None:
-        kw["experimental_op_resolver_type"] = resolver
-    it = Interpreter(**kw)
-    inp = it.get_input_details()[0]
-    if list(inp["shape"]) != list(x.shape):
-        it.resize_tensor_input(inp["index"], list(x.shape))
-    it.allocate_tensors()
-    it.set_tensor(inp["index"], x.astype(np.float32))
-    for _ in range(warm):
-        it.invoke()
-    ts = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        it.invoke()
-        ts.append(time.perf_counter() - t0)
-    ts = np.array(ts) * 1e3
-    return float(np.median(ts)), float(ts.min()), float(ts.max())
 
 
 if __name__ == "__main__":

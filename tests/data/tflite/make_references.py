@@ -296,6 +296,8 @@ def time_litert(model_path, x, threads, n=10, warm=3, resolver=None):
         kw["experimental_op_resolver_type"] = resolver
     it = Interpreter(**kw)
     inp = it.get_input_details()[0]
+    if list(inp["shape"]) != list(x.shape):
+        it.resize_tensor_input(inp["index"], list(x.shape))
     it.allocate_tensors()
     it.set_tensor(inp["index"], x.astype(np.float32))
     for _ in range(warm):
