@@ -2,7 +2,7 @@
 median of N invocations after 3 warm-ups, per thread count, with and without the XNNPACK
 delegate. Run in the same sitting as `wgdepth bench` (numbers on a shared machine drift).
 
-    /tmp/venv/bin/python tests/data/tflite/time_litert.py [N]
+    /tmp/venv/bin/python tests/data/tflite/time_litert.py [N [FILE...]]
 """
 import statistics
 import sys
@@ -12,7 +12,11 @@ import numpy as np
 from ai_edge_litert.interpreter import Interpreter, OpResolverType
 
 N = int(sys.argv[1]) if len(sys.argv) > 1 else 10
-for name in ["weights/optimized_pydnet++.tflite", "weights/fastdepth_quant.tflite"]:
+for name in sys.argv[2:] or [
+    "weights/optimized_pydnet++.tflite",
+    "weights/fastdepth_quant.tflite",
+    "weights/pydnet_kitti.tflite",
+]:
     for threads in (2, 1):
         for resolver, label in [
             (OpResolverType.AUTO, "XNNPACK"),
