@@ -264,7 +264,7 @@ fn bad_inputs_fail_with_one_line() {
     );
     // A size typed by mistake is refused before anything that size is allocated.
     let mut a = run_args(photo, None, &out);
-    a.extend(["--model", "pydnet", "--size", "64000x64000", "--cpu"]);
+    a.extend(["--model", "pydnet", "--size", "64000x64000"]);
     assert_fails(
         &a,
         "--size 64000x64000 is too large: wgdepth runs networks at up to 8192 pixels a side",
