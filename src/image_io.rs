@@ -86,13 +86,14 @@ pub fn resized(image: &Tensor, size: Size) -> Tensor {
 /// An RGBA8 image (a canvas's `ImageData`) as an RGB photo divided by 255; `what` names it in
 /// errors.
 pub fn photo_from_rgba(rgba: &[u8], size: Size, what: &str) -> Result<Tensor> {
-    if size.w == 0 || size.h == 0 || Some(rgba.len()) != size.w.checked_mul(size.h * 4) {
+    let expected = size.w.checked_mul(size.h).and_then(|n| n.checked_mul(4));
+    if size.w == 0 || size.h == 0 || Some(rgba.len()) != expected {
         return Err(Error::input(
             what,
             format!(
                 "holds {} bytes; a {size} RGBA image has {}",
                 rgba.len(),
-                size.w * size.h * 4
+                expected.map_or("too many".to_string(), |n| n.to_string())
             ),
         ));
     }

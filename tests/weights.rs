@@ -391,3 +391,37 @@ fn bad_sizes_are_rejected_per_architecture() {
         }
     }
 }
+
+#[test]
+fn a_checkpoint_loads_the_same_from_bytes_as_from_its_file() {
+    // What the browser build does with fetched weights, for both formats it takes.
+    for (arch, file) in [
+        (
+            models::fastdepth::ARCH,
+            "weights/fastdepth_synthetic.safetensors",
+        ),
+        (models::pydnet_kitti::ARCH, "weights/pydnet_kitti.tflite"),
+    ] {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
+        let bytes = std::fs::read(&path).unwrap();
+        let req = models::LoadRequest {
+            arch: Some(arch),
+            ..Default::default()
+        };
+        let from_bytes = models::load_bytes(&bytes, file, &req).unwrap();
+        let from_file = models::load(&models::LoadRequest {
+            weights: Some(path),
+            ..req.clone()
+        })
+        .unwrap();
+        assert_eq!(from_bytes.graph, from_file.graph, "{file}");
+    }
+    let Err(e) = models::load_bytes(b"{}", "model.json", &Default::default()) else {
+        panic!("a model.json loaded from bytes");
+    };
+    assert!(
+        e.to_string()
+            .contains("'model.json' must be a .tflite or .safetensors file to load from memory"),
+        "{e}"
+    );
+}

@@ -600,8 +600,8 @@ pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
 
 /// [`load`] of a weights file already in memory (fetched by a web page, or embedded): a
 /// `.tflite` file or a safetensors checkpoint, told apart by `name`'s extension, which also
-/// names it in errors. With `req.weights` unset and `req.arch` given, the bytes stand for
-/// that network's bundled weights.
+/// names it in errors. `req.arch`, when given, is checked against what the file holds as
+/// `--model` is; `req.weights` is not read.
 pub fn load_bytes(bytes: &[u8], name: &str, req: &LoadRequest) -> Result<LoadedModel> {
     let path = PathBuf::from(name);
     let weights = match path.extension().and_then(|e| e.to_str()) {

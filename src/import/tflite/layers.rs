@@ -51,6 +51,20 @@ impl Pad {
     }
 }
 
+impl std::fmt::Display for Pad {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if *self == Pad::all(self.top) {
+            write!(f, "{}", self.top)
+        } else {
+            write!(
+                f,
+                "{} top, {} bottom, {} left, {} right",
+                self.top, self.bottom, self.left, self.right
+            )
+        }
+    }
+}
+
 /// A value of the graph, whatever layout a tensor holds it in, with the zero padding a PAD
 /// added to it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -215,13 +229,14 @@ pub fn lower(w: &mut Walk, network: &str) -> Result<Lowered> {
             next += 1;
             next - 1
         };
-        let nhwc = |id: usize| {
+        // A new value, unpadded, that a layer wrote.
+        let written = |id: usize, layout: Layout| {
             Slot::Activation(
                 Value {
                     id,
                     pad: Pad::default(),
                 },
-                Layout::Nhwc,
+                layout,
             )
         };
         let result = match op.kind.as_str() {
@@ -334,7 +349,7 @@ pub fn lower(w: &mut Walk, network: &str) -> Result<Lowered> {
                     output,
                     source: (w.name(wt).to_string(), shape),
                 });
-                nhwc(output)
+                written(output, Layout::Nhwc)
             }
             "LEAKY_RELU" => {
                 let (v, layout) = unpadded(0)?;
@@ -347,13 +362,7 @@ pub fn lower(w: &mut Walk, network: &str) -> Result<Lowered> {
                     input: v.id,
                     output,
                 });
-                Slot::Activation(
-                    Value {
-                        id: output,
-                        pad: Pad::default(),
-                    },
-                    layout,
-                )
+                written(output, layout)
             }
             "SHAPE" => {
                 let (v, layout) = unpadded(0)?;
@@ -478,7 +487,7 @@ pub fn lower(w: &mut Walk, network: &str) -> Result<Lowered> {
                     input: v.id,
                     output,
                 });
-                nhwc(output)
+                written(output, Layout::Nhwc)
             }
             "ADD" => {
                 let ((a, la), (b, lb)) = (unpadded(0)?, unpadded(1)?);
@@ -491,13 +500,7 @@ pub fn lower(w: &mut Walk, network: &str) -> Result<Lowered> {
                     b: b.id,
                     output,
                 });
-                Slot::Activation(
-                    Value {
-                        id: output,
-                        pad: Pad::default(),
-                    },
-                    la,
-                )
+                written(output, la)
             }
             "CONCATENATION" => {
                 let mut inputs = Vec::new();
@@ -523,13 +526,7 @@ pub fn lower(w: &mut Walk, network: &str) -> Result<Lowered> {
                 };
                 let output = fresh();
                 layers.push(Layer::Concat { inputs, output });
-                Slot::Activation(
-                    Value {
-                        id: output,
-                        pad: Pad::default(),
-                    },
-                    layout,
-                )
+                written(output, layout)
             }
             other => {
                 return Err(w.error(format!(
@@ -706,7 +703,7 @@ impl Layers {
                 let found = describe(other.as_ref());
                 let k = spec.k;
                 Err(self.error(format!(
-                    "layer {name}: expected a {kind} {k}x{k} conv, stride {}, padding {:?}, {:?}, reading the layer before; found {found}",
+                    "layer {name}: expected a {kind} {k}x{k} conv, stride {}, padding {}, {:?}, reading the layer before; found {found}",
                     spec.stride, spec.pad, spec.act
                 )))
             }
@@ -831,7 +828,7 @@ pub fn describe(layer: Option<&Layer>) -> String {
             weights,
             ..
         }) => format!(
-            "a {} {k}x{k} conv, stride {stride}, padding {pad:?}, {act:?}, weights {:?}",
+            "a {} {k}x{k} conv, stride {stride}, padding {pad}, {act:?}, weights {:?}",
             if *depthwise { "depthwise" } else { "dense" },
             weights.0
         ),
