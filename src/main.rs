@@ -106,8 +106,9 @@ struct ModelArgs {
     /// Force the 1x1 conv kernel (default: per adapter and layer).
     #[arg(long, value_enum)]
     pointwise: Option<PointwiseVariant>,
-    /// Force the kernel of 3x3 and direct 1x1 convs where it fits (default: px4 on CPU
-    /// adapters with 8-lane subgroups, generic elsewhere).
+    /// Force the kernels of 3x3 and direct 1x1 convs, depthwise convs and resizes where they
+    /// fit (default: px4 on CPU adapters, generic elsewhere; px4 convs also need 8-lane
+    /// subgroups).
     #[arg(long, value_enum)]
     conv_kernel: Option<ConvKernel>,
 }

@@ -245,34 +245,62 @@ fn pointwise_matches_reference() {
     }
 }
 
+/// Both kernel families, forced: the generic kernels and the CPU-adapter ones (px4 convs,
+/// 4-pixel depthwise, vec4 resizes).
+const KERNEL_FAMILIES: [wgdepth::gpu::ConvKernel; 2] = [
+    wgdepth::gpu::ConvKernel::Generic,
+    wgdepth::gpu::ConvKernel::Px4,
+];
+
 #[test]
 fn resize_matches_reference() {
     let mut rng = Rng::new(5);
-    // (h, w, c, out_h, out_w): exact x2, the PyDNet head's odd ratios, downscaling, 1 channel.
+    // (h, w, c, out_h, out_w): exact x2, the PyDNet head's odd ratios, downscaling, 1 channel,
+    // vec4 channel counts (both kernel families: vec4 loads where c is a multiple of 4).
     let cases = [
         (3, 5, 8, 6, 10),
         (6, 10, 1, 12, 20),
         (5, 4, 3, 12, 9),
         (8, 8, 2, 3, 5),
         (1, 1, 1, 4, 4),
+        (7, 3, 12, 13, 7),
+        (2, 9, 4, 1, 4),
     ];
     for &(h, w, c, oh, ow) in &cases {
         for mode in [
             ResizeMode::TfLegacy,
             ResizeMode::HalfPixel,
             ResizeMode::Nearest,
+            ResizeMode::AlignCorners,
         ] {
             let mut g = Graph::new(Shape { h, w, c });
             g.resize("resize", Graph::INPUT, mode, Size::new(ow, oh), None)
                 .unwrap();
             let x = random_tensor(&mut rng, h, w, c);
-            gpu_matches_cpu(
-                &format!("resize {h}x{w}x{c} -> {oh}x{ow} {mode:?}"),
-                &g,
-                &x,
-                RTOL,
-                ATOL,
-            );
+            if let Some(ctx) = common::gpu() {
+                let opts = GpuOptions {
+                    conv_kernel: Some(wgdepth::gpu::ConvKernel::Px4),
+                    ..Default::default()
+                };
+                let v = wgdepth::gpu::GpuGraph::with_options(ctx, &g, opts)
+                    .unwrap()
+                    .variants()
+                    .to_string();
+                assert_eq!(v.contains(", 1 resizes on vec4"), c % 4 == 0, "{v}");
+            }
+            for kernel in KERNEL_FAMILIES {
+                gpu_matches_cpu_with(
+                    &format!("resize {h}x{w}x{c} -> {oh}x{ow} {mode:?} {kernel:?}"),
+                    &g,
+                    &x,
+                    RTOL,
+                    ATOL,
+                    GpuOptions {
+                        conv_kernel: Some(kernel),
+                        ..Default::default()
+                    },
+                );
+            }
         }
     }
 }
@@ -280,7 +308,7 @@ fn resize_matches_reference() {
 #[test]
 fn resize_with_fused_skip_add_matches_reference() {
     let mut rng = Rng::new(6);
-    for &(h, w, c) in &[(4, 6, 8), (3, 5, 5), (2, 2, 1)] {
+    for &(h, w, c) in &[(4, 6, 8), (3, 5, 5), (2, 2, 1), (3, 3, 4)] {
         for mode in [ResizeMode::HalfPixel, ResizeMode::Nearest] {
             // The skip comes from a stride-1 depthwise over a 2x-upsampled copy of the input.
             let mut g = Graph::new(Shape { h, w, c });
@@ -314,6 +342,19 @@ fn resize_with_fused_skip_add_matches_reference() {
             )
             .unwrap();
             let x = random_tensor(&mut rng, h, w, c);
+            for kernel in KERNEL_FAMILIES {
+                gpu_matches_cpu_with(
+                    &format!("resize+skip {h}x{w}x{c} {mode:?} {kernel:?}"),
+                    &g,
+                    &x,
+                    RTOL,
+                    ATOL,
+                    GpuOptions {
+                        conv_kernel: Some(kernel),
+                        ..Default::default()
+                    },
+                );
+            }
             gpu_matches_cpu(
                 &format!("resize+skip {h}x{w}x{c} {mode:?}"),
                 &g,
@@ -440,5 +481,52 @@ fn conv2d_px4_matches_reference() {
         );
         let what = format!("px4 case {i} {h}x{w}x{ca}+{cb}->{cout} s{stride} {pad:?} {act:?}");
         gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+    }
+}
+
+#[test]
+fn depthwise_px4_matches_reference_on_both_kernels() {
+    // The 4-pixel vec4 depthwise kernel (and the generic one, forced, on the same cases):
+    // channels in multiples of 4, widths not divisible by 4, stride 2 on odd and even sizes,
+    // 3x3 and 5x5, every activation.
+    use wgdepth::gpu::{ConvKernel, GpuGraph};
+    let Some(ctx) = common::gpu() else { return };
+    let mut rng = Rng::new(17);
+    // (h, w, c, k, stride, pad)
+    let cases = [
+        (9, 7, 8, 3, 2, 1),
+        (8, 10, 12, 3, 2, 1),
+        (7, 9, 4, 5, 1, 2),
+        (5, 6, 16, 3, 1, 1),
+        (11, 5, 20, 3, 1, 1),
+        (6, 13, 8, 5, 1, 2),
+        (1, 3, 4, 3, 1, 1),
+    ];
+    for (i, &(h, w, c, k, s, p)) in cases.iter().enumerate() {
+        let act = ACTS[i % ACTS.len()];
+        let mut g = Graph::new(Shape { h, w, c });
+        g.depthwise(
+            "dw",
+            Graph::INPUT,
+            (k, k),
+            s,
+            Padding::Explicit(p),
+            rng.vec(k * k * c, 0.5),
+            rng.vec(c, 0.5),
+            act,
+        )
+        .unwrap();
+        let x = random_tensor(&mut rng, h, w, c);
+        for kernel in [ConvKernel::Px4, ConvKernel::Generic] {
+            let opts = GpuOptions {
+                conv_kernel: Some(kernel),
+                ..Default::default()
+            };
+            let gpu = GpuGraph::with_options(ctx, &g, opts).unwrap();
+            let on_px4 = !gpu.variants().contains(", 0 depthwise on Px4");
+            assert_eq!(on_px4, kernel == ConvKernel::Px4, "{}", gpu.variants());
+            let what = format!("depthwise {kernel:?} case {i} {h}x{w}x{c} k{k} s{s} {act:?}");
+            gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+        }
     }
 }

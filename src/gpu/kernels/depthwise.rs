@@ -1,6 +1,6 @@
 //! Driver of `shaders/depthwise_conv.wgsl`.
 
-use super::{Bind, Dispatch, KernelFactory, TensorRef};
+use super::{Bind, Dispatch, KernelFactory, TensorRef, depthwise_px4};
 use crate::error::{Error, Result};
 use crate::gpu::shader::{EPILOGUE, Kernel, UniformParams, WEIGHTED_BINDINGS};
 use crate::ops::Depthwise;
@@ -34,7 +34,8 @@ const MAX_PIX: usize = 4;
 /// Input values one kernel row may span (the shader's segment array).
 const SEGMENT: usize = 16;
 
-/// Builds the dispatch of a depthwise conv.
+/// Builds the dispatch of a depthwise conv: the 4-pixel vec4 kernel where the factory picks it
+/// (CPU adapters, channels in multiples of 4), else the generic one.
 pub fn build(
     f: &mut KernelFactory,
     name: &str,
@@ -42,20 +43,33 @@ pub fn build(
     input: TensorRef,
     out: TensorRef,
 ) -> Result<Dispatch> {
-    // Outputs per invocation along x: 4, or fewer where the shared input segment would not
-    // fit the shader's 16 registers (wide kernels at large strides).
-    let pix = (1..=MAX_PIX)
-        .rev()
-        .find(|&n| (n - 1) * p.stride + p.kw <= SEGMENT)
-        .unwrap_or(1);
     if p.kw > SEGMENT {
         return Err(Error::graph(
             name,
             format!("depthwise kernel width {} exceeds {SEGMENT}", p.kw),
         ));
     }
+    let (kernel, pix, lanes, mut constants) = match f.depthwise_px4(p) {
+        // Each invocation: 4 pixels of one group of 4 channels.
+        Some(kernel) => (kernel, depthwise_px4::PIXELS, p.c / 4, vec![]),
+        None => {
+            // Outputs per invocation along x: 4, or fewer where the shared input segment
+            // would not fit the shader's 16 registers (wide kernels at large strides).
+            let pix = (1..=MAX_PIX)
+                .rev()
+                .find(|&n| (n - 1) * p.stride + p.kw <= SEGMENT)
+                .unwrap_or(1);
+            let constants = vec![
+                ("KH", p.kh as f64),
+                ("KW", p.kw as f64),
+                ("STRIDE", p.stride as f64),
+                ("PIX", pix as f64),
+            ];
+            (&KERNEL, pix, p.c, constants)
+        }
+    };
     let win = p.window(input.shape.h, input.shape.w);
-    let total = out.shape.h * out.shape.w.div_ceil(pix) * p.c;
+    let total = out.shape.h * out.shape.w.div_ceil(pix) * lanes;
     let params = DepthwiseParams {
         in_h: input.shape.h as u32,
         in_w: input.shape.w as u32,
@@ -66,12 +80,6 @@ pub fn build(
         pad_top: win.pad_top as u32,
         pad_left: win.pad_left as u32,
     };
-    let mut constants = vec![
-        ("KH", p.kh as f64),
-        ("KW", p.kw as f64),
-        ("STRIDE", p.stride as f64),
-        ("PIX", pix as f64),
-    ];
     constants.extend(p.act.constants());
     let binds = [
         Bind::Params(&params),
@@ -81,5 +89,5 @@ pub fn build(
         Bind::Buffer(out.buffer),
     ];
     let workgroups = f.fold(name, total.div_ceil(64))?;
-    Ok(f.launch(name, &KERNEL, &constants, &binds, workgroups))
+    Ok(f.launch(name, kernel, &constants, &binds, workgroups))
 }

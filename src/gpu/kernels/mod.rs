@@ -7,6 +7,7 @@
 pub mod conv2d;
 pub mod conv2d_px4;
 pub mod depthwise;
+pub mod depthwise_px4;
 pub mod image;
 pub mod pointwise;
 pub mod resize;
@@ -213,19 +214,23 @@ pub struct GpuOptions {
     pub pointwise: Option<PointwiseVariant>,
     /// Load conv weights this way instead of choosing per adapter.
     pub conv_weights: Option<ConvWeightLoads>,
-    /// Run 3x3 (and direct 1x1) convs with this kernel where it fits, instead of choosing
-    /// per adapter.
+    /// Run 3x3 (and direct 1x1) convs, depthwise convs and resizes with the kernels of this
+    /// family where they fit, instead of choosing per adapter.
     pub conv_kernel: Option<ConvKernel>,
 }
 
-/// Which kernel runs a 3x3 conv (and a 1x1 conv on the direct path).
+/// Which family of kernels runs a 3x3 conv (and a 1x1 conv on the direct path), a depthwise
+/// conv and a resize.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum ConvKernel {
-    /// `conv2d.wgsl`, one pixel and up to 16 channels per invocation (any adapter).
+    /// `conv2d.wgsl`, one pixel and up to 16 channels per invocation; `depthwise_conv.wgsl`
+    /// and `resize.wgsl`, one channel per invocation (any adapter).
     Generic,
-    /// `conv2d_px4_*.wgsl`, 4 pixels x 16 channels with broadcast weights: for CPU
-    /// adapters with 8-lane subgroups, where the layer has vec4 inputs and 8+ outputs (a
-    /// narrower layer pads to 16 with zero weights, which still beats the generic kernel).
+    /// The kernels for CPU adapters, built around loads per FMA: `conv2d_px4_*.wgsl`, 4
+    /// pixels x 16 channels with broadcast weights, with 8-lane subgroups, where the layer
+    /// has vec4 inputs and 8+ outputs (a narrower layer pads to 16 with zero weights, which
+    /// still beats the generic kernel); `depthwise_px4_*.wgsl`, 4 pixels x 4 channels of vec4
+    /// loads; `resize_vec4.wgsl`. The last two need channels in multiples of 4.
     Px4,
 }
 
@@ -243,6 +248,10 @@ pub struct KernelFactory {
     pointwise_counts: (usize, usize),
     /// Convs built with the 4-pixel kernel.
     px4_count: usize,
+    /// Depthwise convs built with the 4-pixel vec4 kernel.
+    depthwise_px4_count: usize,
+    /// Resizes built with vec4 loads.
+    resize_vec4_count: usize,
 }
 
 impl KernelFactory {
@@ -281,6 +290,8 @@ impl KernelFactory {
             conv_subgroup,
             pointwise_counts: (0, 0),
             px4_count: 0,
+            depthwise_px4_count: 0,
+            resize_vec4_count: 0,
         })
     }
 
@@ -307,13 +318,36 @@ impl KernelFactory {
     /// True when the conv `p` (3x3, or 1x1 on the direct path) over inputs of `c0` and `c1` channels runs on the 4-pixel
     /// kernel (chosen on CPU adapters with 8-lane subgroups, or forced); counted for reports.
     pub fn conv_px4(&mut self, p: &crate::ops::Conv2d, channels: (usize, usize)) -> bool {
-        let wanted = match self.options.conv_kernel {
-            Some(c) => c == ConvKernel::Px4,
-            None => self.device_type == wgpu::DeviceType::Cpu,
-        };
+        let wanted = self.cpu_kernels();
         let px4 = wanted && conv2d_px4::fits(p, channels, self.conv_subgroup);
         self.px4_count += px4 as usize;
         px4
+    }
+
+    /// The 4-pixel vec4 kernel for the depthwise conv `p`, where it runs: on CPU adapters
+    /// (or forced with [`ConvKernel::Px4`]) and where it fits; counted for reports.
+    pub fn depthwise_px4(&mut self, p: &crate::ops::Depthwise) -> Option<&'static Kernel> {
+        let wanted = self.cpu_kernels();
+        let kernel = depthwise_px4::variant(p).filter(|_| wanted && depthwise_px4::fits(p));
+        self.depthwise_px4_count += kernel.is_some() as usize;
+        kernel
+    }
+
+    /// True when a resize of `c` channels reads and writes vec4 (`resize_vec4.wgsl`): on CPU
+    /// adapters (or forced with [`ConvKernel::Px4`]) for channels in multiples of 4.
+    pub fn resize_vec4(&mut self, c: usize) -> bool {
+        let vec4 = self.cpu_kernels() && c.is_multiple_of(4);
+        self.resize_vec4_count += vec4 as usize;
+        vec4
+    }
+
+    /// Whether the kernels built for CPU adapters (the px4 convs and depthwise, vec4 resizes)
+    /// are wanted: forced by [`GpuOptions::conv_kernel`], else on CPU adapters.
+    fn cpu_kernels(&self) -> bool {
+        match self.options.conv_kernel {
+            Some(c) => c == ConvKernel::Px4,
+            None => self.device_type == wgpu::DeviceType::Cpu,
+        }
     }
 
     /// Which kernel variants were built, for reports.
@@ -324,8 +358,8 @@ impl KernelFactory {
         };
         let (tiled, direct) = self.pointwise_counts;
         format!(
-            "conv2d weight loads {loads}, {} convs on Px4, 1x1 convs {tiled} Tiled / {direct} Direct",
-            self.px4_count
+            "conv2d weight loads {loads}, {} convs on Px4, {} depthwise on Px4, {} resizes on vec4, 1x1 convs {tiled} Tiled / {direct} Direct",
+            self.px4_count, self.depthwise_px4_count, self.resize_vec4_count
         )
     }
 

@@ -34,7 +34,23 @@ pub static KERNEL: Kernel = Kernel {
     subgroups: false,
 };
 
-/// Builds the dispatch of a resize, adding `skip` to the result when given.
+/// `shaders/resize_vec4.wgsl`: the same for channels in multiples of 4, vec4 loads (CPU
+/// adapters).
+pub static KERNEL_VEC4: Kernel = Kernel {
+    name: "resize_vec4",
+    parts: &[wgsl!("resize_vec4.wgsl")],
+    bindings: &[
+        Binding::Uniform,
+        Binding::Read,
+        Binding::Read,
+        Binding::ReadWrite,
+    ],
+    params: Some(ResizeParams::LAYOUT),
+    subgroups: false,
+};
+
+/// Builds the dispatch of a resize, adding `skip` to the result when given: vec4 loads where
+/// the factory picks them (CPU adapters, channels in multiples of 4).
 pub fn build(
     f: &mut KernelFactory,
     name: &str,
@@ -43,7 +59,12 @@ pub fn build(
     skip: Option<TensorRef>,
     out: TensorRef,
 ) -> Result<Dispatch> {
-    let total = out.shape.len();
+    let vec4 = f.resize_vec4(input.shape.c);
+    let (kernel, total) = if vec4 {
+        (&KERNEL_VEC4, out.shape.len() / 4)
+    } else {
+        (&KERNEL, out.shape.len())
+    };
     let params = ResizeParams {
         in_h: input.shape.h as u32,
         in_w: input.shape.w as u32,
@@ -66,5 +87,5 @@ pub fn build(
         Bind::Buffer(out.buffer),
     ];
     let workgroups = f.fold(name, total.div_ceil(64))?;
-    Ok(f.launch(name, &KERNEL, &constants, &binds, workgroups))
+    Ok(f.launch(name, kernel, &constants, &binds, workgroups))
 }
