@@ -235,16 +235,24 @@ fn taps_in1(lane: u32, row: u32, y_ok: bool, x_start: i32, g: u32, wbase: u32) {
 }
 
 @compute @workgroup_size(64)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     // All invocations are active here, so the exclusive count is the subgroup lane.
     let lane = subgroupExclusiveAdd(1u);
+    // Each subgroup takes one job: 8 cells (a lane each) for one block of 16 output
+             // channels, so its lanes share the block's weights, and a small map (7x7: 14 cells)
+             // leaves no lanes of the workgroup idle. The subgroup's index comes from its first lane.
+    let sg = subgroupBroadcastFirst(li) / 8u;
     let xblocks = (p.out_w + 3u) / 4u;
     let cells = p.out_h * xblocks;
-    let cell_raw = gid.x + wid.z * p.pix_per_row;
+    let groups = (cells + 7u) / 8u;
+    let jobs = groups * (p.groups4 / 4u);
+    let job_raw = (wid.x + wid.z * nwg.x) * 8u + sg;
+    let job = min(job_raw, jobs - 1u);
+    let block = job / groups;
+    let cell_raw = (job % groups) * 8u + lane;
     let cell = min(cell_raw, cells - 1u);
     let oy = cell / xblocks;
     let ox0 = (cell % xblocks) * 4u;
-    let block = wid.y;
     let cin4 = (p.c0 + p.c1) / 4u;
     cin4x16 = cin4 * 16u;
     a00 = bias[block * 4u + 0u];
@@ -277,7 +285,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wi
             taps_in1(lane, row, y_ok, ix0, g, tap0 + (p.c0 / 4u + g) * 16u);
         }
     }
-    if (cell_raw >= cells) {
+    if (job_raw >= jobs || cell_raw >= cells) {
         return;
     }
     if (ox0 + 0u < p.out_w) {

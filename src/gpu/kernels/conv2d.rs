@@ -55,7 +55,7 @@ pub static KERNEL_SUBGROUP: Kernel = Kernel {
     subgroups: true,
 };
 
-const WORKGROUP: usize = 64;
+pub(super) const WORKGROUP: usize = 64;
 /// Most vec4 accumulators per invocation (the shader's array size).
 const MAX_COB: usize = 4;
 

@@ -14,7 +14,7 @@
 //! WGSL wants the broadcast lane as a constant, and llvmpipe does not unroll loops, so the
 //! unrolled body is generated here; the files in `shaders/` are its output, checked by a test.
 
-use super::conv2d::{Conv2dParams, ConvLaunch, launch_conv};
+use super::conv2d::{Conv2dParams, ConvLaunch, WORKGROUP, launch_conv};
 use super::{Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
 use crate::gpu::shader::{Binding, EPILOGUE, Kernel, UniformParams};
@@ -165,22 +165,39 @@ pub fn source(k: usize, stride: usize) -> String {
         s.push_str(t);
         s.push('\n');
     };
-    line("@compute @workgroup_size(64)");
+    line(&format!("@compute @workgroup_size({WORKGROUP})"));
     line(
-        "fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {",
+        "fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {",
     );
     line("    // All invocations are active here, so the exclusive count is the subgroup lane.");
     line("    let lane = subgroupExclusiveAdd(1u);");
+    line(&format!(
+        "    // Each subgroup takes one job: {LANES} cells (a lane each) for one block of 16 output
+             // channels, so its lanes share the block's weights, and a small map (7x7: 14 cells)
+             // leaves no lanes of the workgroup idle. The subgroup's index comes from its first lane."
+    ));
+    line(&format!(
+        "    let sg = subgroupBroadcastFirst(li) / {LANES}u;"
+    ));
     line(&format!(
         "    let xblocks = (p.out_w + {}u) / {PIXELS}u;",
         PIXELS - 1
     ));
     line("    let cells = p.out_h * xblocks;");
-    line("    let cell_raw = gid.x + wid.z * p.pix_per_row;");
+    line(&format!("    let groups = (cells + {}u) / {LANES}u;", LANES - 1));
+    line("    let jobs = groups * (p.groups4 / 4u);");
+    line(&format!(
+        "    let job_raw = (wid.x + wid.z * nwg.x) * {}u + sg;",
+        WORKGROUP as u32 / LANES
+    ));
+    line("    let job = min(job_raw, jobs - 1u);");
+    line("    let block = job / groups;");
+    line(&format!(
+        "    let cell_raw = (job % groups) * {LANES}u + lane;"
+    ));
     line("    let cell = min(cell_raw, cells - 1u);");
     line("    let oy = cell / xblocks;");
     line(&format!("    let ox0 = (cell % xblocks) * {PIXELS}u;"));
-    line("    let block = wid.y;");
     line("    let cin4 = (p.c0 + p.c1) / 4u;");
     line("    cin4x16 = cin4 * 16u;");
     for px in 0..PIXELS {
@@ -212,7 +229,7 @@ pub fn source(k: usize, stride: usize) -> String {
     line("            taps_in1(lane, row, y_ok, ix0, g, tap0 + (p.c0 / 4u + g) * 16u);");
     line("        }");
     line("    }");
-    line("    if (cell_raw >= cells) {");
+    line("    if (job_raw >= jobs || cell_raw >= cells) {");
     line("        return;");
     line("    }");
     for px in 0..PIXELS {
@@ -270,8 +287,10 @@ pub fn build(
     let mut b = vec![0.0f32; blocks * BLOCK];
     b[..p.cout].copy_from_slice(&p.bias);
     let w = repack(p);
+    // One subgroup per job of LANES cells and one block; WORKGROUP / LANES jobs a workgroup.
     let cells = out.shape.h * out.shape.w.div_ceil(PIXELS);
-    let [x, _, z] = f.fold(name, cells.div_ceil(64))?;
+    let jobs = cells.div_ceil(LANES as usize) * blocks;
+    let [x, _, z] = f.fold(name, jobs.div_ceil(WORKGROUP / LANES as usize))?;
     let kernel = VARIANTS
         .iter()
         .find(|&&(k, s, _, _)| (k, s) == (p.kw, p.stride))
@@ -284,7 +303,7 @@ pub fn build(
         weights: &w,
         bias: &b,
         groups4: blocks * 4,
-        workgroups: [x, blocks as u32, z],
+        workgroups: [x, 1, z],
     };
     Ok(launch_conv(f, name, p, (inputs, out), launch))
 }
