@@ -184,7 +184,10 @@ pub fn source(k: usize, stride: usize) -> String {
         PIXELS - 1
     ));
     line("    let cells = p.out_h * xblocks;");
-    line(&format!("    let groups = (cells + {}u) / {LANES}u;", LANES - 1));
+    line(&format!(
+        "    let groups = (cells + {}u) / {LANES}u;",
+        LANES - 1
+    ));
     line("    let jobs = groups * (p.groups4 / 4u);");
     line(&format!(
         "    let job_raw = (wid.x + wid.z * nwg.x) * {}u + sg;",
