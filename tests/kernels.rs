@@ -156,6 +156,29 @@ fn conv2d_reads_a_concat_of_two_inputs() {
     }
 }
 
+/// One depthwise conv of random weights over an `h x w x c` random input: (h, w, c, kernel,
+/// stride, padding).
+fn depthwise_case(
+    rng: &mut Rng,
+    (h, w, c, k, s, p): (usize, usize, usize, usize, usize, usize),
+    act: Activation,
+) -> (Graph, wgdepth::Tensor) {
+    let mut g = Graph::new(Shape { h, w, c });
+    g.depthwise(
+        "dw",
+        Graph::INPUT,
+        (k, k),
+        s,
+        Padding::Explicit(p),
+        rng.vec(k * k * c, 0.5),
+        rng.vec(c, 0.5),
+        act,
+    )
+    .unwrap();
+    let x = random_tensor(rng, h, w, c);
+    (g, x)
+}
+
 #[test]
 fn depthwise_matches_reference() {
     let mut rng = Rng::new(3);
@@ -173,19 +196,7 @@ fn depthwise_matches_reference() {
     ];
     for (i, &(h, w, c, k, s, p)) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];
-        let mut g = Graph::new(Shape { h, w, c });
-        g.depthwise(
-            "dw",
-            Graph::INPUT,
-            (k, k),
-            s,
-            Padding::Explicit(p),
-            rng.vec(k * k * c, 0.5),
-            rng.vec(c, 0.5),
-            act,
-        )
-        .unwrap();
-        let x = random_tensor(&mut rng, h, w, c);
+        let (g, x) = depthwise_case(&mut rng, (h, w, c, k, s, p), act);
         gpu_matches_cpu(
             &format!("depthwise case {i} {h}x{w}x{c} k{k} s{s} {act:?}"),
             &g,
@@ -504,19 +515,7 @@ fn depthwise_px4_matches_reference_on_both_kernels() {
     ];
     for (i, &(h, w, c, k, s, p)) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];
-        let mut g = Graph::new(Shape { h, w, c });
-        g.depthwise(
-            "dw",
-            Graph::INPUT,
-            (k, k),
-            s,
-            Padding::Explicit(p),
-            rng.vec(k * k * c, 0.5),
-            rng.vec(c, 0.5),
-            act,
-        )
-        .unwrap();
-        let x = random_tensor(&mut rng, h, w, c);
+        let (g, x) = depthwise_case(&mut rng, (h, w, c, k, s, p), act);
         for kernel in [ConvKernel::Px4, ConvKernel::Generic] {
             let opts = GpuOptions {
                 conv_kernel: Some(kernel),

@@ -151,6 +151,23 @@ pub fn all() -> Vec<&'static Kernel> {
     v
 }
 
+/// Checks that `shaders/{file}` is what its generator writes (`want`); with `WGDEPTH_BLESS`
+/// set it rewrites the file first. For the tests of the generated kernels.
+#[cfg(test)]
+pub(crate) fn assert_generated(file: &str, want: &str) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("shaders")
+        .join(file);
+    if std::env::var_os("WGDEPTH_BLESS").is_some() {
+        std::fs::write(&path, want).unwrap();
+    }
+    let have = std::fs::read_to_string(&path).unwrap_or_default();
+    assert!(
+        have == want,
+        "shaders/{file} is not what the generator writes: run WGDEPTH_BLESS=1 cargo test --lib generated_shaders"
+    );
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

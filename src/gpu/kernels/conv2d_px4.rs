@@ -319,18 +319,7 @@ mod tests {
     #[test]
     fn generated_shaders_are_up_to_date() {
         for (k, stride, _, file) in VARIANTS {
-            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("shaders")
-                .join(file);
-            let want = source(k, stride);
-            if std::env::var_os("WGDEPTH_BLESS").is_some() {
-                std::fs::write(&path, &want).unwrap();
-            }
-            let have = std::fs::read_to_string(&path).unwrap_or_default();
-            assert!(
-                have == want,
-                "shaders/{file} is not what the generator writes: run WGDEPTH_BLESS=1 cargo test --lib generated_shaders"
-            );
+            crate::gpu::shader::assert_generated(file, &source(k, stride));
         }
     }
 }

@@ -7,7 +7,7 @@ use crate::ops::Resize;
 use crate::wgsl;
 
 crate::uniform_params! {
-    /// Mirrors `Params` in `shaders/resize.wgsl`.
+    /// Mirrors `Params` in `shaders/resize_common.wgsl`.
     pub struct ResizeParams {
         in_h: u32,
         in_w: u32,
@@ -20,10 +20,14 @@ crate::uniform_params! {
     }
 }
 
+/// `shaders/resize_common.wgsl`: `Params`, the mode constants and the coordinate rule both
+/// resize kernels share.
+const COMMON: (&str, &str) = wgsl!("resize_common.wgsl");
+
 /// `shaders/resize.wgsl`.
 pub static KERNEL: Kernel = Kernel {
     name: "resize",
-    parts: &[wgsl!("resize.wgsl")],
+    parts: &[COMMON, wgsl!("resize.wgsl")],
     bindings: &[
         Binding::Uniform,
         Binding::Read,
@@ -38,7 +42,7 @@ pub static KERNEL: Kernel = Kernel {
 /// adapters).
 pub static KERNEL_VEC4: Kernel = Kernel {
     name: "resize_vec4",
-    parts: &[wgsl!("resize_vec4.wgsl")],
+    parts: &[COMMON, wgsl!("resize_vec4.wgsl")],
     bindings: &[
         Binding::Uniform,
         Binding::Read,
