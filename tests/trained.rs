@@ -567,3 +567,22 @@ fn every_stored_form_is_dequantized_exactly() {
     assert_eq!(constant("int32_bias"), Floats(vec![2097152.0, -0.875]));
     assert_eq!(constant("shape"), Ints(vec![1, 8, 8, 3]));
 }
+
+#[test]
+fn tflite_files_claiming_huge_or_overflowing_tensors_fail_fast() {
+    // tiny_conv.tflite with its weight tensor's shape rewritten by flatc: 3e12 floats in a
+    // 1 KB file, and a shape whose product overflows. Both must fail from the sizes alone,
+    // allocating nothing that large.
+    for (file, needle) in [
+        (
+            "huge_tensor.tflite",
+            "holds 432 bytes of data; its shape [100000, 100000, 100, 3] of FLOAT32 needs 12000000000000",
+        ),
+        ("overflow_shape.tflite", "has a shape whose size overflows"),
+    ] {
+        let t = std::time::Instant::now();
+        let e = import::tflite::import(&data(&format!("tflite/{file}"))).unwrap_err();
+        assert!(one_line(&e).contains(needle), "{file}: {e}");
+        assert!(t.elapsed() < std::time::Duration::from_secs(1), "{file}");
+    }
+}

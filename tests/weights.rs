@@ -425,3 +425,35 @@ fn a_checkpoint_loads_the_same_from_bytes_as_from_its_file() {
         "{e}"
     );
 }
+
+#[test]
+fn safetensors_headers_claiming_huge_or_overflowing_tensors_fail_fast() {
+    // A 100 GB tensor and a shape whose byte size overflows, each in a file of a few bytes:
+    // refused from the header against the data present, nothing that large allocated.
+    for (shape, needle) in [
+        (
+            "[100000, 100000, 25]",
+            "a tensor's shape and dtype do not match the size of its data offsets",
+        ),
+        (
+            "[4611686018427387904, 8]",
+            "a tensor's shape is too large to address",
+        ),
+    ] {
+        let header = format!(r#"{{"w":{{"dtype":"F32","shape":{shape},"data_offsets":[0,4]}}}}"#);
+        let mut bytes = (header.len() as u64).to_le_bytes().to_vec();
+        bytes.extend_from_slice(header.as_bytes());
+        bytes.extend_from_slice(&[0; 4]);
+        let t = std::time::Instant::now();
+        let Err(e) = WeightFile::from_bytes(&bytes, "huge.safetensors") else {
+            panic!("{shape} loaded");
+        };
+        let msg = e.to_string();
+        assert!(matches!(e, Error::WeightsCorrupt { .. }), "{shape}: {e:?}");
+        assert!(
+            msg.contains("huge.safetensors") && msg.contains(needle) && !msg.contains('\n'),
+            "{shape}: {msg}"
+        );
+        assert!(t.elapsed() < std::time::Duration::from_secs(1), "{shape}");
+    }
+}

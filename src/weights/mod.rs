@@ -169,6 +169,14 @@ fn describe(e: &safetensors::SafeTensorError) -> String {
         E::InvalidHeader(_) | E::InvalidHeaderDeserialization(_) | E::JsonError(_) => {
             "the header is not valid JSON".into()
         }
+        E::TensorInvalidInfo => {
+            "a tensor's shape and dtype do not match the size of its data offsets".into()
+        }
+        E::ValidationOverflow => "a tensor's shape is too large to address".into(),
+        E::InvalidOffset(name) => format!(
+            "tensor '{}' has data offsets outside the file or overlapping another",
+            name.chars().filter(|c| !c.is_control()).collect::<String>()
+        ),
         other => format!("{other:?}"),
     }
 }
