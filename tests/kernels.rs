@@ -447,6 +447,9 @@ fn conv2d_px4_matches_reference() {
         (3, 3, 8, 0, 16, 1, Padding::Explicit(1)),
         (1, 6, 4, 0, 16, 1, Padding::Same),
         (7, 10, 32, 0, 8, 1, Padding::Same),
+        // One and three outputs (PyDNet's head, a narrow layer): a block of 16 mostly padding.
+        (9, 6, 8, 0, 1, 1, Padding::Same),
+        (6, 7, 4, 4, 3, 2, Padding::Explicit(1)),
     ];
     for (i, &(h, w, ca, cb, cout, stride, pad)) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];

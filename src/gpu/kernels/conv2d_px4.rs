@@ -81,7 +81,6 @@ pub fn fits(p: &Conv2d, (c0, c1): (usize, usize), lanes: Option<u32>) -> bool {
             .any(|&(k, s, _, _)| (k, s) == (p.kw, p.stride))
         && c0.is_multiple_of(4)
         && c1.is_multiple_of(4)
-        && p.cout >= 8
 }
 
 /// The WGSL of the `k x k` kernel at `stride`, unrolled over taps, pixels, channels.

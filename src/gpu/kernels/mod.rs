@@ -228,8 +228,8 @@ pub enum ConvKernel {
     Generic,
     /// The kernels for CPU adapters, built around loads per FMA: `conv2d_px4_*.wgsl`, 4
     /// pixels x 16 channels with broadcast weights, with 8-lane subgroups, where the layer
-    /// has vec4 inputs and 8+ outputs (a narrower layer pads to 16 with zero weights, which
-    /// still beats the generic kernel); `depthwise_px4_*.wgsl`, 4 pixels x 4 channels of vec4
+    /// has vec4 inputs (a narrower layer, down to PyDNet's 1-output head, pads to 16 with
+    /// zero weights, which still beats the generic kernel); `depthwise_px4_*.wgsl`, 4 pixels x 4 channels of vec4
     /// loads; `resize_vec4.wgsl`. The last two need channels in multiples of 4.
     Px4,
 }
