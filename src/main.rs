@@ -923,9 +923,34 @@ fn occlude(args: &OccludeArgs) -> Result<()> {
         Some(p) => image_io::load_rgba(p)?,
         None => wgdepth::occlusion::default_sprite(),
     };
-    let (pred, arch, source) = predict(&args.model, &args.input, args.cpu)?;
-    let (metric, how) = match &args.points {
+    let loaded = models::load(&args.model.request())?;
+    let arch = loaded.config.arch;
+    if args.points.is_none() && !arch.def().metric {
+        return Err(Error::argument(
+            "--points",
+            format!(
+                "{arch}'s output is not in metres: pass --points x,y,depth_m rows to scale it (or --model fastdepth)"
+            ),
+        ));
+    }
+    let input = image_io::load_input(&args.input, loaded.config.size)?;
+    let source = format!("{arch} ({})", display_path(&loaded.weights_path));
+    let ctx = if args.cpu {
+        None
+    } else {
+        Some(GpuContext::new(args.model.adapter.as_deref())?)
+    };
+    let run = |graph: &wgdepth::graph::Graph, inputs: &[&wgdepth::Tensor]| match &ctx {
+        None => graph.run_cpu_inputs(inputs),
+        Some(ctx) => {
+            GpuGraph::with_options(ctx, graph, args.model.gpu_options())?.run_inputs(inputs)
+        }
+    };
+    // A metric network's output feeds the composite in the same graph (one upload, one
+    // command buffer); a points fit needs the prediction back on the CPU first.
+    let (mut graph, depth, how) = match &args.points {
         Some(p) => {
+            let pred = run(&loaded.graph, &[&input.tensor])?;
             let points = wgdepth::scale::read_points(p)?;
             let opts = wgdepth::scale::FitOptions {
                 kind: args.fit,
@@ -939,27 +964,14 @@ fn occlude(args: &OccludeArgs) -> Result<()> {
                 points.len(),
                 p.display()
             );
-            (fit.apply(&pred), how)
+            let metric = fit.apply(&pred);
+            let graph = wgdepth::graph::Graph::new(metric.size().with_channels(1));
+            (graph, metric, how)
         }
-        None if arch.def().metric => (pred, "metric output".to_string()),
-        None => {
-            return Err(Error::argument(
-                "--points",
-                format!(
-                    "{arch}'s output is not in metres: pass --points x,y,depth_m rows to scale it (or --model fastdepth)"
-                ),
-            ));
-        }
+        None => (loaded.graph, input.tensor, "metric output".to_string()),
     };
-    let mut graph = wgdepth::graph::Graph::new(metric.size().with_channels(1));
     wgdepth::occlusion::append(&mut graph, photo.size(), sprite.size(), args.at, args.depth)?;
-    let inputs = [&metric, &photo, &sprite];
-    let out = if args.cpu {
-        graph.run_cpu_inputs(&inputs)?
-    } else {
-        let ctx = GpuContext::new(args.model.adapter.as_deref())?;
-        GpuGraph::with_options(&ctx, &graph, args.model.gpu_options())?.run_inputs(&inputs)?
-    };
+    let out = run(&graph, &[&depth, &photo, &sprite])?;
     image_io::write_image(&args.output, &out, "--output")?;
     println!(
         "placed a {} object at {},{} {} m away in {} ({source}, {how}); wrote {}",
