@@ -451,7 +451,18 @@ fn conv2d_px4_matches_reference() {
         (9, 6, 8, 0, 1, 1, Padding::Same),
         (6, 7, 4, 4, 3, 2, Padding::Explicit(1)),
     ];
-    for (i, &(h, w, ca, cb, cout, stride, pad)) in cases.iter().enumerate() {
+    // 2x2 stride 1 SAME (0 before, 1 after), the PyDNets' upsampler convs: 8 -> 8 and others.
+    let cases_k2 = [
+        (12, 20, 8, 0, 8, 1, Padding::Same),
+        (7, 9, 4, 0, 16, 1, Padding::Same),
+        (5, 6, 8, 4, 20, 1, Padding::Same),
+    ];
+    let cases: Vec<_> = cases
+        .iter()
+        .map(|&c| (3, c))
+        .chain(cases_k2.iter().map(|&c| (2, c)))
+        .collect();
+    for (i, &(k, (h, w, ca, cb, cout, stride, pad))) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];
         let mut g = Graph::new(Shape { h, w, c: ca });
         let mut inputs = vec![Graph::INPUT];
@@ -474,10 +485,10 @@ fn conv2d_px4_matches_reference() {
         g.conv2d(
             "conv",
             &inputs,
-            (3, 3, cout),
+            (k, k, cout),
             stride,
             pad,
-            rng.vec(9 * cin * cout, 0.5),
+            rng.vec(k * k * cin * cout, 0.5),
             rng.vec(cout, 0.5),
             act,
         )
@@ -493,7 +504,7 @@ fn conv2d_px4_matches_reference() {
             "case {i} did not run on Px4: {}",
             gpu.variants()
         );
-        let what = format!("px4 case {i} {h}x{w}x{ca}+{cb}->{cout} s{stride} {pad:?} {act:?}");
+        let what = format!("px4 case {i} {h}x{w}x{ca}+{cb}->{cout} k{k} s{stride} {pad:?} {act:?}");
         gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
     }
 }

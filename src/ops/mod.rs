@@ -105,6 +105,7 @@ operations! {
         k::conv2d_px4::KERNEL_K3S1,
         k::conv2d_px4::KERNEL_K3S2,
         k::conv2d_px4::KERNEL_K1S1,
+        k::conv2d_px4::KERNEL_K2S1,
     ],
     Depthwise(Depthwise) => [
         k::depthwise::KERNEL,

@@ -64,11 +64,21 @@ pub static KERNEL_K1S1: Kernel = Kernel {
     subgroups: true,
 };
 
+/// `shaders/conv2d_px4_k2s1.wgsl`: 2x2 stride 1 (the PyDNets' upsampler convs).
+pub static KERNEL_K2S1: Kernel = Kernel {
+    name: "conv2d_px4_k2s1",
+    parts: &[EPILOGUE, wgsl!("conv2d_px4_k2s1.wgsl")],
+    bindings: BINDINGS,
+    params: Some(Conv2dParams::LAYOUT),
+    subgroups: true,
+};
+
 /// The generated variants: (kernel size, stride, kernel, file).
-pub const VARIANTS: [(usize, usize, &Kernel, &str); 3] = [
+pub const VARIANTS: [(usize, usize, &Kernel, &str); 4] = [
     (3, 1, &KERNEL_K3S1, "conv2d_px4_k3s1.wgsl"),
     (3, 2, &KERNEL_K3S2, "conv2d_px4_k3s2.wgsl"),
     (1, 1, &KERNEL_K1S1, "conv2d_px4_k1s1.wgsl"),
+    (2, 1, &KERNEL_K2S1, "conv2d_px4_k2s1.wgsl"),
 ];
 
 /// True when this kernel runs `p` over inputs of `c0` and `c1` channels on an adapter whose
