@@ -747,11 +747,7 @@ fn bokeh(args: &BokehArgs) -> Result<()> {
     for (tensor, path, flag) in outputs {
         graph.output = tensor;
         let t = Instant::now();
-        let image = match &ctx {
-            None => graph.run_cpu_inputs(&inputs)?,
-            Some(ctx) => GpuGraph::with_options(ctx, &graph, args.model.gpu_options())?
-                .run_inputs(&inputs)?,
-        };
+        let image = run_graph(ctx.as_ref(), &args.model, &graph, &inputs)?;
         infer_ms += ms(t);
         image_io::write_image(path, &image, flag)?;
     }
@@ -826,16 +822,28 @@ impl Sense {
 }
 
 /// Runs the model of `args` on `photo`: its raw output and the network.
+/// Runs `graph` once on `inputs`: on the GPU of `ctx` with the kernel choices of `model`, or
+/// on the CPU reference without one.
+fn run_graph(
+    ctx: Option<&GpuContext>,
+    model: &ModelArgs,
+    graph: &wgdepth::graph::Graph,
+    inputs: &[&wgdepth::Tensor],
+) -> Result<wgdepth::Tensor> {
+    match ctx {
+        None => graph.run_cpu_inputs(inputs),
+        Some(ctx) => GpuGraph::with_options(ctx, graph, model.gpu_options())?.run_inputs(inputs),
+    }
+}
+
 fn predict(model: &ModelArgs, photo: &Path, cpu: bool) -> Result<(wgdepth::Tensor, Arch, String)> {
     let loaded = models::load(&model.request())?;
     let cfg = loaded.config;
     let input = image_io::load_input(photo, cfg.size)?;
-    let out = if cpu {
-        loaded.graph.run_cpu(&input.tensor)?
-    } else {
-        let ctx = GpuContext::new(model.adapter.as_deref())?;
-        GpuGraph::with_options(&ctx, &loaded.graph, model.gpu_options())?.run(&input.tensor)?
-    };
+    let ctx = (!cpu)
+        .then(|| GpuContext::new(model.adapter.as_deref()))
+        .transpose()?;
+    let out = run_graph(ctx.as_ref(), model, &loaded.graph, &[&input.tensor])?;
     let what = format!("{} ({})", cfg.arch, display_path(&loaded.weights_path));
     Ok((out, cfg.arch, what))
 }
@@ -940,11 +948,8 @@ fn occlude(args: &OccludeArgs) -> Result<()> {
     } else {
         Some(GpuContext::new(args.model.adapter.as_deref())?)
     };
-    let run = |graph: &wgdepth::graph::Graph, inputs: &[&wgdepth::Tensor]| match &ctx {
-        None => graph.run_cpu_inputs(inputs),
-        Some(ctx) => {
-            GpuGraph::with_options(ctx, graph, args.model.gpu_options())?.run_inputs(inputs)
-        }
+    let run = |graph: &wgdepth::graph::Graph, inputs: &[&wgdepth::Tensor]| {
+        run_graph(ctx.as_ref(), &args.model, graph, inputs)
     };
     // A metric network's output feeds the composite in the same graph (one upload, one
     // command buffer); a points fit needs the prediction back on the CPU first.
