@@ -433,35 +433,44 @@ fn conv2d_px4_matches_reference() {
         return;
     }
     let mut rng = Rng::new(9);
-    // (h, w, c_first, c_second, cout, stride, padding): widths that are not multiples of
-    // the 4 pixels, odd and even sizes at stride 2, a concat, couts that are not multiples
-    // of 16 (tails), 4 input channels.
+    // (k, h, w, c_first, c_second, cout, stride, padding): widths that are not multiples of
+    // the tiles' pixels, odd and even sizes at stride 2, a concat, couts that are not
+    // multiples of the blocks (tails), 4 input channels; and shapes that pick every tile
+    // (see conv2d_px4::choose): >= 40 wide for 8x16, 5 to 8 outputs for 8x8, up to 4 for 32x4
+    // (and 8x8 where 32x4 has no variant), 2x2 stride 1 SAME (0 before, 1 after) for the
+    // PyDNets' upsampler convs, 1x1 for FastDepth's pointwise convs.
     let cases = [
-        (8, 8, 16, 0, 16, 1, Padding::Same),
-        (7, 9, 8, 0, 20, 1, Padding::Same),
-        (9, 7, 4, 0, 32, 2, Padding::Same),
-        (10, 10, 12, 0, 48, 2, Padding::Same),
-        (6, 5, 8, 8, 17, 1, Padding::Same),
-        (5, 11, 16, 4, 33, 2, Padding::Same),
-        (11, 13, 4, 0, 24, 2, Padding::Explicit(1)),
-        (3, 3, 8, 0, 16, 1, Padding::Explicit(1)),
-        (1, 6, 4, 0, 16, 1, Padding::Same),
-        (7, 10, 32, 0, 8, 1, Padding::Same),
-        // One and three outputs (PyDNet's head, a narrow layer): a block of 16 mostly padding.
-        (9, 6, 8, 0, 1, 1, Padding::Same),
-        (6, 7, 4, 4, 3, 2, Padding::Explicit(1)),
-    ];
-    // 2x2 stride 1 SAME (0 before, 1 after), the PyDNets' upsampler convs: 8 -> 8 and others.
-    let cases_k2 = [
-        (12, 20, 8, 0, 8, 1, Padding::Same),
-        (7, 9, 4, 0, 16, 1, Padding::Same),
-        (5, 6, 8, 4, 20, 1, Padding::Same),
+        (3, 8, 8, 16, 0, 16, 1, Padding::Same),
+        (3, 7, 9, 8, 0, 20, 1, Padding::Same),
+        (3, 9, 7, 4, 0, 32, 2, Padding::Same),
+        (3, 10, 10, 12, 0, 48, 2, Padding::Same),
+        (3, 6, 5, 8, 8, 17, 1, Padding::Same),
+        (3, 5, 11, 16, 4, 33, 2, Padding::Same),
+        (3, 11, 13, 4, 0, 24, 2, Padding::Explicit(1)),
+        (3, 3, 3, 8, 0, 16, 1, Padding::Explicit(1)),
+        (3, 1, 6, 4, 0, 16, 1, Padding::Same),
+        (3, 7, 10, 32, 0, 8, 1, Padding::Same),
+        (3, 9, 11, 4, 0, 6, 2, Padding::Same),
+        (3, 9, 6, 8, 0, 1, 1, Padding::Same),
+        (3, 3, 70, 8, 4, 2, 1, Padding::Same),
+        (3, 6, 7, 4, 4, 3, 2, Padding::Explicit(1)),
+        (3, 3, 45, 8, 4, 20, 1, Padding::Same),
+        (3, 4, 83, 8, 0, 24, 2, Padding::Same),
+        (3, 3, 80, 4, 0, 17, 2, Padding::Explicit(1)),
+        (2, 12, 20, 8, 0, 8, 1, Padding::Same),
+        (2, 7, 9, 4, 0, 16, 1, Padding::Same),
+        (2, 5, 6, 8, 4, 20, 1, Padding::Same),
+        (2, 3, 41, 8, 0, 16, 1, Padding::Same),
+        (1, 2, 47, 12, 4, 24, 1, Padding::Same),
+        (1, 5, 7, 8, 0, 20, 1, Padding::Same),
+        (1, 5, 9, 8, 4, 5, 1, Padding::Same),
+        (1, 4, 37, 8, 0, 1, 1, Padding::Same),
     ];
     let cases: Vec<_> = cases
         .iter()
-        .map(|&c| (3, c))
-        .chain(cases_k2.iter().map(|&c| (2, c)))
+        .map(|&(k, h, w, ca, cb, cout, s, pad)| (k, (h, w, ca, cb, cout, s, pad)))
         .collect();
+    let mut ran = std::collections::BTreeSet::new();
     for (i, &(k, (h, w, ca, cb, cout, stride, pad))) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];
         let mut g = Graph::new(Shape { h, w, c: ca });
@@ -499,13 +508,21 @@ fn conv2d_px4_matches_reference() {
             ..Default::default()
         };
         let gpu = GpuGraph::with_options(ctx, &g, opts).unwrap();
+        let kernels: Vec<&str> = gpu.dispatches().iter().map(|d| d.kernel).collect();
         assert!(
-            !gpu.variants().contains(", 0 convs on Px4"),
-            "case {i} did not run on Px4: {}",
-            gpu.variants()
+            kernels.iter().all(|k| k.starts_with("conv2d_px")),
+            "case {i} did not run on the px kernels: {kernels:?}"
         );
-        let what = format!("px4 case {i} {h}x{w}x{ca}+{cb}->{cout} k{k} s{stride} {pad:?} {act:?}");
+        ran.extend(kernels);
+        let what = format!("px case {i} {h}x{w}x{ca}+{cb}->{cout} k{k} s{stride} {pad:?} {act:?}");
         gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+    }
+    for &(tile, k, s, kernel, _) in wgdepth::gpu::kernels::conv2d_px4::VARIANTS {
+        assert!(
+            ran.contains(kernel.name),
+            "no case ran {} ({tile:?}, k{k} s{s}); ran {ran:?}",
+            kernel.name
+        );
     }
 }
 
@@ -526,7 +543,13 @@ fn depthwise_px4_matches_reference_on_both_kernels() {
         (11, 5, 20, 3, 1, 1),
         (6, 13, 8, 5, 1, 2),
         (1, 3, 4, 3, 1, 1),
+        // 14 or more wide: the 16-pixel variants.
+        (3, 29, 8, 3, 2, 1),
+        (2, 30, 4, 3, 2, 1),
+        (4, 17, 12, 3, 1, 1),
+        (3, 37, 8, 5, 1, 2),
     ];
+    let mut ran = std::collections::BTreeSet::new();
     for (i, &(h, w, c, k, s, p)) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];
         let (g, x) = depthwise_case(&mut rng, (h, w, c, k, s, p), act);
@@ -538,8 +561,16 @@ fn depthwise_px4_matches_reference_on_both_kernels() {
             let gpu = GpuGraph::with_options(ctx, &g, opts).unwrap();
             let on_px4 = !gpu.variants().contains(", 0 depthwise on Px4");
             assert_eq!(on_px4, kernel == ConvKernel::Px4, "{}", gpu.variants());
+            ran.extend(gpu.dispatches().iter().map(|d| d.kernel));
             let what = format!("depthwise {kernel:?} case {i} {h}x{w}x{c} k{k} s{s} {act:?}");
             gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
         }
+    }
+    for &(px, k, s, kernel, _) in wgdepth::gpu::kernels::depthwise_px4::VARIANTS {
+        assert!(
+            ran.contains(kernel.name),
+            "no case ran {} ({px} pixels, k{k} s{s}); ran {ran:?}",
+            kernel.name
+        );
     }
 }

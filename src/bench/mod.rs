@@ -115,7 +115,7 @@ fn time_frames(
 }
 
 /// Per-kernel rows from the frames' timings, longest median first.
-fn kernel_rows(graph: &Graph, frames: &[FrameTiming]) -> Vec<KernelRow> {
+fn kernel_rows(graph: &Graph, frames: &[FrameTiming], gpu: &GpuGraph) -> Vec<KernelRow> {
     let mut rows: Vec<KernelRow> = kernel_infos(graph)
         .into_iter()
         .enumerate()
@@ -124,6 +124,7 @@ fn kernel_rows(graph: &Graph, frames: &[FrameTiming]) -> Vec<KernelRow> {
             KernelRow {
                 info,
                 median_us: median(&samples),
+                shader: gpu.dispatches()[i].kernel,
             }
         })
         .collect();
@@ -171,7 +172,7 @@ pub fn run(
         load_ms,
         first_ms,
         gpu_ms: samples.frames.iter().map(|f| f.frame_ns / 1e6).collect(),
-        kernels: kernel_rows(&model.graph, &samples.frames),
+        kernels: kernel_rows(&model.graph, &samples.frames, &gpu),
         e2e_ms: samples.e2e_ms,
         e2e_profiled_ms: samples.e2e_profiled_ms,
         timing: profiler.mode(),

@@ -50,6 +50,8 @@ pub struct KernelRow {
     pub info: KernelInfo,
     /// Median GPU time, microseconds.
     pub median_us: f64,
+    /// The kernel that ran it (see [`crate::gpu::kernels::Dispatch::kernel`]).
+    pub shader: &'static str,
 }
 
 /// Everything `wgdepth bench` reports.
@@ -156,6 +158,7 @@ struct KernelJson<'a> {
     roof_fraction: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     bound: Option<&'static str>,
+    shader: &'a str,
 }
 
 /// The `--json` document (schema in the README).
@@ -283,7 +286,7 @@ impl BenchReport {
         };
         writeln!(
             s,
-            "{:<64} {:<15} {:>14} {:>9} {:>9} {:>10} {:>8} {:>7} {:>6}{roof_col}",
+            "{:<64} {:<15} {:>14} {:>9} {:>9} {:>10} {:>8} {:>7} {:>6}{roof_col}  shader",
             "kernel", "op", "output HxWxC", "MMAC", "KB", "median us", "GFLOP/s", "GB/s", "share"
         )
         .unwrap();
@@ -297,7 +300,7 @@ impl BenchReport {
             });
             writeln!(
                 s,
-                "{:<64} {:<15} {:>14} {:>9.2} {:>9.1} {:>10.1} {:>8.2} {:>7.2} {:>5.1}%{roof}",
+                "{:<64} {:<15} {:>14} {:>9.2} {:>9.1} {:>10.1} {:>8.2} {:>7.2} {:>5.1}%{roof}  {}",
                 truncate(&k.info.name, 64),
                 k.info.op,
                 format!("{oh}x{ow}x{oc}"),
@@ -306,7 +309,8 @@ impl BenchReport {
                 k.median_us,
                 k.gflops(),
                 k.gbps(),
-                100.0 * k.median_us / (gpu_ms * 1e3)
+                100.0 * k.median_us / (gpu_ms * 1e3),
+                k.shader
             )
             .unwrap();
         }
@@ -338,6 +342,7 @@ impl BenchReport {
                     gbps: k.gbps(),
                     roof_fraction: roof.map(|(f, _)| f),
                     bound: roof.map(|(_, b)| b),
+                    shader: k.shader,
                 }
             })
             .collect();

@@ -1,32 +1,81 @@
-//! Driver and generator of `shaders/conv2d_px4_*.wgsl`: the 3x3 (and 1x1) conv for CPU adapters
-//! whose subgroups are 8 lanes (lavapipe). On such adapters every storage load and shuffle is
-//! a loop over the SIMD lanes, so the kernel is built around loads per FMA:
+//! Driver and generator of `shaders/conv2d_px*.wgsl`: the 3x3, 2x2 and 1x1 convs for CPU
+//! adapters whose subgroups are 8 lanes (lavapipe). On such adapters every storage load and
+//! shuffle is a loop over the SIMD lanes, so the kernels are built around loads per FMA:
 //!
-//! - one invocation computes 4 output pixels along x for 16 output channels (16 named vec4
-//!   accumulators, the register budget: more spills);
-//! - per kernel row and group of 4 input channels it loads the input columns the 4 pixels
-//!   share once (6 vec4 at stride 1, 9 at stride 2) and reuses each for the 3 taps;
-//! - weights are repacked at load per 16-channel block as `[block][tap][cin][16]`, so the
-//!   workgroup's lanes share one block: a subgroup loads the 16 vec4 of 4 input channels with
-//!   2 loads (lane l takes vec4 l and l + 8) and hands each vec4 out with
-//!   `subgroupBroadcast(v, constant lane)`, an extract and a splat, each feeding 4 FMAs.
+//! - one invocation computes a [`Tile`] of output pixels along x times output channels (a
+//!   block), in named vec4 accumulators;
+//! - per kernel row and group of 4 input channels it loads the input columns the tile's
+//!   pixels share once and reuses each for every tap and channel;
+//! - weights are repacked at load per block as `[block][tap][cin][block]`, so a subgroup's
+//!   lanes share one block: the subgroup loads a tap's vec4s for 4 input channels with one or
+//!   two loads (lane l takes vec4 l and l + 8) and hands each vec4 out with
+//!   `subgroupBroadcast(v, constant lane)`, an extract and a splat, each feeding one FMA per
+//!   pixel of the tile;
+//! - the FMAs are ordered two accumulators at a time through every tap of the row, so a pair
+//!   stays in registers while the broadcast weights and input columns are read from the
+//!   stack (about 5% faster than tap by tap on llvmpipe, and what lets 32 accumulators beat
+//!   16: PyDNet 640x384 500 -> 430 ms).
 //!
 //! WGSL wants the broadcast lane as a constant, and llvmpipe does not unroll loops, so the
 //! unrolled body is generated here; the files in `shaders/` are its output, checked by a test.
 
-use super::conv2d::{Conv2dParams, ConvLaunch, WORKGROUP, launch_conv};
+use super::conv2d::{Conv2dParams, ConvLaunch, launch_conv};
 use super::{Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
 use crate::gpu::shader::{Binding, EPILOGUE, Kernel, UniformParams};
 use crate::ops::Conv2d;
+use crate::tensor::Size;
 use crate::wgsl;
 
-/// Output pixels per invocation, along x.
-pub const PIXELS: usize = 4;
-/// Output channels per invocation (a block).
-pub const BLOCK: usize = 16;
 /// The subgroup size the kernels are generated for.
 pub const LANES: u32 = 8;
+/// Accumulators updated together through a kernel row's taps (see the module docs).
+const GROUP: usize = 2;
+/// One subgroup (one job) per workgroup: lavapipe hands workgroups to its threads, so small
+/// maps (6x10, 36 jobs) balance better over the cores than with 8 jobs a workgroup
+/// (PyDNet's 6x10 layers 20-40% faster, the big ones unchanged).
+const WORKGROUP: usize = LANES as usize;
+
+/// What one invocation computes: `pixels` output pixels along x times `block` output
+/// channels, `pixels * block / 4` named vec4 accumulators.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tile {
+    /// Output pixels along x.
+    pub pixels: usize,
+    /// Output channels (a block; the weights are repacked per block).
+    pub block: usize,
+}
+
+impl Tile {
+    /// `4x16`-style label for reports.
+    pub fn label(self) -> String {
+        format!("{}x{}", self.pixels, self.block)
+    }
+}
+
+/// 8 pixels x 16 channels: layers of more than 8 outputs on maps 40 or more wide.
+pub const PX8C16: Tile = Tile {
+    pixels: 8,
+    block: 16,
+};
+/// 4 pixels x 16 channels: layers of more than 8 outputs on narrower maps, where 8-pixel
+/// tiles leave lanes without cells.
+pub const PX4C16: Tile = Tile {
+    pixels: 4,
+    block: 16,
+};
+/// 8 pixels x 8 channels: layers of 5 to 8 outputs (PyDNet's last estimator convs and
+/// upsamplers) without padded channels.
+pub const PX8C8: Tile = Tile {
+    pixels: 8,
+    block: 8,
+};
+/// 32 pixels x 4 channels: layers of up to 4 outputs (PyDNet's 1-output head), each
+/// broadcast weight feeding 32 FMAs.
+pub const PX32C4: Tile = Tile {
+    pixels: 32,
+    block: 4,
+};
 
 const BINDINGS: &[Binding] = &[
     Binding::Uniform,
@@ -37,76 +86,107 @@ const BINDINGS: &[Binding] = &[
     Binding::ReadWrite,
 ];
 
-/// `shaders/conv2d_px4_k3s1.wgsl`: 3x3 stride 1.
-pub static KERNEL_K3S1: Kernel = Kernel {
-    name: "conv2d_px4_k3s1",
-    parts: &[EPILOGUE, wgsl!("conv2d_px4_k3s1.wgsl")],
-    bindings: BINDINGS,
-    params: Some(Conv2dParams::LAYOUT),
-    subgroups: true,
-};
+macro_rules! px_kernels {
+    ($($id:ident: $name:literal, $file:literal, $tile:ident, $k:literal, $s:literal;)*) => {
+        $(
+            #[doc = concat!("`shaders/", $file, "`: ", stringify!($k), "x", stringify!($k),
+                " stride ", stringify!($s), " on the [`", stringify!($tile), "`] tile.")]
+            pub static $id: Kernel = Kernel {
+                name: $name,
+                parts: &[EPILOGUE, wgsl!($file)],
+                bindings: BINDINGS,
+                params: Some(Conv2dParams::LAYOUT),
+                subgroups: true,
+            };
+        )*
+        /// The generated variants: (tile, kernel size, stride, kernel, file).
+        pub const VARIANTS: &[(Tile, usize, usize, &Kernel, &str)] = &[
+            $(($tile, $k, $s, &$id, $file),)*
+        ];
+    };
+}
 
-/// `shaders/conv2d_px4_k3s2.wgsl`: 3x3 stride 2.
-pub static KERNEL_K3S2: Kernel = Kernel {
-    name: "conv2d_px4_k3s2",
-    parts: &[EPILOGUE, wgsl!("conv2d_px4_k3s2.wgsl")],
-    bindings: BINDINGS,
-    params: Some(Conv2dParams::LAYOUT),
-    subgroups: true,
-};
+px_kernels! {
+    PX8C16_K3S1: "conv2d_px8c16_k3s1", "conv2d_px8c16_k3s1.wgsl", PX8C16, 3, 1;
+    PX8C16_K3S2: "conv2d_px8c16_k3s2", "conv2d_px8c16_k3s2.wgsl", PX8C16, 3, 2;
+    PX8C16_K2S1: "conv2d_px8c16_k2s1", "conv2d_px8c16_k2s1.wgsl", PX8C16, 2, 1;
+    PX8C16_K1S1: "conv2d_px8c16_k1s1", "conv2d_px8c16_k1s1.wgsl", PX8C16, 1, 1;
+    PX4C16_K3S1: "conv2d_px4c16_k3s1", "conv2d_px4c16_k3s1.wgsl", PX4C16, 3, 1;
+    PX4C16_K3S2: "conv2d_px4c16_k3s2", "conv2d_px4c16_k3s2.wgsl", PX4C16, 3, 2;
+    PX4C16_K2S1: "conv2d_px4c16_k2s1", "conv2d_px4c16_k2s1.wgsl", PX4C16, 2, 1;
+    PX4C16_K1S1: "conv2d_px4c16_k1s1", "conv2d_px4c16_k1s1.wgsl", PX4C16, 1, 1;
+    PX8C8_K3S1: "conv2d_px8c8_k3s1", "conv2d_px8c8_k3s1.wgsl", PX8C8, 3, 1;
+    PX8C8_K3S2: "conv2d_px8c8_k3s2", "conv2d_px8c8_k3s2.wgsl", PX8C8, 3, 2;
+    PX8C8_K2S1: "conv2d_px8c8_k2s1", "conv2d_px8c8_k2s1.wgsl", PX8C8, 2, 1;
+    PX8C8_K1S1: "conv2d_px8c8_k1s1", "conv2d_px8c8_k1s1.wgsl", PX8C8, 1, 1;
+    PX32C4_K3S1: "conv2d_px32c4_k3s1", "conv2d_px32c4_k3s1.wgsl", PX32C4, 3, 1;
+    PX32C4_K1S1: "conv2d_px32c4_k1s1", "conv2d_px32c4_k1s1.wgsl", PX32C4, 1, 1;
+}
 
-/// `shaders/conv2d_px4_k1s1.wgsl`: 1x1 (FastDepth's pointwise convs on CPU adapters).
-pub static KERNEL_K1S1: Kernel = Kernel {
-    name: "conv2d_px4_k1s1",
-    parts: &[EPILOGUE, wgsl!("conv2d_px4_k1s1.wgsl")],
-    bindings: BINDINGS,
-    params: Some(Conv2dParams::LAYOUT),
-    subgroups: true,
-};
-
-/// `shaders/conv2d_px4_k2s1.wgsl`: 2x2 stride 1 (the PyDNets' upsampler convs).
-pub static KERNEL_K2S1: Kernel = Kernel {
-    name: "conv2d_px4_k2s1",
-    parts: &[EPILOGUE, wgsl!("conv2d_px4_k2s1.wgsl")],
-    bindings: BINDINGS,
-    params: Some(Conv2dParams::LAYOUT),
-    subgroups: true,
-};
-
-/// The generated variants: (kernel size, stride, kernel, file).
-pub const VARIANTS: [(usize, usize, &Kernel, &str); 4] = [
-    (3, 1, &KERNEL_K3S1, "conv2d_px4_k3s1.wgsl"),
-    (3, 2, &KERNEL_K3S2, "conv2d_px4_k3s2.wgsl"),
-    (1, 1, &KERNEL_K1S1, "conv2d_px4_k1s1.wgsl"),
-    (2, 1, &KERNEL_K2S1, "conv2d_px4_k2s1.wgsl"),
-];
-
-/// True when this kernel runs `p` over inputs of `c0` and `c1` channels on an adapter whose
+/// True when these kernels run `p` over inputs of `c0` and `c1` channels on an adapter whose
 /// fixed subgroup size is `lanes`.
 pub fn fits(p: &Conv2d, (c0, c1): (usize, usize), lanes: Option<u32>) -> bool {
     lanes == Some(LANES)
         && p.kh == p.kw
         && VARIANTS
             .iter()
-            .any(|&(k, s, _, _)| (k, s) == (p.kw, p.stride))
+            .any(|&(_, k, s, _, _)| (k, s) == (p.kw, p.stride))
         && c0.is_multiple_of(4)
         && c1.is_multiple_of(4)
 }
 
-/// The WGSL of the `k x k` kernel at `stride`, unrolled over taps, pixels, channels.
-pub fn source(k: usize, stride: usize) -> String {
-    let cols = (PIXELS - 1) * stride + k;
+/// The tile and kernel for the conv `p` writing a map of `out` (which [`fits`]), by the
+/// rules measured on lavapipe (PyDNet 640x384, same sitting, see the README): the narrowest
+/// block that holds the outputs, and 8 pixels on maps at least 40 wide.
+pub fn choose(p: &Conv2d, out: Size) -> (Tile, &'static Kernel) {
+    let preferred = if p.cout <= 4 {
+        PX32C4
+    } else if p.cout <= 8 {
+        PX8C8
+    } else if out.w >= 40 {
+        PX8C16
+    } else {
+        PX4C16
+    };
+    // Every (kernel size, stride) has a 16-channel and an 8-channel variant.
+    let fallback = if p.cout <= 8 { PX8C8 } else { PX4C16 };
+    [preferred, fallback]
+        .into_iter()
+        .find_map(|tile| {
+            VARIANTS
+                .iter()
+                .find(|&&(t, k, s, _, _)| (t, k, s) == (tile, p.kw, p.stride))
+                .map(|&(t, _, _, kernel, _)| (t, kernel))
+        })
+        .expect("fits() was checked")
+}
+
+/// The WGSL of the `k x k` kernel at `stride` for `tile`, unrolled over taps, pixels, channels.
+pub fn source(tile: Tile, k: usize, stride: usize) -> String {
+    let Tile { pixels, block } = tile;
+    // vec4 accumulators per pixel, and weight vec4s per tap and group of 4 input channels,
+    // which the subgroup loads with `loads` loads (lane l takes vec4 l, l + 8, ...).
+    let (quads, wvecs) = (block / 4, block);
+    let loads = wvecs.div_ceil(LANES as usize);
+    // A block of 4 has 4 weight vec4s a tap: lanes 4..8 load a copy of the last.
+    let lane_ix = if wvecs < LANES as usize {
+        format!("min(lane, {}u)", wvecs - 1)
+    } else {
+        "lane".to_string()
+    };
+    let cols = (pixels - 1) * stride + k;
     let mut s = String::new();
     let mut line = |t: &str| {
         s.push_str(t);
         s.push('\n');
     };
     line(&format!(
-        "// GENERATED by src/gpu/kernels/conv2d_px4.rs (`source({k}, {stride})`); do not edit: a\n\
-         // test checks this file against the generator (WGDEPTH_BLESS=1 cargo test rewrites it).\n\
-         // {k}x{k} conv, stride {stride}, for adapters with 8-lane subgroups: 4 output pixels along x\n\
-         // times 16 output channels per invocation, input columns shared by the taps, weights\n\
-         // [block][tap][cin][16] loaded once per subgroup and broadcast. Requires epilogue.wgsl.\n"
+        "// GENERATED by src/gpu/kernels/conv2d_px4.rs (`source({tile:?}, {k}, {stride})`); do not\n\
+         // edit: a test checks this file against the generator (WGDEPTH_BLESS=1 cargo test rewrites\n\
+         // it). {k}x{k} conv, stride {stride}, for adapters with 8-lane subgroups: {pixels} output pixels\n\
+         // along x times {block} output channels per invocation, input columns shared by the taps,\n\
+         // weights [block][tap][cin][{block}] loaded once per subgroup and broadcast. Requires\n\
+         // epilogue.wgsl.\n"
     ));
     line(
         "struct Params {\n    in_h: u32,\n    in_w: u32,\n    c0: u32,\n    c1: u32,\n    out_h: u32,\n    out_w: u32,\n    cout: u32,\n    groups4: u32,\n    pad_top: u32,\n    pad_left: u32,\n    pix_per_row: u32,\n    _pad: u32,\n}\n",
@@ -117,63 +197,67 @@ pub fn source(k: usize, stride: usize) -> String {
     line("@group(0) @binding(3) var<storage, read> wts: array<vec4<f32>>;");
     line("@group(0) @binding(4) var<storage, read> bias: array<vec4<f32>>;");
     line("@group(0) @binding(5) var<storage, read_write> dst: array<f32>;\n");
-    let accs: Vec<String> = (0..PIXELS)
-        .flat_map(|px| (0..4).map(move |j| format!("a{px}{j}")))
+    let accs: Vec<String> = (0..pixels)
+        .flat_map(|px| (0..quads).map(move |j| format!("a{px}_{j}")))
         .collect();
     line(&format!(
         "var<private> {}: vec4<f32>;\n",
         accs.join(": vec4<f32>;\nvar<private> ")
     ));
-    // One group of 4 input channels of `src` (c4 groups of them, starting at weight channel
-    // wc) for kernel row ky: load the shared columns, then every tap.
+    // The weight vec4s between taps: the block's vec4s per input channel group times the
+    // groups of both inputs; a per-dispatch value the tap functions read.
+    line("var<private> tap_stride: u32;\n");
+    // One group of 4 input channels of `src` for kernel row ky: load the shared columns,
+    // then every tap.
     line(
         "// Adds the taps of kernel row ky for input-channel group g of src into the accumulators.",
     );
-    for (name, buf, c4) in [("in0", "in0", "p.c0 / 4u"), ("in1", "in1", "p.c1 / 4u")] {
+    for (name, c4) in [("in0", "p.c0 / 4u"), ("in1", "p.c1 / 4u")] {
         line(&format!(
             "fn taps_{name}(lane: u32, row: u32, y_ok: bool, x_start: i32, g: u32, wbase: u32) {{"
         ));
         line(&format!("    let c4 = {c4};"));
         for c in 0..cols {
             line(&format!(
-                "    let ix{c} = x_start + {c};\n    let x{c} = select(vec4<f32>(0.0), {buf}[(row + u32(clamp(ix{c}, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix{c} >= 0 && ix{c} < i32(p.in_w));"
+                "    let ix{c} = x_start + {c};\n    let x{c} = select(vec4<f32>(0.0), {name}[(row + u32(clamp(ix{c}, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix{c} >= 0 && ix{c} < i32(p.in_w));"
             ));
         }
+        // Every broadcast first, then the FMAs accumulator pair by accumulator pair, so
+        // each pair stays in registers through its taps.
         for kx in 0..k {
-            line(&format!(
-                "    let w{kx}a = wts[wbase + {kx}u * cin4x16 + lane];\n    let w{kx}b = wts[wbase + {kx}u * cin4x16 + 8u + lane];"
-            ));
+            for l in 0..loads {
+                line(&format!(
+                    "    let w{kx}_{l} = wts[wbase + {kx}u * tap_stride + {}u + {lane_ix}];",
+                    l * LANES as usize
+                ));
+            }
             for c in 0..4 {
-                let comp = ["x", "y", "z", "w"][c];
-                for j in 0..4 {
-                    let k = c * 4 + j;
-                    let (half, l) = (if k < 8 { 'a' } else { 'b' }, k % 8);
+                for j in 0..quads {
+                    let v = c * quads + j;
+                    let (l, lane) = (v / LANES as usize, v % LANES as usize);
                     line(&format!(
-                        "    let v{kx}{c}{j} = subgroupBroadcast(w{kx}{half}, {l}u);"
+                        "    let v{kx}{c}_{j} = subgroupBroadcast(w{kx}_{l}, {lane}u);"
                     ));
-                    for px in 0..PIXELS {
-                        let col = px * stride + kx;
-                        line(&format!(
-                            "    a{px}{j} = fma(vec4<f32>(x{col}.{comp}), v{kx}{c}{j}, a{px}{j});"
-                        ));
+                }
+            }
+        }
+        for px in 0..pixels {
+            for jp in (0..quads).step_by(GROUP) {
+                for kx in 0..k {
+                    let col = px * stride + kx;
+                    for c in 0..4 {
+                        let comp = ["x", "y", "z", "w"][c];
+                        for j in jp..(jp + GROUP).min(quads) {
+                            line(&format!(
+                                "    a{px}_{j} = fma(vec4<f32>(x{col}.{comp}), v{kx}{c}_{j}, a{px}_{j});"
+                            ));
+                        }
                     }
                 }
             }
         }
         line("}\n");
     }
-    // cin4x16 is a per-dispatch value the tap functions read: 16 vec4 per input channel
-    // group times the groups of both inputs, the stride between taps.
-    let decl = "var<private> cin4x16: u32;";
-    s = s.replacen(
-        "// Adds the taps",
-        &format!("{decl}\n\n// Adds the taps"),
-        1,
-    );
-    let mut line = |t: &str| {
-        s.push_str(t);
-        s.push('\n');
-    };
     line(&format!("@compute @workgroup_size({WORKGROUP})"));
     line(
         "fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {",
@@ -181,23 +265,21 @@ pub fn source(k: usize, stride: usize) -> String {
     line("    // All invocations are active here, so the exclusive count is the subgroup lane.");
     line("    let lane = subgroupExclusiveAdd(1u);");
     line(&format!(
-        "    // Each subgroup takes one job: {LANES} cells (a lane each) for one block of 16 output
-             // channels, so its lanes share the block's weights, and a small map (7x7: 14 cells)
-             // leaves no lanes of the workgroup idle. The subgroup's index comes from its first lane."
+        "    // Each subgroup takes one job: {LANES} cells (a lane each) for one block of {block} output\n    // channels, so its lanes share the block's weights, and a small map (7x7: 14 cells)\n    // leaves no lanes of the workgroup idle. The subgroup's index comes from its first lane."
     ));
     line(&format!(
         "    let sg = subgroupBroadcastFirst(li) / {LANES}u;"
     ));
     line(&format!(
-        "    let xblocks = (p.out_w + {}u) / {PIXELS}u;",
-        PIXELS - 1
+        "    let xblocks = (p.out_w + {}u) / {pixels}u;",
+        pixels - 1
     ));
     line("    let cells = p.out_h * xblocks;");
     line(&format!(
         "    let groups = (cells + {}u) / {LANES}u;",
         LANES - 1
     ));
-    line("    let jobs = groups * (p.groups4 / 4u);");
+    line(&format!("    let jobs = groups * (p.groups4 / {quads}u);"));
     line(&format!(
         "    let job_raw = (wid.x + wid.z * nwg.x) * {}u + sg;",
         WORKGROUP as u32 / LANES
@@ -209,12 +291,12 @@ pub fn source(k: usize, stride: usize) -> String {
     ));
     line("    let cell = min(cell_raw, cells - 1u);");
     line("    let oy = cell / xblocks;");
-    line(&format!("    let ox0 = (cell % xblocks) * {PIXELS}u;"));
+    line(&format!("    let ox0 = (cell % xblocks) * {pixels}u;"));
     line("    let cin4 = (p.c0 + p.c1) / 4u;");
-    line("    cin4x16 = cin4 * 16u;");
-    for px in 0..PIXELS {
-        for j in 0..4 {
-            line(&format!("    a{px}{j} = bias[block * 4u + {j}u];"));
+    line(&format!("    tap_stride = cin4 * {wvecs}u;"));
+    for px in 0..pixels {
+        for j in 0..quads {
+            line(&format!("    a{px}_{j} = bias[block * {quads}u + {j}u];"));
         }
     }
     line(&format!(
@@ -227,38 +309,44 @@ pub fn source(k: usize, stride: usize) -> String {
     line("        let y_ok = iy >= 0 && iy < i32(p.in_h);");
     line("        let row = u32(clamp(iy, 0, i32(p.in_h) - 1)) * p.in_w;");
     line(&format!(
-        "        // Taps of row ky start at (block * {} + ky * {k}) * cin4 * 16 vec4s.",
+        "        // Taps of row ky start at (block * {} + ky * {k}) * tap_stride vec4s.",
         k * k
     ));
     line(&format!(
-        "        let tap0 = (block * {}u + ky * {k}u) * cin4x16;",
+        "        let tap0 = (block * {}u + ky * {k}u) * tap_stride;",
         k * k
     ));
     line("        for (var g = 0u; g < p.c0 / 4u; g++) {");
-    line("            taps_in0(lane, row, y_ok, ix0, g, tap0 + g * 16u);");
+    line(&format!(
+        "            taps_in0(lane, row, y_ok, ix0, g, tap0 + g * {wvecs}u);"
+    ));
     line("        }");
     line("        for (var g = 0u; g < p.c1 / 4u; g++) {");
-    line("            taps_in1(lane, row, y_ok, ix0, g, tap0 + (p.c0 / 4u + g) * 16u);");
+    line(&format!(
+        "            taps_in1(lane, row, y_ok, ix0, g, tap0 + (p.c0 / 4u + g) * {wvecs}u);"
+    ));
     line("        }");
     line("    }");
     line("    if (job_raw >= jobs || cell_raw >= cells) {");
     line("        return;");
     line("    }");
-    for px in 0..PIXELS {
+    for px in 0..pixels {
         line(&format!("    if (ox0 + {px}u < p.out_w) {{"));
         line(&format!(
             "        let o = (oy * p.out_w + ox0 + {px}u) * p.cout;"
         ));
-        for j in 0..4 {
+        for j in 0..quads {
             line(&format!(
-                "        store(o, block * 16u + {}u, activate4(a{px}{j}));",
+                "        store(o, block * {block}u + {}u, activate4(a{px}_{j}));",
                 j * 4
             ));
         }
         line("    }");
     }
     line("}\n");
-    line("// Stores the channels of r that exist (cout need not be a multiple of 16).");
+    line(&format!(
+        "// Stores the channels of r that exist (cout need not be a multiple of {block})."
+    ));
     line("fn store(o: u32, co: u32, r: vec4<f32>) {");
     line("    for (var l = 0u; l < 4u; l++) {");
     line("        if (co + l < p.cout) {");
@@ -271,15 +359,15 @@ pub fn source(k: usize, stride: usize) -> String {
 
 /// Weights `[kh][kw][cin][cout]` repacked as `[block][tap][cin][16]`, cout padded with zero
 /// weights to whole blocks of 16.
-fn repack(p: &Conv2d) -> Vec<f32> {
-    let blocks = p.cout.div_ceil(BLOCK);
+fn repack(p: &Conv2d, block: usize) -> Vec<f32> {
+    let blocks = p.cout.div_ceil(block);
     let taps = p.kh * p.kw;
-    let mut w = vec![0.0f32; blocks * taps * p.cin * BLOCK];
+    let mut w = vec![0.0f32; blocks * taps * p.cin * block];
     for t in 0..taps {
         for ci in 0..p.cin {
             for co in 0..p.cout {
-                let (b, j) = (co / BLOCK, co % BLOCK);
-                w[((b * taps + t) * p.cin + ci) * BLOCK + j] =
+                let (b, j) = (co / block, co % block);
+                w[((b * taps + t) * p.cin + ci) * block + j] =
                     p.weights[(t * p.cin + ci) * p.cout + co];
             }
         }
@@ -287,7 +375,7 @@ fn repack(p: &Conv2d) -> Vec<f32> {
     w
 }
 
-/// Builds the dispatch of a 3x3 conv over `inputs` (one, or two read as a channel concat).
+/// Builds the dispatch of the conv `p` over `inputs` (one, or two read as a channel concat).
 pub fn build(
     f: &mut KernelFactory,
     name: &str,
@@ -295,26 +383,22 @@ pub fn build(
     inputs: &[TensorRef],
     out: TensorRef,
 ) -> Result<Dispatch> {
-    let blocks = p.cout.div_ceil(BLOCK);
-    let mut b = vec![0.0f32; blocks * BLOCK];
+    let (tile, kernel) = choose(p, out.shape.size());
+    let blocks = p.cout.div_ceil(tile.block);
+    let mut b = vec![0.0f32; blocks * tile.block];
     b[..p.cout].copy_from_slice(&p.bias);
-    let w = repack(p);
-    // One subgroup per job of LANES cells and one block; WORKGROUP / LANES jobs a workgroup.
-    let cells = out.shape.h * out.shape.w.div_ceil(PIXELS);
+    let w = repack(p, tile.block);
+    // One subgroup (a workgroup) per job of LANES cells and one block.
+    let cells = out.shape.h * out.shape.w.div_ceil(tile.pixels);
     let jobs = cells.div_ceil(LANES as usize) * blocks;
     let [x, _, z] = f.fold(name, jobs.div_ceil(WORKGROUP / LANES as usize))?;
-    let kernel = VARIANTS
-        .iter()
-        .find(|&&(k, s, _, _)| (k, s) == (p.kw, p.stride))
-        .map(|&(_, _, kernel, _)| kernel)
-        .expect("fits() was checked");
     let constants = p.act.constants();
     let launch = ConvLaunch {
         kernel,
         constants: &constants,
         weights: &w,
         bias: &b,
-        groups4: blocks * 4,
+        groups4: blocks * tile.block / 4,
         workgroups: [x, 1, z],
     };
     Ok(launch_conv(f, name, p, (inputs, out), launch))
@@ -327,8 +411,8 @@ mod tests {
     /// The committed shaders are the generator's output (WGDEPTH_BLESS=1 rewrites them).
     #[test]
     fn generated_shaders_are_up_to_date() {
-        for (k, stride, _, file) in VARIANTS {
-            crate::gpu::shader::assert_generated(file, &source(k, stride));
+        for &(tile, k, stride, _, file) in VARIANTS {
+            crate::gpu::shader::assert_generated(file, &source(tile, k, stride));
         }
     }
 }

@@ -1,6 +1,6 @@
 //! Driver of `shaders/depthwise_conv.wgsl`.
 
-use super::{Bind, Dispatch, KernelFactory, TensorRef, depthwise_px4};
+use super::{Bind, Dispatch, KernelFactory, TensorRef};
 use crate::error::{Error, Result};
 use crate::gpu::shader::{EPILOGUE, Kernel, UniformParams, WEIGHTED_BINDINGS};
 use crate::ops::Depthwise;
@@ -34,7 +34,7 @@ const MAX_PIX: usize = 4;
 /// Input values one kernel row may span (the shader's segment array).
 const SEGMENT: usize = 16;
 
-/// Builds the dispatch of a depthwise conv: the 4-pixel vec4 kernel where the factory picks it
+/// Builds the dispatch of a depthwise conv: the px vec4 kernels where the factory picks it
 /// (CPU adapters, channels in multiples of 4), else the generic one.
 pub fn build(
     f: &mut KernelFactory,
@@ -49,9 +49,9 @@ pub fn build(
             format!("depthwise kernel width {} exceeds {SEGMENT}", p.kw),
         ));
     }
-    let (kernel, pix, lanes, mut constants) = match f.depthwise_px4(p) {
-        // Each invocation: 4 pixels of one group of 4 channels.
-        Some(kernel) => (kernel, depthwise_px4::PIXELS, p.c / 4, vec![]),
+    let (kernel, pix, lanes, mut constants) = match f.depthwise_px4(p, out.shape.w) {
+        // Each invocation: pixels of one group of 4 channels.
+        Some((kernel, pixels)) => (kernel, pixels, p.c / 4, vec![]),
         None => {
             // Outputs per invocation along x: 4, or fewer where the shared input segment
             // would not fit the shader's 16 registers (wide kernels at large strides).

@@ -1,80 +1,76 @@
-//! Driver and generator of `shaders/depthwise_px4_*.wgsl`: the depthwise conv for CPU adapters
-//! (lavapipe), where every storage load is a loop over the SIMD lanes and llvmpipe unrolls no
-//! loops, so private arrays indexed in a loop live in memory. One invocation computes 4 output
-//! pixels along x for 4 channels (named vec4 accumulators): per kernel row it loads the input
-//! columns the 4 pixels share once as vec4 (8 at 5x5 stride 1) and each tap's weights as one
-//! vec4, so every load feeds several vec4 FMAs, where the generic kernel loads one float per
-//! FMA-ish. Needs channels in multiples of 4 (FastDepth's, pruned or not). The unrolled body
-//! is generated here; the files in `shaders/` are its output, checked by a test.
+//! Driver and generator of `shaders/depthwise_px{8,16}_*.wgsl`: the depthwise conv for CPU
+//! adapters (lavapipe), where every storage load is a loop over the SIMD lanes and llvmpipe
+//! unrolls no loops, so private arrays indexed in a loop live in memory. One invocation
+//! computes 8 or 16 output pixels along x for 4 channels (named vec4 accumulators): per kernel
+//! row it loads the input columns the pixels share once as vec4 (20 at 16 pixels, 5x5 stride
+//! 1) and each tap's weights as one vec4, so every load feeds several vec4 FMAs. 16 pixels on
+//! maps at least 14 wide, 8 below (FastDepth 224 on lavapipe: 54 -> 49 ms against 4 pixels).
+//! Needs channels in multiples of 4 (FastDepth's, pruned or not). The unrolled body is
+//! generated here; the files in `shaders/` are its output, checked by a test.
 
 use super::depthwise::DepthwiseParams;
 use crate::gpu::shader::{EPILOGUE, Kernel, UniformParams, WEIGHTED_BINDINGS};
 use crate::ops::Depthwise;
 use crate::wgsl;
 
-/// Output pixels per invocation, along x.
-pub const PIXELS: usize = 4;
-
-/// `shaders/depthwise_px4_k3s1.wgsl`: 3x3 stride 1.
-pub static KERNEL_K3S1: Kernel = Kernel {
-    name: "depthwise_px4_k3s1",
-    parts: &[EPILOGUE, wgsl!("depthwise_px4_k3s1.wgsl")],
-    bindings: WEIGHTED_BINDINGS,
-    params: Some(DepthwiseParams::LAYOUT),
-    subgroups: false,
-};
-
-/// `shaders/depthwise_px4_k3s2.wgsl`: 3x3 stride 2.
-pub static KERNEL_K3S2: Kernel = Kernel {
-    name: "depthwise_px4_k3s2",
-    parts: &[EPILOGUE, wgsl!("depthwise_px4_k3s2.wgsl")],
-    bindings: WEIGHTED_BINDINGS,
-    params: Some(DepthwiseParams::LAYOUT),
-    subgroups: false,
-};
-
-/// `shaders/depthwise_px4_k5s1.wgsl`: 5x5 stride 1 (FastDepth's decoder).
-pub static KERNEL_K5S1: Kernel = Kernel {
-    name: "depthwise_px4_k5s1",
-    parts: &[EPILOGUE, wgsl!("depthwise_px4_k5s1.wgsl")],
-    bindings: WEIGHTED_BINDINGS,
-    params: Some(DepthwiseParams::LAYOUT),
-    subgroups: false,
-};
-
-/// The generated variants: (kernel size, stride, kernel, file).
-pub const VARIANTS: [(usize, usize, &Kernel, &str); 3] = [
-    (3, 1, &KERNEL_K3S1, "depthwise_px4_k3s1.wgsl"),
-    (3, 2, &KERNEL_K3S2, "depthwise_px4_k3s2.wgsl"),
-    (5, 1, &KERNEL_K5S1, "depthwise_px4_k5s1.wgsl"),
-];
-
-/// The generated kernel for `p`'s kernel size and stride, if there is one (see [`fits`]).
-pub fn variant(p: &Depthwise) -> Option<&'static Kernel> {
-    VARIANTS
-        .iter()
-        .find(|&&(k, s, _, _)| p.kh == k && p.kw == k && p.stride == s)
-        .map(|&(_, _, kernel, _)| kernel)
+macro_rules! depthwise_kernels {
+    ($($id:ident: $name:literal, $file:literal, $px:literal, $k:literal, $s:literal;)*) => {
+        $(
+            #[doc = concat!("`shaders/", $file, "`: ", stringify!($k), "x", stringify!($k),
+                " stride ", stringify!($s), ", ", stringify!($px), " pixels per invocation.")]
+            pub static $id: Kernel = Kernel {
+                name: $name,
+                parts: &[EPILOGUE, wgsl!($file)],
+                bindings: WEIGHTED_BINDINGS,
+                params: Some(DepthwiseParams::LAYOUT),
+                subgroups: false,
+            };
+        )*
+        /// The generated variants: (pixels, kernel size, stride, kernel, file).
+        pub const VARIANTS: &[(usize, usize, usize, &Kernel, &str)] = &[
+            $(($px, $k, $s, &$id, $file),)*
+        ];
+    };
 }
 
-/// True when this kernel can run `p`: a generated kernel size and stride, channels in
+depthwise_kernels! {
+    PX8_K3S1: "depthwise_px8_k3s1", "depthwise_px8_k3s1.wgsl", 8, 3, 1;
+    PX8_K3S2: "depthwise_px8_k3s2", "depthwise_px8_k3s2.wgsl", 8, 3, 2;
+    PX8_K5S1: "depthwise_px8_k5s1", "depthwise_px8_k5s1.wgsl", 8, 5, 1;
+    PX16_K3S1: "depthwise_px16_k3s1", "depthwise_px16_k3s1.wgsl", 16, 3, 1;
+    PX16_K3S2: "depthwise_px16_k3s2", "depthwise_px16_k3s2.wgsl", 16, 3, 2;
+    PX16_K5S1: "depthwise_px16_k5s1", "depthwise_px16_k5s1.wgsl", 16, 5, 1;
+}
+
+/// The generated kernel for `p` writing a map `out_w` wide, and its pixels per invocation,
+/// if there is one (see [`fits`]).
+pub fn variant(p: &Depthwise, out_w: usize) -> Option<(&'static Kernel, usize)> {
+    // 16 pixels share more of each row's loads; below 14 wide they would mostly be idle.
+    let want = if out_w >= 14 { 16 } else { 8 };
+    VARIANTS
+        .iter()
+        .find(|&&(px, k, s, _, _)| px == want && p.kh == k && p.kw == k && p.stride == s)
+        .map(|&(px, _, _, kernel, _)| (kernel, px))
+}
+
+/// True when these kernels can run `p`: a generated kernel size and stride, channels in
 /// multiples of 4 (read as vec4).
 pub fn fits(p: &Depthwise) -> bool {
-    variant(p).is_some() && p.c.is_multiple_of(4)
+    variant(p, 0).is_some() && p.c.is_multiple_of(4)
 }
 
 /// The WGSL of the `k x k` depthwise kernel at `stride`, unrolled over taps and pixels.
-pub fn source(k: usize, stride: usize) -> String {
-    let cols = (PIXELS - 1) * stride + k;
+pub fn source(pixels: usize, k: usize, stride: usize) -> String {
+    let cols = (pixels - 1) * stride + k;
     let mut s = String::new();
     let mut line = |t: &str| {
         s.push_str(t);
         s.push('\n');
     };
     line(&format!(
-        "// GENERATED by src/gpu/kernels/depthwise_px4.rs (`source({k}, {stride})`); do not edit: a\n\
+        "// GENERATED by src/gpu/kernels/depthwise_px4.rs (`source({pixels}, {k}, {stride})`); do not edit: a\n\
          // test checks this file against the generator (WGDEPTH_BLESS=1 cargo test rewrites it).\n\
-         // {k}x{k} depthwise conv, stride {stride}, for CPU adapters: 4 output pixels along x times 4\n\
+         // {k}x{k} depthwise conv, stride {stride}, for CPU adapters: {pixels} output pixels along x times 4\n\
          // channels per invocation, the input columns of a kernel row loaded once as vec4 and\n\
          // shared by the taps, weights [KH][KW][C] read as vec4. Channels: multiples of 4.\n\
          // Requires epilogue.wgsl.\n"
@@ -95,16 +91,16 @@ pub fn source(k: usize, stride: usize) -> String {
     line("    if (i >= p.total) {\n        return;\n    }");
     line("    let c4 = p.c / 4u;");
     line(&format!(
-        "    let xblocks = (p.out_w + {}u) / {PIXELS}u;",
-        PIXELS - 1
+        "    let xblocks = (p.out_w + {}u) / {pixels}u;",
+        pixels - 1
     ));
     line("    // Neighbouring invocations take neighbouring channel groups, so loads coalesce.");
     line("    let g = i % c4;");
     line("    let cell = i / c4;");
     line("    let oy = cell / xblocks;");
-    line(&format!("    let ox0 = (cell % xblocks) * {PIXELS}u;"));
+    line(&format!("    let ox0 = (cell % xblocks) * {pixels}u;"));
     line("    let b = bias[g];");
-    for px in 0..PIXELS {
+    for px in 0..pixels {
         line(&format!("    var a{px} = b;"));
     }
     line(&format!(
@@ -125,13 +121,13 @@ pub fn source(k: usize, stride: usize) -> String {
         line(&format!(
             "        let w{kx} = wts[(ky * {k}u + {kx}u) * c4 + g];"
         ));
-        for px in 0..PIXELS {
+        for px in 0..pixels {
             let col = px * stride + kx;
             line(&format!("        a{px} = fma(x{col}, w{kx}, a{px});"));
         }
     }
     line("    }");
-    for px in 0..PIXELS {
+    for px in 0..pixels {
         line(&format!(
             "    if (ox0 + {px}u < p.out_w) {{\n        dst[(oy * p.out_w + ox0 + {px}u) * c4 + g] = activate4(a{px});\n    }}"
         ));
@@ -146,8 +142,8 @@ mod tests {
 
     #[test]
     fn generated_shaders_are_up_to_date() {
-        for (k, stride, _, file) in VARIANTS {
-            crate::gpu::shader::assert_generated(file, &source(k, stride));
+        for &(pixels, k, stride, _, file) in VARIANTS {
+            crate::gpu::shader::assert_generated(file, &source(pixels, k, stride));
         }
     }
 }

@@ -129,6 +129,8 @@ impl PipelineCache {
 pub struct Dispatch {
     /// Layer name.
     pub name: String,
+    /// The kernel's name (its shader, e.g. `conv2d_px8c16_k3s1`).
+    pub kernel: &'static str,
     /// Specialised pipeline.
     pub pipeline: wgpu::ComputePipeline,
     /// Uniform, weights, inputs and output.
@@ -226,11 +228,11 @@ pub enum ConvKernel {
     /// `conv2d.wgsl`, one pixel and up to 16 channels per invocation; `depthwise_conv.wgsl`
     /// and `resize.wgsl`, one channel per invocation (any adapter).
     Generic,
-    /// The kernels for CPU adapters, built around loads per FMA: `conv2d_px4_*.wgsl`, 4
-    /// pixels x 16 channels with broadcast weights, with 8-lane subgroups, where the layer
-    /// has vec4 inputs (a narrower layer, down to PyDNet's 1-output head, pads to 16 with
-    /// zero weights, which still beats the generic kernel); `depthwise_px4_*.wgsl`, 4 pixels x 4 channels of vec4
-    /// loads; `resize_vec4.wgsl`. The last two need channels in multiples of 4.
+    /// The kernels for CPU adapters, built around loads per FMA: `conv2d_px*.wgsl`, a tile
+    /// of pixels x output channels per invocation with broadcast weights (8x16, 4x16, 8x8,
+    /// 32x4 by layer width and outputs), with 8-lane subgroups, where the layer has vec4
+    /// inputs; `depthwise_px{8,16}_*.wgsl`, 8 or 16 pixels x 4 channels of vec4 loads;
+    /// `resize_vec4.wgsl`. The last two need channels in multiples of 4.
     Px4,
 }
 
@@ -246,9 +248,9 @@ pub struct KernelFactory {
     conv_subgroup: Option<u32>,
     /// 1x1 convs built with each variant: (tiled, direct).
     pointwise_counts: (usize, usize),
-    /// Convs built with the 4-pixel kernel.
+    /// Convs built with the px kernels.
     px4_count: usize,
-    /// Depthwise convs built with the 4-pixel vec4 kernel.
+    /// Depthwise convs built with the px vec4 kernels.
     depthwise_px4_count: usize,
     /// Resizes built with vec4 loads.
     resize_vec4_count: usize,
@@ -315,7 +317,7 @@ impl KernelFactory {
         v
     }
 
-    /// True when the conv `p` (3x3, or 1x1 on the direct path) over inputs of `c0` and `c1` channels runs on the 4-pixel
+    /// True when the conv `p` (3x3, or 1x1 on the direct path) over inputs of `c0` and `c1` channels runs on the px
     /// kernel (chosen on CPU adapters with 8-lane subgroups, or forced); counted for reports.
     pub fn conv_px4(&mut self, p: &crate::ops::Conv2d, channels: (usize, usize)) -> bool {
         let wanted = self.cpu_kernels();
@@ -324,11 +326,15 @@ impl KernelFactory {
         px4
     }
 
-    /// The 4-pixel vec4 kernel for the depthwise conv `p`, where it runs: on CPU adapters
+    /// The px vec4 kernel (and its pixels per invocation) for the depthwise conv `p`, where it runs: on CPU adapters
     /// (or forced with [`ConvKernel::Px4`]) and where it fits; counted for reports.
-    pub fn depthwise_px4(&mut self, p: &crate::ops::Depthwise) -> Option<&'static Kernel> {
+    pub fn depthwise_px4(
+        &mut self,
+        p: &crate::ops::Depthwise,
+        out_w: usize,
+    ) -> Option<(&'static Kernel, usize)> {
         let wanted = self.cpu_kernels();
-        let kernel = depthwise_px4::variant(p).filter(|_| wanted && depthwise_px4::fits(p));
+        let kernel = depthwise_px4::variant(p, out_w).filter(|_| wanted && depthwise_px4::fits(p));
         self.depthwise_px4_count += kernel.is_some() as usize;
         kernel
     }
@@ -430,6 +436,7 @@ impl KernelFactory {
         });
         Dispatch {
             name: layer.to_string(),
+            kernel: kernel.name,
             pipeline,
             bind_group,
             workgroups,
