@@ -2,8 +2,8 @@
 //! adapters (lavapipe), where every storage load is a loop over the SIMD lanes and llvmpipe
 //! unrolls no loops, so private arrays indexed in a loop live in memory. One invocation
 //! computes 8 or 16 output pixels along x for 4 channels (named vec4 accumulators): per kernel
-//! row it loads the input columns the pixels share once as vec4 (20 at 16 pixels, 5x5 stride
-//! 1) and each tap's weights as one vec4, so every load feeds several vec4 FMAs. 16 pixels on
+//! row it loads the input columns the pixels share once as vec4 (20 for 16 pixels of a 5x5
+//! kernel at stride 1) and each tap's weights as one vec4, so every load feeds several vec4 FMAs. 16 pixels on
 //! maps at least 14 wide, 8 below (FastDepth 224 on lavapipe: 54 -> 49 ms against 4 pixels).
 //! Needs channels in multiples of 4 (FastDepth's, pruned or not). The unrolled body is
 //! generated here; the files in `shaders/` are its output, checked by a test.
