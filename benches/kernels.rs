@@ -8,6 +8,7 @@ use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use wgdepth::bench::{bench_context, bench_input, kernel_infos};
+use wgdepth::gpu::kernels::conv2d_px4::Tile;
 use wgdepth::gpu::{ConvKernel, GpuGraph, GpuOptions};
 use wgdepth::models::{self, Arch, LoadRequest};
 
@@ -65,9 +66,72 @@ fn conv_kernel_variants(c: &mut Criterion) {
     group.finish();
 }
 
+/// Each px conv tile and depthwise pixel count forced on layers of both networks that pick
+/// different ones by default (stride 1 and 2, wide and small maps, 8 and 1 outputs), so a
+/// selection rule can be checked layer by layer: `cargo bench --bench kernels -- tile/`.
+fn tile_variants(c: &mut Criterion) {
+    let Some(ctx) = bench_context() else { return };
+    let cases: [(Arch, Option<&str>, &[&str]); 2] = [
+        (
+            models::pydnet::ARCH,
+            Some("synthetic"),
+            &[
+                "decoder/L1/estimator/build_estimator/disp-4",
+                "decoder/L1/estimator/build_estimator/disp-6",
+                "decoder/L1/estimator/get_disp",
+                "decoder/L5/estimator/build_estimator/disp-3",
+                "encoder/conv2a",
+                "encoder/conv6b",
+            ],
+        ),
+        (
+            models::fastdepth::ARCH,
+            None,
+            &["conv3.3", "conv7.3", "decode_conv5.0.0", "conv13.0"],
+        ),
+    ];
+    let mut group = c.benchmark_group("tile");
+    for (arch, synthetic, layers) in cases {
+        let model = models::load(&LoadRequest {
+            arch: Some(arch),
+            weights: synthetic.and_then(|_| models::synthetic_weights_path(arch)),
+            ..Default::default()
+        })
+        .unwrap();
+        let forced = Tile::ALL
+            .into_iter()
+            .map(|t| (t.to_string(), Some(t), None))
+            .chain([8, 16].map(|px| (format!("dw{px}"), None, Some(px))));
+        for (label, conv_tile, depthwise_pixels) in forced {
+            let opts = GpuOptions {
+                conv_kernel: Some(ConvKernel::Px4),
+                conv_tile,
+                depthwise_pixels,
+                ..Default::default()
+            };
+            let gpu = GpuGraph::with_options(&ctx, &model.graph, opts).unwrap();
+            gpu.run(&bench_input(&model.graph)).unwrap();
+            for (i, d) in gpu.dispatches().iter().enumerate() {
+                let is_depthwise = d.kernel.starts_with("depthwise_px");
+                let relevant = if depthwise_pixels.is_some() {
+                    is_depthwise
+                } else {
+                    d.kernel.starts_with("conv2d_px")
+                };
+                if layers.contains(&d.name.as_str()) && relevant {
+                    group.bench_function(format!("{label} {} {}", d.name, d.kernel), |b| {
+                        b.iter(|| gpu.run_dispatches(i..i + 1).unwrap())
+                    });
+                }
+            }
+        }
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));
-    targets = kernels, conv_kernel_variants
+    targets = kernels, conv_kernel_variants, tile_variants
 }
 criterion_main!(benches);

@@ -6,6 +6,7 @@ use web_time::Instant;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
+use wgdepth::gpu::kernels::conv2d_px4::Tile;
 use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
 use wgdepth::gpu::profiler::TimingMode;
 use wgdepth::gpu::{ConvKernel, GpuContext, GpuGraph, GpuOptions, context, roofline};
@@ -111,6 +112,13 @@ struct ModelArgs {
     /// subgroups).
     #[arg(long, value_enum)]
     conv_kernel: Option<ConvKernel>,
+    /// Force the px conv tile, pixels x output channels per invocation, wherever it has a
+    /// kernel for the layer (8x16, 4x16, 8x8 or 32x4; default: per layer).
+    #[arg(long)]
+    conv_tile: Option<Tile>,
+    /// Force the px depthwise pixels per invocation (8 or 16; default: per layer).
+    #[arg(long, value_parser = parse_depthwise_pixels)]
+    depthwise_pixels: Option<usize>,
 }
 
 #[derive(Args)]
@@ -436,6 +444,14 @@ fn parse_arch(s: &str) -> std::result::Result<Arch, String> {
     s.parse().map_err(|e: Error| e.to_string())
 }
 
+fn parse_depthwise_pixels(s: &str) -> std::result::Result<usize, String> {
+    match s {
+        "8" => Ok(8),
+        "16" => Ok(16),
+        _ => Err("expected 8 or 16".to_string()),
+    }
+}
+
 fn parse_head(s: &str) -> std::result::Result<Head, String> {
     s.parse().map_err(|e: Error| e.to_string())
 }
@@ -446,6 +462,8 @@ impl ModelArgs {
             pointwise: self.pointwise,
             conv_weights: self.conv_weights,
             conv_kernel: self.conv_kernel,
+            conv_tile: self.conv_tile,
+            depthwise_pixels: self.depthwise_pixels,
         }
     }
 

@@ -47,9 +47,28 @@ pub struct Tile {
 }
 
 impl Tile {
-    /// `4x16`-style label for reports.
-    pub fn label(self) -> String {
-        format!("{}x{}", self.pixels, self.block)
+    /// The tiles there are kernels for.
+    pub const ALL: [Tile; 4] = [PX8C16, PX4C16, PX8C8, PX32C4];
+}
+
+impl std::fmt::Display for Tile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}x{}", self.pixels, self.block)
+    }
+}
+
+impl std::str::FromStr for Tile {
+    type Err = String;
+
+    /// `PIXELSxCHANNELS`, one of [`Tile::ALL`].
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        Tile::ALL
+            .into_iter()
+            .find(|t| t.to_string() == s)
+            .ok_or_else(|| {
+                let all: Vec<String> = Tile::ALL.iter().map(Tile::to_string).collect();
+                format!("expected one of {} (pixels x channels)", all.join(", "))
+            })
     }
 }
 
@@ -135,11 +154,14 @@ pub fn fits(p: &Conv2d, (c0, c1): (usize, usize), lanes: Option<u32>) -> bool {
         && c1.is_multiple_of(4)
 }
 
-/// The tile and kernel for the conv `p` writing a map of `out` (which [`fits`]), by the
-/// rules measured on lavapipe (PyDNet 640x384, same sitting, see the README): the narrowest
-/// block that holds the outputs, and 8 pixels on maps at least 40 wide.
-pub fn choose(p: &Conv2d, out: Size) -> (Tile, &'static Kernel) {
-    let preferred = if p.cout <= 4 {
+/// The tile and kernel for the conv `p` writing a map of `out` (which [`fits`]): `forced`
+/// where it has a variant for the kernel size and stride, else by the rules measured on
+/// lavapipe (PyDNet 640x384, same sitting, see the README): the narrowest block that holds
+/// the outputs, and 8 pixels on maps at least 40 wide.
+pub fn choose(p: &Conv2d, out: Size, forced: Option<Tile>) -> (Tile, &'static Kernel) {
+    let preferred = if let Some(tile) = forced {
+        tile
+    } else if p.cout <= 4 {
         PX32C4
     } else if p.cout <= 8 {
         PX8C8
@@ -383,7 +405,7 @@ pub fn build(
     inputs: &[TensorRef],
     out: TensorRef,
 ) -> Result<Dispatch> {
-    let (tile, kernel) = choose(p, out.shape.size());
+    let (tile, kernel) = choose(p, out.shape.size(), f.conv_tile());
     let blocks = p.cout.div_ceil(tile.block);
     let mut b = vec![0.0f32; blocks * tile.block];
     b[..p.cout].copy_from_slice(&p.bias);

@@ -42,11 +42,15 @@ depthwise_kernels! {
     PX16_K5S1: "depthwise_px16_k5s1", "depthwise_px16_k5s1.wgsl", 16, 5, 1;
 }
 
-/// The generated kernel for `p` writing a map `out_w` wide, and its pixels per invocation,
-/// if there is one (see [`fits`]).
-pub fn variant(p: &Depthwise, out_w: usize) -> Option<(&'static Kernel, usize)> {
+/// The generated kernel for `p` writing a map `out_w` wide, and its pixels per invocation
+/// (`forced`, or chosen by the width), if there is one (see [`fits`]).
+pub fn variant(
+    p: &Depthwise,
+    out_w: usize,
+    forced: Option<usize>,
+) -> Option<(&'static Kernel, usize)> {
     // 16 pixels share more of each row's loads; below 14 wide they would mostly be idle.
-    let want = if out_w >= 14 { 16 } else { 8 };
+    let want = forced.unwrap_or(if out_w >= 14 { 16 } else { 8 });
     VARIANTS
         .iter()
         .find(|&&(px, k, s, _, _)| px == want && p.kh == k && p.kw == k && p.stride == s)
@@ -56,7 +60,7 @@ pub fn variant(p: &Depthwise, out_w: usize) -> Option<(&'static Kernel, usize)> 
 /// True when these kernels can run `p`: a generated kernel size and stride, channels in
 /// multiples of 4 (read as vec4).
 pub fn fits(p: &Depthwise) -> bool {
-    variant(p, 0).is_some() && p.c.is_multiple_of(4)
+    variant(p, 0, None).is_some() && p.c.is_multiple_of(4)
 }
 
 /// The WGSL of the `k x k` depthwise kernel at `stride`, unrolled over taps and pixels.

@@ -219,6 +219,12 @@ pub struct GpuOptions {
     /// Run 3x3 (and direct 1x1) convs, depthwise convs and resizes with the kernels of this
     /// family where they fit, instead of choosing per adapter.
     pub conv_kernel: Option<ConvKernel>,
+    /// Run the px convs on this tile wherever it has a variant for the layer's kernel size
+    /// and stride, instead of choosing per layer (for comparing tiles).
+    pub conv_tile: Option<conv2d_px4::Tile>,
+    /// Run the px depthwise convs with this many pixels per invocation (8 or 16) instead of
+    /// choosing per layer.
+    pub depthwise_pixels: Option<usize>,
 }
 
 /// Which family of kernels runs a 3x3 conv (and a 1x1 conv on the direct path), a depthwise
@@ -297,6 +303,11 @@ impl KernelFactory {
         })
     }
 
+    /// The px conv tile forced by [`GpuOptions::conv_tile`], if any.
+    pub fn conv_tile(&self) -> Option<conv2d_px4::Tile> {
+        self.options.conv_tile
+    }
+
     /// Subgroup size for the subgroup-cooperative conv weight loads; `None` loads per
     /// invocation (see [`ConvWeightLoads`]).
     pub fn conv_subgroup(&self) -> Option<u32> {
@@ -334,7 +345,8 @@ impl KernelFactory {
         out_w: usize,
     ) -> Option<(&'static Kernel, usize)> {
         let wanted = self.cpu_kernels();
-        let kernel = depthwise_px4::variant(p, out_w).filter(|_| wanted && depthwise_px4::fits(p));
+        let kernel = depthwise_px4::variant(p, out_w, self.options.depthwise_pixels)
+            .filter(|_| wanted && depthwise_px4::fits(p));
         self.depthwise_px4_count += kernel.is_some() as usize;
         kernel
     }
