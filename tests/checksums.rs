@@ -110,6 +110,7 @@ fn network_outputs_are_bit_for_bit_what_they_were() {
                 conv_weights: Some(conv_weights),
                 pointwise: Some(pointwise),
                 conv_kernel: Some(wgdepth::gpu::ConvKernel::Generic),
+                ..Default::default()
             };
             let g = wgdepth::gpu::GpuGraph::with_options(ctx, &m.graph, opts).unwrap();
             let got = checksum(&g.run(&input.tensor).unwrap());
