@@ -240,13 +240,14 @@ fn pointwise_matches_reference() {
         for variant in [PointwiseVariant::Tiled, PointwiseVariant::Direct] {
             let what = format!("pointwise {variant:?} case {i} {h}x{w} {cin}->{cout} {act:?}");
             for loads in conv_weight_variants_or_default() {
-                // Direct 1x1 convs run on the 4-pixel kernel where it fits (lavapipe), or
+                // Direct 1x1 convs run on the px kernels where they fit (lavapipe), or
                 // the generic one when forced.
                 for conv_kernel in [None, Some(wgdepth::gpu::ConvKernel::Generic)] {
                     let opts = GpuOptions {
                         pointwise: Some(variant),
                         conv_weights: Some(loads),
                         conv_kernel,
+                        ..Default::default()
                     };
                     let what = format!("{what} {loads:?} {conv_kernel:?}");
                     gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
