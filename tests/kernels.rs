@@ -466,6 +466,10 @@ fn conv2d_px4_matches_reference() {
         (1, 5, 7, 8, 0, 20, 1, Padding::Same),
         (1, 5, 9, 8, 4, 5, 1, Padding::Same),
         (1, 4, 37, 8, 0, 1, 1, Padding::Same),
+        // 1x1 with vec4 stores (outputs a multiple of 4) and without.
+        (1, 6, 9, 4, 4, 8, 1, Padding::Same),
+        (1, 3, 45, 8, 0, 18, 1, Padding::Same),
+        (1, 7, 6, 4, 0, 13, 1, Padding::Same),
     ];
     let cases: Vec<_> = cases
         .iter()
@@ -518,11 +522,10 @@ fn conv2d_px4_matches_reference() {
         let what = format!("px case {i} {h}x{w}x{ca}+{cb}->{cout} k{k} s{stride} {pad:?} {act:?}");
         gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
     }
-    for &(tile, k, s, kernel, _) in wgdepth::gpu::kernels::conv2d_px4::VARIANTS {
+    for v in wgdepth::gpu::kernels::conv2d_px4::VARIANTS {
         assert!(
-            ran.contains(kernel.name),
-            "no case ran {} ({tile:?}, k{k} s{s}); ran {ran:?}",
-            kernel.name
+            ran.contains(v.kernel.name),
+            "no case ran {v:?}; ran {ran:?}"
         );
     }
 }

@@ -105,8 +105,26 @@ const BINDINGS: &[Binding] = &[
     Binding::ReadWrite,
 ];
 
+/// One generated kernel: what it computes and where its WGSL is.
+#[derive(Clone, Copy, Debug)]
+pub struct Variant {
+    /// Pixels x output channels per invocation.
+    pub tile: Tile,
+    /// Kernel size (square).
+    pub k: usize,
+    /// Stride.
+    pub stride: usize,
+    /// Writes whole vec4s (layers whose outputs are a multiple of 4), not one float per
+    /// channel: a lane loop per vec4 instead of per float (FastDepth's 1x1 convs ~10%).
+    pub vec4_out: bool,
+    /// The kernel.
+    pub kernel: &'static Kernel,
+    /// Its file in `shaders/`.
+    pub file: &'static str,
+}
+
 macro_rules! px_kernels {
-    ($($id:ident: $name:literal, $file:literal, $tile:ident, $k:literal, $s:literal;)*) => {
+    ($($id:ident: $name:literal, $file:literal, $tile:ident, $k:literal, $s:literal, $v4:literal;)*) => {
         $(
             #[doc = concat!("`shaders/", $file, "`: ", stringify!($k), "x", stringify!($k),
                 " stride ", stringify!($s), " on the [`", stringify!($tile), "`] tile.")]
@@ -118,28 +136,31 @@ macro_rules! px_kernels {
                 subgroups: true,
             };
         )*
-        /// The generated variants: (tile, kernel size, stride, kernel, file).
-        pub const VARIANTS: &[(Tile, usize, usize, &Kernel, &str)] = &[
-            $(($tile, $k, $s, &$id, $file),)*
+        /// The generated variants.
+        pub const VARIANTS: &[Variant] = &[
+            $(Variant { tile: $tile, k: $k, stride: $s, vec4_out: $v4, kernel: &$id, file: $file },)*
         ];
     };
 }
 
 px_kernels! {
-    PX8C16_K3S1: "conv2d_px8c16_k3s1", "conv2d_px8c16_k3s1.wgsl", PX8C16, 3, 1;
-    PX8C16_K3S2: "conv2d_px8c16_k3s2", "conv2d_px8c16_k3s2.wgsl", PX8C16, 3, 2;
-    PX8C16_K2S1: "conv2d_px8c16_k2s1", "conv2d_px8c16_k2s1.wgsl", PX8C16, 2, 1;
-    PX8C16_K1S1: "conv2d_px8c16_k1s1", "conv2d_px8c16_k1s1.wgsl", PX8C16, 1, 1;
-    PX4C16_K3S1: "conv2d_px4c16_k3s1", "conv2d_px4c16_k3s1.wgsl", PX4C16, 3, 1;
-    PX4C16_K3S2: "conv2d_px4c16_k3s2", "conv2d_px4c16_k3s2.wgsl", PX4C16, 3, 2;
-    PX4C16_K2S1: "conv2d_px4c16_k2s1", "conv2d_px4c16_k2s1.wgsl", PX4C16, 2, 1;
-    PX4C16_K1S1: "conv2d_px4c16_k1s1", "conv2d_px4c16_k1s1.wgsl", PX4C16, 1, 1;
-    PX8C8_K3S1: "conv2d_px8c8_k3s1", "conv2d_px8c8_k3s1.wgsl", PX8C8, 3, 1;
-    PX8C8_K3S2: "conv2d_px8c8_k3s2", "conv2d_px8c8_k3s2.wgsl", PX8C8, 3, 2;
-    PX8C8_K2S1: "conv2d_px8c8_k2s1", "conv2d_px8c8_k2s1.wgsl", PX8C8, 2, 1;
-    PX8C8_K1S1: "conv2d_px8c8_k1s1", "conv2d_px8c8_k1s1.wgsl", PX8C8, 1, 1;
-    PX32C4_K3S1: "conv2d_px32c4_k3s1", "conv2d_px32c4_k3s1.wgsl", PX32C4, 3, 1;
-    PX32C4_K1S1: "conv2d_px32c4_k1s1", "conv2d_px32c4_k1s1.wgsl", PX32C4, 1, 1;
+    PX8C16_K3S1: "conv2d_px8c16_k3s1", "conv2d_px8c16_k3s1.wgsl", PX8C16, 3, 1, false;
+    PX8C16_K3S2: "conv2d_px8c16_k3s2", "conv2d_px8c16_k3s2.wgsl", PX8C16, 3, 2, false;
+    PX8C16_K2S1: "conv2d_px8c16_k2s1", "conv2d_px8c16_k2s1.wgsl", PX8C16, 2, 1, false;
+    PX8C16_K1S1: "conv2d_px8c16_k1s1", "conv2d_px8c16_k1s1.wgsl", PX8C16, 1, 1, false;
+    PX8C16_K1S1_VEC4: "conv2d_px8c16_k1s1_vec4", "conv2d_px8c16_k1s1_vec4.wgsl", PX8C16, 1, 1, true;
+    PX4C16_K3S1: "conv2d_px4c16_k3s1", "conv2d_px4c16_k3s1.wgsl", PX4C16, 3, 1, false;
+    PX4C16_K3S2: "conv2d_px4c16_k3s2", "conv2d_px4c16_k3s2.wgsl", PX4C16, 3, 2, false;
+    PX4C16_K2S1: "conv2d_px4c16_k2s1", "conv2d_px4c16_k2s1.wgsl", PX4C16, 2, 1, false;
+    PX4C16_K1S1: "conv2d_px4c16_k1s1", "conv2d_px4c16_k1s1.wgsl", PX4C16, 1, 1, false;
+    PX4C16_K1S1_VEC4: "conv2d_px4c16_k1s1_vec4", "conv2d_px4c16_k1s1_vec4.wgsl", PX4C16, 1, 1, true;
+    PX8C8_K3S1: "conv2d_px8c8_k3s1", "conv2d_px8c8_k3s1.wgsl", PX8C8, 3, 1, false;
+    PX8C8_K3S2: "conv2d_px8c8_k3s2", "conv2d_px8c8_k3s2.wgsl", PX8C8, 3, 2, false;
+    PX8C8_K2S1: "conv2d_px8c8_k2s1", "conv2d_px8c8_k2s1.wgsl", PX8C8, 2, 1, false;
+    PX8C8_K1S1: "conv2d_px8c8_k1s1", "conv2d_px8c8_k1s1.wgsl", PX8C8, 1, 1, false;
+    PX8C8_K1S1_VEC4: "conv2d_px8c8_k1s1_vec4", "conv2d_px8c8_k1s1_vec4.wgsl", PX8C8, 1, 1, true;
+    PX32C4_K3S1: "conv2d_px32c4_k3s1", "conv2d_px32c4_k3s1.wgsl", PX32C4, 3, 1, false;
+    PX32C4_K1S1: "conv2d_px32c4_k1s1", "conv2d_px32c4_k1s1.wgsl", PX32C4, 1, 1, false;
 }
 
 /// True when these kernels run `p` over inputs of `c0` and `c1` channels on an adapter whose
@@ -147,9 +168,7 @@ px_kernels! {
 pub fn fits(p: &Conv2d, (c0, c1): (usize, usize), lanes: Option<u32>) -> bool {
     lanes == Some(LANES)
         && p.kh == p.kw
-        && VARIANTS
-            .iter()
-            .any(|&(_, k, s, _, _)| (k, s) == (p.kw, p.stride))
+        && VARIANTS.iter().any(|v| (v.k, v.stride) == (p.kw, p.stride))
         && c0.is_multiple_of(4)
         && c1.is_multiple_of(4)
 }
@@ -172,19 +191,21 @@ pub fn choose(p: &Conv2d, out: Size, forced: Option<Tile>) -> (Tile, &'static Ke
     };
     // Every (kernel size, stride) has a 16-channel and an 8-channel variant.
     let fallback = if p.cout <= 8 { PX8C8 } else { PX4C16 };
-    [preferred, fallback]
+    // Vec4 stores where the outputs allow and there is such a variant.
+    let vec4 = p.cout.is_multiple_of(4);
+    [(preferred, vec4), (preferred, false), (fallback, false)]
         .into_iter()
-        .find_map(|tile| {
+        .find_map(|(tile, vec4_out)| {
             VARIANTS
                 .iter()
-                .find(|&&(t, k, s, _, _)| (t, k, s) == (tile, p.kw, p.stride))
-                .map(|&(t, _, _, kernel, _)| (t, kernel))
+                .find(|v| (v.tile, v.k, v.stride, v.vec4_out) == (tile, p.kw, p.stride, vec4_out))
         })
+        .map(|v| (v.tile, v.kernel))
         .expect("fits() was checked")
 }
 
 /// The WGSL of the `k x k` kernel at `stride` for `tile`, unrolled over taps, pixels, channels.
-pub fn source(tile: Tile, k: usize, stride: usize) -> String {
+pub fn source(tile: Tile, k: usize, stride: usize, vec4_out: bool) -> String {
     let Tile { pixels, block } = tile;
     // vec4 accumulators per pixel, and weight vec4s per tap and group of 4 input channels,
     // which the subgroup loads with `loads` loads (lane l takes vec4 l, l + 8, ...).
@@ -203,7 +224,7 @@ pub fn source(tile: Tile, k: usize, stride: usize) -> String {
         s.push('\n');
     };
     line(&format!(
-        "// GENERATED by src/gpu/kernels/conv2d_px4.rs (`source({tile:?}, {k}, {stride})`); do not\n\
+        "// GENERATED by src/gpu/kernels/conv2d_px4.rs (`source({tile:?}, {k}, {stride}, {vec4_out})`); do not\n\
          // edit: a test checks this file against the generator (WGDEPTH_BLESS=1 cargo test rewrites\n\
          // it). {k}x{k} conv, stride {stride}, for adapters with 8-lane subgroups: {pixels} output pixels\n\
          // along x times {block} output channels per invocation, input columns shared by the taps,\n\
@@ -218,7 +239,10 @@ pub fn source(tile: Tile, k: usize, stride: usize) -> String {
     line("@group(0) @binding(2) var<storage, read> in1: array<vec4<f32>>;");
     line("@group(0) @binding(3) var<storage, read> wts: array<vec4<f32>>;");
     line("@group(0) @binding(4) var<storage, read> bias: array<vec4<f32>>;");
-    line("@group(0) @binding(5) var<storage, read_write> dst: array<f32>;\n");
+    line(&format!(
+        "@group(0) @binding(5) var<storage, read_write> dst: array<{}>;\n",
+        if vec4_out { "vec4<f32>" } else { "f32" }
+    ));
     let accs: Vec<String> = (0..pixels)
         .flat_map(|px| (0..quads).map(move |j| format!("a{px}_{j}")))
         .collect();
@@ -366,6 +390,17 @@ pub fn source(tile: Tile, k: usize, stride: usize) -> String {
         line("    }");
     }
     line("}\n");
+    if vec4_out {
+        line(&format!(
+            "// Stores r if its channels exist (cout is a multiple of 4, maybe not of {block})."
+        ));
+        line("fn store(o: u32, co: u32, r: vec4<f32>) {");
+        line("    if (co < p.cout) {");
+        line("        dst[(o + co) / 4u] = r;");
+        line("    }");
+        line("}");
+        return s;
+    }
     line(&format!(
         "// Stores the channels of r that exist (cout need not be a multiple of {block})."
     ));
@@ -433,8 +468,11 @@ mod tests {
     /// The committed shaders are the generator's output (WGDEPTH_BLESS=1 rewrites them).
     #[test]
     fn generated_shaders_are_up_to_date() {
-        for &(tile, k, stride, _, file) in VARIANTS {
-            crate::gpu::shader::assert_generated(file, &source(tile, k, stride));
+        for v in VARIANTS {
+            crate::gpu::shader::assert_generated(
+                v.file,
+                &source(v.tile, v.k, v.stride, v.vec4_out),
+            );
         }
     }
 }
