@@ -470,6 +470,12 @@ fn conv2d_px4_matches_reference() {
         (1, 6, 9, 4, 4, 8, 1, Padding::Same),
         (1, 3, 45, 8, 0, 18, 1, Padding::Same),
         (1, 7, 6, 4, 0, 13, 1, Padding::Same),
+        // Inputs of 3 (the networks' images) and 5 channels, read one float a load.
+        (3, 9, 17, 3, 0, 16, 2, Padding::Same),
+        (3, 5, 83, 3, 0, 24, 2, Padding::Same),
+        (3, 8, 10, 3, 0, 8, 2, Padding::Same),
+        (3, 6, 9, 3, 0, 2, 2, Padding::Explicit(1)),
+        (3, 6, 11, 5, 0, 20, 2, Padding::Same),
     ];
     let cases: Vec<_> = cases
         .iter()

@@ -119,6 +119,9 @@ operations! {
         k::conv2d_px4::PX8C8_K1S1_VEC4,
         k::conv2d_px4::PX32C4_K3S1,
         k::conv2d_px4::PX32C4_K1S1,
+        k::conv2d_px4::PX8C16_K3S2_C1,
+        k::conv2d_px4::PX4C16_K3S2_C1,
+        k::conv2d_px4::PX8C8_K3S2_C1,
     ],
     Depthwise(Depthwise) => [
         k::depthwise::KERNEL,

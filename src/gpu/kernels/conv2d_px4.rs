@@ -117,6 +117,9 @@ pub struct Variant {
     /// Writes whole vec4s (layers whose outputs are a multiple of 4), not one float per
     /// channel: a lane loop per vec4 instead of per float (FastDepth's 1x1 convs ~10%).
     pub vec4_out: bool,
+    /// Reads one input channel per load (inputs whose channels are not a multiple of 4, the
+    /// networks' 3-channel images), not a vec4 of 4.
+    pub scalar_in: bool,
     /// The kernel.
     pub kernel: &'static Kernel,
     /// Its file in `shaders/`.
@@ -124,7 +127,7 @@ pub struct Variant {
 }
 
 macro_rules! px_kernels {
-    ($($id:ident: $name:literal, $file:literal, $tile:ident, $k:literal, $s:literal, $v4:literal;)*) => {
+    ($($id:ident: $name:literal, $file:literal, $tile:ident, $k:literal, $s:literal, $v4:literal, $sc:literal;)*) => {
         $(
             #[doc = concat!("`shaders/", $file, "`: ", stringify!($k), "x", stringify!($k),
                 " stride ", stringify!($s), " on the [`", stringify!($tile), "`] tile.")]
@@ -138,46 +141,53 @@ macro_rules! px_kernels {
         )*
         /// The generated variants.
         pub const VARIANTS: &[Variant] = &[
-            $(Variant { tile: $tile, k: $k, stride: $s, vec4_out: $v4, kernel: &$id, file: $file },)*
+            $(Variant {
+                tile: $tile, k: $k, stride: $s, vec4_out: $v4, scalar_in: $sc, kernel: &$id, file: $file,
+            },)*
         ];
     };
 }
 
 px_kernels! {
-    PX8C16_K3S1: "conv2d_px8c16_k3s1", "conv2d_px8c16_k3s1.wgsl", PX8C16, 3, 1, false;
-    PX8C16_K3S2: "conv2d_px8c16_k3s2", "conv2d_px8c16_k3s2.wgsl", PX8C16, 3, 2, false;
-    PX8C16_K2S1: "conv2d_px8c16_k2s1", "conv2d_px8c16_k2s1.wgsl", PX8C16, 2, 1, false;
-    PX8C16_K1S1: "conv2d_px8c16_k1s1", "conv2d_px8c16_k1s1.wgsl", PX8C16, 1, 1, false;
-    PX8C16_K1S1_VEC4: "conv2d_px8c16_k1s1_vec4", "conv2d_px8c16_k1s1_vec4.wgsl", PX8C16, 1, 1, true;
-    PX4C16_K3S1: "conv2d_px4c16_k3s1", "conv2d_px4c16_k3s1.wgsl", PX4C16, 3, 1, false;
-    PX4C16_K3S2: "conv2d_px4c16_k3s2", "conv2d_px4c16_k3s2.wgsl", PX4C16, 3, 2, false;
-    PX4C16_K2S1: "conv2d_px4c16_k2s1", "conv2d_px4c16_k2s1.wgsl", PX4C16, 2, 1, false;
-    PX4C16_K1S1: "conv2d_px4c16_k1s1", "conv2d_px4c16_k1s1.wgsl", PX4C16, 1, 1, false;
-    PX4C16_K1S1_VEC4: "conv2d_px4c16_k1s1_vec4", "conv2d_px4c16_k1s1_vec4.wgsl", PX4C16, 1, 1, true;
-    PX8C8_K3S1: "conv2d_px8c8_k3s1", "conv2d_px8c8_k3s1.wgsl", PX8C8, 3, 1, false;
-    PX8C8_K3S2: "conv2d_px8c8_k3s2", "conv2d_px8c8_k3s2.wgsl", PX8C8, 3, 2, false;
-    PX8C8_K2S1: "conv2d_px8c8_k2s1", "conv2d_px8c8_k2s1.wgsl", PX8C8, 2, 1, false;
-    PX8C8_K1S1: "conv2d_px8c8_k1s1", "conv2d_px8c8_k1s1.wgsl", PX8C8, 1, 1, false;
-    PX8C8_K1S1_VEC4: "conv2d_px8c8_k1s1_vec4", "conv2d_px8c8_k1s1_vec4.wgsl", PX8C8, 1, 1, true;
-    PX32C4_K3S1: "conv2d_px32c4_k3s1", "conv2d_px32c4_k3s1.wgsl", PX32C4, 3, 1, false;
-    PX32C4_K1S1: "conv2d_px32c4_k1s1", "conv2d_px32c4_k1s1.wgsl", PX32C4, 1, 1, false;
+    PX8C16_K3S1: "conv2d_px8c16_k3s1", "conv2d_px8c16_k3s1.wgsl", PX8C16, 3, 1, false, false;
+    PX8C16_K3S2: "conv2d_px8c16_k3s2", "conv2d_px8c16_k3s2.wgsl", PX8C16, 3, 2, false, false;
+    PX8C16_K2S1: "conv2d_px8c16_k2s1", "conv2d_px8c16_k2s1.wgsl", PX8C16, 2, 1, false, false;
+    PX8C16_K1S1: "conv2d_px8c16_k1s1", "conv2d_px8c16_k1s1.wgsl", PX8C16, 1, 1, false, false;
+    PX8C16_K1S1_VEC4: "conv2d_px8c16_k1s1_vec4", "conv2d_px8c16_k1s1_vec4.wgsl", PX8C16, 1, 1, true, false;
+    PX4C16_K3S1: "conv2d_px4c16_k3s1", "conv2d_px4c16_k3s1.wgsl", PX4C16, 3, 1, false, false;
+    PX4C16_K3S2: "conv2d_px4c16_k3s2", "conv2d_px4c16_k3s2.wgsl", PX4C16, 3, 2, false, false;
+    PX4C16_K2S1: "conv2d_px4c16_k2s1", "conv2d_px4c16_k2s1.wgsl", PX4C16, 2, 1, false, false;
+    PX4C16_K1S1: "conv2d_px4c16_k1s1", "conv2d_px4c16_k1s1.wgsl", PX4C16, 1, 1, false, false;
+    PX4C16_K1S1_VEC4: "conv2d_px4c16_k1s1_vec4", "conv2d_px4c16_k1s1_vec4.wgsl", PX4C16, 1, 1, true, false;
+    PX8C8_K3S1: "conv2d_px8c8_k3s1", "conv2d_px8c8_k3s1.wgsl", PX8C8, 3, 1, false, false;
+    PX8C8_K3S2: "conv2d_px8c8_k3s2", "conv2d_px8c8_k3s2.wgsl", PX8C8, 3, 2, false, false;
+    PX8C8_K2S1: "conv2d_px8c8_k2s1", "conv2d_px8c8_k2s1.wgsl", PX8C8, 2, 1, false, false;
+    PX8C8_K1S1: "conv2d_px8c8_k1s1", "conv2d_px8c8_k1s1.wgsl", PX8C8, 1, 1, false, false;
+    PX8C8_K1S1_VEC4: "conv2d_px8c8_k1s1_vec4", "conv2d_px8c8_k1s1_vec4.wgsl", PX8C8, 1, 1, true, false;
+    PX32C4_K3S1: "conv2d_px32c4_k3s1", "conv2d_px32c4_k3s1.wgsl", PX32C4, 3, 1, false, false;
+    PX32C4_K1S1: "conv2d_px32c4_k1s1", "conv2d_px32c4_k1s1.wgsl", PX32C4, 1, 1, false, false;
+    PX8C16_K3S2_C1: "conv2d_px8c16_k3s2_c1", "conv2d_px8c16_k3s2_c1.wgsl", PX8C16, 3, 2, false, true;
+    PX4C16_K3S2_C1: "conv2d_px4c16_k3s2_c1", "conv2d_px4c16_k3s2_c1.wgsl", PX4C16, 3, 2, false, true;
+    PX8C8_K3S2_C1: "conv2d_px8c8_k3s2_c1", "conv2d_px8c8_k3s2_c1.wgsl", PX8C8, 3, 2, false, true;
 }
 
 /// True when these kernels run `p` over inputs of `c0` and `c1` channels on an adapter whose
 /// fixed subgroup size is `lanes`.
-pub fn fits(p: &Conv2d, (c0, c1): (usize, usize), lanes: Option<u32>) -> bool {
-    lanes == Some(LANES)
-        && p.kh == p.kw
-        && VARIANTS.iter().any(|v| (v.k, v.stride) == (p.kw, p.stride))
-        && c0.is_multiple_of(4)
-        && c1.is_multiple_of(4)
+pub fn fits(p: &Conv2d, channels: (usize, usize), lanes: Option<u32>) -> bool {
+    lanes == Some(LANES) && p.kh == p.kw && choose(p, channels, Size { w: 1, h: 1 }, None).is_some()
 }
 
-/// The tile and kernel for the conv `p` writing a map of `out` (which [`fits`]): `forced`
-/// where it has a variant for the kernel size and stride, else by the rules measured on
-/// lavapipe (PyDNet 640x384, same sitting, see the README): the narrowest block that holds
-/// the outputs, and 8 pixels on maps at least 40 wide.
-pub fn choose(p: &Conv2d, out: Size, forced: Option<Tile>) -> (Tile, &'static Kernel) {
+/// The variant for the conv `p` over inputs of `c0` and `c1` channels writing a map of
+/// `out`, if one fits: `forced` tile where it has a variant for the kernel size and stride,
+/// else by the rules measured on lavapipe (PyDNet 640x384, same sitting, see the README): the
+/// narrowest block that holds the outputs, 8 pixels on maps at least 40 wide; vec4 stores
+/// where the outputs are a multiple of 4, scalar input loads where the inputs are not.
+pub fn choose(
+    p: &Conv2d,
+    (c0, c1): (usize, usize),
+    out: Size,
+    forced: Option<Tile>,
+) -> Option<&'static Variant> {
     let preferred = if let Some(tile) = forced {
         tile
     } else if p.cout <= 4 {
@@ -189,29 +199,43 @@ pub fn choose(p: &Conv2d, out: Size, forced: Option<Tile>) -> (Tile, &'static Ke
     } else {
         PX4C16
     };
-    // Every (kernel size, stride) has a 16-channel and an 8-channel variant.
     let fallback = if p.cout <= 8 { PX8C8 } else { PX4C16 };
-    // Vec4 stores where the outputs allow and there is such a variant.
+    let scalar_in = !(c0.is_multiple_of(4) && c1.is_multiple_of(4));
     let vec4 = p.cout.is_multiple_of(4);
     [(preferred, vec4), (preferred, false), (fallback, false)]
         .into_iter()
         .find_map(|(tile, vec4_out)| {
-            VARIANTS
-                .iter()
-                .find(|v| (v.tile, v.k, v.stride, v.vec4_out) == (tile, p.kw, p.stride, vec4_out))
+            VARIANTS.iter().find(|v| {
+                (v.tile, v.k, v.stride, v.vec4_out, v.scalar_in)
+                    == (tile, p.kw, p.stride, vec4_out, scalar_in)
+            })
         })
-        .map(|v| (v.tile, v.kernel))
-        .expect("fits() was checked")
 }
 
 /// The WGSL of the `k x k` kernel at `stride` for `tile`, unrolled over taps, pixels, channels.
-pub fn source(tile: Tile, k: usize, stride: usize, vec4_out: bool) -> String {
-    let Tile { pixels, block } = tile;
-    // vec4 accumulators per pixel, and weight vec4s per tap and group of 4 input channels,
+pub fn source(v: &Variant) -> String {
+    let Variant {
+        tile: Tile { pixels, block },
+        k,
+        stride,
+        vec4_out,
+        scalar_in,
+        ..
+    } = *v;
+    // Input channels read per load: a vec4, or one float where the channels are not a
+    // multiple of 4 (3-channel images).
+    let cg = if scalar_in { 1 } else { 4 };
+    let (in_ty, comps): (&str, &[&str]) = if scalar_in {
+        ("f32", &[""])
+    } else {
+        ("vec4<f32>", &[".x", ".y", ".z", ".w"])
+    };
+    // vec4 accumulators per pixel, and weight vec4s per tap and group of input channels,
     // which the subgroup loads with `loads` loads (lane l takes vec4 l, l + 8, ...).
-    let (quads, wvecs) = (block / 4, block);
+    let (quads, wvecs) = (block / 4, cg * block / 4);
     let loads = wvecs.div_ceil(LANES as usize);
-    // A block of 4 has 4 weight vec4s a tap: lanes 4..8 load a copy of the last.
+    // Fewer than 8 weight vec4s a tap (a block of 4, or one input channel): the lanes past
+    // them load a copy of the last.
     let lane_ix = if wvecs < LANES as usize {
         format!("min(lane, {}u)", wvecs - 1)
     } else {
@@ -224,19 +248,24 @@ pub fn source(tile: Tile, k: usize, stride: usize, vec4_out: bool) -> String {
         s.push('\n');
     };
     line(&format!(
-        "// GENERATED by src/gpu/kernels/conv2d_px4.rs (`source({tile:?}, {k}, {stride}, {vec4_out})`); do not\n\
-         // edit: a test checks this file against the generator (WGDEPTH_BLESS=1 cargo test rewrites\n\
-         // it). {k}x{k} conv, stride {stride}, for adapters with 8-lane subgroups: {pixels} output pixels\n\
+        "// GENERATED by src/gpu/kernels/conv2d_px4.rs (`source` of the {} variant); do not edit:\n\
+         // a test checks this file against the generator (WGDEPTH_BLESS=1 cargo test rewrites it).\n\
+         // {k}x{k} conv, stride {stride}, for adapters with 8-lane subgroups: {pixels} output pixels\n\
          // along x times {block} output channels per invocation, input columns shared by the taps,\n\
          // weights [block][tap][cin][{block}] loaded once per subgroup and broadcast. Requires\n\
-         // epilogue.wgsl.\n"
+         // epilogue.wgsl.\n",
+        v.kernel.name
     ));
     line(
         "struct Params {\n    in_h: u32,\n    in_w: u32,\n    c0: u32,\n    c1: u32,\n    out_h: u32,\n    out_w: u32,\n    cout: u32,\n    groups4: u32,\n    pad_top: u32,\n    pad_left: u32,\n    pix_per_row: u32,\n    _pad: u32,\n}\n",
     );
     line("@group(0) @binding(0) var<uniform> p: Params;");
-    line("@group(0) @binding(1) var<storage, read> in0: array<vec4<f32>>;");
-    line("@group(0) @binding(2) var<storage, read> in1: array<vec4<f32>>;");
+    line(&format!(
+        "@group(0) @binding(1) var<storage, read> in0: array<{in_ty}>;"
+    ));
+    line(&format!(
+        "@group(0) @binding(2) var<storage, read> in1: array<{in_ty}>;"
+    ));
     line("@group(0) @binding(3) var<storage, read> wts: array<vec4<f32>>;");
     line("@group(0) @binding(4) var<storage, read> bias: array<vec4<f32>>;");
     line(&format!(
@@ -258,14 +287,15 @@ pub fn source(tile: Tile, k: usize, stride: usize, vec4_out: bool) -> String {
     line(
         "// Adds the taps of kernel row ky for input-channel group g of src into the accumulators.",
     );
-    for (name, c4) in [("in0", "p.c0 / 4u"), ("in1", "p.c1 / 4u")] {
+    for (name, c) in [("in0", "p.c0"), ("in1", "p.c1")] {
+        let c4 = format!("{c} / {cg}u");
         line(&format!(
             "fn taps_{name}(lane: u32, row: u32, y_ok: bool, x_start: i32, g: u32, wbase: u32) {{"
         ));
         line(&format!("    let c4 = {c4};"));
         for c in 0..cols {
             line(&format!(
-                "    let ix{c} = x_start + {c};\n    let x{c} = select(vec4<f32>(0.0), {name}[(row + u32(clamp(ix{c}, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix{c} >= 0 && ix{c} < i32(p.in_w));"
+                "    let ix{c} = x_start + {c};\n    let x{c} = select({in_ty}(0.0), {name}[(row + u32(clamp(ix{c}, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix{c} >= 0 && ix{c} < i32(p.in_w));"
             ));
         }
         // Every broadcast first, then the FMAs accumulator pair by accumulator pair, so
@@ -277,7 +307,7 @@ pub fn source(tile: Tile, k: usize, stride: usize, vec4_out: bool) -> String {
                     l * LANES as usize
                 ));
             }
-            for c in 0..4 {
+            for c in 0..cg {
                 for j in 0..quads {
                     let v = c * quads + j;
                     let (l, lane) = (v / LANES as usize, v % LANES as usize);
@@ -291,11 +321,10 @@ pub fn source(tile: Tile, k: usize, stride: usize, vec4_out: bool) -> String {
             for jp in (0..quads).step_by(GROUP) {
                 for kx in 0..k {
                     let col = px * stride + kx;
-                    for c in 0..4 {
-                        let comp = ["x", "y", "z", "w"][c];
+                    for (c, comp) in comps.iter().enumerate() {
                         for j in jp..(jp + GROUP).min(quads) {
                             line(&format!(
-                                "    a{px}_{j} = fma(vec4<f32>(x{col}.{comp}), v{kx}{c}_{j}, a{px}_{j});"
+                                "    a{px}_{j} = fma(vec4<f32>(x{col}{comp}), v{kx}{c}_{j}, a{px}_{j});"
                             ));
                         }
                     }
@@ -338,8 +367,7 @@ pub fn source(tile: Tile, k: usize, stride: usize, vec4_out: bool) -> String {
     line("    let cell = min(cell_raw, cells - 1u);");
     line("    let oy = cell / xblocks;");
     line(&format!("    let ox0 = (cell % xblocks) * {pixels}u;"));
-    line("    let cin4 = (p.c0 + p.c1) / 4u;");
-    line(&format!("    tap_stride = cin4 * {wvecs}u;"));
+    line(&format!("    tap_stride = (p.c0 + p.c1) * {quads}u;"));
     for px in 0..pixels {
         for j in 0..quads {
             line(&format!("    a{px}_{j} = bias[block * {quads}u + {j}u];"));
@@ -362,14 +390,18 @@ pub fn source(tile: Tile, k: usize, stride: usize, vec4_out: bool) -> String {
         "        let tap0 = (block * {}u + ky * {k}u) * tap_stride;",
         k * k
     ));
-    line("        for (var g = 0u; g < p.c0 / 4u; g++) {");
+    line(&format!(
+        "        for (var g = 0u; g < p.c0 / {cg}u; g++) {{"
+    ));
     line(&format!(
         "            taps_in0(lane, row, y_ok, ix0, g, tap0 + g * {wvecs}u);"
     ));
     line("        }");
-    line("        for (var g = 0u; g < p.c1 / 4u; g++) {");
     line(&format!(
-        "            taps_in1(lane, row, y_ok, ix0, g, tap0 + (p.c0 / 4u + g) * {wvecs}u);"
+        "        for (var g = 0u; g < p.c1 / {cg}u; g++) {{"
+    ));
+    line(&format!(
+        "            taps_in1(lane, row, y_ok, ix0, g, tap0 + (p.c0 / {cg}u + g) * {wvecs}u);"
     ));
     line("        }");
     line("    }");
@@ -440,7 +472,9 @@ pub fn build(
     inputs: &[TensorRef],
     out: TensorRef,
 ) -> Result<Dispatch> {
-    let (tile, kernel) = choose(p, out.shape.size(), f.conv_tile());
+    let channels = (inputs[0].shape.c, inputs.get(1).map_or(0, |t| t.shape.c));
+    let Variant { tile, kernel, .. } =
+        *choose(p, channels, out.shape.size(), f.conv_tile()).expect("fits() was checked");
     let blocks = p.cout.div_ceil(tile.block);
     let mut b = vec![0.0f32; blocks * tile.block];
     b[..p.cout].copy_from_slice(&p.bias);
@@ -469,10 +503,7 @@ mod tests {
     #[test]
     fn generated_shaders_are_up_to_date() {
         for v in VARIANTS {
-            crate::gpu::shader::assert_generated(
-                v.file,
-                &source(v.tile, v.k, v.stride, v.vec4_out),
-            );
+            crate::gpu::shader::assert_generated(v.file, &source(v));
         }
     }
 }
