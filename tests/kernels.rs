@@ -576,10 +576,10 @@ fn depthwise_px4_matches_reference_on_both_kernels() {
             gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
         }
     }
-    for &(px, k, s, kernel, _) in wgdepth::gpu::kernels::depthwise_px4::VARIANTS {
+    for &(px, rows, k, s, kernel, _) in wgdepth::gpu::kernels::depthwise_px4::VARIANTS {
         assert!(
             ran.contains(kernel.name),
-            "no case ran {} ({px} pixels, k{k} s{s}); ran {ran:?}",
+            "no case ran {} ({px} pixels x {rows} rows, k{k} s{s}); ran {ran:?}",
             kernel.name
         );
     }

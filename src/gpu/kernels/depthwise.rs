@@ -49,9 +49,9 @@ pub fn build(
             format!("depthwise kernel width {} exceeds {SEGMENT}", p.kw),
         ));
     }
-    let (kernel, pix, lanes, mut constants) = match f.depthwise_px4(p, out.shape.w) {
-        // Each invocation: pixels of one group of 4 channels.
-        Some((kernel, pixels)) => (kernel, pixels, p.c / 4, vec![]),
+    let (kernel, pix, rows, lanes, mut constants) = match f.depthwise_px4(p, out.shape.w) {
+        // Each invocation: pixels x rows of one group of 4 channels.
+        Some((kernel, pixels, rows)) => (kernel, pixels, rows, p.c / 4, vec![]),
         None => {
             // Outputs per invocation along x: 4, or fewer where the shared input segment
             // would not fit the shader's 16 registers (wide kernels at large strides).
@@ -65,11 +65,11 @@ pub fn build(
                 ("STRIDE", p.stride as f64),
                 ("PIX", pix as f64),
             ];
-            (&KERNEL, pix, p.c, constants)
+            (&KERNEL, pix, 1, p.c, constants)
         }
     };
     let win = p.window(input.shape.h, input.shape.w);
-    let total = out.shape.h * out.shape.w.div_ceil(pix) * lanes;
+    let total = out.shape.h.div_ceil(rows) * out.shape.w.div_ceil(pix) * lanes;
     let params = DepthwiseParams {
         in_h: input.shape.h as u32,
         in_w: input.shape.w as u32,

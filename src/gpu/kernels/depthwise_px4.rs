@@ -1,12 +1,13 @@
-//! Driver and generator of `shaders/depthwise_px{8,16}_*.wgsl`: the depthwise conv for CPU
+//! Driver and generator of `shaders/depthwise_px{8,16}r2_*.wgsl`: the depthwise conv for CPU
 //! adapters (lavapipe), where every storage load is a loop over the SIMD lanes and llvmpipe
 //! unrolls no loops, so private arrays indexed in a loop live in memory. One invocation
-//! computes 8 or 16 output pixels along x for 4 channels (named vec4 accumulators): per kernel
-//! row it loads the input columns the pixels share once as vec4 (20 for 16 pixels of a 5x5
-//! kernel at stride 1) and each tap's weights as one vec4, so every load feeds several vec4 FMAs. 16 pixels on
-//! maps at least 14 wide, 8 below (FastDepth 224 on lavapipe: 54 -> 49 ms against 4 pixels).
-//! Needs channels in multiples of 4 (FastDepth's, pruned or not). The unrolled body is
-//! generated here; the files in `shaders/` are its output, checked by a test.
+//! computes 8 or 16 output pixels along x on 2 rows for 4 channels (named vec4 accumulators):
+//! it loads the kernel's weights once as vec4s, and each input row's columns once as vec4,
+//! shared by every tap and both output rows, so every load feeds several vec4 FMAs. 16 pixels
+//! on maps at least 14 wide, 8 below; 2 rows (FastDepth 224 on lavapipe, same sitting: 4
+//! pixels x 1 row 54 ms, 8/16 x 1 49 ms, x 2 44 ms; 4 rows 49 ms). Needs channels in
+//! multiples of 4 (FastDepth's, pruned or not). The unrolled body is generated here; the
+//! files in `shaders/` are its output, checked by a test.
 
 use super::depthwise::DepthwiseParams;
 use crate::gpu::shader::{EPILOGUE, Kernel, UniformParams, WEIGHTED_BINDINGS};
@@ -14,7 +15,7 @@ use crate::ops::Depthwise;
 use crate::wgsl;
 
 macro_rules! depthwise_kernels {
-    ($($id:ident: $name:literal, $file:literal, $px:literal, $k:literal, $s:literal;)*) => {
+    ($($id:ident: $name:literal, $file:literal, $px:literal, $rows:literal, $k:literal, $s:literal;)*) => {
         $(
             #[doc = concat!("`shaders/", $file, "`: ", stringify!($k), "x", stringify!($k),
                 " stride ", stringify!($s), ", ", stringify!($px), " pixels per invocation.")]
@@ -26,20 +27,20 @@ macro_rules! depthwise_kernels {
                 subgroups: false,
             };
         )*
-        /// The generated variants: (pixels, kernel size, stride, kernel, file).
-        pub const VARIANTS: &[(usize, usize, usize, &Kernel, &str)] = &[
-            $(($px, $k, $s, &$id, $file),)*
+        /// The generated variants: (pixels, rows, kernel size, stride, kernel, file).
+        pub const VARIANTS: &[(usize, usize, usize, usize, &Kernel, &str)] = &[
+            $(($px, $rows, $k, $s, &$id, $file),)*
         ];
     };
 }
 
 depthwise_kernels! {
-    PX8_K3S1: "depthwise_px8_k3s1", "depthwise_px8_k3s1.wgsl", 8, 3, 1;
-    PX8_K3S2: "depthwise_px8_k3s2", "depthwise_px8_k3s2.wgsl", 8, 3, 2;
-    PX8_K5S1: "depthwise_px8_k5s1", "depthwise_px8_k5s1.wgsl", 8, 5, 1;
-    PX16_K3S1: "depthwise_px16_k3s1", "depthwise_px16_k3s1.wgsl", 16, 3, 1;
-    PX16_K3S2: "depthwise_px16_k3s2", "depthwise_px16_k3s2.wgsl", 16, 3, 2;
-    PX16_K5S1: "depthwise_px16_k5s1", "depthwise_px16_k5s1.wgsl", 16, 5, 1;
+    PX8R2_K3S1: "depthwise_px8r2_k3s1", "depthwise_px8r2_k3s1.wgsl", 8, 2, 3, 1;
+    PX8R2_K3S2: "depthwise_px8r2_k3s2", "depthwise_px8r2_k3s2.wgsl", 8, 2, 3, 2;
+    PX8R2_K5S1: "depthwise_px8r2_k5s1", "depthwise_px8r2_k5s1.wgsl", 8, 2, 5, 1;
+    PX16R2_K3S1: "depthwise_px16r2_k3s1", "depthwise_px16r2_k3s1.wgsl", 16, 2, 3, 1;
+    PX16R2_K3S2: "depthwise_px16r2_k3s2", "depthwise_px16r2_k3s2.wgsl", 16, 2, 3, 2;
+    PX16R2_K5S1: "depthwise_px16r2_k5s1", "depthwise_px16r2_k5s1.wgsl", 16, 2, 5, 1;
 }
 
 /// The generated kernel for `p` writing a map `out_w` wide, and its pixels per invocation
@@ -48,13 +49,13 @@ pub fn variant(
     p: &Depthwise,
     out_w: usize,
     forced: Option<usize>,
-) -> Option<(&'static Kernel, usize)> {
+) -> Option<(&'static Kernel, usize, usize)> {
     // 16 pixels share more of each row's loads; below 14 wide they would mostly be idle.
     let want = forced.unwrap_or(if out_w >= 14 { 16 } else { 8 });
     VARIANTS
         .iter()
-        .find(|&&(px, k, s, _, _)| px == want && p.kh == k && p.kw == k && p.stride == s)
-        .map(|&(px, _, _, kernel, _)| (kernel, px))
+        .find(|&&(px, _, k, s, _, _)| px == want && p.kh == k && p.kw == k && p.stride == s)
+        .map(|&(px, r, _, _, kernel, _)| (kernel, px, r))
 }
 
 /// True when these kernels can run `p`: a generated kernel size and stride, channels in
@@ -63,21 +64,23 @@ pub fn fits(p: &Depthwise) -> bool {
     variant(p, 0, None).is_some() && p.c.is_multiple_of(4)
 }
 
-/// The WGSL of the `k x k` depthwise kernel at `stride`, unrolled over taps and pixels.
-pub fn source(pixels: usize, k: usize, stride: usize) -> String {
+/// The WGSL of the `k x k` depthwise kernel at `stride` for `pixels` x `rows` outputs per
+/// invocation, unrolled over input rows, taps and pixels.
+pub fn source(pixels: usize, rows: usize, k: usize, stride: usize) -> String {
     let cols = (pixels - 1) * stride + k;
+    let rows_in = (rows - 1) * stride + k;
     let mut s = String::new();
     let mut line = |t: &str| {
         s.push_str(t);
         s.push('\n');
     };
     line(&format!(
-        "// GENERATED by src/gpu/kernels/depthwise_px4.rs (`source({pixels}, {k}, {stride})`); do not edit: a\n\
-         // test checks this file against the generator (WGDEPTH_BLESS=1 cargo test rewrites it).\n\
-         // {k}x{k} depthwise conv, stride {stride}, for CPU adapters: {pixels} output pixels along x times 4\n\
-         // channels per invocation, the input columns of a kernel row loaded once as vec4 and\n\
-         // shared by the taps, weights [KH][KW][C] read as vec4. Channels: multiples of 4.\n\
-         // Requires epilogue.wgsl.\n"
+        "// GENERATED by src/gpu/kernels/depthwise_px4.rs (`source({pixels}, {rows}, {k}, {stride})`); do not\n\
+         // edit: a test checks this file against the generator (WGDEPTH_BLESS=1 cargo test rewrites\n\
+         // it). {k}x{k} depthwise conv, stride {stride}, for CPU adapters: {pixels} output pixels along x\n\
+         // times {rows} row(s) times 4 channels per invocation, each input row's columns loaded once as\n\
+         // vec4 and shared by the taps and output rows, weights [KH][KW][C] read once as vec4.\n\
+         // Channels: multiples of 4. Requires epilogue.wgsl.\n"
     ));
     line(
         "struct Params {\n    in_h: u32,\n    in_w: u32,\n    c: u32,\n    total: u32,\n    out_h: u32,\n    out_w: u32,\n    pad_top: u32,\n    pad_left: u32,\n}\n",
@@ -101,40 +104,56 @@ pub fn source(pixels: usize, k: usize, stride: usize) -> String {
     line("    // Neighbouring invocations take neighbouring channel groups, so loads coalesce.");
     line("    let g = i % c4;");
     line("    let cell = i / c4;");
-    line("    let oy = cell / xblocks;");
+    line(&format!("    let oy0 = (cell / xblocks) * {rows}u;"));
     line(&format!("    let ox0 = (cell % xblocks) * {pixels}u;"));
     line("    let b = bias[g];");
-    for px in 0..pixels {
-        line(&format!("    var a{px} = b;"));
+    for o in 0..rows {
+        for px in 0..pixels {
+            line(&format!("    var a{o}_{px} = b;"));
+        }
+    }
+    for t in 0..k * k {
+        line(&format!("    let w{t} = wts[{t}u * c4 + g];"));
     }
     line(&format!(
         "    let x_start = i32(ox0 * {stride}u) - i32(p.pad_left);"
     ));
-    line(&format!("    for (var ky = 0u; ky < {k}u; ky++) {{"));
-    line(&format!(
-        "        let iy = i32(oy * {stride}u + ky) - i32(p.pad_top);"
-    ));
-    line("        if (iy < 0 || iy >= i32(p.in_h)) {\n            continue;\n        }");
-    line("        let row = u32(iy) * p.in_w;");
-    for c in 0..cols {
+    for r in 0..rows_in {
         line(&format!(
-            "        let ix{c} = x_start + {c};\n        let x{c} = select(vec4<f32>(0.0), src[(row + u32(clamp(ix{c}, 0, i32(p.in_w) - 1))) * c4 + g], ix{c} >= 0 && ix{c} < i32(p.in_w));"
+            "    let iy{r} = i32(oy0 * {stride}u + {r}u) - i32(p.pad_top);"
         ));
-    }
-    for kx in 0..k {
-        line(&format!(
-            "        let w{kx} = wts[(ky * {k}u + {kx}u) * c4 + g];"
-        ));
-        for px in 0..pixels {
-            let col = px * stride + kx;
-            line(&format!("        a{px} = fma(x{col}, w{kx}, a{px});"));
+        line(&format!("    if (iy{r} >= 0 && iy{r} < i32(p.in_h)) {{"));
+        line(&format!("        let row = u32(iy{r}) * p.in_w;"));
+        for c in 0..cols {
+            line(&format!(
+                "        let ix{c} = x_start + {c};\n        let x{c} = select(vec4<f32>(0.0), src[(row + u32(clamp(ix{c}, 0, i32(p.in_w) - 1))) * c4 + g], ix{c} >= 0 && ix{c} < i32(p.in_w));"
+            ));
         }
+        // Input row r is kernel row r - o * stride of output row o.
+        for o in 0..rows {
+            let Some(ky) = r.checked_sub(o * stride).filter(|&ky| ky < k) else {
+                continue;
+            };
+            for kx in 0..k {
+                for px in 0..pixels {
+                    let col = px * stride + kx;
+                    line(&format!(
+                        "        a{o}_{px} = fma(x{col}, w{}, a{o}_{px});",
+                        ky * k + kx
+                    ));
+                }
+            }
+        }
+        line("    }");
     }
-    line("    }");
-    for px in 0..pixels {
-        line(&format!(
-            "    if (ox0 + {px}u < p.out_w) {{\n        dst[(oy * p.out_w + ox0 + {px}u) * c4 + g] = activate4(a{px});\n    }}"
-        ));
+    for o in 0..rows {
+        line(&format!("    if (oy0 + {o}u < p.out_h) {{"));
+        for px in 0..pixels {
+            line(&format!(
+                "        if (ox0 + {px}u < p.out_w) {{\n            dst[((oy0 + {o}u) * p.out_w + ox0 + {px}u) * c4 + g] = activate4(a{o}_{px});\n        }}"
+            ));
+        }
+        line("    }");
     }
     line("}");
     s
@@ -146,8 +165,8 @@ mod tests {
 
     #[test]
     fn generated_shaders_are_up_to_date() {
-        for &(pixels, k, stride, _, file) in VARIANTS {
-            crate::gpu::shader::assert_generated(file, &source(pixels, k, stride));
+        for &(pixels, rows, k, stride, _, file) in VARIANTS {
+            crate::gpu::shader::assert_generated(file, &source(pixels, rows, k, stride));
         }
     }
 }

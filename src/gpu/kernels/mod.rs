@@ -237,7 +237,7 @@ pub enum ConvKernel {
     /// The kernels for CPU adapters, built around loads per FMA: `conv2d_px*.wgsl`, a tile
     /// of pixels x output channels per invocation with broadcast weights (8x16, 4x16, 8x8,
     /// 32x4 by layer width and outputs), with 8-lane subgroups, where the layer has vec4
-    /// inputs; `depthwise_px{8,16}_*.wgsl`, 8 or 16 pixels x 4 channels of vec4 loads;
+    /// inputs; `depthwise_px{8,16}r2_*.wgsl`, 8 or 16 pixels x 2 rows x 4 channels of vec4 loads;
     /// `resize_vec4.wgsl`. The last two need channels in multiples of 4.
     Px4,
 }
@@ -343,7 +343,7 @@ impl KernelFactory {
         &mut self,
         p: &crate::ops::Depthwise,
         out_w: usize,
-    ) -> Option<(&'static Kernel, usize)> {
+    ) -> Option<(&'static Kernel, usize, usize)> {
         let wanted = self.cpu_kernels();
         let kernel = depthwise_px4::variant(p, out_w, self.options.depthwise_pixels)
             .filter(|_| wanted && depthwise_px4::fits(p));
