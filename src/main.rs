@@ -376,6 +376,10 @@ struct BenchArgs {
     /// Kernel timing (cpu: no timestamps, whole-submission CPU timing only).
     #[arg(long, value_enum, default_value_t = Timing::Auto)]
     timing: Timing,
+    /// Also time this many runs of the CPU reference (`--cpu`), interleaved with as many GPU
+    /// runs, and print the ratio.
+    #[arg(long, default_value_t = 0)]
+    cpu_runs: usize,
     /// Also time the bokeh pipeline (network + depth of field, default options) per frame on
     /// this photo, at its resolution, beside the network alone.
     #[arg(long)]
@@ -1346,6 +1350,7 @@ fn bench(args: &BenchArgs) -> Result<()> {
         runs: args.runs,
         warmup: args.warmup,
         timing,
+        cpu_runs: args.cpu_runs,
     };
     let report = bench::run(&ctx, &model, t, opts, roofline, |m| eprintln!("{m}"))?;
     print!("{}", report.to_text());

@@ -92,6 +92,8 @@ fn bench_json_has_the_documented_schema_and_every_dispatch() {
             "1",
             "--json",
             json_path.to_str().unwrap(),
+            "--cpu-runs",
+            "2",
         ]);
         assert_eq!(code, 0, "{stderr}");
         let v: serde_json::Value =
@@ -103,6 +105,10 @@ fn bench_json_has_the_documented_schema_and_every_dispatch() {
             assert!(v.get(key).is_some(), "{arch}: key {key} missing");
         }
         assert_eq!(v["model"], arch.name());
+        assert_eq!(v["cpu_reference_ms"]["runs"], 2, "{arch}: {v}");
+        assert!(v["cpu_reference_ms"]["median"].as_f64().unwrap() > 0.0);
+        assert!(v["cpu_paired_gpu_ms"]["median"].as_f64().unwrap() > 0.0);
+        assert!(stdout.contains("CPU ref      median"), "{stdout}");
         assert!(
             v["e2e_ms"]["median"].as_f64().unwrap() > 0.0 && v["e2e_ms"]["p90"].as_f64().is_some()
         );
@@ -127,6 +133,7 @@ fn bench_json_has_the_documented_schema_and_every_dispatch() {
             for key in ["op", "shape", "bytes", "median_us", "gflops"] {
                 assert!(k.get(key).is_some(), "{arch}: kernel key {key} missing");
             }
+            assert!(!k["shader"].as_str().unwrap().is_empty(), "{arch}: {k}");
         }
         if ctx.has_timestamps() {
             assert!(v["gpu_ms"]["median"].as_f64().unwrap() > 0.0);

@@ -33,6 +33,9 @@ pub struct BenchOptions {
     pub timing: Option<TimingMode>,
     /// Forced kernel choices.
     pub gpu: GpuOptions,
+    /// Also time this many runs of the CPU reference, interleaved with as many GPU runs
+    /// ([`abba`]), for a same-sitting ratio; 0 skips it.
+    pub cpu_runs: usize,
 }
 
 /// The default adapter for `cargo bench`, announced on stderr; `None` (with a note) when
@@ -164,6 +167,22 @@ pub fn run(
         profiler.mode().describe()
     ));
     let samples = time_frames(&gpu, &input, &profiler, opts.runs)?;
+    let (cpu_paired_gpu_ms, cpu_ms) = if opts.cpu_runs > 0 {
+        progress(&format!(
+            "timing the CPU reference: {} runs interleaved with as many GPU runs",
+            opts.cpu_runs
+        ));
+        abba(opts.cpu_runs, |cpu| {
+            if cpu {
+                model.graph.run_cpu(&input)?;
+            } else {
+                gpu.run(&input)?;
+            }
+            Ok(())
+        })?
+    } else {
+        (Vec::new(), Vec::new())
+    };
     Ok(BenchReport {
         adapter: ctx.describe(),
         model: model.config.arch.name().to_string(),
@@ -180,5 +199,7 @@ pub fn run(
         pipelines: gpu.pipeline_count(),
         variants: gpu.variants().to_string(),
         activation_bytes: gpu.activation_bytes(),
+        cpu_ms,
+        cpu_paired_gpu_ms,
     })
 }

@@ -87,6 +87,10 @@ pub struct BenchReport {
     pub variants: String,
     /// Activation memory after lifetime sharing, bytes.
     pub activation_bytes: u64,
+    /// The CPU reference's runs, ms (empty unless asked for).
+    pub cpu_ms: Vec<f64>,
+    /// The GPU runs (end-to-end, profiling off) interleaved with them, ms.
+    pub cpu_paired_gpu_ms: Vec<f64>,
 }
 
 impl KernelRow {
@@ -179,6 +183,10 @@ struct ReportJson<'a> {
     variants: &'a str,
     activation_bytes: u64,
     roofline: Option<RoofJson>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    cpu_reference_ms: Option<Latency>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    cpu_paired_gpu_ms: Option<Latency>,
     kernels: Vec<KernelJson<'a>>,
 }
 
@@ -251,6 +259,18 @@ impl BenchReport {
                 self.timing.describe()
             ),
         );
+        if !self.cpu_ms.is_empty() {
+            let (cpu, gpu) = (median(&self.cpu_ms), median(&self.cpu_paired_gpu_ms));
+            line(
+                "CPU ref",
+                format!(
+                    "median {cpu:.2} ms over {} runs, interleaved with GPU runs of median {gpu:.2} ms: the GPU path {:.2}x {}",
+                    self.cpu_ms.len(),
+                    if gpu <= cpu { cpu / gpu } else { gpu / cpu },
+                    if gpu <= cpu { "faster" } else { "slower" }
+                ),
+            );
+        }
         if self.gpu_ms.is_empty() {
             line("GPU time", "unavailable (no timestamp queries)".into());
             return s;
@@ -367,6 +387,9 @@ impl BenchReport {
                 gflops: r.gflops,
                 gbps: r.gbps,
             }),
+            cpu_reference_ms: (!self.cpu_ms.is_empty()).then(|| Latency::of(&self.cpu_ms, true)),
+            cpu_paired_gpu_ms: (!self.cpu_ms.is_empty())
+                .then(|| Latency::of(&self.cpu_paired_gpu_ms, false)),
             kernels,
         };
         serde_json::to_string_pretty(&doc).expect("the report serialises")
