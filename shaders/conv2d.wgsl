@@ -35,11 +35,11 @@ override COB: u32 = 4u;
 override VEC4_IN: bool = false;
 
 @group(0) @binding(0) var<uniform> p: Params;
-@group(0) @binding(1) var<storage, read> in0: array<vec4<f32>>;
-@group(0) @binding(2) var<storage, read> in1: array<vec4<f32>>;
-@group(0) @binding(3) var<storage, read> wts: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read> bias: array<vec4<f32>>;
-@group(0) @binding(5) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(1) var<storage, read> in0: array<st4>;
+@group(0) @binding(2) var<storage, read> in1: array<st4>;
+@group(0) @binding(3) var<storage, read> wts: array<st4>;
+@group(0) @binding(4) var<storage, read> bias: array<st4>;
+@group(0) @binding(5) var<storage, read_write> dst: array<st>;
 
 // Accumulators; the weight prelude (conv2d_weights*.wgsl) defines weights_init, fma_row and
 // fma_rows4, which add weight rows into them.
@@ -56,7 +56,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wi
     let ox = pix % p.out_w;
     let cin = p.c0 + p.c1;
     for (var j = 0u; j < COB; j++) {
-        acc[j] = bias[g0 + j];
+        acc[j] = vec4<f32>(bias[g0 + j]);
     }
     for (var ky = 0u; ky < KH; ky++) {
         let iy = i32(oy * STRIDE + ky) - i32(p.pad_top);
@@ -71,25 +71,25 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wi
             if (VEC4_IN) {
                 let b0 = ipix * (p.c0 / 4u);
                 for (var c = 0u; c < p.c0 / 4u; c++) {
-                    fma_rows4(select(vec4<f32>(0.0), in0[b0 + c], ok), wi);
+                    fma_rows4(select(vec4<f32>(0.0), vec4<f32>(in0[b0 + c]), ok), wi);
                     wi += 4u * p.groups4;
                 }
                 let b1 = ipix * (p.c1 / 4u);
                 for (var c = 0u; c < p.c1 / 4u; c++) {
-                    fma_rows4(select(vec4<f32>(0.0), in1[b1 + c], ok), wi);
+                    fma_rows4(select(vec4<f32>(0.0), vec4<f32>(in1[b1 + c]), ok), wi);
                     wi += 4u * p.groups4;
                 }
             } else {
                 let b0 = ipix * p.c0;
                 for (var ci = 0u; ci < p.c0; ci++) {
                     let e = b0 + ci;
-                    fma_row(select(0.0, in0[e / 4u][e % 4u], ok), wi);
+                    fma_row(select(0.0, f32(in0[e / 4u][e % 4u]), ok), wi);
                     wi += p.groups4;
                 }
                 let b1 = ipix * p.c1;
                 for (var ci = 0u; ci < p.c1; ci++) {
                     let e = b1 + ci;
-                    fma_row(select(0.0, in1[e / 4u][e % 4u], ok), wi);
+                    fma_row(select(0.0, f32(in1[e / 4u][e % 4u]), ok), wi);
                     wi += p.groups4;
                 }
             }
@@ -104,7 +104,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wi
         let o = pix * p.cout + co;
         for (var l = 0u; l < 4u; l++) {
             if (co + l < p.cout) {
-                dst[o + l] = r[l];
+                dst[o + l] = st(r[l]);
             }
         }
     }

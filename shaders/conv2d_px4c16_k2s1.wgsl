@@ -21,11 +21,11 @@ struct Params {
 }
 
 @group(0) @binding(0) var<uniform> p: Params;
-@group(0) @binding(1) var<storage, read> in0: array<vec4<f32>>;
-@group(0) @binding(2) var<storage, read> in1: array<vec4<f32>>;
-@group(0) @binding(3) var<storage, read> wts: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read> bias: array<vec4<f32>>;
-@group(0) @binding(5) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(1) var<storage, read> in0: array<st4>;
+@group(0) @binding(2) var<storage, read> in1: array<st4>;
+@group(0) @binding(3) var<storage, read> wts: array<st4>;
+@group(0) @binding(4) var<storage, read> bias: array<st4>;
+@group(0) @binding(5) var<storage, read_write> dst: array<st>;
 
 var<private> a0_0: vec4<f32>;
 var<private> a0_1: vec4<f32>;
@@ -50,17 +50,17 @@ var<private> tap_stride: u32;
 fn taps_in0(lane: u32, row: u32, y_ok: bool, x_start: i32, g: u32, wbase: u32) {
     let c4 = p.c0 / 4u;
     let ix0 = x_start + 0;
-    let x0 = select(vec4<f32>(0.0), in0[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix0 >= 0 && ix0 < i32(p.in_w));
+    let x0 = select(vec4<f32>(0.0), vec4<f32>(in0[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g]), y_ok && ix0 >= 0 && ix0 < i32(p.in_w));
     let ix1 = x_start + 1;
-    let x1 = select(vec4<f32>(0.0), in0[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix1 >= 0 && ix1 < i32(p.in_w));
+    let x1 = select(vec4<f32>(0.0), vec4<f32>(in0[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g]), y_ok && ix1 >= 0 && ix1 < i32(p.in_w));
     let ix2 = x_start + 2;
-    let x2 = select(vec4<f32>(0.0), in0[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix2 >= 0 && ix2 < i32(p.in_w));
+    let x2 = select(vec4<f32>(0.0), vec4<f32>(in0[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g]), y_ok && ix2 >= 0 && ix2 < i32(p.in_w));
     let ix3 = x_start + 3;
-    let x3 = select(vec4<f32>(0.0), in0[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix3 >= 0 && ix3 < i32(p.in_w));
+    let x3 = select(vec4<f32>(0.0), vec4<f32>(in0[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g]), y_ok && ix3 >= 0 && ix3 < i32(p.in_w));
     let ix4 = x_start + 4;
-    let x4 = select(vec4<f32>(0.0), in0[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix4 >= 0 && ix4 < i32(p.in_w));
-    let w0_0 = wts[wbase + 0u * tap_stride + 0u + lane];
-    let w0_1 = wts[wbase + 0u * tap_stride + 8u + lane];
+    let x4 = select(vec4<f32>(0.0), vec4<f32>(in0[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g]), y_ok && ix4 >= 0 && ix4 < i32(p.in_w));
+    let w0_0 = vec4<f32>(wts[wbase + 0u * tap_stride + 0u + lane]);
+    let w0_1 = vec4<f32>(wts[wbase + 0u * tap_stride + 8u + lane]);
     let v00_0 = subgroupBroadcast(w0_0, 0u);
     let v00_1 = subgroupBroadcast(w0_0, 1u);
     let v00_2 = subgroupBroadcast(w0_0, 2u);
@@ -77,8 +77,8 @@ fn taps_in0(lane: u32, row: u32, y_ok: bool, x_start: i32, g: u32, wbase: u32) {
     let v03_1 = subgroupBroadcast(w0_1, 5u);
     let v03_2 = subgroupBroadcast(w0_1, 6u);
     let v03_3 = subgroupBroadcast(w0_1, 7u);
-    let w1_0 = wts[wbase + 1u * tap_stride + 0u + lane];
-    let w1_1 = wts[wbase + 1u * tap_stride + 8u + lane];
+    let w1_0 = vec4<f32>(wts[wbase + 1u * tap_stride + 0u + lane]);
+    let w1_1 = vec4<f32>(wts[wbase + 1u * tap_stride + 8u + lane]);
     let v10_0 = subgroupBroadcast(w1_0, 0u);
     let v10_1 = subgroupBroadcast(w1_0, 1u);
     let v10_2 = subgroupBroadcast(w1_0, 2u);
@@ -228,17 +228,17 @@ fn taps_in0(lane: u32, row: u32, y_ok: bool, x_start: i32, g: u32, wbase: u32) {
 fn taps_in1(lane: u32, row: u32, y_ok: bool, x_start: i32, g: u32, wbase: u32) {
     let c4 = p.c1 / 4u;
     let ix0 = x_start + 0;
-    let x0 = select(vec4<f32>(0.0), in1[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix0 >= 0 && ix0 < i32(p.in_w));
+    let x0 = select(vec4<f32>(0.0), vec4<f32>(in1[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g]), y_ok && ix0 >= 0 && ix0 < i32(p.in_w));
     let ix1 = x_start + 1;
-    let x1 = select(vec4<f32>(0.0), in1[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix1 >= 0 && ix1 < i32(p.in_w));
+    let x1 = select(vec4<f32>(0.0), vec4<f32>(in1[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g]), y_ok && ix1 >= 0 && ix1 < i32(p.in_w));
     let ix2 = x_start + 2;
-    let x2 = select(vec4<f32>(0.0), in1[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix2 >= 0 && ix2 < i32(p.in_w));
+    let x2 = select(vec4<f32>(0.0), vec4<f32>(in1[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g]), y_ok && ix2 >= 0 && ix2 < i32(p.in_w));
     let ix3 = x_start + 3;
-    let x3 = select(vec4<f32>(0.0), in1[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix3 >= 0 && ix3 < i32(p.in_w));
+    let x3 = select(vec4<f32>(0.0), vec4<f32>(in1[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g]), y_ok && ix3 >= 0 && ix3 < i32(p.in_w));
     let ix4 = x_start + 4;
-    let x4 = select(vec4<f32>(0.0), in1[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix4 >= 0 && ix4 < i32(p.in_w));
-    let w0_0 = wts[wbase + 0u * tap_stride + 0u + lane];
-    let w0_1 = wts[wbase + 0u * tap_stride + 8u + lane];
+    let x4 = select(vec4<f32>(0.0), vec4<f32>(in1[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g]), y_ok && ix4 >= 0 && ix4 < i32(p.in_w));
+    let w0_0 = vec4<f32>(wts[wbase + 0u * tap_stride + 0u + lane]);
+    let w0_1 = vec4<f32>(wts[wbase + 0u * tap_stride + 8u + lane]);
     let v00_0 = subgroupBroadcast(w0_0, 0u);
     let v00_1 = subgroupBroadcast(w0_0, 1u);
     let v00_2 = subgroupBroadcast(w0_0, 2u);
@@ -255,8 +255,8 @@ fn taps_in1(lane: u32, row: u32, y_ok: bool, x_start: i32, g: u32, wbase: u32) {
     let v03_1 = subgroupBroadcast(w0_1, 5u);
     let v03_2 = subgroupBroadcast(w0_1, 6u);
     let v03_3 = subgroupBroadcast(w0_1, 7u);
-    let w1_0 = wts[wbase + 1u * tap_stride + 0u + lane];
-    let w1_1 = wts[wbase + 1u * tap_stride + 8u + lane];
+    let w1_0 = vec4<f32>(wts[wbase + 1u * tap_stride + 0u + lane]);
+    let w1_1 = vec4<f32>(wts[wbase + 1u * tap_stride + 8u + lane]);
     let v10_0 = subgroupBroadcast(w1_0, 0u);
     let v10_1 = subgroupBroadcast(w1_0, 1u);
     let v10_2 = subgroupBroadcast(w1_0, 2u);
@@ -423,22 +423,22 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
     let oy = cell / xblocks;
     let ox0 = (cell % xblocks) * 4u;
     tap_stride = (p.c0 + p.c1) * 4u;
-    a0_0 = bias[block * 4u + 0u];
-    a0_1 = bias[block * 4u + 1u];
-    a0_2 = bias[block * 4u + 2u];
-    a0_3 = bias[block * 4u + 3u];
-    a1_0 = bias[block * 4u + 0u];
-    a1_1 = bias[block * 4u + 1u];
-    a1_2 = bias[block * 4u + 2u];
-    a1_3 = bias[block * 4u + 3u];
-    a2_0 = bias[block * 4u + 0u];
-    a2_1 = bias[block * 4u + 1u];
-    a2_2 = bias[block * 4u + 2u];
-    a2_3 = bias[block * 4u + 3u];
-    a3_0 = bias[block * 4u + 0u];
-    a3_1 = bias[block * 4u + 1u];
-    a3_2 = bias[block * 4u + 2u];
-    a3_3 = bias[block * 4u + 3u];
+    a0_0 = vec4<f32>(bias[block * 4u + 0u]);
+    a0_1 = vec4<f32>(bias[block * 4u + 1u]);
+    a0_2 = vec4<f32>(bias[block * 4u + 2u]);
+    a0_3 = vec4<f32>(bias[block * 4u + 3u]);
+    a1_0 = vec4<f32>(bias[block * 4u + 0u]);
+    a1_1 = vec4<f32>(bias[block * 4u + 1u]);
+    a1_2 = vec4<f32>(bias[block * 4u + 2u]);
+    a1_3 = vec4<f32>(bias[block * 4u + 3u]);
+    a2_0 = vec4<f32>(bias[block * 4u + 0u]);
+    a2_1 = vec4<f32>(bias[block * 4u + 1u]);
+    a2_2 = vec4<f32>(bias[block * 4u + 2u]);
+    a2_3 = vec4<f32>(bias[block * 4u + 3u]);
+    a3_0 = vec4<f32>(bias[block * 4u + 0u]);
+    a3_1 = vec4<f32>(bias[block * 4u + 1u]);
+    a3_2 = vec4<f32>(bias[block * 4u + 2u]);
+    a3_3 = vec4<f32>(bias[block * 4u + 3u]);
     let ix0 = i32(ox0 * 1u) - i32(p.pad_left);
     for (var ky = 0u; ky < 2u; ky++) {
         let iy = i32(oy * 1u + ky) - i32(p.pad_top);
@@ -490,7 +490,7 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
 fn store(o: u32, co: u32, r: vec4<f32>) {
     for (var l = 0u; l < 4u; l++) {
         if (co + l < p.cout) {
-            dst[o + co + l] = r[l];
+            dst[o + co + l] = st(r[l]);
         }
     }
 }

@@ -24,7 +24,7 @@ fn load_row(wi: u32) {
     let row = 4u * COB;
     for (var r = 0u; r < NPARTS; r++) {
         let e = wi * 4u + min(r * SG_SIZE + lane, row - 1u);
-        part[r] = wts[e / 4u][e % 4u];
+        part[r] = f32(wts[e / 4u][e % 4u]);
     }
 }
 

@@ -23,10 +23,10 @@ override STRIDE: u32 = 1u;
 override PIX: u32 = 4u;
 
 @group(0) @binding(0) var<uniform> p: Params;
-@group(0) @binding(1) var<storage, read> src: array<f32>;
-@group(0) @binding(2) var<storage, read> wts: array<f32>;
-@group(0) @binding(3) var<storage, read> bias: array<f32>;
-@group(0) @binding(4) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(1) var<storage, read> src: array<st>;
+@group(0) @binding(2) var<storage, read> wts: array<st>;
+@group(0) @binding(3) var<storage, read> bias: array<st>;
+@group(0) @binding(4) var<storage, read_write> dst: array<st>;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -43,7 +43,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let ix0 = i32(ox0 * STRIDE) - i32(p.pad_left);
     var acc: array<f32, 4>;
     for (var k = 0u; k < PIX; k++) {
-        acc[k] = bias[ch];
+        acc[k] = f32(bias[ch]);
     }
     var seg: array<f32, 16>;
     for (var ky = 0u; ky < KH; ky++) {
@@ -56,12 +56,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             let ix = ix0 + i32(t);
             var v = 0.0;
             if (ix >= 0 && ix < i32(p.in_w)) {
-                v = src[(row + u32(ix)) * p.c + ch];
+                v = f32(src[(row + u32(ix)) * p.c + ch]);
             }
             seg[t] = v;
         }
         for (var kx = 0u; kx < KW; kx++) {
-            let w = wts[(ky * KW + kx) * p.c + ch];
+            let w = f32(wts[(ky * KW + kx) * p.c + ch]);
             for (var k = 0u; k < PIX; k++) {
                 acc[k] += seg[k * STRIDE + kx] * w;
             }
@@ -70,7 +70,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     for (var k = 0u; k < PIX; k++) {
         let ox = ox0 + k;
         if (ox < p.out_w) {
-            dst[((oy * p.out_w) + ox) * p.c + ch] = activate(acc[k]);
+            dst[((oy * p.out_w) + ox) * p.c + ch] = st(activate(acc[k]));
         }
     }
 }

@@ -17,10 +17,10 @@ struct Params {
 }
 
 @group(0) @binding(0) var<uniform> p: Params;
-@group(0) @binding(1) var<storage, read> src: array<vec4<f32>>;
-@group(0) @binding(2) var<storage, read> wts: array<vec4<f32>>;
-@group(0) @binding(3) var<storage, read> bias: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read_write> dst: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read> src: array<st4>;
+@group(0) @binding(2) var<storage, read> wts: array<st4>;
+@group(0) @binding(3) var<storage, read> bias: array<st4>;
+@group(0) @binding(4) var<storage, read_write> dst: array<st4>;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -35,7 +35,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let cell = i / c4;
     let oy0 = (cell / xblocks) * 2u;
     let ox0 = (cell % xblocks) * 16u;
-    let b = bias[g];
+    let b = vec4<f32>(bias[g]);
     var a0_0 = b;
     var a0_1 = b;
     var a0_2 = b;
@@ -68,75 +68,75 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     var a1_13 = b;
     var a1_14 = b;
     var a1_15 = b;
-    let w0 = wts[0u * c4 + g];
-    let w1 = wts[1u * c4 + g];
-    let w2 = wts[2u * c4 + g];
-    let w3 = wts[3u * c4 + g];
-    let w4 = wts[4u * c4 + g];
-    let w5 = wts[5u * c4 + g];
-    let w6 = wts[6u * c4 + g];
-    let w7 = wts[7u * c4 + g];
-    let w8 = wts[8u * c4 + g];
-    let w9 = wts[9u * c4 + g];
-    let w10 = wts[10u * c4 + g];
-    let w11 = wts[11u * c4 + g];
-    let w12 = wts[12u * c4 + g];
-    let w13 = wts[13u * c4 + g];
-    let w14 = wts[14u * c4 + g];
-    let w15 = wts[15u * c4 + g];
-    let w16 = wts[16u * c4 + g];
-    let w17 = wts[17u * c4 + g];
-    let w18 = wts[18u * c4 + g];
-    let w19 = wts[19u * c4 + g];
-    let w20 = wts[20u * c4 + g];
-    let w21 = wts[21u * c4 + g];
-    let w22 = wts[22u * c4 + g];
-    let w23 = wts[23u * c4 + g];
-    let w24 = wts[24u * c4 + g];
+    let w0 = vec4<f32>(wts[0u * c4 + g]);
+    let w1 = vec4<f32>(wts[1u * c4 + g]);
+    let w2 = vec4<f32>(wts[2u * c4 + g]);
+    let w3 = vec4<f32>(wts[3u * c4 + g]);
+    let w4 = vec4<f32>(wts[4u * c4 + g]);
+    let w5 = vec4<f32>(wts[5u * c4 + g]);
+    let w6 = vec4<f32>(wts[6u * c4 + g]);
+    let w7 = vec4<f32>(wts[7u * c4 + g]);
+    let w8 = vec4<f32>(wts[8u * c4 + g]);
+    let w9 = vec4<f32>(wts[9u * c4 + g]);
+    let w10 = vec4<f32>(wts[10u * c4 + g]);
+    let w11 = vec4<f32>(wts[11u * c4 + g]);
+    let w12 = vec4<f32>(wts[12u * c4 + g]);
+    let w13 = vec4<f32>(wts[13u * c4 + g]);
+    let w14 = vec4<f32>(wts[14u * c4 + g]);
+    let w15 = vec4<f32>(wts[15u * c4 + g]);
+    let w16 = vec4<f32>(wts[16u * c4 + g]);
+    let w17 = vec4<f32>(wts[17u * c4 + g]);
+    let w18 = vec4<f32>(wts[18u * c4 + g]);
+    let w19 = vec4<f32>(wts[19u * c4 + g]);
+    let w20 = vec4<f32>(wts[20u * c4 + g]);
+    let w21 = vec4<f32>(wts[21u * c4 + g]);
+    let w22 = vec4<f32>(wts[22u * c4 + g]);
+    let w23 = vec4<f32>(wts[23u * c4 + g]);
+    let w24 = vec4<f32>(wts[24u * c4 + g]);
     let x_start = i32(ox0 * 1u) - i32(p.pad_left);
     let iy0 = i32(oy0 * 1u + 0u) - i32(p.pad_top);
     if (iy0 >= 0 && iy0 < i32(p.in_h)) {
         let row = u32(iy0) * p.in_w;
         let ix0 = x_start + 0;
-        let x0 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g], ix0 >= 0 && ix0 < i32(p.in_w));
+        let x0 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g]), ix0 >= 0 && ix0 < i32(p.in_w));
         let ix1 = x_start + 1;
-        let x1 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g], ix1 >= 0 && ix1 < i32(p.in_w));
+        let x1 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g]), ix1 >= 0 && ix1 < i32(p.in_w));
         let ix2 = x_start + 2;
-        let x2 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g], ix2 >= 0 && ix2 < i32(p.in_w));
+        let x2 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g]), ix2 >= 0 && ix2 < i32(p.in_w));
         let ix3 = x_start + 3;
-        let x3 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g], ix3 >= 0 && ix3 < i32(p.in_w));
+        let x3 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g]), ix3 >= 0 && ix3 < i32(p.in_w));
         let ix4 = x_start + 4;
-        let x4 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g], ix4 >= 0 && ix4 < i32(p.in_w));
+        let x4 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g]), ix4 >= 0 && ix4 < i32(p.in_w));
         let ix5 = x_start + 5;
-        let x5 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix5, 0, i32(p.in_w) - 1))) * c4 + g], ix5 >= 0 && ix5 < i32(p.in_w));
+        let x5 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix5, 0, i32(p.in_w) - 1))) * c4 + g]), ix5 >= 0 && ix5 < i32(p.in_w));
         let ix6 = x_start + 6;
-        let x6 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix6, 0, i32(p.in_w) - 1))) * c4 + g], ix6 >= 0 && ix6 < i32(p.in_w));
+        let x6 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix6, 0, i32(p.in_w) - 1))) * c4 + g]), ix6 >= 0 && ix6 < i32(p.in_w));
         let ix7 = x_start + 7;
-        let x7 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix7, 0, i32(p.in_w) - 1))) * c4 + g], ix7 >= 0 && ix7 < i32(p.in_w));
+        let x7 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix7, 0, i32(p.in_w) - 1))) * c4 + g]), ix7 >= 0 && ix7 < i32(p.in_w));
         let ix8 = x_start + 8;
-        let x8 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix8, 0, i32(p.in_w) - 1))) * c4 + g], ix8 >= 0 && ix8 < i32(p.in_w));
+        let x8 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix8, 0, i32(p.in_w) - 1))) * c4 + g]), ix8 >= 0 && ix8 < i32(p.in_w));
         let ix9 = x_start + 9;
-        let x9 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix9, 0, i32(p.in_w) - 1))) * c4 + g], ix9 >= 0 && ix9 < i32(p.in_w));
+        let x9 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix9, 0, i32(p.in_w) - 1))) * c4 + g]), ix9 >= 0 && ix9 < i32(p.in_w));
         let ix10 = x_start + 10;
-        let x10 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix10, 0, i32(p.in_w) - 1))) * c4 + g], ix10 >= 0 && ix10 < i32(p.in_w));
+        let x10 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix10, 0, i32(p.in_w) - 1))) * c4 + g]), ix10 >= 0 && ix10 < i32(p.in_w));
         let ix11 = x_start + 11;
-        let x11 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix11, 0, i32(p.in_w) - 1))) * c4 + g], ix11 >= 0 && ix11 < i32(p.in_w));
+        let x11 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix11, 0, i32(p.in_w) - 1))) * c4 + g]), ix11 >= 0 && ix11 < i32(p.in_w));
         let ix12 = x_start + 12;
-        let x12 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix12, 0, i32(p.in_w) - 1))) * c4 + g], ix12 >= 0 && ix12 < i32(p.in_w));
+        let x12 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix12, 0, i32(p.in_w) - 1))) * c4 + g]), ix12 >= 0 && ix12 < i32(p.in_w));
         let ix13 = x_start + 13;
-        let x13 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix13, 0, i32(p.in_w) - 1))) * c4 + g], ix13 >= 0 && ix13 < i32(p.in_w));
+        let x13 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix13, 0, i32(p.in_w) - 1))) * c4 + g]), ix13 >= 0 && ix13 < i32(p.in_w));
         let ix14 = x_start + 14;
-        let x14 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix14, 0, i32(p.in_w) - 1))) * c4 + g], ix14 >= 0 && ix14 < i32(p.in_w));
+        let x14 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix14, 0, i32(p.in_w) - 1))) * c4 + g]), ix14 >= 0 && ix14 < i32(p.in_w));
         let ix15 = x_start + 15;
-        let x15 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix15, 0, i32(p.in_w) - 1))) * c4 + g], ix15 >= 0 && ix15 < i32(p.in_w));
+        let x15 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix15, 0, i32(p.in_w) - 1))) * c4 + g]), ix15 >= 0 && ix15 < i32(p.in_w));
         let ix16 = x_start + 16;
-        let x16 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix16, 0, i32(p.in_w) - 1))) * c4 + g], ix16 >= 0 && ix16 < i32(p.in_w));
+        let x16 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix16, 0, i32(p.in_w) - 1))) * c4 + g]), ix16 >= 0 && ix16 < i32(p.in_w));
         let ix17 = x_start + 17;
-        let x17 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix17, 0, i32(p.in_w) - 1))) * c4 + g], ix17 >= 0 && ix17 < i32(p.in_w));
+        let x17 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix17, 0, i32(p.in_w) - 1))) * c4 + g]), ix17 >= 0 && ix17 < i32(p.in_w));
         let ix18 = x_start + 18;
-        let x18 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix18, 0, i32(p.in_w) - 1))) * c4 + g], ix18 >= 0 && ix18 < i32(p.in_w));
+        let x18 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix18, 0, i32(p.in_w) - 1))) * c4 + g]), ix18 >= 0 && ix18 < i32(p.in_w));
         let ix19 = x_start + 19;
-        let x19 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix19, 0, i32(p.in_w) - 1))) * c4 + g], ix19 >= 0 && ix19 < i32(p.in_w));
+        let x19 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix19, 0, i32(p.in_w) - 1))) * c4 + g]), ix19 >= 0 && ix19 < i32(p.in_w));
         a0_0 = fma(x0, w0, a0_0);
         a0_1 = fma(x1, w0, a0_1);
         a0_2 = fma(x2, w0, a0_2);
@@ -222,45 +222,45 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (iy1 >= 0 && iy1 < i32(p.in_h)) {
         let row = u32(iy1) * p.in_w;
         let ix0 = x_start + 0;
-        let x0 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g], ix0 >= 0 && ix0 < i32(p.in_w));
+        let x0 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g]), ix0 >= 0 && ix0 < i32(p.in_w));
         let ix1 = x_start + 1;
-        let x1 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g], ix1 >= 0 && ix1 < i32(p.in_w));
+        let x1 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g]), ix1 >= 0 && ix1 < i32(p.in_w));
         let ix2 = x_start + 2;
-        let x2 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g], ix2 >= 0 && ix2 < i32(p.in_w));
+        let x2 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g]), ix2 >= 0 && ix2 < i32(p.in_w));
         let ix3 = x_start + 3;
-        let x3 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g], ix3 >= 0 && ix3 < i32(p.in_w));
+        let x3 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g]), ix3 >= 0 && ix3 < i32(p.in_w));
         let ix4 = x_start + 4;
-        let x4 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g], ix4 >= 0 && ix4 < i32(p.in_w));
+        let x4 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g]), ix4 >= 0 && ix4 < i32(p.in_w));
         let ix5 = x_start + 5;
-        let x5 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix5, 0, i32(p.in_w) - 1))) * c4 + g], ix5 >= 0 && ix5 < i32(p.in_w));
+        let x5 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix5, 0, i32(p.in_w) - 1))) * c4 + g]), ix5 >= 0 && ix5 < i32(p.in_w));
         let ix6 = x_start + 6;
-        let x6 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix6, 0, i32(p.in_w) - 1))) * c4 + g], ix6 >= 0 && ix6 < i32(p.in_w));
+        let x6 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix6, 0, i32(p.in_w) - 1))) * c4 + g]), ix6 >= 0 && ix6 < i32(p.in_w));
         let ix7 = x_start + 7;
-        let x7 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix7, 0, i32(p.in_w) - 1))) * c4 + g], ix7 >= 0 && ix7 < i32(p.in_w));
+        let x7 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix7, 0, i32(p.in_w) - 1))) * c4 + g]), ix7 >= 0 && ix7 < i32(p.in_w));
         let ix8 = x_start + 8;
-        let x8 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix8, 0, i32(p.in_w) - 1))) * c4 + g], ix8 >= 0 && ix8 < i32(p.in_w));
+        let x8 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix8, 0, i32(p.in_w) - 1))) * c4 + g]), ix8 >= 0 && ix8 < i32(p.in_w));
         let ix9 = x_start + 9;
-        let x9 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix9, 0, i32(p.in_w) - 1))) * c4 + g], ix9 >= 0 && ix9 < i32(p.in_w));
+        let x9 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix9, 0, i32(p.in_w) - 1))) * c4 + g]), ix9 >= 0 && ix9 < i32(p.in_w));
         let ix10 = x_start + 10;
-        let x10 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix10, 0, i32(p.in_w) - 1))) * c4 + g], ix10 >= 0 && ix10 < i32(p.in_w));
+        let x10 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix10, 0, i32(p.in_w) - 1))) * c4 + g]), ix10 >= 0 && ix10 < i32(p.in_w));
         let ix11 = x_start + 11;
-        let x11 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix11, 0, i32(p.in_w) - 1))) * c4 + g], ix11 >= 0 && ix11 < i32(p.in_w));
+        let x11 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix11, 0, i32(p.in_w) - 1))) * c4 + g]), ix11 >= 0 && ix11 < i32(p.in_w));
         let ix12 = x_start + 12;
-        let x12 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix12, 0, i32(p.in_w) - 1))) * c4 + g], ix12 >= 0 && ix12 < i32(p.in_w));
+        let x12 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix12, 0, i32(p.in_w) - 1))) * c4 + g]), ix12 >= 0 && ix12 < i32(p.in_w));
         let ix13 = x_start + 13;
-        let x13 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix13, 0, i32(p.in_w) - 1))) * c4 + g], ix13 >= 0 && ix13 < i32(p.in_w));
+        let x13 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix13, 0, i32(p.in_w) - 1))) * c4 + g]), ix13 >= 0 && ix13 < i32(p.in_w));
         let ix14 = x_start + 14;
-        let x14 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix14, 0, i32(p.in_w) - 1))) * c4 + g], ix14 >= 0 && ix14 < i32(p.in_w));
+        let x14 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix14, 0, i32(p.in_w) - 1))) * c4 + g]), ix14 >= 0 && ix14 < i32(p.in_w));
         let ix15 = x_start + 15;
-        let x15 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix15, 0, i32(p.in_w) - 1))) * c4 + g], ix15 >= 0 && ix15 < i32(p.in_w));
+        let x15 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix15, 0, i32(p.in_w) - 1))) * c4 + g]), ix15 >= 0 && ix15 < i32(p.in_w));
         let ix16 = x_start + 16;
-        let x16 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix16, 0, i32(p.in_w) - 1))) * c4 + g], ix16 >= 0 && ix16 < i32(p.in_w));
+        let x16 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix16, 0, i32(p.in_w) - 1))) * c4 + g]), ix16 >= 0 && ix16 < i32(p.in_w));
         let ix17 = x_start + 17;
-        let x17 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix17, 0, i32(p.in_w) - 1))) * c4 + g], ix17 >= 0 && ix17 < i32(p.in_w));
+        let x17 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix17, 0, i32(p.in_w) - 1))) * c4 + g]), ix17 >= 0 && ix17 < i32(p.in_w));
         let ix18 = x_start + 18;
-        let x18 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix18, 0, i32(p.in_w) - 1))) * c4 + g], ix18 >= 0 && ix18 < i32(p.in_w));
+        let x18 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix18, 0, i32(p.in_w) - 1))) * c4 + g]), ix18 >= 0 && ix18 < i32(p.in_w));
         let ix19 = x_start + 19;
-        let x19 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix19, 0, i32(p.in_w) - 1))) * c4 + g], ix19 >= 0 && ix19 < i32(p.in_w));
+        let x19 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix19, 0, i32(p.in_w) - 1))) * c4 + g]), ix19 >= 0 && ix19 < i32(p.in_w));
         a0_0 = fma(x0, w5, a0_0);
         a0_1 = fma(x1, w5, a0_1);
         a0_2 = fma(x2, w5, a0_2);
@@ -426,45 +426,45 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (iy2 >= 0 && iy2 < i32(p.in_h)) {
         let row = u32(iy2) * p.in_w;
         let ix0 = x_start + 0;
-        let x0 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g], ix0 >= 0 && ix0 < i32(p.in_w));
+        let x0 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g]), ix0 >= 0 && ix0 < i32(p.in_w));
         let ix1 = x_start + 1;
-        let x1 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g], ix1 >= 0 && ix1 < i32(p.in_w));
+        let x1 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g]), ix1 >= 0 && ix1 < i32(p.in_w));
         let ix2 = x_start + 2;
-        let x2 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g], ix2 >= 0 && ix2 < i32(p.in_w));
+        let x2 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g]), ix2 >= 0 && ix2 < i32(p.in_w));
         let ix3 = x_start + 3;
-        let x3 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g], ix3 >= 0 && ix3 < i32(p.in_w));
+        let x3 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g]), ix3 >= 0 && ix3 < i32(p.in_w));
         let ix4 = x_start + 4;
-        let x4 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g], ix4 >= 0 && ix4 < i32(p.in_w));
+        let x4 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g]), ix4 >= 0 && ix4 < i32(p.in_w));
         let ix5 = x_start + 5;
-        let x5 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix5, 0, i32(p.in_w) - 1))) * c4 + g], ix5 >= 0 && ix5 < i32(p.in_w));
+        let x5 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix5, 0, i32(p.in_w) - 1))) * c4 + g]), ix5 >= 0 && ix5 < i32(p.in_w));
         let ix6 = x_start + 6;
-        let x6 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix6, 0, i32(p.in_w) - 1))) * c4 + g], ix6 >= 0 && ix6 < i32(p.in_w));
+        let x6 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix6, 0, i32(p.in_w) - 1))) * c4 + g]), ix6 >= 0 && ix6 < i32(p.in_w));
         let ix7 = x_start + 7;
-        let x7 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix7, 0, i32(p.in_w) - 1))) * c4 + g], ix7 >= 0 && ix7 < i32(p.in_w));
+        let x7 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix7, 0, i32(p.in_w) - 1))) * c4 + g]), ix7 >= 0 && ix7 < i32(p.in_w));
         let ix8 = x_start + 8;
-        let x8 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix8, 0, i32(p.in_w) - 1))) * c4 + g], ix8 >= 0 && ix8 < i32(p.in_w));
+        let x8 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix8, 0, i32(p.in_w) - 1))) * c4 + g]), ix8 >= 0 && ix8 < i32(p.in_w));
         let ix9 = x_start + 9;
-        let x9 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix9, 0, i32(p.in_w) - 1))) * c4 + g], ix9 >= 0 && ix9 < i32(p.in_w));
+        let x9 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix9, 0, i32(p.in_w) - 1))) * c4 + g]), ix9 >= 0 && ix9 < i32(p.in_w));
         let ix10 = x_start + 10;
-        let x10 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix10, 0, i32(p.in_w) - 1))) * c4 + g], ix10 >= 0 && ix10 < i32(p.in_w));
+        let x10 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix10, 0, i32(p.in_w) - 1))) * c4 + g]), ix10 >= 0 && ix10 < i32(p.in_w));
         let ix11 = x_start + 11;
-        let x11 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix11, 0, i32(p.in_w) - 1))) * c4 + g], ix11 >= 0 && ix11 < i32(p.in_w));
+        let x11 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix11, 0, i32(p.in_w) - 1))) * c4 + g]), ix11 >= 0 && ix11 < i32(p.in_w));
         let ix12 = x_start + 12;
-        let x12 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix12, 0, i32(p.in_w) - 1))) * c4 + g], ix12 >= 0 && ix12 < i32(p.in_w));
+        let x12 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix12, 0, i32(p.in_w) - 1))) * c4 + g]), ix12 >= 0 && ix12 < i32(p.in_w));
         let ix13 = x_start + 13;
-        let x13 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix13, 0, i32(p.in_w) - 1))) * c4 + g], ix13 >= 0 && ix13 < i32(p.in_w));
+        let x13 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix13, 0, i32(p.in_w) - 1))) * c4 + g]), ix13 >= 0 && ix13 < i32(p.in_w));
         let ix14 = x_start + 14;
-        let x14 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix14, 0, i32(p.in_w) - 1))) * c4 + g], ix14 >= 0 && ix14 < i32(p.in_w));
+        let x14 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix14, 0, i32(p.in_w) - 1))) * c4 + g]), ix14 >= 0 && ix14 < i32(p.in_w));
         let ix15 = x_start + 15;
-        let x15 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix15, 0, i32(p.in_w) - 1))) * c4 + g], ix15 >= 0 && ix15 < i32(p.in_w));
+        let x15 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix15, 0, i32(p.in_w) - 1))) * c4 + g]), ix15 >= 0 && ix15 < i32(p.in_w));
         let ix16 = x_start + 16;
-        let x16 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix16, 0, i32(p.in_w) - 1))) * c4 + g], ix16 >= 0 && ix16 < i32(p.in_w));
+        let x16 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix16, 0, i32(p.in_w) - 1))) * c4 + g]), ix16 >= 0 && ix16 < i32(p.in_w));
         let ix17 = x_start + 17;
-        let x17 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix17, 0, i32(p.in_w) - 1))) * c4 + g], ix17 >= 0 && ix17 < i32(p.in_w));
+        let x17 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix17, 0, i32(p.in_w) - 1))) * c4 + g]), ix17 >= 0 && ix17 < i32(p.in_w));
         let ix18 = x_start + 18;
-        let x18 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix18, 0, i32(p.in_w) - 1))) * c4 + g], ix18 >= 0 && ix18 < i32(p.in_w));
+        let x18 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix18, 0, i32(p.in_w) - 1))) * c4 + g]), ix18 >= 0 && ix18 < i32(p.in_w));
         let ix19 = x_start + 19;
-        let x19 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix19, 0, i32(p.in_w) - 1))) * c4 + g], ix19 >= 0 && ix19 < i32(p.in_w));
+        let x19 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix19, 0, i32(p.in_w) - 1))) * c4 + g]), ix19 >= 0 && ix19 < i32(p.in_w));
         a0_0 = fma(x0, w10, a0_0);
         a0_1 = fma(x1, w10, a0_1);
         a0_2 = fma(x2, w10, a0_2);
@@ -630,45 +630,45 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (iy3 >= 0 && iy3 < i32(p.in_h)) {
         let row = u32(iy3) * p.in_w;
         let ix0 = x_start + 0;
-        let x0 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g], ix0 >= 0 && ix0 < i32(p.in_w));
+        let x0 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g]), ix0 >= 0 && ix0 < i32(p.in_w));
         let ix1 = x_start + 1;
-        let x1 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g], ix1 >= 0 && ix1 < i32(p.in_w));
+        let x1 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g]), ix1 >= 0 && ix1 < i32(p.in_w));
         let ix2 = x_start + 2;
-        let x2 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g], ix2 >= 0 && ix2 < i32(p.in_w));
+        let x2 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g]), ix2 >= 0 && ix2 < i32(p.in_w));
         let ix3 = x_start + 3;
-        let x3 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g], ix3 >= 0 && ix3 < i32(p.in_w));
+        let x3 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g]), ix3 >= 0 && ix3 < i32(p.in_w));
         let ix4 = x_start + 4;
-        let x4 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g], ix4 >= 0 && ix4 < i32(p.in_w));
+        let x4 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g]), ix4 >= 0 && ix4 < i32(p.in_w));
         let ix5 = x_start + 5;
-        let x5 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix5, 0, i32(p.in_w) - 1))) * c4 + g], ix5 >= 0 && ix5 < i32(p.in_w));
+        let x5 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix5, 0, i32(p.in_w) - 1))) * c4 + g]), ix5 >= 0 && ix5 < i32(p.in_w));
         let ix6 = x_start + 6;
-        let x6 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix6, 0, i32(p.in_w) - 1))) * c4 + g], ix6 >= 0 && ix6 < i32(p.in_w));
+        let x6 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix6, 0, i32(p.in_w) - 1))) * c4 + g]), ix6 >= 0 && ix6 < i32(p.in_w));
         let ix7 = x_start + 7;
-        let x7 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix7, 0, i32(p.in_w) - 1))) * c4 + g], ix7 >= 0 && ix7 < i32(p.in_w));
+        let x7 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix7, 0, i32(p.in_w) - 1))) * c4 + g]), ix7 >= 0 && ix7 < i32(p.in_w));
         let ix8 = x_start + 8;
-        let x8 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix8, 0, i32(p.in_w) - 1))) * c4 + g], ix8 >= 0 && ix8 < i32(p.in_w));
+        let x8 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix8, 0, i32(p.in_w) - 1))) * c4 + g]), ix8 >= 0 && ix8 < i32(p.in_w));
         let ix9 = x_start + 9;
-        let x9 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix9, 0, i32(p.in_w) - 1))) * c4 + g], ix9 >= 0 && ix9 < i32(p.in_w));
+        let x9 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix9, 0, i32(p.in_w) - 1))) * c4 + g]), ix9 >= 0 && ix9 < i32(p.in_w));
         let ix10 = x_start + 10;
-        let x10 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix10, 0, i32(p.in_w) - 1))) * c4 + g], ix10 >= 0 && ix10 < i32(p.in_w));
+        let x10 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix10, 0, i32(p.in_w) - 1))) * c4 + g]), ix10 >= 0 && ix10 < i32(p.in_w));
         let ix11 = x_start + 11;
-        let x11 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix11, 0, i32(p.in_w) - 1))) * c4 + g], ix11 >= 0 && ix11 < i32(p.in_w));
+        let x11 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix11, 0, i32(p.in_w) - 1))) * c4 + g]), ix11 >= 0 && ix11 < i32(p.in_w));
         let ix12 = x_start + 12;
-        let x12 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix12, 0, i32(p.in_w) - 1))) * c4 + g], ix12 >= 0 && ix12 < i32(p.in_w));
+        let x12 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix12, 0, i32(p.in_w) - 1))) * c4 + g]), ix12 >= 0 && ix12 < i32(p.in_w));
         let ix13 = x_start + 13;
-        let x13 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix13, 0, i32(p.in_w) - 1))) * c4 + g], ix13 >= 0 && ix13 < i32(p.in_w));
+        let x13 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix13, 0, i32(p.in_w) - 1))) * c4 + g]), ix13 >= 0 && ix13 < i32(p.in_w));
         let ix14 = x_start + 14;
-        let x14 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix14, 0, i32(p.in_w) - 1))) * c4 + g], ix14 >= 0 && ix14 < i32(p.in_w));
+        let x14 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix14, 0, i32(p.in_w) - 1))) * c4 + g]), ix14 >= 0 && ix14 < i32(p.in_w));
         let ix15 = x_start + 15;
-        let x15 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix15, 0, i32(p.in_w) - 1))) * c4 + g], ix15 >= 0 && ix15 < i32(p.in_w));
+        let x15 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix15, 0, i32(p.in_w) - 1))) * c4 + g]), ix15 >= 0 && ix15 < i32(p.in_w));
         let ix16 = x_start + 16;
-        let x16 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix16, 0, i32(p.in_w) - 1))) * c4 + g], ix16 >= 0 && ix16 < i32(p.in_w));
+        let x16 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix16, 0, i32(p.in_w) - 1))) * c4 + g]), ix16 >= 0 && ix16 < i32(p.in_w));
         let ix17 = x_start + 17;
-        let x17 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix17, 0, i32(p.in_w) - 1))) * c4 + g], ix17 >= 0 && ix17 < i32(p.in_w));
+        let x17 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix17, 0, i32(p.in_w) - 1))) * c4 + g]), ix17 >= 0 && ix17 < i32(p.in_w));
         let ix18 = x_start + 18;
-        let x18 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix18, 0, i32(p.in_w) - 1))) * c4 + g], ix18 >= 0 && ix18 < i32(p.in_w));
+        let x18 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix18, 0, i32(p.in_w) - 1))) * c4 + g]), ix18 >= 0 && ix18 < i32(p.in_w));
         let ix19 = x_start + 19;
-        let x19 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix19, 0, i32(p.in_w) - 1))) * c4 + g], ix19 >= 0 && ix19 < i32(p.in_w));
+        let x19 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix19, 0, i32(p.in_w) - 1))) * c4 + g]), ix19 >= 0 && ix19 < i32(p.in_w));
         a0_0 = fma(x0, w15, a0_0);
         a0_1 = fma(x1, w15, a0_1);
         a0_2 = fma(x2, w15, a0_2);
@@ -834,45 +834,45 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (iy4 >= 0 && iy4 < i32(p.in_h)) {
         let row = u32(iy4) * p.in_w;
         let ix0 = x_start + 0;
-        let x0 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g], ix0 >= 0 && ix0 < i32(p.in_w));
+        let x0 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g]), ix0 >= 0 && ix0 < i32(p.in_w));
         let ix1 = x_start + 1;
-        let x1 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g], ix1 >= 0 && ix1 < i32(p.in_w));
+        let x1 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g]), ix1 >= 0 && ix1 < i32(p.in_w));
         let ix2 = x_start + 2;
-        let x2 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g], ix2 >= 0 && ix2 < i32(p.in_w));
+        let x2 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g]), ix2 >= 0 && ix2 < i32(p.in_w));
         let ix3 = x_start + 3;
-        let x3 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g], ix3 >= 0 && ix3 < i32(p.in_w));
+        let x3 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g]), ix3 >= 0 && ix3 < i32(p.in_w));
         let ix4 = x_start + 4;
-        let x4 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g], ix4 >= 0 && ix4 < i32(p.in_w));
+        let x4 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g]), ix4 >= 0 && ix4 < i32(p.in_w));
         let ix5 = x_start + 5;
-        let x5 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix5, 0, i32(p.in_w) - 1))) * c4 + g], ix5 >= 0 && ix5 < i32(p.in_w));
+        let x5 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix5, 0, i32(p.in_w) - 1))) * c4 + g]), ix5 >= 0 && ix5 < i32(p.in_w));
         let ix6 = x_start + 6;
-        let x6 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix6, 0, i32(p.in_w) - 1))) * c4 + g], ix6 >= 0 && ix6 < i32(p.in_w));
+        let x6 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix6, 0, i32(p.in_w) - 1))) * c4 + g]), ix6 >= 0 && ix6 < i32(p.in_w));
         let ix7 = x_start + 7;
-        let x7 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix7, 0, i32(p.in_w) - 1))) * c4 + g], ix7 >= 0 && ix7 < i32(p.in_w));
+        let x7 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix7, 0, i32(p.in_w) - 1))) * c4 + g]), ix7 >= 0 && ix7 < i32(p.in_w));
         let ix8 = x_start + 8;
-        let x8 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix8, 0, i32(p.in_w) - 1))) * c4 + g], ix8 >= 0 && ix8 < i32(p.in_w));
+        let x8 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix8, 0, i32(p.in_w) - 1))) * c4 + g]), ix8 >= 0 && ix8 < i32(p.in_w));
         let ix9 = x_start + 9;
-        let x9 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix9, 0, i32(p.in_w) - 1))) * c4 + g], ix9 >= 0 && ix9 < i32(p.in_w));
+        let x9 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix9, 0, i32(p.in_w) - 1))) * c4 + g]), ix9 >= 0 && ix9 < i32(p.in_w));
         let ix10 = x_start + 10;
-        let x10 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix10, 0, i32(p.in_w) - 1))) * c4 + g], ix10 >= 0 && ix10 < i32(p.in_w));
+        let x10 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix10, 0, i32(p.in_w) - 1))) * c4 + g]), ix10 >= 0 && ix10 < i32(p.in_w));
         let ix11 = x_start + 11;
-        let x11 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix11, 0, i32(p.in_w) - 1))) * c4 + g], ix11 >= 0 && ix11 < i32(p.in_w));
+        let x11 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix11, 0, i32(p.in_w) - 1))) * c4 + g]), ix11 >= 0 && ix11 < i32(p.in_w));
         let ix12 = x_start + 12;
-        let x12 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix12, 0, i32(p.in_w) - 1))) * c4 + g], ix12 >= 0 && ix12 < i32(p.in_w));
+        let x12 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix12, 0, i32(p.in_w) - 1))) * c4 + g]), ix12 >= 0 && ix12 < i32(p.in_w));
         let ix13 = x_start + 13;
-        let x13 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix13, 0, i32(p.in_w) - 1))) * c4 + g], ix13 >= 0 && ix13 < i32(p.in_w));
+        let x13 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix13, 0, i32(p.in_w) - 1))) * c4 + g]), ix13 >= 0 && ix13 < i32(p.in_w));
         let ix14 = x_start + 14;
-        let x14 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix14, 0, i32(p.in_w) - 1))) * c4 + g], ix14 >= 0 && ix14 < i32(p.in_w));
+        let x14 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix14, 0, i32(p.in_w) - 1))) * c4 + g]), ix14 >= 0 && ix14 < i32(p.in_w));
         let ix15 = x_start + 15;
-        let x15 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix15, 0, i32(p.in_w) - 1))) * c4 + g], ix15 >= 0 && ix15 < i32(p.in_w));
+        let x15 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix15, 0, i32(p.in_w) - 1))) * c4 + g]), ix15 >= 0 && ix15 < i32(p.in_w));
         let ix16 = x_start + 16;
-        let x16 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix16, 0, i32(p.in_w) - 1))) * c4 + g], ix16 >= 0 && ix16 < i32(p.in_w));
+        let x16 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix16, 0, i32(p.in_w) - 1))) * c4 + g]), ix16 >= 0 && ix16 < i32(p.in_w));
         let ix17 = x_start + 17;
-        let x17 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix17, 0, i32(p.in_w) - 1))) * c4 + g], ix17 >= 0 && ix17 < i32(p.in_w));
+        let x17 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix17, 0, i32(p.in_w) - 1))) * c4 + g]), ix17 >= 0 && ix17 < i32(p.in_w));
         let ix18 = x_start + 18;
-        let x18 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix18, 0, i32(p.in_w) - 1))) * c4 + g], ix18 >= 0 && ix18 < i32(p.in_w));
+        let x18 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix18, 0, i32(p.in_w) - 1))) * c4 + g]), ix18 >= 0 && ix18 < i32(p.in_w));
         let ix19 = x_start + 19;
-        let x19 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix19, 0, i32(p.in_w) - 1))) * c4 + g], ix19 >= 0 && ix19 < i32(p.in_w));
+        let x19 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix19, 0, i32(p.in_w) - 1))) * c4 + g]), ix19 >= 0 && ix19 < i32(p.in_w));
         a0_0 = fma(x0, w20, a0_0);
         a0_1 = fma(x1, w20, a0_1);
         a0_2 = fma(x2, w20, a0_2);
@@ -1038,45 +1038,45 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (iy5 >= 0 && iy5 < i32(p.in_h)) {
         let row = u32(iy5) * p.in_w;
         let ix0 = x_start + 0;
-        let x0 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g], ix0 >= 0 && ix0 < i32(p.in_w));
+        let x0 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix0, 0, i32(p.in_w) - 1))) * c4 + g]), ix0 >= 0 && ix0 < i32(p.in_w));
         let ix1 = x_start + 1;
-        let x1 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g], ix1 >= 0 && ix1 < i32(p.in_w));
+        let x1 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix1, 0, i32(p.in_w) - 1))) * c4 + g]), ix1 >= 0 && ix1 < i32(p.in_w));
         let ix2 = x_start + 2;
-        let x2 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g], ix2 >= 0 && ix2 < i32(p.in_w));
+        let x2 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix2, 0, i32(p.in_w) - 1))) * c4 + g]), ix2 >= 0 && ix2 < i32(p.in_w));
         let ix3 = x_start + 3;
-        let x3 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g], ix3 >= 0 && ix3 < i32(p.in_w));
+        let x3 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix3, 0, i32(p.in_w) - 1))) * c4 + g]), ix3 >= 0 && ix3 < i32(p.in_w));
         let ix4 = x_start + 4;
-        let x4 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g], ix4 >= 0 && ix4 < i32(p.in_w));
+        let x4 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix4, 0, i32(p.in_w) - 1))) * c4 + g]), ix4 >= 0 && ix4 < i32(p.in_w));
         let ix5 = x_start + 5;
-        let x5 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix5, 0, i32(p.in_w) - 1))) * c4 + g], ix5 >= 0 && ix5 < i32(p.in_w));
+        let x5 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix5, 0, i32(p.in_w) - 1))) * c4 + g]), ix5 >= 0 && ix5 < i32(p.in_w));
         let ix6 = x_start + 6;
-        let x6 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix6, 0, i32(p.in_w) - 1))) * c4 + g], ix6 >= 0 && ix6 < i32(p.in_w));
+        let x6 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix6, 0, i32(p.in_w) - 1))) * c4 + g]), ix6 >= 0 && ix6 < i32(p.in_w));
         let ix7 = x_start + 7;
-        let x7 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix7, 0, i32(p.in_w) - 1))) * c4 + g], ix7 >= 0 && ix7 < i32(p.in_w));
+        let x7 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix7, 0, i32(p.in_w) - 1))) * c4 + g]), ix7 >= 0 && ix7 < i32(p.in_w));
         let ix8 = x_start + 8;
-        let x8 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix8, 0, i32(p.in_w) - 1))) * c4 + g], ix8 >= 0 && ix8 < i32(p.in_w));
+        let x8 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix8, 0, i32(p.in_w) - 1))) * c4 + g]), ix8 >= 0 && ix8 < i32(p.in_w));
         let ix9 = x_start + 9;
-        let x9 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix9, 0, i32(p.in_w) - 1))) * c4 + g], ix9 >= 0 && ix9 < i32(p.in_w));
+        let x9 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix9, 0, i32(p.in_w) - 1))) * c4 + g]), ix9 >= 0 && ix9 < i32(p.in_w));
         let ix10 = x_start + 10;
-        let x10 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix10, 0, i32(p.in_w) - 1))) * c4 + g], ix10 >= 0 && ix10 < i32(p.in_w));
+        let x10 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix10, 0, i32(p.in_w) - 1))) * c4 + g]), ix10 >= 0 && ix10 < i32(p.in_w));
         let ix11 = x_start + 11;
-        let x11 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix11, 0, i32(p.in_w) - 1))) * c4 + g], ix11 >= 0 && ix11 < i32(p.in_w));
+        let x11 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix11, 0, i32(p.in_w) - 1))) * c4 + g]), ix11 >= 0 && ix11 < i32(p.in_w));
         let ix12 = x_start + 12;
-        let x12 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix12, 0, i32(p.in_w) - 1))) * c4 + g], ix12 >= 0 && ix12 < i32(p.in_w));
+        let x12 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix12, 0, i32(p.in_w) - 1))) * c4 + g]), ix12 >= 0 && ix12 < i32(p.in_w));
         let ix13 = x_start + 13;
-        let x13 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix13, 0, i32(p.in_w) - 1))) * c4 + g], ix13 >= 0 && ix13 < i32(p.in_w));
+        let x13 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix13, 0, i32(p.in_w) - 1))) * c4 + g]), ix13 >= 0 && ix13 < i32(p.in_w));
         let ix14 = x_start + 14;
-        let x14 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix14, 0, i32(p.in_w) - 1))) * c4 + g], ix14 >= 0 && ix14 < i32(p.in_w));
+        let x14 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix14, 0, i32(p.in_w) - 1))) * c4 + g]), ix14 >= 0 && ix14 < i32(p.in_w));
         let ix15 = x_start + 15;
-        let x15 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix15, 0, i32(p.in_w) - 1))) * c4 + g], ix15 >= 0 && ix15 < i32(p.in_w));
+        let x15 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix15, 0, i32(p.in_w) - 1))) * c4 + g]), ix15 >= 0 && ix15 < i32(p.in_w));
         let ix16 = x_start + 16;
-        let x16 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix16, 0, i32(p.in_w) - 1))) * c4 + g], ix16 >= 0 && ix16 < i32(p.in_w));
+        let x16 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix16, 0, i32(p.in_w) - 1))) * c4 + g]), ix16 >= 0 && ix16 < i32(p.in_w));
         let ix17 = x_start + 17;
-        let x17 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix17, 0, i32(p.in_w) - 1))) * c4 + g], ix17 >= 0 && ix17 < i32(p.in_w));
+        let x17 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix17, 0, i32(p.in_w) - 1))) * c4 + g]), ix17 >= 0 && ix17 < i32(p.in_w));
         let ix18 = x_start + 18;
-        let x18 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix18, 0, i32(p.in_w) - 1))) * c4 + g], ix18 >= 0 && ix18 < i32(p.in_w));
+        let x18 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix18, 0, i32(p.in_w) - 1))) * c4 + g]), ix18 >= 0 && ix18 < i32(p.in_w));
         let ix19 = x_start + 19;
-        let x19 = select(vec4<f32>(0.0), src[(row + u32(clamp(ix19, 0, i32(p.in_w) - 1))) * c4 + g], ix19 >= 0 && ix19 < i32(p.in_w));
+        let x19 = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix19, 0, i32(p.in_w) - 1))) * c4 + g]), ix19 >= 0 && ix19 < i32(p.in_w));
         a1_0 = fma(x0, w20, a1_0);
         a1_1 = fma(x1, w20, a1_1);
         a1_2 = fma(x2, w20, a1_2);
@@ -1160,102 +1160,102 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     if (oy0 + 0u < p.out_h) {
         if (ox0 + 0u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 0u) * c4 + g] = activate4(a0_0);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 0u) * c4 + g] = st4(activate4(a0_0));
         }
         if (ox0 + 1u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 1u) * c4 + g] = activate4(a0_1);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 1u) * c4 + g] = st4(activate4(a0_1));
         }
         if (ox0 + 2u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 2u) * c4 + g] = activate4(a0_2);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 2u) * c4 + g] = st4(activate4(a0_2));
         }
         if (ox0 + 3u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 3u) * c4 + g] = activate4(a0_3);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 3u) * c4 + g] = st4(activate4(a0_3));
         }
         if (ox0 + 4u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 4u) * c4 + g] = activate4(a0_4);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 4u) * c4 + g] = st4(activate4(a0_4));
         }
         if (ox0 + 5u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 5u) * c4 + g] = activate4(a0_5);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 5u) * c4 + g] = st4(activate4(a0_5));
         }
         if (ox0 + 6u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 6u) * c4 + g] = activate4(a0_6);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 6u) * c4 + g] = st4(activate4(a0_6));
         }
         if (ox0 + 7u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 7u) * c4 + g] = activate4(a0_7);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 7u) * c4 + g] = st4(activate4(a0_7));
         }
         if (ox0 + 8u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 8u) * c4 + g] = activate4(a0_8);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 8u) * c4 + g] = st4(activate4(a0_8));
         }
         if (ox0 + 9u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 9u) * c4 + g] = activate4(a0_9);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 9u) * c4 + g] = st4(activate4(a0_9));
         }
         if (ox0 + 10u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 10u) * c4 + g] = activate4(a0_10);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 10u) * c4 + g] = st4(activate4(a0_10));
         }
         if (ox0 + 11u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 11u) * c4 + g] = activate4(a0_11);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 11u) * c4 + g] = st4(activate4(a0_11));
         }
         if (ox0 + 12u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 12u) * c4 + g] = activate4(a0_12);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 12u) * c4 + g] = st4(activate4(a0_12));
         }
         if (ox0 + 13u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 13u) * c4 + g] = activate4(a0_13);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 13u) * c4 + g] = st4(activate4(a0_13));
         }
         if (ox0 + 14u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 14u) * c4 + g] = activate4(a0_14);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 14u) * c4 + g] = st4(activate4(a0_14));
         }
         if (ox0 + 15u < p.out_w) {
-            dst[((oy0 + 0u) * p.out_w + ox0 + 15u) * c4 + g] = activate4(a0_15);
+            dst[((oy0 + 0u) * p.out_w + ox0 + 15u) * c4 + g] = st4(activate4(a0_15));
         }
     }
     if (oy0 + 1u < p.out_h) {
         if (ox0 + 0u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 0u) * c4 + g] = activate4(a1_0);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 0u) * c4 + g] = st4(activate4(a1_0));
         }
         if (ox0 + 1u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 1u) * c4 + g] = activate4(a1_1);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 1u) * c4 + g] = st4(activate4(a1_1));
         }
         if (ox0 + 2u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 2u) * c4 + g] = activate4(a1_2);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 2u) * c4 + g] = st4(activate4(a1_2));
         }
         if (ox0 + 3u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 3u) * c4 + g] = activate4(a1_3);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 3u) * c4 + g] = st4(activate4(a1_3));
         }
         if (ox0 + 4u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 4u) * c4 + g] = activate4(a1_4);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 4u) * c4 + g] = st4(activate4(a1_4));
         }
         if (ox0 + 5u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 5u) * c4 + g] = activate4(a1_5);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 5u) * c4 + g] = st4(activate4(a1_5));
         }
         if (ox0 + 6u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 6u) * c4 + g] = activate4(a1_6);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 6u) * c4 + g] = st4(activate4(a1_6));
         }
         if (ox0 + 7u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 7u) * c4 + g] = activate4(a1_7);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 7u) * c4 + g] = st4(activate4(a1_7));
         }
         if (ox0 + 8u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 8u) * c4 + g] = activate4(a1_8);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 8u) * c4 + g] = st4(activate4(a1_8));
         }
         if (ox0 + 9u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 9u) * c4 + g] = activate4(a1_9);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 9u) * c4 + g] = st4(activate4(a1_9));
         }
         if (ox0 + 10u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 10u) * c4 + g] = activate4(a1_10);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 10u) * c4 + g] = st4(activate4(a1_10));
         }
         if (ox0 + 11u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 11u) * c4 + g] = activate4(a1_11);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 11u) * c4 + g] = st4(activate4(a1_11));
         }
         if (ox0 + 12u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 12u) * c4 + g] = activate4(a1_12);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 12u) * c4 + g] = st4(activate4(a1_12));
         }
         if (ox0 + 13u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 13u) * c4 + g] = activate4(a1_13);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 13u) * c4 + g] = st4(activate4(a1_13));
         }
         if (ox0 + 14u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 14u) * c4 + g] = activate4(a1_14);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 14u) * c4 + g] = st4(activate4(a1_14));
         }
         if (ox0 + 15u < p.out_w) {
-            dst[((oy0 + 1u) * p.out_w + ox0 + 15u) * c4 + g] = activate4(a1_15);
+            dst[((oy0 + 1u) * p.out_w + ox0 + 15u) * c4 + g] = st4(activate4(a1_15));
         }
     }
 }

@@ -16,10 +16,10 @@ const TN: u32 = 64u;
 const TK: u32 = 16u;
 
 @group(0) @binding(0) var<uniform> p: Params;
-@group(0) @binding(1) var<storage, read> src: array<f32>;
-@group(0) @binding(2) var<storage, read> wts: array<f32>;
-@group(0) @binding(3) var<storage, read> bias: array<f32>;
-@group(0) @binding(4) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(1) var<storage, read> src: array<st>;
+@group(0) @binding(2) var<storage, read> wts: array<st>;
+@group(0) @binding(3) var<storage, read> bias: array<st>;
+@group(0) @binding(4) var<storage, read_write> dst: array<st>;
 
 var<workgroup> tile_a: array<f32, 1024>; // [TK][TM]
 var<workgroup> tile_b: array<f32, 1024>; // [TK][TN]
@@ -41,7 +41,7 @@ fn main(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid
             let ak = e % TK;
             var a = 0.0;
             if (m0 + am < p.m && k0 + ak < p.k) {
-                a = src[(m0 + am) * p.k + k0 + ak];
+                a = f32(src[(m0 + am) * p.k + k0 + ak]);
             }
             tile_a[ak * TM + am] = a;
             // B: consecutive invocations read consecutive n of one k row.
@@ -49,7 +49,7 @@ fn main(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid
             let bn = e % TN;
             var b = 0.0;
             if (k0 + bk < p.k && n0 + bn < p.n) {
-                b = wts[(k0 + bk) * p.n + n0 + bn];
+                b = f32(wts[(k0 + bk) * p.n + n0 + bn]);
             }
             tile_b[bk * TN + bn] = b;
         }
@@ -69,7 +69,7 @@ fn main(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid
     var bvec = vec4<f32>(0.0);
     for (var j = 0u; j < 4u; j++) {
         if (nb + j < p.n) {
-            bvec[j] = bias[nb + j];
+            bvec[j] = f32(bias[nb + j]);
         }
     }
     for (var i = 0u; i < 4u; i++) {
@@ -80,7 +80,7 @@ fn main(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid
         let r = activate4(acc[i] + bvec);
         for (var j = 0u; j < 4u; j++) {
             if (nb + j < p.n) {
-                dst[m * p.n + nb + j] = r[j];
+                dst[m * p.n + nb + j] = st(r[j]);
             }
         }
     }

@@ -3,9 +3,9 @@
 // Requires resize_common.wgsl (Params, MODE, HAS_SKIP, the coordinate rule).
 
 @group(0) @binding(0) var<uniform> p: Params;
-@group(0) @binding(1) var<storage, read> src: array<f32>;
-@group(0) @binding(2) var<storage, read> skip: array<f32>;
-@group(0) @binding(3) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(1) var<storage, read> src: array<st>;
+@group(0) @binding(2) var<storage, read> skip: array<st>;
+@group(0) @binding(3) var<storage, read_write> dst: array<st>;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -25,11 +25,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let x1 = u32(sx.y);
     let tx = sx.z;
     let ty = sy.z;
-    let top = (1.0 - tx) * src[(y0 * p.in_w + x0) * p.c + ch] + tx * src[(y0 * p.in_w + x1) * p.c + ch];
-    let bottom = (1.0 - tx) * src[(y1 * p.in_w + x0) * p.c + ch] + tx * src[(y1 * p.in_w + x1) * p.c + ch];
+    let top = (1.0 - tx) * f32(src[(y0 * p.in_w + x0) * p.c + ch]) + tx * f32(src[(y0 * p.in_w + x1) * p.c + ch]);
+    let bottom = (1.0 - tx) * f32(src[(y1 * p.in_w + x0) * p.c + ch]) + tx * f32(src[(y1 * p.in_w + x1) * p.c + ch]);
     var v = (1.0 - ty) * top + ty * bottom;
     if (HAS_SKIP) {
-        v += skip[i];
+        v += f32(skip[i]);
     }
-    dst[i] = v;
+    dst[i] = st(v);
 }

@@ -5,9 +5,9 @@
 // Requires resize_common.wgsl.
 
 @group(0) @binding(0) var<uniform> p: Params;
-@group(0) @binding(1) var<storage, read> src: array<vec4<f32>>;
-@group(0) @binding(2) var<storage, read> skip: array<vec4<f32>>;
-@group(0) @binding(3) var<storage, read_write> dst: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read> src: array<st4>;
+@group(0) @binding(2) var<storage, read> skip: array<st4>;
+@group(0) @binding(3) var<storage, read_write> dst: array<st4>;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -28,16 +28,16 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let x1 = u32(sx.y);
     var v: vec4<f32>;
     if (MODE == 2u) {
-        v = src[(y0 * p.in_w + x0) * c4 + g];
+        v = vec4<f32>(src[(y0 * p.in_w + x0) * c4 + g]);
     } else {
         let tx = sx.z;
         let ty = sy.z;
-        let top = (1.0 - tx) * src[(y0 * p.in_w + x0) * c4 + g] + tx * src[(y0 * p.in_w + x1) * c4 + g];
-        let bottom = (1.0 - tx) * src[(y1 * p.in_w + x0) * c4 + g] + tx * src[(y1 * p.in_w + x1) * c4 + g];
+        let top = (1.0 - tx) * vec4<f32>(src[(y0 * p.in_w + x0) * c4 + g]) + tx * vec4<f32>(src[(y0 * p.in_w + x1) * c4 + g]);
+        let bottom = (1.0 - tx) * vec4<f32>(src[(y1 * p.in_w + x0) * c4 + g]) + tx * vec4<f32>(src[(y1 * p.in_w + x1) * c4 + g]);
         v = (1.0 - ty) * top + ty * bottom;
     }
     if (HAS_SKIP) {
-        v += skip[i];
+        v += vec4<f32>(skip[i]);
     }
-    dst[i] = v;
+    dst[i] = st4(v);
 }

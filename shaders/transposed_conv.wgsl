@@ -24,10 +24,10 @@ override KW: u32 = 2u;
 override STRIDE: u32 = 2u;
 
 @group(0) @binding(0) var<uniform> p: Params;
-@group(0) @binding(1) var<storage, read> src: array<f32>;
-@group(0) @binding(2) var<storage, read> wts: array<f32>;
-@group(0) @binding(3) var<storage, read> bias: array<f32>;
-@group(0) @binding(4) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(1) var<storage, read> src: array<st>;
+@group(0) @binding(2) var<storage, read> wts: array<st>;
+@group(0) @binding(3) var<storage, read> bias: array<st>;
+@group(0) @binding(4) var<storage, read_write> dst: array<st>;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -39,7 +39,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let pix = i / p.cout;
     let oy = pix / p.out_w;
     let ox = pix % p.out_w;
-    var acc = bias[co];
+    var acc = f32(bias[co]);
     for (var ky = 0u; ky < KH; ky++) {
         let ty = oy + p.crop_top;
         if (ty < ky || (ty - ky) % STRIDE != 0u || (ty - ky) / STRIDE >= p.in_h) {
@@ -55,9 +55,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             let x0 = (iy * p.in_w + ix) * p.cin;
             let w0 = (ky * KW + kx) * p.cin;
             for (var ci = 0u; ci < p.cin; ci++) {
-                acc += src[x0 + ci] * wts[(w0 + ci) * p.cout + co];
+                acc += f32(src[x0 + ci]) * f32(wts[(w0 + ci) * p.cout + co]);
             }
         }
     }
-    dst[i] = activate(acc);
+    dst[i] = st(activate(acc));
 }

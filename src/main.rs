@@ -9,6 +9,7 @@ use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
 use wgdepth::gpu::kernels::conv2d_px4::Tile;
 use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
 use wgdepth::gpu::profiler::TimingMode;
+use wgdepth::gpu::shader::Precision;
 use wgdepth::gpu::{ConvKernel, GpuContext, GpuGraph, GpuOptions, context, roofline};
 use wgdepth::models::{self, Arch, Head, LoadRequest, Upsample};
 use wgdepth::output::write_atomically;
@@ -119,6 +120,10 @@ struct ModelArgs {
     /// Force the px depthwise pixels per invocation (8 or 16; default: per layer).
     #[arg(long, value_parser = parse_depthwise_pixels)]
     depthwise_pixels: Option<usize>,
+    /// How the GPU stores activations, weights and biases: f32, or f16 (half the memory,
+    /// arithmetic still f32; needs the adapter's SHADER_F16; network ops only).
+    #[arg(long, value_enum, default_value_t = Precision::F32)]
+    precision: Precision,
 }
 
 #[derive(Args)]
@@ -468,6 +473,7 @@ impl ModelArgs {
             conv_kernel: self.conv_kernel,
             conv_tile: self.conv_tile,
             depthwise_pixels: self.depthwise_pixels,
+            precision: self.precision,
         }
     }
 

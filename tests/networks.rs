@@ -219,3 +219,110 @@ fn whole_networks_with_per_invocation_weight_loads_match_cpu() {
         );
     }
 }
+
+#[test]
+fn f16_storage_matches_cpu_within_f16_rounding_on_both_kernel_families() {
+    // --precision f16: every network kernel reads and writes f16 (inputs, weights, biases and
+    // activations rounded to 11 significant bits, 4.9e-4 relative) and sums in f32. Both
+    // kernel families, so the px kernels (lavapipe) and the generic ones (GPUs) are covered,
+    // on PyDNet v2 and FastDepth (synthetic: every conv shape, depthwise, 1x1, resizes and
+    // skip adds) and pydnet-v1 (trained: transposed convs). Tolerance: 1% of the output's
+    // maximum per element (a worst case over tens of layers of rounding), and relative RMS
+    // under 5e-3; measured on lavapipe, both families alike: PyDNet 7.0e-4, synthetic
+    // FastDepth 2.2e-3 (its random weights keep no activation small), pydnet-v1 5.5e-4.
+    use wgdepth::gpu::{ConvKernel, GpuGraph, GpuOptions, Precision};
+    let Some(ctx) = common::gpu() else { return };
+    if !ctx.features.contains(wgpu::Features::SHADER_F16) {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "{}: no SHADER_F16 in CI, where lavapipe offers it",
+            ctx.describe()
+        );
+        return;
+    }
+    for (req, size, image) in [
+        (
+            common::synthetic(pydnet::ARCH),
+            Size::new(192, 128),
+            "castle.png",
+        ),
+        (
+            common::synthetic(fastdepth::ARCH),
+            Size::new(96, 64),
+            "nyu_indoor.png",
+        ),
+        (
+            LoadRequest {
+                arch: Some(wgdepth::models::pydnet_v1::ARCH),
+                ..Default::default()
+            },
+            Size::new(256, 192),
+            "street.png",
+        ),
+    ] {
+        let model = models::load(&LoadRequest {
+            size: Some(size),
+            ..req
+        })
+        .unwrap();
+        let input = load_input(&photo(image), size).unwrap().tensor;
+        let want = model.graph.run_cpu(&input).unwrap();
+        let peak = want.data.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        for family in [ConvKernel::Px4, ConvKernel::Generic] {
+            let opts = GpuOptions {
+                precision: Precision::F16,
+                conv_kernel: Some(family),
+                ..Default::default()
+            };
+            let got = GpuGraph::with_options(ctx, &model.graph, opts)
+                .unwrap()
+                .run(&input)
+                .unwrap();
+            let what = format!("{} {size} f16 {family:?}", model.config.arch);
+            common::assert_close(&what, &got, &want, 0.0, 1e-2 * peak);
+            let (d, n) = got
+                .data
+                .iter()
+                .zip(&want.data)
+                .fold((0.0, 0.0), |(d, n), (&a, &b)| {
+                    (d + ((a - b) as f64).powi(2), n + (b as f64).powi(2))
+                });
+            let rms = (d / n).sqrt();
+            assert!(rms < 5e-3, "{what}: relative RMS {rms:.3e}");
+        }
+    }
+}
+
+#[test]
+fn f16_refuses_ops_without_f16_storage_by_name() {
+    // The bokeh ops store f32 only: a graph with them fails before running, naming one.
+    use wgdepth::gpu::{GpuGraph, GpuOptions, Precision};
+    let Some(ctx) = common::gpu() else { return };
+    if !ctx.features.contains(wgpu::Features::SHADER_F16) {
+        return;
+    }
+    let mut g = common::load(fastdepth::ARCH, Size::new(96, 64)).graph;
+    let opts = wgdepth::bokeh::BokehOptions {
+        kernel: 5,
+        ..Default::default()
+    };
+    wgdepth::bokeh::append(
+        &mut g,
+        Size::new(96, 64),
+        wgdepth::models::Larger::Farther,
+        &opts,
+    )
+    .unwrap();
+    let opts = GpuOptions {
+        precision: Precision::F16,
+        ..Default::default()
+    };
+    let err = GpuGraph::with_options(ctx, &g, opts)
+        .err()
+        .expect("f16 bokeh must fail");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("--precision f16") && msg.contains("stores f32 only"),
+        "{msg}"
+    );
+}

@@ -586,3 +586,65 @@ fn tflite_files_claiming_huge_or_overflowing_tensors_fail_fast() {
         assert!(t.elapsed() < std::time::Duration::from_secs(1), "{file}");
     }
 }
+
+#[test]
+fn f16_storage_stays_within_its_measured_error_on_the_trained_networks() {
+    // --precision f16 stores activations, weights and biases in f16 and computes in f32.
+    // Measured on lavapipe (this test's inputs): pydnet-v1 640x448 relative RMS 6.4e-4, max
+    // 1.3e-3 of the output's maximum; FastDepth 224 on the authors' frame 5.2e-4 and 1.4e-3.
+    // Bounds: about 2.5x those (f16 has 11 significant bits: 4.9e-4 relative per rounding).
+    let Some(ctx) = common::gpu() else { return };
+    if !ctx.features.contains(wgpu::Features::SHADER_F16) {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "{}: no SHADER_F16 in CI, where lavapipe offers it",
+            ctx.describe()
+        );
+        eprintln!("{}: no SHADER_F16, f16 not tested", ctx.describe());
+        return;
+    }
+    let (shape, rgb) = npy::read_f32(&data("fastdepth_official/rgb.npy")).unwrap();
+    let cases = [
+        (
+            common::load(pydnet_v1::ARCH, Size::new(640, 448)),
+            u8_input("tflite/pydnet_v1_input_640x448_u8.npy"),
+            (1.6e-3, 3.5e-3),
+        ),
+        (
+            common::load(fastdepth::ARCH, Size::new(224, 224)),
+            Tensor::new(shape[0], shape[1], shape[2], rgb),
+            (1.3e-3, 3.5e-3),
+        ),
+    ];
+    for (model, input, (rms_bound, max_bound)) in cases {
+        let arch = model.config.arch;
+        let f32_out = GpuGraph::new(ctx, &model.graph)
+            .unwrap()
+            .run(&input)
+            .unwrap();
+        let opts = wgdepth::gpu::GpuOptions {
+            precision: wgdepth::gpu::Precision::F16,
+            ..Default::default()
+        };
+        let f16_out = GpuGraph::with_options(ctx, &model.graph, opts)
+            .unwrap()
+            .run(&input)
+            .unwrap();
+        let rms = relative_rms(&f16_out, &f32_out);
+        let (worst, at) = f16_out
+            .data
+            .iter()
+            .zip(&f32_out.data)
+            .map(|(a, b)| (a - b).abs())
+            .enumerate()
+            .fold((0.0f32, 0), |m, (i, d)| if d > m.0 { (d, i) } else { m });
+        let max_rel = worst / max_abs(&f32_out);
+        eprintln!("{arch} f16: relative RMS {rms:.2e}, max {max_rel:.2e} of the maximum");
+        assert!(
+            rms < rms_bound && (max_rel as f64) < max_bound,
+            "{arch} f16 vs f32: relative RMS {rms:.3e} (bound {rms_bound:e}), worst element {at}: {} vs {} ({max_rel:.3e} of the maximum, bound {max_bound:e})",
+            f16_out.data[at],
+            f32_out.data[at]
+        );
+    }
+}

@@ -4,8 +4,11 @@
 //! buffer holding every dispatch, and one readback of the output.
 
 use super::context::GpuContext;
-use super::kernels::{Dispatch, GpuOptions, KernelFactory, NodeIo, TensorRef, record_pass};
+use super::kernels::{
+    Dispatch, GpuOptions, KernelFactory, NodeIo, TensorRef, record_pass, to_storage,
+};
 use super::profiler::{FrameTiming, Profiler, TimingMode};
+use super::shader::Precision;
 use crate::error::{Error, Result};
 use crate::graph::{Graph, TensorId};
 use crate::tensor::{Shape, Tensor};
@@ -28,6 +31,7 @@ pub struct GpuGraph {
     pipelines: usize,
     activation_bytes: u64,
     variants: String,
+    precision: Precision,
 }
 
 /// Assigns every tensor to a buffer slot so that tensors whose lifetimes do not overlap share
@@ -82,7 +86,8 @@ struct Activations {
 }
 
 impl Activations {
-    fn new(device: &wgpu::Device, graph: &Graph) -> Self {
+    fn new(device: &wgpu::Device, graph: &Graph, precision: Precision) -> Self {
+        let elem = precision.bytes();
         let (slot_of, sizes) = plan_buffers(graph);
         let buffers = sizes
             .iter()
@@ -91,7 +96,7 @@ impl Activations {
                 device.create_buffer(&wgpu::BufferDescriptor {
                     label: Some(&format!("activations {i}")),
                     // Whole vec4s: kernels bind activations as vec4 arrays.
-                    size: (len * 4).next_multiple_of(16).max(16) as u64,
+                    size: (len * elem).next_multiple_of(16).max(16) as u64,
                     usage: wgpu::BufferUsages::STORAGE
                         | wgpu::BufferUsages::COPY_DST
                         | wgpu::BufferUsages::COPY_SRC,
@@ -102,7 +107,7 @@ impl Activations {
         Activations {
             buffers,
             slot_of,
-            bytes: sizes.iter().map(|&s| s as u64 * 4).sum(),
+            bytes: sizes.iter().map(|&s| (s * elem) as u64).sum(),
         }
     }
 
@@ -112,10 +117,11 @@ impl Activations {
 }
 
 /// Fails, naming the tensor, when one exceeds the adapter's storage binding limit.
-fn check_binding_limits(ctx: &GpuContext, graph: &Graph) -> Result<()> {
+fn check_binding_limits(ctx: &GpuContext, graph: &Graph, precision: Precision) -> Result<()> {
     let max_binding = ctx.limits.max_storage_buffer_binding_size;
+    let elem = precision.bytes();
     for (t, s) in graph.tensors.iter().enumerate() {
-        if (s.len() * 4) as u64 > max_binding {
+        if (s.len() * elem) as u64 > max_binding {
             let what = graph
                 .nodes
                 .iter()
@@ -128,7 +134,7 @@ fn check_binding_limits(ctx: &GpuContext, graph: &Graph) -> Result<()> {
                 s.h,
                 s.w,
                 s.c,
-                (s.len() * 4) >> 20,
+                (s.len() * elem) >> 20,
                 max_binding >> 20
             )));
         }
@@ -155,7 +161,7 @@ impl GpuGraph {
         options: GpuOptions,
     ) -> Result<Self> {
         ctx.health.check()?;
-        check_binding_limits(ctx, graph)?;
+        check_binding_limits(ctx, graph, options.precision)?;
         super::errors::scoped_async(&ctx.device, "creating the network on the GPU", || {
             Self::create(ctx, graph, options)
         })
@@ -164,7 +170,7 @@ impl GpuGraph {
 
     fn create(ctx: &GpuContext, graph: &Graph, options: GpuOptions) -> Result<Self> {
         let device = &ctx.device;
-        let acts = Activations::new(device, graph);
+        let acts = Activations::new(device, graph, options.precision);
         let mut factory = KernelFactory::new(ctx, options)?;
         let dispatches = graph
             .nodes
@@ -183,10 +189,12 @@ impl GpuGraph {
                 node.op.encode_gpu(&mut factory, io)
             })
             .collect::<Result<Vec<_>>>()?;
+        factory.check_precision()?;
+        let precision = options.precision;
         let output_shape = graph.shape(graph.output);
         let readback = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
-            size: (output_shape.len() * 4).max(16) as u64,
+            size: output_bytes(output_shape, precision).max(16),
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -207,6 +215,7 @@ impl GpuGraph {
             variants: factory.variants(),
             frame: std::sync::Mutex::new(()),
             health: ctx.health.clone(),
+            precision,
         })
     }
 
@@ -252,7 +261,7 @@ impl GpuGraph {
         crate::graph::check_input_shapes(&shapes, inputs)?;
         for ((buffer, _), input) in self.inputs.iter().zip(inputs) {
             self.queue
-                .write_buffer(buffer, 0, bytemuck::cast_slice(&input.data));
+                .write_buffer(buffer, 0, &to_storage(&input.data, self.precision));
         }
         Ok(())
     }
@@ -265,7 +274,7 @@ impl GpuGraph {
 
     /// Records the copy of the output into the mappable readback buffer.
     pub fn encode_readback_copy(&self, encoder: &mut wgpu::CommandEncoder) {
-        let bytes = (self.output_shape.len() * 4) as u64;
+        let bytes = output_bytes(self.output_shape, self.precision);
         encoder.copy_buffer_to_buffer(&self.output, 0, &self.readback, 0, bytes);
     }
 
@@ -277,9 +286,22 @@ impl GpuGraph {
     /// [`GpuGraph::read_output`] without blocking.
     pub async fn read_output_async(&self) -> Result<Tensor> {
         let s = self.output_shape;
-        let data =
-            super::read_buffer_async(&self.device, &self.readback, s.len(), "the output", None)
-                .await?;
+        let data = match self.precision {
+            Precision::F32 => {
+                super::read_buffer_async(&self.device, &self.readback, s.len(), "the output", None)
+                    .await?
+            }
+            Precision::F16 => from_f16(
+                &super::read_buffer_async(
+                    &self.device,
+                    &self.readback,
+                    s.len(),
+                    "the output",
+                    None,
+                )
+                .await?,
+            ),
+        };
         Ok(Tensor::new(s.h, s.w, s.c, data))
     }
 
@@ -389,7 +411,7 @@ impl GpuGraph {
             .map(|i| {
                 self.device.create_buffer(&wgpu::BufferDescriptor {
                     label: Some(&format!("readback {i}")),
-                    size: (self.output_shape.len() * 4).max(16) as u64,
+                    size: output_bytes(self.output_shape, self.precision).max(16),
                     usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                     mapped_at_creation: false,
                 })
@@ -425,7 +447,7 @@ impl<T> Pipeline<'_, T> {
                     label: Some("frame"),
                 });
             record_pass(&mut encoder, "inference", &g.dispatches);
-            let bytes = (g.output_shape.len() * 4) as u64;
+            let bytes = output_bytes(g.output_shape, g.precision);
             encoder.copy_buffer_to_buffer(&g.output, 0, &self.readbacks[slot], 0, bytes);
             Ok(g.queue.submit([encoder.finish()]))
         })?;
@@ -439,15 +461,34 @@ impl<T> Pipeline<'_, T> {
             return Ok(None);
         };
         let s = self.gpu.output_shape;
-        let data = super::read_buffer_after(
-            &self.gpu.device,
-            &self.readbacks[slot],
-            s.len(),
-            "the output",
-            Some(index),
-        )?;
+        let (device, buffer) = (&self.gpu.device, &self.readbacks[slot]);
+        let data = match self.gpu.precision {
+            Precision::F32 => {
+                super::read_buffer_after(device, buffer, s.len(), "the output", Some(index))?
+            }
+            Precision::F16 => from_f16(&super::read_buffer_after(
+                device,
+                buffer,
+                s.len(),
+                "the output",
+                Some(index),
+            )?),
+        };
         Ok(Some((tag, Tensor::new(s.h, s.w, s.c, data))))
     }
+}
+
+/// Bytes the output of `shape` takes at `precision`, rounded up to whole words (copies move
+/// multiples of 4 bytes).
+fn output_bytes(shape: Shape, precision: Precision) -> u64 {
+    (shape.len() * precision.bytes()).next_multiple_of(4) as u64
+}
+
+/// f16 bit patterns as f32 values.
+fn from_f16(bits: &[u16]) -> Vec<f32> {
+    bits.iter()
+        .map(|&b| half::f16::from_bits(b).to_f32())
+        .collect()
 }
 
 #[cfg(test)]

@@ -12,6 +12,7 @@ pub mod shader;
 pub use context::GpuContext;
 pub use executor::{GpuGraph, Pipeline};
 pub use kernels::{ConvKernel, GpuOptions};
+pub use shader::Precision;
 
 use crate::error::{Error, Result};
 

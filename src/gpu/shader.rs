@@ -128,17 +128,59 @@ macro_rules! wgsl {
 /// `shaders/epilogue.wgsl`: bias + activation, prepended to kernels that produce activations.
 pub const EPILOGUE: (&str, &str) = wgsl!("epilogue.wgsl");
 
+/// `shaders/storage.wgsl`: the f32 storage aliases (`st`, `st4`), the first part of every
+/// kernel that reads or writes activations and weights through them.
+pub const STORAGE: (&str, &str) = wgsl!("storage.wgsl");
+
+/// `shaders/storage_f16.wgsl`: what replaces [`STORAGE`] for [`Precision::F16`].
+pub const STORAGE_F16: (&str, &str) = wgsl!("storage_f16.wgsl");
+
+/// How activations, weights and biases are stored on the GPU. Kernels always compute in f32.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, clap::ValueEnum)]
+pub enum Precision {
+    /// 32-bit floats: the reference's numbers to float tolerance.
+    #[default]
+    F32,
+    /// 16-bit floats in memory (half the activation and weight memory and traffic), f32
+    /// arithmetic; needs the adapter's SHADER_F16. Network ops only.
+    F16,
+}
+
+impl Precision {
+    /// Bytes per stored float.
+    pub fn bytes(self) -> usize {
+        match self {
+            Precision::F32 => 4,
+            Precision::F16 => 2,
+        }
+    }
+}
+
 impl Kernel {
     /// The kernel's own file (the last part), used as its label.
     pub fn file(&self) -> &'static str {
         self.parts.last().expect("a kernel has parts").0
     }
 
-    /// The complete WGSL source the GPU compiles.
+    /// The complete WGSL source the GPU compiles (f32 storage).
     pub fn source(&self) -> String {
+        self.source_for(Precision::F32)
+    }
+
+    /// True when the kernel stores floats through the [`STORAGE`] aliases, so it can run at
+    /// any [`Precision`].
+    pub fn has_precisions(&self) -> bool {
+        self.parts.first() == Some(&STORAGE)
+    }
+
+    /// The source with storage at `precision` (kernels without [`STORAGE`] are f32 only).
+    pub fn source_for(&self, precision: Precision) -> String {
         self.parts
             .iter()
-            .map(|(_, text)| *text)
+            .map(|part| match precision {
+                Precision::F16 if *part == STORAGE => STORAGE_F16.1,
+                _ => part.1,
+            })
             .collect::<Vec<_>>()
             .join("\n")
     }
@@ -177,11 +219,16 @@ mod tests {
             .unwrap_or_else(|e| panic!("{}: {}", k.name, e.emit_to_string(src)))
     }
 
-    /// Parses and validates every shader with naga: a broken kernel fails here, with no GPU.
+    /// Parses and validates every shader with naga, and those with f16 storage at that
+    /// precision too: a broken kernel fails here, with no GPU.
     #[test]
     fn every_shader_validates_with_naga() {
-        for k in all() {
-            let src = k.source();
+        let with_f16 = all().into_iter().filter(|k| k.has_precisions());
+        let sources = all()
+            .into_iter()
+            .map(|k| (k, k.source()))
+            .chain(with_f16.map(|k| (k, k.source_for(Precision::F16))));
+        for (k, src) in sources {
             let module = parse(k, &src);
             let mut validator = naga::valid::Validator::new(
                 naga::valid::ValidationFlags::all(),
@@ -225,10 +272,12 @@ mod tests {
         let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/shaders");
         for entry in std::fs::read_dir(dir).unwrap() {
             let name = entry.unwrap().file_name().into_string().unwrap();
+            // storage_f16.wgsl is validated in place of storage.wgsl (below).
             assert!(
-                all()
-                    .iter()
-                    .any(|k| k.parts.iter().any(|(n, _)| *n == name)),
+                name == STORAGE_F16.0
+                    || all()
+                        .iter()
+                        .any(|k| k.parts.iter().any(|(n, _)| *n == name)),
                 "shaders/{name} is part of no Kernel, so it is never validated"
             );
         }

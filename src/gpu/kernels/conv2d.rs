@@ -2,7 +2,7 @@
 
 use super::{Bind, Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
-use crate::gpu::shader::{Binding, EPILOGUE, Kernel, UniformParams};
+use crate::gpu::shader::{Binding, EPILOGUE, Kernel, STORAGE, UniformParams};
 use crate::ops::Conv2d;
 use crate::wgsl;
 
@@ -36,7 +36,12 @@ const BINDINGS: &[Binding] = &[
 /// `shaders/conv2d.wgsl` with per-invocation weight loads.
 pub static KERNEL: Kernel = Kernel {
     name: "conv2d",
-    parts: &[EPILOGUE, wgsl!("conv2d_weights.wgsl"), wgsl!("conv2d.wgsl")],
+    parts: &[
+        STORAGE,
+        EPILOGUE,
+        wgsl!("conv2d_weights.wgsl"),
+        wgsl!("conv2d.wgsl"),
+    ],
     bindings: BINDINGS,
     params: Some(Conv2dParams::LAYOUT),
     subgroups: false,
@@ -46,6 +51,7 @@ pub static KERNEL: Kernel = Kernel {
 pub static KERNEL_SUBGROUP: Kernel = Kernel {
     name: "conv2d_subgroup",
     parts: &[
+        STORAGE,
         EPILOGUE,
         wgsl!("conv2d_weights_subgroup.wgsl"),
         wgsl!("conv2d.wgsl"),

@@ -22,7 +22,7 @@
 use super::conv2d::{Conv2dParams, ConvLaunch, launch_conv};
 use super::{Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
-use crate::gpu::shader::{Binding, EPILOGUE, Kernel, UniformParams};
+use crate::gpu::shader::{Binding, EPILOGUE, Kernel, STORAGE, UniformParams};
 use crate::ops::Conv2d;
 use crate::tensor::Size;
 use crate::wgsl;
@@ -133,7 +133,7 @@ macro_rules! px_kernels {
                 " stride ", stringify!($s), " on the [`", stringify!($tile), "`] tile.")]
             pub static $id: Kernel = Kernel {
                 name: $name,
-                parts: &[EPILOGUE, wgsl!($file)],
+                parts: &[STORAGE, EPILOGUE, wgsl!($file)],
                 bindings: BINDINGS,
                 params: Some(Conv2dParams::LAYOUT),
                 subgroups: true,
@@ -225,10 +225,11 @@ pub fn source(v: &Variant) -> String {
     // Input channels read per load: a vec4, or one float where the channels are not a
     // multiple of 4 (3-channel images).
     let cg = if scalar_in { 1 } else { 4 };
-    let (in_ty, comps): (&str, &[&str]) = if scalar_in {
-        ("f32", &[""])
+    // (the f32 type computed in, the storage alias of storage.wgsl, components).
+    let (in_ty, in_st, comps): (&str, &str, &[&str]) = if scalar_in {
+        ("f32", "st", &[""])
     } else {
-        ("vec4<f32>", &[".x", ".y", ".z", ".w"])
+        ("vec4<f32>", "st4", &[".x", ".y", ".z", ".w"])
     };
     // vec4 accumulators per pixel, and weight vec4s per tap and group of input channels,
     // which the subgroup loads with `loads` loads (lane l takes vec4 l, l + 8, ...).
@@ -261,16 +262,16 @@ pub fn source(v: &Variant) -> String {
     );
     line("@group(0) @binding(0) var<uniform> p: Params;");
     line(&format!(
-        "@group(0) @binding(1) var<storage, read> in0: array<{in_ty}>;"
+        "@group(0) @binding(1) var<storage, read> in0: array<{in_st}>;"
     ));
     line(&format!(
-        "@group(0) @binding(2) var<storage, read> in1: array<{in_ty}>;"
+        "@group(0) @binding(2) var<storage, read> in1: array<{in_st}>;"
     ));
-    line("@group(0) @binding(3) var<storage, read> wts: array<vec4<f32>>;");
-    line("@group(0) @binding(4) var<storage, read> bias: array<vec4<f32>>;");
+    line("@group(0) @binding(3) var<storage, read> wts: array<st4>;");
+    line("@group(0) @binding(4) var<storage, read> bias: array<st4>;");
     line(&format!(
         "@group(0) @binding(5) var<storage, read_write> dst: array<{}>;\n",
-        if vec4_out { "vec4<f32>" } else { "f32" }
+        if vec4_out { "st4" } else { "st" }
     ));
     let accs: Vec<String> = (0..pixels)
         .flat_map(|px| (0..quads).map(move |j| format!("a{px}_{j}")))
@@ -295,7 +296,7 @@ pub fn source(v: &Variant) -> String {
         line(&format!("    let c4 = {c4};"));
         for c in 0..cols {
             line(&format!(
-                "    let ix{c} = x_start + {c};\n    let x{c} = select({in_ty}(0.0), {name}[(row + u32(clamp(ix{c}, 0, i32(p.in_w) - 1))) * c4 + g], y_ok && ix{c} >= 0 && ix{c} < i32(p.in_w));"
+                "    let ix{c} = x_start + {c};\n    let x{c} = select({in_ty}(0.0), {in_ty}({name}[(row + u32(clamp(ix{c}, 0, i32(p.in_w) - 1))) * c4 + g]), y_ok && ix{c} >= 0 && ix{c} < i32(p.in_w));"
             ));
         }
         // Every broadcast first, then the FMAs accumulator pair by accumulator pair, so
@@ -303,7 +304,7 @@ pub fn source(v: &Variant) -> String {
         for kx in 0..k {
             for l in 0..loads {
                 line(&format!(
-                    "    let w{kx}_{l} = wts[wbase + {kx}u * tap_stride + {}u + {lane_ix}];",
+                    "    let w{kx}_{l} = vec4<f32>(wts[wbase + {kx}u * tap_stride + {}u + {lane_ix}]);",
                     l * LANES as usize
                 ));
             }
@@ -370,7 +371,9 @@ pub fn source(v: &Variant) -> String {
     line(&format!("    tap_stride = (p.c0 + p.c1) * {quads}u;"));
     for px in 0..pixels {
         for j in 0..quads {
-            line(&format!("    a{px}_{j} = bias[block * {quads}u + {j}u];"));
+            line(&format!(
+                "    a{px}_{j} = vec4<f32>(bias[block * {quads}u + {j}u]);"
+            ));
         }
     }
     line(&format!(
@@ -428,7 +431,7 @@ pub fn source(v: &Variant) -> String {
         ));
         line("fn store(o: u32, co: u32, r: vec4<f32>) {");
         line("    if (co < p.cout) {");
-        line("        dst[(o + co) / 4u] = r;");
+        line("        dst[(o + co) / 4u] = st4(r);");
         line("    }");
         line("}");
         return s;
@@ -439,7 +442,7 @@ pub fn source(v: &Variant) -> String {
     line("fn store(o: u32, co: u32, r: vec4<f32>) {");
     line("    for (var l = 0u; l < 4u; l++) {");
     line("        if (co + l < p.cout) {");
-    line("            dst[o + co + l] = r[l];");
+    line("            dst[o + co + l] = st(r[l]);");
     line("        }");
     line("    }");
     line("}");

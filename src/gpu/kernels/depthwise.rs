@@ -2,7 +2,7 @@
 
 use super::{Bind, Dispatch, KernelFactory, TensorRef};
 use crate::error::{Error, Result};
-use crate::gpu::shader::{EPILOGUE, Kernel, UniformParams, WEIGHTED_BINDINGS};
+use crate::gpu::shader::{EPILOGUE, Kernel, STORAGE, UniformParams, WEIGHTED_BINDINGS};
 use crate::ops::Depthwise;
 use crate::wgsl;
 
@@ -23,7 +23,7 @@ crate::uniform_params! {
 /// `shaders/depthwise_conv.wgsl`.
 pub static KERNEL: Kernel = Kernel {
     name: "depthwise",
-    parts: &[EPILOGUE, wgsl!("depthwise_conv.wgsl")],
+    parts: &[STORAGE, EPILOGUE, wgsl!("depthwise_conv.wgsl")],
     bindings: WEIGHTED_BINDINGS,
     params: Some(DepthwiseParams::LAYOUT),
     subgroups: false,

@@ -10,7 +10,7 @@
 //! files in `shaders/` are its output, checked by a test.
 
 use super::depthwise::DepthwiseParams;
-use crate::gpu::shader::{EPILOGUE, Kernel, UniformParams, WEIGHTED_BINDINGS};
+use crate::gpu::shader::{EPILOGUE, Kernel, STORAGE, UniformParams, WEIGHTED_BINDINGS};
 use crate::ops::Depthwise;
 use crate::wgsl;
 
@@ -21,7 +21,7 @@ macro_rules! depthwise_kernels {
                 " stride ", stringify!($s), ", ", stringify!($px), " pixels per invocation.")]
             pub static $id: Kernel = Kernel {
                 name: $name,
-                parts: &[EPILOGUE, wgsl!($file)],
+                parts: &[STORAGE, EPILOGUE, wgsl!($file)],
                 bindings: WEIGHTED_BINDINGS,
                 params: Some(DepthwiseParams::LAYOUT),
                 subgroups: false,
@@ -86,10 +86,10 @@ pub fn source(pixels: usize, rows: usize, k: usize, stride: usize) -> String {
         "struct Params {\n    in_h: u32,\n    in_w: u32,\n    c: u32,\n    total: u32,\n    out_h: u32,\n    out_w: u32,\n    pad_top: u32,\n    pad_left: u32,\n}\n",
     );
     line("@group(0) @binding(0) var<uniform> p: Params;");
-    line("@group(0) @binding(1) var<storage, read> src: array<vec4<f32>>;");
-    line("@group(0) @binding(2) var<storage, read> wts: array<vec4<f32>>;");
-    line("@group(0) @binding(3) var<storage, read> bias: array<vec4<f32>>;");
-    line("@group(0) @binding(4) var<storage, read_write> dst: array<vec4<f32>>;\n");
+    line("@group(0) @binding(1) var<storage, read> src: array<st4>;");
+    line("@group(0) @binding(2) var<storage, read> wts: array<st4>;");
+    line("@group(0) @binding(3) var<storage, read> bias: array<st4>;");
+    line("@group(0) @binding(4) var<storage, read_write> dst: array<st4>;\n");
     line("@compute @workgroup_size(64)");
     line(
         "fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {",
@@ -106,14 +106,14 @@ pub fn source(pixels: usize, rows: usize, k: usize, stride: usize) -> String {
     line("    let cell = i / c4;");
     line(&format!("    let oy0 = (cell / xblocks) * {rows}u;"));
     line(&format!("    let ox0 = (cell % xblocks) * {pixels}u;"));
-    line("    let b = bias[g];");
+    line("    let b = vec4<f32>(bias[g]);");
     for o in 0..rows {
         for px in 0..pixels {
             line(&format!("    var a{o}_{px} = b;"));
         }
     }
     for t in 0..k * k {
-        line(&format!("    let w{t} = wts[{t}u * c4 + g];"));
+        line(&format!("    let w{t} = vec4<f32>(wts[{t}u * c4 + g]);"));
     }
     line(&format!(
         "    let x_start = i32(ox0 * {stride}u) - i32(p.pad_left);"
@@ -126,7 +126,7 @@ pub fn source(pixels: usize, rows: usize, k: usize, stride: usize) -> String {
         line(&format!("        let row = u32(iy{r}) * p.in_w;"));
         for c in 0..cols {
             line(&format!(
-                "        let ix{c} = x_start + {c};\n        let x{c} = select(vec4<f32>(0.0), src[(row + u32(clamp(ix{c}, 0, i32(p.in_w) - 1))) * c4 + g], ix{c} >= 0 && ix{c} < i32(p.in_w));"
+                "        let ix{c} = x_start + {c};\n        let x{c} = select(vec4<f32>(0.0), vec4<f32>(src[(row + u32(clamp(ix{c}, 0, i32(p.in_w) - 1))) * c4 + g]), ix{c} >= 0 && ix{c} < i32(p.in_w));"
             ));
         }
         // Input row r is kernel row r - o * stride of output row o.
@@ -150,7 +150,7 @@ pub fn source(pixels: usize, rows: usize, k: usize, stride: usize) -> String {
         line(&format!("    if (oy0 + {o}u < p.out_h) {{"));
         for px in 0..pixels {
             line(&format!(
-                "        if (ox0 + {px}u < p.out_w) {{\n            dst[((oy0 + {o}u) * p.out_w + ox0 + {px}u) * c4 + g] = activate4(a{o}_{px});\n        }}"
+                "        if (ox0 + {px}u < p.out_w) {{\n            dst[((oy0 + {o}u) * p.out_w + ox0 + {px}u) * c4 + g] = st4(activate4(a{o}_{px}));\n        }}"
             ));
         }
         line("    }");

@@ -20,7 +20,7 @@ use wgpu::util::DeviceExt;
 use self::conv2d::ConvWeightLoads;
 use self::pointwise::PointwiseVariant;
 use super::context::GpuContext;
-use super::shader::{Binding, Kernel, UniformParams};
+use super::shader::{Binding, Kernel, Precision, UniformParams};
 use crate::error::{Error, Result};
 use crate::tensor::Shape;
 
@@ -90,6 +90,7 @@ impl PipelineCache {
         &mut self,
         kernel: &'static Kernel,
         constants: &[(&str, f64)],
+        precision: Precision,
     ) -> (wgpu::ComputePipeline, wgpu::BindGroupLayout) {
         let (bgl, pl) = self.layout(kernel.bindings);
         let key: PipelineKey = (
@@ -106,7 +107,7 @@ impl PipelineCache {
         let module = self.modules.entry(kernel.name).or_insert_with(|| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(kernel.file()),
-                source: wgpu::ShaderSource::Wgsl(kernel.source().into()),
+                source: wgpu::ShaderSource::Wgsl(kernel.source_for(precision).into()),
             })
         });
         let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -225,6 +226,9 @@ pub struct GpuOptions {
     /// Run the px depthwise convs with this many pixels per invocation (8 or 16) instead of
     /// choosing per layer.
     pub depthwise_pixels: Option<usize>,
+    /// How activations, weights and biases are stored (f16 needs the adapter's SHADER_F16
+    /// and covers the network ops).
+    pub precision: Precision,
 }
 
 /// Which family of kernels runs a 3x3 conv (and a 1x1 conv on the direct path), a depthwise
@@ -260,12 +264,24 @@ pub struct KernelFactory {
     depthwise_px4_count: usize,
     /// Resizes built with vec4 loads.
     resize_vec4_count: usize,
+    /// Set when a kernel without f16 storage was launched at [`Precision::F16`].
+    precision_error: Option<Error>,
 }
 
 impl KernelFactory {
     /// A factory for `ctx`, with the choices `options` forces. Fails when a forced variant
     /// cannot run on the adapter.
     pub fn new(ctx: &GpuContext, options: GpuOptions) -> Result<Self> {
+        if options.precision == Precision::F16 && !ctx.features.contains(wgpu::Features::SHADER_F16)
+        {
+            return Err(Error::argument(
+                "--precision",
+                format!(
+                    "--precision f16 needs SHADER_F16, which {} does not offer",
+                    ctx.describe()
+                ),
+            ));
+        }
         let fixed = ctx.fixed_subgroup_size();
         let loads = options
             .conv_weights
@@ -300,6 +316,7 @@ impl KernelFactory {
             px4_count: 0,
             depthwise_px4_count: 0,
             resize_vec4_count: 0,
+            precision_error: None,
         })
     }
 
@@ -421,7 +438,7 @@ impl KernelFactory {
                 (Bind::Buffer(buf), _) => (*buf).clone(),
                 (Bind::Data(d), Binding::Read) => {
                     // Never empty, and whole vec4s for kernels that read weights as vec4.
-                    let mut bytes: Vec<u8> = bytemuck::cast_slice(d).to_vec();
+                    let mut bytes = to_storage(d, self.options.precision);
                     bytes.resize(bytes.len().max(16), 0);
                     self.upload(layer, &bytes, wgpu::BufferUsages::STORAGE)
                 }
@@ -432,7 +449,19 @@ impl KernelFactory {
                 ),
             })
             .collect();
-        let (pipeline, layout) = self.cache.get(kernel, constants);
+        if self.options.precision == Precision::F16
+            && !kernel.has_precisions()
+            && self.precision_error.is_none()
+        {
+            self.precision_error = Some(Error::argument(
+                "--precision",
+                format!(
+                    "--precision f16 covers the network ops; {layer} runs {}, which stores f32 only",
+                    kernel.name
+                ),
+            ));
+        }
+        let (pipeline, layout) = self.cache.get(kernel, constants, self.options.precision);
         let entries: Vec<_> = buffers
             .iter()
             .enumerate()
@@ -453,6 +482,11 @@ impl KernelFactory {
             bind_group,
             workgroups,
         }
+    }
+
+    /// Fails when a kernel was launched that cannot store at the requested precision.
+    pub fn check_precision(&mut self) -> Result<()> {
+        self.precision_error.take().map_or(Ok(()), Err)
     }
 
     fn upload(&self, label: &str, bytes: &[u8], usage: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -480,5 +514,16 @@ impl KernelFactory {
             )));
         }
         Ok([n.min(max).max(1) as u32, y as u32, 1])
+    }
+}
+
+/// The bytes of `data` stored at `precision` (f16: rounded to nearest even).
+pub fn to_storage(data: &[f32], precision: Precision) -> Vec<u8> {
+    match precision {
+        Precision::F32 => bytemuck::cast_slice(data).to_vec(),
+        Precision::F16 => data
+            .iter()
+            .flat_map(|&x| half::f16::from_f32(x).to_le_bytes())
+            .collect(),
     }
 }

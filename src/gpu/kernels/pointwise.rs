@@ -2,7 +2,7 @@
 
 use super::{Bind, Dispatch, KernelFactory, TensorRef};
 use crate::error::{Error, Result};
-use crate::gpu::shader::{EPILOGUE, Kernel, UniformParams, WEIGHTED_BINDINGS};
+use crate::gpu::shader::{EPILOGUE, Kernel, STORAGE, UniformParams, WEIGHTED_BINDINGS};
 use crate::ops::{Conv2d, Padding, Pointwise};
 use crate::wgsl;
 
@@ -22,7 +22,7 @@ const TILE: usize = 64;
 /// `shaders/pointwise_conv.wgsl`.
 pub static KERNEL: Kernel = Kernel {
     name: "pointwise",
-    parts: &[EPILOGUE, wgsl!("pointwise_conv.wgsl")],
+    parts: &[STORAGE, EPILOGUE, wgsl!("pointwise_conv.wgsl")],
     bindings: WEIGHTED_BINDINGS,
     params: Some(PointwiseParams::LAYOUT),
     subgroups: false,

@@ -2,7 +2,7 @@
 
 use super::{Bind, Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
-use crate::gpu::shader::{Binding, Kernel, UniformParams};
+use crate::gpu::shader::{Binding, Kernel, STORAGE, UniformParams};
 use crate::ops::Resize;
 use crate::wgsl;
 
@@ -27,7 +27,7 @@ const COMMON: (&str, &str) = wgsl!("resize_common.wgsl");
 /// `shaders/resize.wgsl`.
 pub static KERNEL: Kernel = Kernel {
     name: "resize",
-    parts: &[COMMON, wgsl!("resize.wgsl")],
+    parts: &[STORAGE, COMMON, wgsl!("resize.wgsl")],
     bindings: &[
         Binding::Uniform,
         Binding::Read,
@@ -42,7 +42,7 @@ pub static KERNEL: Kernel = Kernel {
 /// adapters).
 pub static KERNEL_VEC4: Kernel = Kernel {
     name: "resize_vec4",
-    parts: &[COMMON, wgsl!("resize_vec4.wgsl")],
+    parts: &[STORAGE, COMMON, wgsl!("resize_vec4.wgsl")],
     bindings: &[
         Binding::Uniform,
         Binding::Read,

@@ -2,7 +2,7 @@
 
 use super::{Bind, Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
-use crate::gpu::shader::{EPILOGUE, Kernel, UniformParams, WEIGHTED_BINDINGS};
+use crate::gpu::shader::{EPILOGUE, Kernel, STORAGE, UniformParams, WEIGHTED_BINDINGS};
 use crate::ops::TransposedConv;
 use crate::wgsl;
 
@@ -27,7 +27,7 @@ crate::uniform_params! {
 /// `shaders/transposed_conv.wgsl`.
 pub static KERNEL: Kernel = Kernel {
     name: "transposed_conv",
-    parts: &[EPILOGUE, wgsl!("transposed_conv.wgsl")],
+    parts: &[STORAGE, EPILOGUE, wgsl!("transposed_conv.wgsl")],
     bindings: WEIGHTED_BINDINGS,
     params: Some(TransposedConvParams::LAYOUT),
     subgroups: false,
