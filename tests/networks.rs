@@ -231,15 +231,9 @@ fn f16_storage_matches_cpu_within_f16_rounding_on_both_kernel_families() {
     // under 5e-3; measured on lavapipe, both families alike: PyDNet 7.0e-4, synthetic
     // FastDepth 2.2e-3 (its random weights keep no activation small), pydnet-v1 5.5e-4.
     use wgdepth::gpu::{ConvKernel, GpuGraph, GpuOptions, Precision};
-    let Some(ctx) = common::gpu() else { return };
-    if !ctx.features.contains(wgpu::Features::SHADER_F16) {
-        assert!(
-            std::env::var("CI").as_deref() != Ok("true"),
-            "{}: no SHADER_F16 in CI, where lavapipe offers it",
-            ctx.describe()
-        );
+    let Some(ctx) = common::gpu_with_f16() else {
         return;
-    }
+    };
     for (req, size, image) in [
         (
             common::synthetic(pydnet::ARCH),
@@ -297,10 +291,9 @@ fn f16_storage_matches_cpu_within_f16_rounding_on_both_kernel_families() {
 fn f16_refuses_ops_without_f16_storage_by_name() {
     // The bokeh ops store f32 only: a graph with them fails before running, naming one.
     use wgdepth::gpu::{GpuGraph, GpuOptions, Precision};
-    let Some(ctx) = common::gpu() else { return };
-    if !ctx.features.contains(wgpu::Features::SHADER_F16) {
+    let Some(ctx) = common::gpu_with_f16() else {
         return;
-    }
+    };
     let mut g = common::load(fastdepth::ARCH, Size::new(96, 64)).graph;
     let opts = wgdepth::bokeh::BokehOptions {
         kernel: 5,

@@ -593,16 +593,9 @@ fn f16_storage_stays_within_its_measured_error_on_the_trained_networks() {
     // Measured on lavapipe (this test's inputs): pydnet-v1 640x448 relative RMS 6.4e-4, max
     // 1.3e-3 of the output's maximum; FastDepth 224 on the authors' frame 5.2e-4 and 1.4e-3.
     // Bounds: about 2.5x those (f16 has 11 significant bits: 4.9e-4 relative per rounding).
-    let Some(ctx) = common::gpu() else { return };
-    if !ctx.features.contains(wgpu::Features::SHADER_F16) {
-        assert!(
-            std::env::var("CI").as_deref() != Ok("true"),
-            "{}: no SHADER_F16 in CI, where lavapipe offers it",
-            ctx.describe()
-        );
-        eprintln!("{}: no SHADER_F16, f16 not tested", ctx.describe());
+    let Some(ctx) = common::gpu_with_f16() else {
         return;
-    }
+    };
     let (shape, rgb) = npy::read_f32(&data("fastdepth_official/rgb.npy")).unwrap();
     let cases = [
         (

@@ -129,6 +129,23 @@ pub fn synthetic(arch: wgdepth::models::Arch) -> wgdepth::models::LoadRequest {
 }
 
 /// `arch` at `size` on its default weights (the trained ones where the network has them).
+/// The test adapter where it offers SHADER_F16 (for `--precision f16`); `None`, with a
+/// note, elsewhere, except in CI (`CI=true`), whose lavapipe offers it: there it fails.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn gpu_with_f16() -> Option<&'static GpuContext> {
+    let ctx = gpu()?;
+    if ctx.features.contains(wgpu::Features::SHADER_F16) {
+        return Some(ctx);
+    }
+    assert!(
+        std::env::var("CI").as_deref() != Ok("true"),
+        "{}: no SHADER_F16 in CI, where lavapipe offers it",
+        ctx.describe()
+    );
+    eprintln!("{}: no SHADER_F16, f16 not tested", ctx.describe());
+    None
+}
+
 pub fn load(arch: wgdepth::models::Arch, size: wgdepth::Size) -> wgdepth::models::LoadedModel {
     wgdepth::models::load(&wgdepth::models::LoadRequest {
         arch: Some(arch),
