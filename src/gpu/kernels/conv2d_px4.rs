@@ -174,6 +174,8 @@ px_kernels! {
 /// True when these kernels run `p` over inputs of `c0` and `c1` channels on an adapter whose
 /// fixed subgroup size is `lanes`.
 pub fn fits(p: &Conv2d, channels: (usize, usize), lanes: Option<u32>) -> bool {
+    // Any map size will do: every (kernel size, stride, input loads) has both fallback tiles
+    // (a test below), so a layer that fits at one size fits at all.
     lanes == Some(LANES) && p.kh == p.kw && choose(p, channels, Size { w: 1, h: 1 }, None).is_some()
 }
 
@@ -501,6 +503,24 @@ pub fn build(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `choose` falls back to 4x16 and 8x8 with scalar stores, so each must exist wherever
+    /// any variant of that kernel size, stride and input loading does.
+    #[test]
+    fn every_kernel_shape_has_both_fallback_tiles() {
+        for v in VARIANTS {
+            for tile in [PX4C16, PX8C8] {
+                assert!(
+                    VARIANTS
+                        .iter()
+                        .any(|f| (f.tile, f.k, f.stride, f.vec4_out, f.scalar_in)
+                            == (tile, v.k, v.stride, false, v.scalar_in)),
+                    "{} has no {tile} fallback",
+                    v.kernel.name
+                );
+            }
+        }
+    }
 
     /// The committed shaders are the generator's output (WGDEPTH_BLESS=1 rewrites them).
     #[test]
