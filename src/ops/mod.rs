@@ -120,7 +120,6 @@ operations! {
         k::conv2d_px4::PX32C4_K3S1,
         k::conv2d_px4::PX32C4_K1S1,
         k::conv2d_px4::PX8C16_K3S2_C1,
-        k::winograd::KERNEL,
         k::conv2d_px4::PX4C16_K3S2_C1,
         k::conv2d_px4::PX8C8_K3S2_C1,
     ],

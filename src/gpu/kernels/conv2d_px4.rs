@@ -478,16 +478,6 @@ pub fn build(
     out: TensorRef,
 ) -> Result<Dispatch> {
     let channels = (inputs[0].shape.c, inputs.get(1).map_or(0, |t| t.shape.c));
-    if std::env::var("WGDEPTH_WINO").is_ok()
-        && p.kw == 3
-        && p.stride == 1
-        && channels.0 % 4 == 0
-        && channels.1 % 4 == 0
-        && p.cout > 8
-        && out.shape.w >= std::env::var("WGDEPTH_WINO").unwrap().parse::<usize>().unwrap_or(0)
-    {
-        return super::winograd::build(f, name, p, inputs, out);
-    }
     let Variant { tile, kernel, .. } =
         *choose(p, channels, out.shape.size(), f.conv_tile()).expect("fits() was checked");
     let blocks = p.cout.div_ceil(tile.block);

@@ -8,7 +8,6 @@ pub mod conv2d;
 pub mod conv2d_px4;
 pub mod depthwise;
 pub mod depthwise_px4;
-pub mod winograd;
 pub mod image;
 pub mod pointwise;
 pub mod resize;
