@@ -438,7 +438,7 @@ impl KernelFactory {
                 (Bind::Buffer(buf), _) => (*buf).clone(),
                 (Bind::Data(d), Binding::Read) => {
                     // Never empty, and whole vec4s for kernels that read weights as vec4.
-                    let mut bytes = to_storage(d, self.options.precision);
+                    let mut bytes = to_storage(d, self.options.precision).into_owned();
                     bytes.resize(bytes.len().max(16), 0);
                     self.upload(layer, &bytes, wgpu::BufferUsages::STORAGE)
                 }
@@ -517,10 +517,11 @@ impl KernelFactory {
     }
 }
 
-/// The bytes of `data` stored at `precision` (f16: rounded to nearest even).
-pub fn to_storage(data: &[f32], precision: Precision) -> Vec<u8> {
+/// The bytes of `data` stored at `precision` (f16: rounded to nearest even); f32 borrows, so
+/// a frame's upload copies nothing more than it did before f16.
+pub fn to_storage(data: &[f32], precision: Precision) -> std::borrow::Cow<'_, [u8]> {
     match precision {
-        Precision::F32 => bytemuck::cast_slice(data).to_vec(),
+        Precision::F32 => std::borrow::Cow::Borrowed(bytemuck::cast_slice(data)),
         Precision::F16 => data
             .iter()
             .flat_map(|&x| half::f16::from_f32(x).to_le_bytes())
