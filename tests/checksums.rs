@@ -105,7 +105,7 @@ fn network_outputs_are_bit_for_bit_what_they_were() {
             continue;
         }
         for &(conv_weights, pointwise, want) in &p.gpu {
-            // The kernels as they were: the 4-pixel 3x3 conv (issue 9) sums in another order.
+            // The kernels as they were: the px convs (issue 9) sum in another order.
             let opts = GpuOptions {
                 conv_weights: Some(conv_weights),
                 pointwise: Some(pointwise),

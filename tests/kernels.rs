@@ -257,8 +257,8 @@ fn pointwise_matches_reference() {
     }
 }
 
-/// Both kernel families, forced: the generic kernels and the CPU-adapter ones (px4 convs,
-/// 4-pixel depthwise, vec4 resizes).
+/// Both kernel families, forced: the generic kernels and the CPU-adapter ones (px convs,
+/// px depthwise, vec4 resizes).
 const KERNEL_FAMILIES: [wgdepth::gpu::ConvKernel; 2] = [
     wgdepth::gpu::ConvKernel::Generic,
     wgdepth::gpu::ConvKernel::Px4,
@@ -428,7 +428,7 @@ fn conv2d_px4_matches_reference() {
     let Some(ctx) = common::gpu() else { return };
     if ctx.fixed_subgroup_size() != Some(8) {
         eprintln!(
-            "{}: no 8-lane subgroups, the 4-pixel conv does not run here",
+            "{}: no 8-lane subgroups, the px convs do not run here",
             ctx.describe()
         );
         return;
@@ -538,7 +538,8 @@ fn conv2d_px4_matches_reference() {
 
 #[test]
 fn depthwise_px4_matches_reference_on_both_kernels() {
-    // The 4-pixel vec4 depthwise kernel (and the generic one, forced, on the same cases):
+    // The px vec4 depthwise kernels, 8 and 16 pixels x 2 rows (and the generic one, forced,
+    // on the same cases):
     // channels in multiples of 4, widths not divisible by 4, stride 2 on odd and even sizes,
     // 3x3 and 5x5, every activation.
     use wgdepth::gpu::{ConvKernel, GpuGraph};
