@@ -81,7 +81,9 @@ fn tile_variants(c: &mut Criterion) {
                 "decoder/L1/estimator/get_disp",
                 "decoder/L5/estimator/build_estimator/disp-3",
                 "encoder/conv2a",
+                "encoder/conv6a",
                 "encoder/conv6b",
+                "decoder/L6/estimator/build_estimator/disp-3",
             ],
         ),
         (

@@ -114,7 +114,7 @@ struct ModelArgs {
     #[arg(long, value_enum)]
     conv_kernel: Option<ConvKernel>,
     /// Force the px conv tile, pixels x output channels per invocation, wherever it has a
-    /// kernel for the layer (8x16, 4x16, 8x8 or 32x4; default: per layer).
+    /// kernel for the layer (16x16, 10x16, 8x16, 4x16, 8x8 or 32x4; default: per layer).
     #[arg(long)]
     conv_tile: Option<Tile>,
     /// Force the px depthwise pixels per invocation (8 or 16; default: per layer).
@@ -1409,6 +1409,13 @@ fn roofline_cmd(adapter: Option<&str>) -> Result<()> {
         "ridge      {:.2} FLOP/byte: kernels below it are bandwidth-bound",
         r.gflops / r.gbps
     );
+    match r.dispatch_us {
+        Some(us) => println!(
+            "dispatch   {us:.1} us (one workgroup copying 1 KiB, timed between dispatches, median of {})",
+            5 * 16
+        ),
+        None => println!("dispatch   not measured (no timestamps on this adapter)"),
+    }
     Ok(())
 }
 

@@ -437,9 +437,10 @@ fn conv2d_px4_matches_reference() {
     // (k, h, w, c_first, c_second, cout, stride, padding): widths that are not multiples of
     // the tiles' pixels, odd and even sizes at stride 2, a concat, couts that are not
     // multiples of the blocks (tails), 4 input channels; and shapes that pick every tile
-    // (see conv2d_px4::choose): >= 40 wide for 8x16, 5 to 8 outputs for 8x8, up to 4 for 32x4
-    // (and 8x8 where 32x4 has no variant), 2x2 stride 1 SAME (0 before, 1 after) for the
-    // PyDNets' upsampler convs, 1x1 for FastDepth's pointwise convs.
+    // (see conv2d_px4::choose and fit): 3x3 on widths that 16, 10, 8 or 4 pixels fit best,
+    // 5 to 8 outputs for 8x8, up to 4 for 32x4 (and 8x8 where 32x4 has no variant), 2x2
+    // stride 1 SAME (0 before, 1 after) for the PyDNets' upsampler convs, 1x1 (>= 40 wide
+    // for 8x16) for FastDepth's pointwise convs.
     let cases = [
         (3, 8, 8, 16, 0, 16, 1, Padding::Same),
         (3, 7, 9, 8, 0, 20, 1, Padding::Same),
@@ -458,6 +459,14 @@ fn conv2d_px4_matches_reference() {
         (3, 3, 45, 8, 4, 20, 1, Padding::Same),
         (3, 4, 83, 8, 0, 24, 2, Padding::Same),
         (3, 3, 80, 4, 0, 17, 2, Padding::Explicit(1)),
+        // 16x16: 47 wide, 5 rows (15 cells), a concat and a cout tail.
+        (3, 5, 47, 8, 4, 20, 1, Padding::Same),
+        (3, 8, 32, 4, 0, 16, 1, Padding::Explicit(1)),
+        // 10x16: 10 and 19 wide at stride 1, outputs 8x10 at stride 2 from odd and even sizes.
+        (3, 6, 10, 8, 8, 24, 1, Padding::Same),
+        (3, 9, 19, 4, 0, 36, 1, Padding::Explicit(1)),
+        (3, 15, 19, 8, 4, 20, 2, Padding::Same),
+        (3, 16, 20, 8, 0, 36, 2, Padding::Explicit(1)),
         (2, 12, 20, 8, 0, 8, 1, Padding::Same),
         (2, 7, 9, 4, 0, 16, 1, Padding::Same),
         (2, 5, 6, 8, 4, 20, 1, Padding::Same),

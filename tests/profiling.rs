@@ -235,3 +235,22 @@ fn bench_without_timestamps_says_so_and_falls_back_to_cpu_timing() {
     assert!(v["gpu_ms"]["median"].is_null());
     assert!(v["e2e_ms"]["median"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn roofline_measures_both_roofs_and_the_dispatch_floor() {
+    let Some(ctx) = common::gpu() else { return };
+    let r = wgdepth::gpu::roofline::measure(ctx).unwrap();
+    assert!(
+        r.gflops > 0.0 && r.gflops.is_finite(),
+        "FMA roof {}",
+        r.gflops
+    );
+    assert!(r.gbps > 0.0 && r.gbps.is_finite(), "copy roof {}", r.gbps);
+    // The floor is timed between dispatches, so it exists exactly where timestamps do; a
+    // 1 KiB copy takes more than nothing and far less than a second on any adapter.
+    match (ctx.has_timestamps(), r.dispatch_us) {
+        (true, Some(us)) => assert!(us > 0.0 && us < 1e6, "dispatch floor {us} us"),
+        (false, None) => {}
+        (t, f) => panic!("timestamps {t} but dispatch floor {f:?}"),
+    }
+}

@@ -146,6 +146,7 @@ struct GpuTime {
 struct RoofJson {
     gflops: f64,
     gbps: f64,
+    dispatch_us: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -286,10 +287,12 @@ impl BenchReport {
             line(
                 "roofline",
                 format!(
-                    "{:.1} GFLOP/s FMA, {:.1} GB/s copy (ridge at {:.2} FLOP/byte)",
+                    "{:.1} GFLOP/s FMA, {:.1} GB/s copy (ridge at {:.2} FLOP/byte){}",
                     r.gflops,
                     r.gbps,
-                    r.gflops / r.gbps
+                    r.gflops / r.gbps,
+                    r.dispatch_us
+                        .map_or(String::new(), |us| format!(", empty dispatch {us:.0} us"))
                 ),
             );
         }
@@ -386,6 +389,7 @@ impl BenchReport {
             roofline: self.roofline.map(|r| RoofJson {
                 gflops: r.gflops,
                 gbps: r.gbps,
+                dispatch_us: r.dispatch_us,
             }),
             cpu_reference_ms: (!self.cpu_ms.is_empty()).then(|| Latency::of(&self.cpu_ms, true)),
             cpu_paired_gpu_ms: (!self.cpu_ms.is_empty())

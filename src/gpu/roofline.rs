@@ -47,6 +47,10 @@ pub struct Roofline {
     pub gflops: f64,
     /// Streaming copy bandwidth, GB/s (read + written bytes).
     pub gbps: f64,
+    /// The time of a dispatch that does almost nothing (one workgroup copying 1 KiB), timed
+    /// like a network's kernels, in microseconds: no kernel is timed faster, so a layer
+    /// whose roof time is below it cannot reach the roof. `None` without timestamps.
+    pub dispatch_us: Option<f64>,
 }
 
 impl Roofline {
@@ -66,6 +70,10 @@ impl Roofline {
 }
 
 const FMA_ITERS: u32 = 256;
+/// Independent vec4 FMA chains per invocation in `roofline_fma.wgsl`: with 8, the px convs'
+/// 64-accumulator tiles ran 8% above the roof on lavapipe; 16 and 32 measured 58 and 59-60
+/// GFLOP/s against 54 (the loop's own instructions amortised).
+const FMA_CHAINS: f64 = 32.0;
 const FMA_WORKGROUPS: usize = 4096;
 const COPY_BYTES: usize = 64 << 20;
 const REPEATS: usize = 5;
@@ -88,6 +96,33 @@ fn time(ctx: &GpuContext, d: &Dispatch) -> Result<f64> {
     secs.remove(0); // first run includes driver warm-up
     secs.sort_by(f64::total_cmp);
     Ok(secs[secs.len() / 2])
+}
+
+/// Dispatches in a row timed for the dispatch floor.
+const FLOOR_DISPATCHES: usize = 16;
+
+/// Median microseconds of one dispatch among `FLOOR_DISPATCHES` copies of `d` in a row,
+/// timed between dispatches as a network's are, or `None` without timestamps.
+fn time_floor(ctx: &GpuContext, d: &Dispatch) -> Result<Option<f64>> {
+    let mode = TimingMode::best(ctx.features);
+    if mode == TimingMode::CpuOnly {
+        return Ok(None);
+    }
+    let row = vec![d.clone(); FLOOR_DISPATCHES];
+    let profiler = Profiler::new(&ctx.device, &ctx.queue, row.len(), mode);
+    let mut us = Vec::new();
+    for repeat in 0..REPEATS + 1 {
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        profiler.encode(&mut enc, &row);
+        ctx.queue.submit([enc.finish()]);
+        let timing = profiler.read(&ctx.device)?;
+        super::wait_idle(&ctx.device)?;
+        if let (Some(t), true) = (timing, repeat > 0) {
+            us.extend(t.kernels_ns.iter().map(|ns| ns * 1e-3));
+        }
+    }
+    us.sort_by(f64::total_cmp);
+    Ok(us.get(us.len() / 2).copied())
 }
 
 /// Measures both roofs (about a second on lavapipe, milliseconds on a real GPU).
@@ -113,7 +148,7 @@ pub fn measure(ctx: &GpuContext) -> Result<Roofline> {
         &[Bind::Buffer(&out)],
         workgroups,
     );
-    let flops = invocations as f64 * FMA_ITERS as f64 * 8.0 * 4.0 * 2.0;
+    let flops = invocations as f64 * FMA_ITERS as f64 * FMA_CHAINS * 4.0 * 2.0;
     let gflops = flops / time(ctx, &fma)? / 1e9;
 
     let bytes = COPY_BYTES.min(ctx.limits.max_storage_buffer_binding_size as usize) & !15;
@@ -133,5 +168,17 @@ pub fn measure(ctx: &GpuContext) -> Result<Roofline> {
     ];
     let copy = f.launch("roofline/copy", &COPY, &[], &binds, workgroups);
     let gbps = 2.0 * bytes as f64 / time(ctx, &copy)? / 1e9;
-    Ok(Roofline { gflops, gbps })
+
+    let tiny = CopyParams {
+        count: 64,
+        ..params
+    };
+    let binds = [Bind::Params(&tiny), Bind::Buffer(&src), Bind::Buffer(&dst)];
+    let one = f.launch("roofline/dispatch", &COPY, &[], &binds, [1, 1, 1]);
+    let dispatch_us = time_floor(ctx, &one)?;
+    Ok(Roofline {
+        gflops,
+        gbps,
+        dispatch_us,
+    })
 }

@@ -122,6 +122,9 @@ operations! {
         k::conv2d_px4::PX8C16_K3S2_C1,
         k::conv2d_px4::PX4C16_K3S2_C1,
         k::conv2d_px4::PX8C8_K3S2_C1,
+        k::conv2d_px4::PX16C16_K3S1_VEC4,
+        k::conv2d_px4::PX10C16_K3S1_VEC4,
+        k::conv2d_px4::PX10C16_K3S2_VEC4,
     ],
     Depthwise(Depthwise) => [
         k::depthwise::KERNEL,

@@ -48,7 +48,7 @@ pub struct Tile {
 
 impl Tile {
     /// The tiles there are kernels for.
-    pub const ALL: [Tile; 4] = [PX8C16, PX4C16, PX8C8, PX32C4];
+    pub const ALL: [Tile; 6] = [PX16C16, PX10C16, PX8C16, PX4C16, PX8C8, PX32C4];
 }
 
 impl std::fmt::Display for Tile {
@@ -72,13 +72,26 @@ impl std::str::FromStr for Tile {
     }
 }
 
-/// 8 pixels x 16 channels: layers of more than 8 outputs on maps 40 or more wide.
+/// 16 pixels x 16 channels (64 accumulators): 3x3 stride-1 layers on maps whose width is a
+/// multiple of 16.
+pub const PX16C16: Tile = Tile {
+    pixels: 16,
+    block: 16,
+};
+/// 10 pixels x 16 channels: 3x3 layers on maps whose width is a multiple of 10 but not 16
+/// (PyDNet's 40, 20 and 10: a 6x10 map is 6 cells, not 18 of 4 pixels for 12 computed).
+pub const PX10C16: Tile = Tile {
+    pixels: 10,
+    block: 16,
+};
+/// 8 pixels x 16 channels: layers of more than 8 outputs, the 1x1, 2x2 and stride-2 ones
+/// on maps a multiple of 8 wide.
 pub const PX8C16: Tile = Tile {
     pixels: 8,
     block: 16,
 };
-/// 4 pixels x 16 channels: layers of more than 8 outputs on narrower maps, where 8-pixel
-/// tiles leave lanes without cells.
+/// 4 pixels x 16 channels: layers of more than 8 outputs on narrow maps the wider tiles
+/// fit badly (FastDepth's 1x1 convs on 28, 14 and 7), and the fallback tile.
 pub const PX4C16: Tile = Tile {
     pixels: 4,
     block: 16,
@@ -169,6 +182,9 @@ px_kernels! {
     PX8C16_K3S2_C1: "conv2d_px8c16_k3s2_c1", "conv2d_px8c16_k3s2_c1.wgsl", PX8C16, 3, 2, false, true;
     PX4C16_K3S2_C1: "conv2d_px4c16_k3s2_c1", "conv2d_px4c16_k3s2_c1.wgsl", PX4C16, 3, 2, false, true;
     PX8C8_K3S2_C1: "conv2d_px8c8_k3s2_c1", "conv2d_px8c8_k3s2_c1.wgsl", PX8C8, 3, 2, false, true;
+    PX16C16_K3S1_VEC4: "conv2d_px16c16_k3s1_vec4", "conv2d_px16c16_k3s1_vec4.wgsl", PX16C16, 3, 1, true, false;
+    PX10C16_K3S1_VEC4: "conv2d_px10c16_k3s1_vec4", "conv2d_px10c16_k3s1_vec4.wgsl", PX10C16, 3, 1, true, false;
+    PX10C16_K3S2_VEC4: "conv2d_px10c16_k3s2_vec4", "conv2d_px10c16_k3s2_vec4.wgsl", PX10C16, 3, 2, true, false;
 }
 
 /// True when these kernels run `p` over inputs of `c0` and `c1` channels on an adapter whose
@@ -182,36 +198,75 @@ pub fn fits(p: &Conv2d, channels: (usize, usize), lanes: Option<u32>) -> bool {
 /// The variant for the conv `p` over inputs of `c0` and `c1` channels writing a map of
 /// `out`, if one fits: `forced` tile where it has a variant for the kernel size and stride,
 /// else by the rules measured on lavapipe (PyDNet 640x384, same sitting, see the README): the
-/// narrowest block that holds the outputs, 8 pixels on maps at least 40 wide; vec4 stores
-/// where the outputs are a multiple of 4, scalar input loads where the inputs are not.
+/// narrowest block that holds the outputs; for 3x3 layers of more than 8 outputs the tile of
+/// best [`fit`] (16, 10 or 8 pixels), for the others 8 pixels on maps at least 40 wide; vec4
+/// stores where the outputs are a multiple of 4, scalar input loads where the inputs are not.
 pub fn choose(
     p: &Conv2d,
     (c0, c1): (usize, usize),
     out: Size,
     forced: Option<Tile>,
 ) -> Option<&'static Variant> {
+    let scalar_in = !(c0.is_multiple_of(4) && c1.is_multiple_of(4));
+    let vec4 = p.cout.is_multiple_of(4);
+    let variant = |tile: Tile, vec4_out: bool| {
+        VARIANTS.iter().find(|v| {
+            (v.tile, v.k, v.stride, v.vec4_out, v.scalar_in)
+                == (tile, p.kw, p.stride, vec4_out, scalar_in)
+        })
+    };
+    let exists = |tile: Tile| {
+        variant(tile, vec4)
+            .or_else(|| variant(tile, false))
+            .is_some()
+    };
     let preferred = if let Some(tile) = forced {
         tile
     } else if p.cout <= 4 {
         PX32C4
     } else if p.cout <= 8 {
         PX8C8
+    } else if p.kw == 3 {
+        [PX16C16, PX10C16, PX8C16, PX4C16]
+            .into_iter()
+            .filter(|&t| exists(t))
+            .map(|t| (t, fit(t, p.stride, out)))
+            // The first of equals: the wider tile.
+            .fold(None, |best: Option<(Tile, f64)>, c| match best {
+                Some(b) if b.1 >= c.1 => Some(b),
+                _ => Some(c),
+            })
+            .map_or(PX4C16, |(t, _)| t)
     } else if out.w >= 40 {
         PX8C16
     } else {
         PX4C16
     };
     let fallback = if p.cout <= 8 { PX8C8 } else { PX4C16 };
-    let scalar_in = !(c0.is_multiple_of(4) && c1.is_multiple_of(4));
-    let vec4 = p.cout.is_multiple_of(4);
     [(preferred, vec4), (preferred, false), (fallback, false)]
         .into_iter()
-        .find_map(|(tile, vec4_out)| {
-            VARIANTS.iter().find(|v| {
-                (v.tile, v.k, v.stride, v.vec4_out, v.scalar_in)
-                    == (tile, p.kw, p.stride, vec4_out, scalar_in)
-            })
-        })
+        .find_map(|(tile, vec4_out)| variant(tile, vec4_out))
+}
+
+/// How well `tile` runs a 3x3 layer at `stride` writing `out`: its rate on maps it divides
+/// (relative, measured on PyDNet 640x384 with each tile forced in one sitting: stride 1
+/// 16x16 / 10x16 / 8x16 / 4x16 at about 1.06 / 1 / 0.92 / 0.8, stride 2 8x16 and 10x16 equal,
+/// 4x16 0.8) times the share of its pixels and lanes that are outputs (a 6x10 map is 18
+/// cells of 4 pixels for 24 lanes, 12 pixels a row computed for 10: 0.63; one cell of 10 a
+/// row: 6 cells for 8 lanes, 0.75).
+pub fn fit(tile: Tile, stride: usize, out: Size) -> f64 {
+    let rate = match (tile.pixels, stride) {
+        (16, _) => 1.06,
+        (10, _) => 1.0,
+        (8, 1) => 0.92,
+        (8, _) => 1.0,
+        _ => 0.8,
+    };
+    let xblocks = out.w.div_ceil(tile.pixels);
+    let pixels = out.w as f64 / (xblocks * tile.pixels) as f64;
+    let cells = out.h * xblocks;
+    let lanes = cells as f64 / cells.next_multiple_of(LANES as usize) as f64;
+    rate * pixels * lanes
 }
 
 /// The WGSL of the `k x k` kernel at `stride` for `tile`, unrolled over taps, pixels, channels.
@@ -520,6 +575,55 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The tiles PyDNet's 3x3 layers get at 640x384 (the measured reason is in `fit`'s docs):
+    /// 16 pixels where the width is a multiple of 16, 10 on its 40-, 20- and 10-wide maps,
+    /// the wider of two equal fits at stride 2; 8x8 and 32x4 for the narrow layers; the old
+    /// width rule for 1x1 convs; scalar loads for 3 input channels.
+    #[test]
+    fn choose_picks_the_tile_that_fits_the_map() {
+        let conv = |k, stride, cout| Conv2d {
+            kh: k,
+            kw: k,
+            stride,
+            padding: crate::ops::Padding::Same,
+            cin: 16,
+            cout,
+            weights: Vec::new(),
+            bias: Vec::new(),
+            act: crate::ops::Activation::None,
+        };
+        let pick = |p: &Conv2d, cin: usize, h, w| {
+            choose(p, (cin, 0), Size { w, h }, None)
+                .unwrap()
+                .kernel
+                .name
+        };
+        let s1 = conv(3, 1, 64);
+        assert_eq!(pick(&s1, 16, 192, 320), "conv2d_px16c16_k3s1_vec4");
+        assert_eq!(pick(&s1, 16, 48, 80), "conv2d_px16c16_k3s1_vec4");
+        assert_eq!(pick(&s1, 16, 24, 40), "conv2d_px10c16_k3s1_vec4");
+        assert_eq!(pick(&s1, 16, 6, 10), "conv2d_px10c16_k3s1_vec4");
+        assert_eq!(pick(&s1, 16, 8, 8), "conv2d_px8c16_k3s1");
+        assert_eq!(pick(&s1, 16, 8, 4), "conv2d_px4c16_k3s1");
+        let s2 = conv(3, 2, 32);
+        assert_eq!(pick(&s2, 16, 96, 160), "conv2d_px10c16_k3s2_vec4");
+        assert_eq!(pick(&s2, 16, 6, 10), "conv2d_px10c16_k3s2_vec4");
+        assert_eq!(pick(&s2, 16, 8, 24), "conv2d_px8c16_k3s2");
+        assert_eq!(pick(&s2, 3, 192, 320), "conv2d_px8c16_k3s2_c1");
+        assert_eq!(pick(&conv(3, 1, 8), 16, 192, 320), "conv2d_px8c8_k3s1");
+        assert_eq!(pick(&conv(3, 1, 1), 16, 192, 320), "conv2d_px32c4_k3s1");
+        assert_eq!(pick(&conv(1, 1, 32), 16, 56, 56), "conv2d_px8c16_k1s1_vec4");
+        assert_eq!(pick(&conv(1, 1, 32), 16, 28, 28), "conv2d_px4c16_k1s1_vec4");
+        // A forced tile without a variant for the layer falls back.
+        let forced = choose(
+            &conv(1, 1, 32),
+            (16, 0),
+            Size { w: 56, h: 56 },
+            Some(PX16C16),
+        );
+        assert_eq!(forced.unwrap().kernel.name, "conv2d_px4c16_k1s1");
     }
 
     /// The committed shaders are the generator's output (WGDEPTH_BLESS=1 rewrites them).

@@ -126,7 +126,8 @@ impl PipelineCache {
     }
 }
 
-/// One recorded kernel launch.
+/// One recorded kernel launch (cloning shares its pipeline and bind group).
+#[derive(Clone)]
 pub struct Dispatch {
     /// Layer name.
     pub name: String,
