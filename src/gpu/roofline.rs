@@ -1,10 +1,11 @@
 //! The adapter's own ceilings, measured with two WGSL microbenchmarks: FMA throughput
-//! (`shaders/roofline_fma.wgsl`) and streaming bandwidth (`shaders/roofline_copy.wgsl`).
-//! Kernel reports compare each kernel against the roof that bounds it.
+//! (`shaders/roofline_fma.wgsl`) and streaming bandwidth (`shaders/roofline_copy.wgsl`), and
+//! its floor: the time of an almost empty dispatch (the copy kernel on 1 KiB). Kernel reports
+//! compare each kernel against the roof that bounds it.
 
 use super::context::GpuContext;
 use super::kernels::{Bind, Dispatch, GpuOptions, KernelFactory};
-use super::profiler::{Profiler, TimingMode};
+use super::profiler::{FrameTiming, Profiler, TimingMode};
 use super::shader::{Binding, Kernel, UniformParams};
 use crate::error::Result;
 use crate::wgsl;
@@ -78,19 +79,29 @@ const FMA_WORKGROUPS: usize = 4096;
 const COPY_BYTES: usize = 64 << 20;
 const REPEATS: usize = 5;
 
+/// Runs `dispatches` once with timestamps (where the adapter has them): their timing and the
+/// wall-clock seconds from submit to idle.
+fn run_timed(
+    ctx: &GpuContext,
+    profiler: &Profiler,
+    dispatches: &[Dispatch],
+) -> Result<(Option<FrameTiming>, f64)> {
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    profiler.encode(&mut enc, dispatches);
+    let t = web_time::Instant::now();
+    ctx.queue.submit([enc.finish()]);
+    let timing = profiler.read(&ctx.device)?;
+    super::wait_idle(&ctx.device)?;
+    Ok((timing, t.elapsed().as_secs_f64()))
+}
+
 /// Times one dispatch `REPEATS` times and returns the median seconds.
 fn time(ctx: &GpuContext, d: &Dispatch) -> Result<f64> {
     let mode = TimingMode::best(ctx.features);
     let profiler = Profiler::new(&ctx.device, &ctx.queue, 1, mode);
     let mut secs = Vec::new();
     for _ in 0..REPEATS + 1 {
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        profiler.encode(&mut enc, std::slice::from_ref(d));
-        let t = web_time::Instant::now();
-        ctx.queue.submit([enc.finish()]);
-        let timing = profiler.read(&ctx.device)?;
-        super::wait_idle(&ctx.device)?;
-        let wall = t.elapsed().as_secs_f64();
+        let (timing, wall) = run_timed(ctx, &profiler, std::slice::from_ref(d))?;
         secs.push(timing.map_or(wall, |t| t.frame_ns * 1e-9));
     }
     secs.remove(0); // first run includes driver warm-up
@@ -112,11 +123,8 @@ fn time_floor(ctx: &GpuContext, d: &Dispatch) -> Result<Option<f64>> {
     let profiler = Profiler::new(&ctx.device, &ctx.queue, row.len(), mode);
     let mut us = Vec::new();
     for repeat in 0..REPEATS + 1 {
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        profiler.encode(&mut enc, &row);
-        ctx.queue.submit([enc.finish()]);
-        let timing = profiler.read(&ctx.device)?;
-        super::wait_idle(&ctx.device)?;
+        let (timing, _) = run_timed(ctx, &profiler, &row)?;
+        // The first run includes driver warm-up.
         if let (Some(t), true) = (timing, repeat > 0) {
             us.extend(t.kernels_ns.iter().map(|ns| ns * 1e-3));
         }
@@ -125,7 +133,8 @@ fn time_floor(ctx: &GpuContext, d: &Dispatch) -> Result<Option<f64>> {
     Ok(us.get(us.len() / 2).copied())
 }
 
-/// Measures both roofs (about a second on lavapipe, milliseconds on a real GPU).
+/// Measures both roofs and the dispatch floor (about a second on lavapipe, milliseconds on a
+/// real GPU).
 pub fn measure(ctx: &GpuContext) -> Result<Roofline> {
     let device = &ctx.device;
     let mut f = KernelFactory::new(ctx, GpuOptions::default())?;
