@@ -104,17 +104,23 @@ impl KernelRow {
         self.info.bytes as f64 / (self.median_us * 1e3)
     }
 
-    /// Fraction of the bounding roof reached and which roof bounds it.
+    /// Fraction of the bounding roof reached and what bounds it: "compute" or "memory" (the
+    /// roof), or "dispatch" where the adapter's empty dispatch takes longer than the kernel
+    /// would at its roof, so the roof is out of reach (the fraction is still of the roof).
     pub fn roof_fraction(&self, roof: &Roofline) -> (f64, &'static str) {
         let flops = 2.0 * self.info.macs as f64;
-        if flops == 0.0 {
-            return (self.gbps() / roof.gbps, "memory");
+        let bytes = self.info.bytes as f64;
+        let (fraction, roof_us, bound) = if flops == 0.0 {
+            (self.gbps() / roof.gbps, bytes / roof.gbps * 1e-3, "memory")
+        } else {
+            let (attainable, compute) = roof.attainable(flops, bytes);
+            let bound = if compute { "compute" } else { "memory" };
+            (self.gflops() / attainable, flops / attainable * 1e-3, bound)
+        };
+        match roof.dispatch_us {
+            Some(floor) if floor > roof_us => (fraction, "dispatch"),
+            _ => (fraction, bound),
         }
-        let (attainable, compute) = roof.attainable(flops, self.info.bytes as f64);
-        (
-            self.gflops() / attainable,
-            if compute { "compute" } else { "memory" },
-        )
     }
 }
 
@@ -405,5 +411,61 @@ fn truncate(s: &str, n: usize) -> String {
         s.to_string()
     } else {
         format!("...{}", &s[s.len() - (n - 3)..])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(macs: u64, bytes: u64, median_us: f64) -> KernelRow {
+        KernelRow {
+            info: KernelInfo {
+                name: "k".into(),
+                op: "conv2d",
+                shape: [1, 1, 1],
+                macs,
+                bytes,
+            },
+            median_us,
+            shader: "conv2d",
+        }
+    }
+
+    /// A 100 GFLOP/s, 10 GB/s adapter (ridge at 10 FLOP/byte) whose empty dispatch takes
+    /// 50 us: fractions and bounds worked out by hand.
+    #[test]
+    fn roof_fraction_names_the_bound_and_the_dispatch_floor() {
+        let roof = Roofline {
+            gflops: 100.0,
+            gbps: 10.0,
+            dispatch_us: Some(50.0),
+        };
+        // 10 MFLOP over 100 KB (100 FLOP/byte): compute-bound, 100 us at the roof; in 200
+        // us that is 50 GFLOP/s, half the roof.
+        let (f, bound) = row(5_000_000, 100_000, 200.0).roof_fraction(&roof);
+        assert!((f - 0.5).abs() < 1e-12 && bound == "compute", "{f} {bound}");
+        // 1 MFLOP over 1 MB (1 FLOP/byte): memory-bound, 10 GFLOP/s attainable, 100 us at
+        // the roof; in 400 us, a quarter of it.
+        let (f, bound) = row(500_000, 1_000_000, 400.0).roof_fraction(&roof);
+        assert!((f - 0.25).abs() < 1e-12 && bound == "memory", "{f} {bound}");
+        // 2 MFLOP, compute-bound: 20 us at the roof, under the 50 us floor.
+        let (f, bound) = row(1_000_000, 10_000, 80.0).roof_fraction(&roof);
+        assert!(
+            (f - 0.25).abs() < 1e-12 && bound == "dispatch",
+            "{f} {bound}"
+        );
+        // No MACs (a resize): 100 KB at 10 GB/s is 10 us, under the floor.
+        let (f, bound) = row(0, 100_000, 40.0).roof_fraction(&roof);
+        assert!(
+            (f - 0.25).abs() < 1e-12 && bound == "dispatch",
+            "{f} {bound}"
+        );
+        // Without a floor (no timestamps) the roof alone names the bound.
+        let no_floor = Roofline {
+            dispatch_us: None,
+            ..roof
+        };
+        assert_eq!(row(0, 100_000, 40.0).roof_fraction(&no_floor).1, "memory");
     }
 }
