@@ -439,8 +439,8 @@ fn conv2d_px4_matches_reference() {
     // multiples of the blocks (tails), 4 input channels; and shapes that pick every tile
     // (see conv2d_px4::choose and fit): 3x3 on widths that 16, 10, 8 or 4 pixels fit best,
     // 5 to 8 outputs for 8x8, up to 4 for 32x4 (and 8x8 where 32x4 has no variant), 2x2
-    // stride 1 SAME (0 before, 1 after) for the PyDNets' upsampler convs, 1x1 (>= 40 wide
-    // for 8x16) for FastDepth's pointwise convs.
+    // stride 1 SAME (0 before, 1 after) for the PyDNets' upsampler convs, 1x1 (8x32 above 16
+    // outputs, else >= 40 wide for 8x16) for FastDepth's pointwise convs.
     let cases = [
         (3, 8, 8, 16, 0, 16, 1, Padding::Same),
         (3, 7, 9, 8, 0, 20, 1, Padding::Same),
@@ -475,8 +475,12 @@ fn conv2d_px4_matches_reference() {
         (1, 5, 7, 8, 0, 20, 1, Padding::Same),
         (1, 5, 9, 8, 4, 5, 1, Padding::Same),
         (1, 4, 37, 8, 0, 1, 1, Padding::Same),
-        // 1x1 with vec4 stores (outputs a multiple of 4) and without.
+        // 1x1 with vec4 stores (outputs a multiple of 4) and without; 8x32 for more than
+        // 16 outputs (a tail of 12 in the second block, a concat), 8x16 and 4x16 for 9-16.
         (1, 6, 9, 4, 4, 8, 1, Padding::Same),
+        (1, 3, 41, 8, 4, 16, 1, Padding::Same),
+        (1, 5, 7, 8, 0, 12, 1, Padding::Same),
+        (1, 4, 11, 8, 4, 44, 1, Padding::Same),
         (1, 3, 45, 8, 0, 18, 1, Padding::Same),
         (1, 7, 6, 4, 0, 13, 1, Padding::Same),
         // Inputs of 3 (the networks' images) and 5 channels, read one float a load.

@@ -125,6 +125,7 @@ operations! {
         k::conv2d_px4::PX16C16_K3S1_VEC4,
         k::conv2d_px4::PX10C16_K3S1_VEC4,
         k::conv2d_px4::PX10C16_K3S2_VEC4,
+        k::conv2d_px4::PX8C32_K1S1_VEC4,
     ],
     Depthwise(Depthwise) => [
         k::depthwise::KERNEL,

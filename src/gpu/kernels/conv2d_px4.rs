@@ -48,7 +48,7 @@ pub struct Tile {
 
 impl Tile {
     /// The tiles there are kernels for.
-    pub const ALL: [Tile; 6] = [PX16C16, PX10C16, PX8C16, PX4C16, PX8C8, PX32C4];
+    pub const ALL: [Tile; 7] = [PX16C16, PX10C16, PX8C32, PX8C16, PX4C16, PX8C8, PX32C4];
 }
 
 impl std::fmt::Display for Tile {
@@ -83,6 +83,14 @@ pub const PX16C16: Tile = Tile {
 pub const PX10C16: Tile = Tile {
     pixels: 10,
     block: 16,
+};
+/// 8 pixels x 32 channels (64 accumulators): 1x1 layers of more than 16 outputs, a multiple
+/// of 4. A 1x1 conv reuses an input load only across the block's channels (there are no
+/// taps to share it), so the wider block halves its input loads per FMA: every FastDepth
+/// pointwise layer of 56-512 outputs 10-32% faster than on 8x16 or 4x16.
+pub const PX8C32: Tile = Tile {
+    pixels: 8,
+    block: 32,
 };
 /// 8 pixels x 16 channels: layers of more than 8 outputs, the 1x1, 2x2 and stride-2 ones
 /// on maps a multiple of 8 wide.
@@ -185,6 +193,7 @@ px_kernels! {
     PX16C16_K3S1_VEC4: "conv2d_px16c16_k3s1_vec4", "conv2d_px16c16_k3s1_vec4.wgsl", PX16C16, 3, 1, true, false;
     PX10C16_K3S1_VEC4: "conv2d_px10c16_k3s1_vec4", "conv2d_px10c16_k3s1_vec4.wgsl", PX10C16, 3, 1, true, false;
     PX10C16_K3S2_VEC4: "conv2d_px10c16_k3s2_vec4", "conv2d_px10c16_k3s2_vec4.wgsl", PX10C16, 3, 2, true, false;
+    PX8C32_K1S1_VEC4: "conv2d_px8c32_k1s1_vec4", "conv2d_px8c32_k1s1_vec4.wgsl", PX8C32, 1, 1, true, false;
 }
 
 /// True when these kernels run `p` over inputs of `c0` and `c1` channels on an adapter whose
@@ -199,8 +208,9 @@ pub fn fits(p: &Conv2d, channels: (usize, usize), lanes: Option<u32>) -> bool {
 /// `out`, if one fits: `forced` tile where it has a variant for the kernel size and stride,
 /// else by the rules measured on lavapipe (PyDNet 640x384, same sitting, see the README): the
 /// narrowest block that holds the outputs; for 3x3 layers of more than 8 outputs the tile of
-/// best [`fit`] (16, 10 or 8 pixels), for the others 8 pixels on maps at least 40 wide; vec4
-/// stores where the outputs are a multiple of 4, scalar input loads where the inputs are not.
+/// best [`fit`] (16, 10 or 8 pixels), for 1x1 layers of more than 16 [`PX8C32`], for the
+/// others 8 pixels on maps at least 40 wide; vec4 stores where the outputs are a multiple of
+/// 4, scalar input loads where the inputs are not.
 pub fn choose(
     p: &Conv2d,
     (c0, c1): (usize, usize),
@@ -237,6 +247,8 @@ pub fn choose(
                 _ => Some(c),
             })
             .map_or(PX4C16, |(t, _)| t)
+    } else if p.kw == 1 && p.cout > 16 && vec4 {
+        PX8C32
     } else if out.w >= 40 {
         PX8C16
     } else {
@@ -579,8 +591,9 @@ mod tests {
 
     /// The tiles PyDNet's 3x3 layers get at 640x384 (the measured reason is in `fit`'s docs):
     /// 16 pixels where the width is a multiple of 16, 10 on its 40-, 20- and 10-wide maps,
-    /// the wider of two equal fits at stride 2; 8x8 and 32x4 for the narrow layers; the old
-    /// width rule for 1x1 convs; scalar loads for 3 input channels.
+    /// the wider of two equal fits at stride 2; 8x8 and 32x4 for the narrow layers; 8x32 for
+    /// 1x1 convs of more than 16 outputs (a multiple of 4), else the width rule; scalar loads
+    /// for 3 input channels.
     #[test]
     fn choose_picks_the_tile_that_fits_the_map() {
         let conv = |k, stride, cout| Conv2d {
@@ -614,8 +627,11 @@ mod tests {
         assert_eq!(pick(&s2, 3, 192, 320), "conv2d_px8c16_k3s2_c1");
         assert_eq!(pick(&conv(3, 1, 8), 16, 192, 320), "conv2d_px8c8_k3s1");
         assert_eq!(pick(&conv(3, 1, 1), 16, 192, 320), "conv2d_px32c4_k3s1");
-        assert_eq!(pick(&conv(1, 1, 32), 16, 56, 56), "conv2d_px8c16_k1s1_vec4");
-        assert_eq!(pick(&conv(1, 1, 32), 16, 28, 28), "conv2d_px4c16_k1s1_vec4");
+        assert_eq!(pick(&conv(1, 1, 32), 16, 56, 56), "conv2d_px8c32_k1s1_vec4");
+        assert_eq!(pick(&conv(1, 1, 56), 16, 7, 7), "conv2d_px8c32_k1s1_vec4");
+        assert_eq!(pick(&conv(1, 1, 16), 16, 56, 56), "conv2d_px8c16_k1s1_vec4");
+        assert_eq!(pick(&conv(1, 1, 16), 16, 28, 28), "conv2d_px4c16_k1s1_vec4");
+        assert_eq!(pick(&conv(1, 1, 18), 16, 56, 56), "conv2d_px8c16_k1s1");
         // A forced tile without a variant for the layer falls back.
         let forced = choose(
             &conv(1, 1, 32),
