@@ -5,6 +5,10 @@
 // weights [block][tap][cin][16] loaded once per subgroup and broadcast. Requires
 // epilogue.wgsl.
 
+// False where the layer reads one input: the loop over the second input's channels is
+// then compiled out (an empty loop still cost 19% of a 16-channel layer on llvmpipe).
+override CONCAT: bool = true;
+
 struct Params {
     in_h: u32,
     in_w: u32,
@@ -1301,8 +1305,10 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
         for (var g = 0u; g < p.c0 / 4u; g++) {
             taps_in0(lane, row, y_ok, ix0, g, tap0 + g * 16u);
         }
-        for (var g = 0u; g < p.c1 / 4u; g++) {
-            taps_in1(lane, row, y_ok, ix0, g, tap0 + (p.c0 / 4u + g) * 16u);
+        if (CONCAT) {
+            for (var g = 0u; g < p.c1 / 4u; g++) {
+                taps_in1(lane, row, y_ok, ix0, g, tap0 + (p.c0 / 4u + g) * 16u);
+            }
         }
     }
     if (job_raw >= jobs || cell_raw >= cells) {

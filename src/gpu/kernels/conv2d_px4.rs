@@ -327,6 +327,11 @@ pub fn source(v: &Variant) -> String {
         v.kernel.name
     ));
     line(
+        "// False where the layer reads one input: the loop over the second input's channels is\n\
+         // then compiled out (an empty loop still cost 19% of a 16-channel layer on llvmpipe).\n\
+         override CONCAT: bool = true;\n",
+    );
+    line(
         "struct Params {\n    in_h: u32,\n    in_w: u32,\n    c0: u32,\n    c1: u32,\n    out_h: u32,\n    out_w: u32,\n    cout: u32,\n    groups4: u32,\n    pad_top: u32,\n    pad_left: u32,\n    pix_per_row: u32,\n    _pad: u32,\n}\n",
     );
     line("@group(0) @binding(0) var<uniform> p: Params;");
@@ -469,12 +474,14 @@ pub fn source(v: &Variant) -> String {
         "            taps_in0(lane, row, y_ok, ix0, g, tap0 + g * {wvecs}u);"
     ));
     line("        }");
+    line("        if (CONCAT) {");
     line(&format!(
-        "        for (var g = 0u; g < p.c1 / {cg}u; g++) {{"
+        "            for (var g = 0u; g < p.c1 / {cg}u; g++) {{"
     ));
     line(&format!(
-        "            taps_in1(lane, row, y_ok, ix0, g, tap0 + (p.c0 / {cg}u + g) * {wvecs}u);"
+        "                taps_in1(lane, row, y_ok, ix0, g, tap0 + (p.c0 / {cg}u + g) * {wvecs}u);"
     ));
+    line("            }");
     line("        }");
     line("    }");
     line("    if (job_raw >= jobs || cell_raw >= cells) {");
@@ -555,7 +562,8 @@ pub fn build(
     let cells = out.shape.h * out.shape.w.div_ceil(tile.pixels);
     let jobs = cells.div_ceil(LANES as usize) * blocks;
     let [x, _, z] = f.fold(name, jobs.div_ceil(WORKGROUP / LANES as usize))?;
-    let constants = p.act.constants();
+    let [act, act_param] = p.act.constants();
+    let constants = [act, act_param, ("CONCAT", (inputs.len() > 1) as u8 as f64)];
     let launch = ConvLaunch {
         kernel,
         constants: &constants,
