@@ -240,7 +240,7 @@ pub fn choose(
         [PX16C16, PX10C16, PX8C16, PX4C16]
             .into_iter()
             .filter(|&t| exists(t))
-            .map(|t| (t, fit(t, p.stride, out)))
+            .map(|t| (t, fit(t, p.stride, c1 > 0, out)))
             // The first of equals: the wider tile.
             .fold(None, |best: Option<(Tile, f64)>, c| match best {
                 Some(b) if b.1 >= c.1 => Some(b),
@@ -260,15 +260,17 @@ pub fn choose(
         .find_map(|(tile, vec4_out)| variant(tile, vec4_out))
 }
 
-/// How well `tile` runs a 3x3 layer at `stride` writing `out`: its rate on maps it divides
-/// (relative, measured on PyDNet 640x384 with each tile forced in one sitting: stride 1
-/// 16x16 / 10x16 / 8x16 / 4x16 at about 1.06 / 1 / 0.92 / 0.8, stride 2 8x16 and 10x16 equal,
-/// 4x16 0.8) times the share of its pixels and lanes that are outputs (a 6x10 map is 18
-/// cells of 4 pixels for 24 lanes, 12 pixels a row computed for 10: 0.63; one cell of 10 a
-/// row: 6 cells for 8 lanes, 0.75).
-pub fn fit(tile: Tile, stride: usize, out: Size) -> f64 {
+/// How well `tile` runs a 3x3 layer at `stride` (over two inputs where `concat`) writing
+/// `out`: its rate on maps it divides (relative, measured on PyDNet 640x384 with each tile
+/// forced, same sitting: stride 1 over one input 10x16 / 16x16 / 8x16 / 4x16 at about 1 /
+/// 0.96 / 0.92 / 0.8, over a concat 16x16 1.06; stride 2 8x16 and 10x16 equal, 4x16 0.8)
+/// times the share of its pixels and lanes that are outputs (a 6x10 map is 18 cells of 4
+/// pixels for 24 lanes, 12 pixels a row computed for 10: 0.63; one cell of 10 a row: 6 cells
+/// for 8 lanes, 0.75).
+pub fn fit(tile: Tile, stride: usize, concat: bool, out: Size) -> f64 {
     let rate = match (tile.pixels, stride) {
-        (16, _) => 1.06,
+        (16, _) if concat => 1.06,
+        (16, _) => 0.96,
         (10, _) => 1.0,
         (8, 1) => 0.92,
         (8, _) => 1.0,
@@ -597,8 +599,9 @@ mod tests {
         }
     }
 
-    /// The tiles PyDNet's 3x3 layers get at 640x384 (the measured reason is in `fit`'s docs):
-    /// 16 pixels where the width is a multiple of 16, 10 on its 40-, 20- and 10-wide maps,
+    /// The tiles 3x3 layers get (the measured reason is in `fit`'s docs): 10 pixels on
+    /// PyDNet's maps (widths 320 to 10), 16 for its concats on maps a multiple of 16 wide and
+    /// for single inputs on widths 16 fits much better (64),
     /// the wider of two equal fits at stride 2; 8x8 and 32x4 for the narrow layers; 8x32 for
     /// 1x1 convs of more than 16 outputs (a multiple of 4), else the width rule; scalar loads
     /// for 3 input channels.
@@ -621,10 +624,14 @@ mod tests {
                 .kernel
                 .name
         };
+        let concat =
+            |p: &Conv2d, h, w| choose(p, (16, 8), Size { w, h }, None).unwrap().kernel.name;
         let s1 = conv(3, 1, 64);
-        assert_eq!(pick(&s1, 16, 192, 320), "conv2d_px16c16_k3s1_vec4");
-        assert_eq!(pick(&s1, 16, 48, 80), "conv2d_px16c16_k3s1_vec4");
+        assert_eq!(pick(&s1, 16, 192, 320), "conv2d_px10c16_k3s1_vec4");
+        assert_eq!(concat(&s1, 192, 320), "conv2d_px16c16_k3s1_vec4");
+        assert_eq!(pick(&s1, 16, 48, 64), "conv2d_px16c16_k3s1_vec4");
         assert_eq!(pick(&s1, 16, 24, 40), "conv2d_px10c16_k3s1_vec4");
+        assert_eq!(concat(&s1, 24, 40), "conv2d_px10c16_k3s1_vec4");
         assert_eq!(pick(&s1, 16, 6, 10), "conv2d_px10c16_k3s1_vec4");
         assert_eq!(pick(&s1, 16, 8, 8), "conv2d_px8c16_k3s1");
         assert_eq!(pick(&s1, 16, 8, 4), "conv2d_px4c16_k3s1");
