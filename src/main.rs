@@ -1412,7 +1412,7 @@ fn roofline_cmd(adapter: Option<&str>) -> Result<()> {
     match r.dispatch_us {
         Some(us) => println!(
             "dispatch   {us:.1} us (one workgroup copying 1 KiB, timed between dispatches, median of {})",
-            5 * 16
+            roofline::FLOOR_SAMPLES
         ),
         None => println!("dispatch   not measured (no timestamps on this adapter)"),
     }

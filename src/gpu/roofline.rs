@@ -49,8 +49,9 @@ pub struct Roofline {
     /// Streaming copy bandwidth, GB/s (read + written bytes).
     pub gbps: f64,
     /// The time of a dispatch that does almost nothing (one workgroup copying 1 KiB), timed
-    /// like a network's kernels, in microseconds: no kernel is timed faster, so a layer
-    /// whose roof time is below it cannot reach the roof. `None` without timestamps.
+    /// like a network's kernels, in microseconds (median of [`FLOOR_SAMPLES`]): a layer whose
+    /// time at the roof is below it is bound by dispatching, not by the roof. `None` without
+    /// timestamps.
     pub dispatch_us: Option<f64>,
 }
 
@@ -111,6 +112,8 @@ fn time(ctx: &GpuContext, d: &Dispatch) -> Result<f64> {
 
 /// Dispatches in a row timed for the dispatch floor.
 const FLOOR_DISPATCHES: usize = 16;
+/// Dispatch times the floor is the median of.
+pub const FLOOR_SAMPLES: usize = REPEATS * FLOOR_DISPATCHES;
 
 /// Median microseconds of one dispatch among `FLOOR_DISPATCHES` copies of `d` in a row,
 /// timed between dispatches as a network's are, or `None` without timestamps.

@@ -72,14 +72,14 @@ impl std::str::FromStr for Tile {
     }
 }
 
-/// 16 pixels x 16 channels (64 accumulators): 3x3 stride-1 layers on maps whose width is a
-/// multiple of 16.
+/// 16 pixels x 16 channels (64 accumulators): 3x3 stride-1 layers over a concat (PyDNet's
+/// disp-3), and over one input where 16 pixels fit the width much better than 10.
 pub const PX16C16: Tile = Tile {
     pixels: 16,
     block: 16,
 };
-/// 10 pixels x 16 channels: 3x3 layers on maps whose width is a multiple of 10 but not 16
-/// (PyDNet's 40, 20 and 10: a 6x10 map is 6 cells, not 18 of 4 pixels for 12 computed).
+/// 10 pixels x 16 channels (40 accumulators): the other 3x3 layers, stride 1 and 2, on maps
+/// 10 fits (all of PyDNet's, 320 to 10 wide: a 6x10 map is 6 cells, not 18 of 4 pixels).
 pub const PX10C16: Tile = Tile {
     pixels: 10,
     block: 16,
@@ -92,8 +92,8 @@ pub const PX8C32: Tile = Tile {
     pixels: 8,
     block: 32,
 };
-/// 8 pixels x 16 channels: layers of more than 8 outputs, the 1x1, 2x2 and stride-2 ones
-/// on maps a multiple of 8 wide.
+/// 8 pixels x 16 channels: 1x1 layers of 9-16 outputs and 2x2 layers of more than 8 on maps
+/// at least 40 wide, 3x3 ones on maps 8 fits better than 10 or 16.
 pub const PX8C16: Tile = Tile {
     pixels: 8,
     block: 16,
@@ -599,12 +599,11 @@ mod tests {
         }
     }
 
-    /// The tiles 3x3 layers get (the measured reason is in `fit`'s docs): 10 pixels on
+    /// The tiles layers get (the measured reason is in `fit`'s docs): for 3x3, 10 pixels on
     /// PyDNet's maps (widths 320 to 10), 16 for its concats on maps a multiple of 16 wide and
-    /// for single inputs on widths 16 fits much better (64),
-    /// the wider of two equal fits at stride 2; 8x8 and 32x4 for the narrow layers; 8x32 for
-    /// 1x1 convs of more than 16 outputs (a multiple of 4), else the width rule; scalar loads
-    /// for 3 input channels.
+    /// for single inputs on widths 16 fits much better (64), the wider of two equal fits at
+    /// stride 2; 8x8 and 32x4 for the narrow layers; 8x32 for 1x1 convs of more than 16
+    /// outputs (a multiple of 4), else the width rule; scalar loads for 3 input channels.
     #[test]
     fn choose_picks_the_tile_that_fits_the_map() {
         let conv = |k, stride, cout| Conv2d {
