@@ -5,7 +5,7 @@
 //! the network's graph, so one command buffer runs the network and the effect and one
 //! readback returns the finished photo.
 //!
-//! The paper words the rule as blurring pixels whose "relative inverse depth [is] larger than
+//! The paper words the rule as blurring pixels whose "relative inverse depth \[is\] larger than
 //! tau", which contradicts its own figure, where the background is blurred: wgdepth blurs
 //! the far side, pixels whose normalised inverse depth is below `focus`.
 
