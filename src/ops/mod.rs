@@ -59,9 +59,11 @@ pub trait Operation: Debug {
 }
 
 /// Registers the ops: one line each, `Variant(Type) => kernels`, where `kernels` lists the
-/// WGSL kernels its driver may launch (so every one is validated and mirror-checked).
+/// WGSL kernels its driver may launch (so every one is validated and mirror-checked), then
+/// optionally `+ family`, an iterator over a generated family's kernels (its `VARIANTS`), so
+/// a new generated variant is registered where it is defined.
 macro_rules! operations {
-    ($($variant:ident($ty:ty) => [$($kernel:expr),* $(,)?]),* $(,)?) => {
+    ($($variant:ident($ty:ty) => [$($kernel:expr),* $(,)?] $(+ $family:expr)?),* $(,)?) => {
         /// One node's operation: a closed set of the registered ops, each delegating to its
         /// [`Operation`] implementation (through `Deref`).
         #[derive(Clone, Debug, PartialEq)]
@@ -91,7 +93,9 @@ macro_rules! operations {
 
         /// Every kernel a registered op may launch.
         pub fn kernels() -> Vec<&'static Kernel> {
-            vec![$($(&$kernel,)*)*]
+            let mut v: Vec<&'static Kernel> = vec![$($(&$kernel,)*)*];
+            $($(v.extend($family);)?)*
+            v
         }
     };
 }
@@ -99,43 +103,10 @@ macro_rules! operations {
 use crate::gpu::kernels as k;
 
 operations! {
-    Conv2d(Conv2d) => [
-        k::conv2d::KERNEL,
-        k::conv2d::KERNEL_SUBGROUP,
-        k::conv2d_px4::PX8C16_K3S1,
-        k::conv2d_px4::PX8C16_K3S2,
-        k::conv2d_px4::PX8C16_K2S1,
-        k::conv2d_px4::PX8C16_K1S1,
-        k::conv2d_px4::PX8C16_K1S1_VEC4,
-        k::conv2d_px4::PX4C16_K3S1,
-        k::conv2d_px4::PX4C16_K3S2,
-        k::conv2d_px4::PX4C16_K2S1,
-        k::conv2d_px4::PX4C16_K1S1,
-        k::conv2d_px4::PX4C16_K1S1_VEC4,
-        k::conv2d_px4::PX8C8_K3S1,
-        k::conv2d_px4::PX8C8_K3S2,
-        k::conv2d_px4::PX8C8_K2S1,
-        k::conv2d_px4::PX8C8_K1S1,
-        k::conv2d_px4::PX8C8_K1S1_VEC4,
-        k::conv2d_px4::PX32C4_K3S1,
-        k::conv2d_px4::PX32C4_K1S1,
-        k::conv2d_px4::PX8C16_K3S2_C1,
-        k::conv2d_px4::PX4C16_K3S2_C1,
-        k::conv2d_px4::PX8C8_K3S2_C1,
-        k::conv2d_px4::PX16C16_K3S1_VEC4,
-        k::conv2d_px4::PX10C16_K3S1_VEC4,
-        k::conv2d_px4::PX10C16_K3S2_VEC4,
-        k::conv2d_px4::PX8C32_K1S1_VEC4,
-    ],
-    Depthwise(Depthwise) => [
-        k::depthwise::KERNEL,
-        k::depthwise_px4::PX8R2_K3S1,
-        k::depthwise_px4::PX8R2_K3S2,
-        k::depthwise_px4::PX8R2_K5S1,
-        k::depthwise_px4::PX16R2_K3S1,
-        k::depthwise_px4::PX16R2_K3S2,
-        k::depthwise_px4::PX16R2_K5S1,
-    ],
+    Conv2d(Conv2d) => [k::conv2d::KERNEL, k::conv2d::KERNEL_SUBGROUP]
+        + k::conv2d_px4::VARIANTS.iter().map(|v| v.kernel),
+    Depthwise(Depthwise) => [k::depthwise::KERNEL]
+        + k::depthwise_px4::VARIANTS.iter().map(|v| v.4),
     Pointwise(Pointwise) => [k::pointwise::KERNEL],
     Resize(Resize) => [k::resize::KERNEL, k::resize::KERNEL_VEC4],
     TransposedConv(TransposedConv) => [k::transposed_conv::KERNEL],
