@@ -153,7 +153,8 @@ fn pruned_fastdepth_checkpoints_load_and_match() {
 #[test]
 fn macs_match_the_spec() {
     // spec/networks.md: PyDNet 9.24 GMAC at 640x384; FastDepth 0.737 GMAC at 224x224 and
-    // 3.608 GMAC at 640x384.
+    // 3.608 GMAC at 640x384, less 3/4 of its 32 -> 1 head at full size (h * w * 32 MACs),
+    // which wgdepth runs before the last nearest upsample: 0.0012 and 0.0059 GMAC.
     let gmac = |arch, (w, h)| {
         let req = LoadRequest {
             size: Some(Size::new(w, h)),
@@ -162,8 +163,37 @@ fn macs_match_the_spec() {
         models::load(&req).unwrap().graph.macs() as f64 / 1e9
     };
     assert!((gmac(pydnet::ARCH, (640, 384)) - 9.24).abs() < 0.005);
-    assert!((gmac(fastdepth::ARCH, (224, 224)) - 0.737).abs() < 0.0005);
-    assert!((gmac(fastdepth::ARCH, (640, 384)) - 3.608).abs() < 0.0005);
+    let head = |w: usize, h: usize| 0.75 * (w * h * 32) as f64 / 1e9;
+    assert!((gmac(fastdepth::ARCH, (224, 224)) - (0.737 - head(224, 224))).abs() < 0.0005);
+    assert!((gmac(fastdepth::ARCH, (640, 384)) - (3.608 - head(640, 384))).abs() < 0.0005);
+}
+
+#[test]
+fn fastdepth_runs_its_head_before_a_nearest_upsample_only() {
+    // A nearest upsample commutes with the 1x1 head and its ReLU (it copies pixels), a
+    // bilinear one does not (it blends them before the ReLU): the head's map is 112x112
+    // under nearest and 224x224 under bilinear, and the output is 224x224x1 either way.
+    for (upsample, head_size) in [(Upsample::Nearest, 112), (Upsample::Bilinear, 224)] {
+        let req = LoadRequest {
+            upsample: Some(upsample),
+            ..common::synthetic(fastdepth::ARCH)
+        };
+        let g = models::load(&req).unwrap().graph;
+        let node = |name: &str| {
+            let i = g.nodes.iter().position(|n| n.name == name).unwrap();
+            (i, g.shape(g.nodes[i].output))
+        };
+        let (head, shape) = node("decode_conv6.0");
+        assert_eq!(
+            (shape.h, shape.w, shape.c),
+            (head_size, head_size, 1),
+            "{upsample:?}"
+        );
+        let (up, _) = node("decode_conv5/upsample");
+        assert_eq!(head < up, upsample == Upsample::Nearest, "{upsample:?}");
+        let out = g.shape(g.output);
+        assert_eq!((out.h, out.w, out.c), (224, 224, 1), "{upsample:?}");
+    }
 }
 
 #[test]

@@ -211,7 +211,8 @@ fn encoder(
 }
 
 /// The NNConv5 decoder: five depthwise 5x5 + pointwise blocks, each followed by a x2
-/// upsample, the middle three adding x3, x2, x1; then the 1x1 head.
+/// upsample, the middle three adding x3, x2, x1; then the 1x1 head (before the last
+/// upsample where that is nearest: the same bits for less work).
 fn decoder(
     g: &mut Graph,
     v: &Vars,
@@ -257,8 +258,21 @@ fn decoder(
             format!("{p}/upsample")
         };
         let doubled = s.size().doubled();
+        if i == 5 && skip.is_none() && mode == ResizeMode::Nearest {
+            // The head before the last upsample: a nearest upsample copies pixels and the
+            // 1x1 head and its activation work pixel by pixel, so the order changes no bit,
+            // and the head runs on a quarter of the pixels and the upsample moves 1 channel
+            // instead of 32 (16 pruned; the trained 224x224 on lavapipe: 2.5 -> 0.7 ms of 41).
+            let out = head(g, v, config, x)?;
+            return g.resize(&up, out, mode, doubled, None);
+        }
         x = g.resize(&up, x, mode, doubled, skip.map(|(t, _)| *t))?;
     }
+    head(g, v, config, x)
+}
+
+/// The 1x1 `decode_conv6` head over `x`, checked to give one channel.
+fn head(g: &mut Graph, v: &Vars, config: &ModelConfig, x: TensorId) -> Result<TensorId> {
     let last = v.pp("decode_conv6");
     let head = config.head.activation();
     let out = pointwise(g, (&last.pp(0), &last.pp(1)), x, 1, head)?;
