@@ -2,7 +2,8 @@
 //! dispatch of each network timed alone, with an explicit wait for the GPU per iteration.
 //! `cargo bench --bench kernels -- conv2d` filters by name; the adapter is the default one or
 //! `WGDEPTH_ADAPTER`. `conv_kernel/...` times PyDNet's largest 3x3 layers (stride 1 and 2, a
-//! concat) on each 3x3 kernel variant, so a kernel change can be compared layer by layer.
+//! concat) on each 3x3 kernel family (generic, px, plain px), so a kernel change can be compared
+//! layer by layer.
 
 use std::time::Duration;
 
@@ -48,7 +49,7 @@ fn conv_kernel_variants(c: &mut Criterion) {
         "encoder/conv2a",
     ];
     let mut group = c.benchmark_group("conv_kernel");
-    for variant in [ConvKernel::Generic, ConvKernel::Px4] {
+    for variant in [ConvKernel::Generic, ConvKernel::Px4, ConvKernel::Px4Plain] {
         let opts = GpuOptions {
             conv_kernel: Some(variant),
             ..Default::default()

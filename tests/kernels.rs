@@ -426,13 +426,16 @@ fn transposed_conv_matches_reference() {
 fn conv2d_px4_matches_reference() {
     use wgdepth::gpu::{ConvKernel, GpuGraph};
     let Some(ctx) = common::gpu() else { return };
-    if ctx.fixed_subgroup_size() != Some(8) {
+    // The plain twins run anywhere; the broadcast ones need 8-lane subgroups.
+    let families: &[ConvKernel] = if ctx.fixed_subgroup_size() == Some(8) {
+        &[ConvKernel::Px4, ConvKernel::Px4Plain]
+    } else {
         eprintln!(
-            "{}: no 8-lane subgroups, the px convs do not run here",
+            "{}: no 8-lane subgroups, only the plain px convs run here",
             ctx.describe()
         );
-        return;
-    }
+        &[ConvKernel::Px4Plain]
+    };
     let mut rng = Rng::new(9);
     // (k, h, w, c_first, c_second, cout, stride, padding): widths that are not multiples of
     // the tiles' pixels, odd and even sizes at stride 2, a concat, couts that are not
@@ -527,21 +530,32 @@ fn conv2d_px4_matches_reference() {
         )
         .unwrap();
         let x = random_tensor(&mut rng, h, w, ca);
-        let opts = GpuOptions {
-            conv_kernel: Some(ConvKernel::Px4),
-            ..Default::default()
-        };
-        let gpu = GpuGraph::with_options(ctx, &g, opts).unwrap();
-        let kernels: Vec<&str> = gpu.dispatches().iter().map(|d| d.kernel).collect();
-        assert!(
-            kernels.iter().all(|k| k.starts_with("conv2d_px")),
-            "case {i} did not run on the px kernels: {kernels:?}"
-        );
-        ran.extend(kernels);
-        let what = format!("px case {i} {h}x{w}x{ca}+{cb}->{cout} k{k} s{stride} {pad:?} {act:?}");
-        gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+        for &family in families {
+            let opts = GpuOptions {
+                conv_kernel: Some(family),
+                ..Default::default()
+            };
+            let gpu = GpuGraph::with_options(ctx, &g, opts).unwrap();
+            let kernels: Vec<&str> = gpu.dispatches().iter().map(|d| d.kernel).collect();
+            let plain = family == ConvKernel::Px4Plain;
+            assert!(
+                kernels
+                    .iter()
+                    .all(|k| k.starts_with("conv2d_px") && k.ends_with("_plain") == plain),
+                "case {i} did not run on the {family:?} kernels: {kernels:?}"
+            );
+            ran.extend(kernels);
+            let what = format!(
+                "px case {i} {family:?} {h}x{w}x{ca}+{cb}->{cout} k{k} s{stride} {pad:?} {act:?}"
+            );
+            gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+        }
     }
-    for v in wgdepth::gpu::kernels::conv2d_px4::VARIANTS {
+    let broadcast = families.contains(&ConvKernel::Px4);
+    for v in wgdepth::gpu::kernels::conv2d_px4::VARIANTS
+        .iter()
+        .filter(|v| broadcast || !v.subgroups)
+    {
         assert!(
             ran.contains(v.kernel.name),
             "no case ran {v:?}; ran {ran:?}"

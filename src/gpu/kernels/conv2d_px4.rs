@@ -16,6 +16,9 @@
 //!   stack (about 5% faster than tap by tap on llvmpipe, and what lets 32 accumulators beat
 //!   16: PyDNet 640x384 500 -> 430 ms).
 //!
+//! CPU adapters without 8-lane subgroups (the browser's SwiftShader) get plain twins of the
+//! narrower tiles (`_plain`): every lane loads the block's weight vec4s itself.
+//!
 //! WGSL wants the broadcast lane as a constant, and llvmpipe does not unroll loops, so the
 //! unrolled body is generated here; the files in `shaders/` are its output, checked by a test.
 
@@ -141,6 +144,10 @@ pub struct Variant {
     /// Reads one input channel per load (inputs whose channels are not a multiple of 4, the
     /// networks' 3-channel images), not a vec4 of 4.
     pub scalar_in: bool,
+    /// Shares the weights by subgroup broadcasts (adapters with 8-lane subgroups), not by
+    /// every lane loading them itself (the plain twins, for CPU adapters without them: the
+    /// browser's SwiftShader).
+    pub subgroups: bool,
     /// The kernel.
     pub kernel: &'static Kernel,
     /// Its file in `shaders/`.
@@ -148,7 +155,7 @@ pub struct Variant {
 }
 
 macro_rules! px_kernels {
-    ($($id:ident: $name:literal, $file:literal, $tile:ident, $k:literal, $s:literal, $v4:literal, $sc:literal;)*) => {
+    ($($id:ident: $name:literal, $file:literal, $tile:ident, $k:literal, $s:literal, $v4:literal, $sc:literal, $sg:literal;)*) => {
         $(
             #[doc = concat!("`shaders/", $file, "`: ", stringify!($k), "x", stringify!($k),
                 " stride ", stringify!($s), " on the [`", stringify!($tile), "`] tile.")]
@@ -157,72 +164,94 @@ macro_rules! px_kernels {
                 parts: &[STORAGE, EPILOGUE, wgsl!($file)],
                 bindings: BINDINGS,
                 params: Some(Conv2dParams::LAYOUT),
-                subgroups: true,
+                subgroups: $sg,
             };
         )*
         /// The generated variants.
         pub const VARIANTS: &[Variant] = &[
             $(Variant {
-                tile: $tile, k: $k, stride: $s, vec4_out: $v4, scalar_in: $sc, kernel: &$id, file: $file,
+                tile: $tile, k: $k, stride: $s, vec4_out: $v4, scalar_in: $sc, subgroups: $sg,
+                kernel: &$id, file: $file,
             },)*
         ];
     };
 }
 
 px_kernels! {
-    PX8C16_K3S1: "conv2d_px8c16_k3s1", "conv2d_px8c16_k3s1.wgsl", PX8C16, 3, 1, false, false;
-    PX8C16_K3S2: "conv2d_px8c16_k3s2", "conv2d_px8c16_k3s2.wgsl", PX8C16, 3, 2, false, false;
-    PX8C16_K2S1: "conv2d_px8c16_k2s1", "conv2d_px8c16_k2s1.wgsl", PX8C16, 2, 1, false, false;
-    PX8C16_K1S1: "conv2d_px8c16_k1s1", "conv2d_px8c16_k1s1.wgsl", PX8C16, 1, 1, false, false;
-    PX8C16_K1S1_VEC4: "conv2d_px8c16_k1s1_vec4", "conv2d_px8c16_k1s1_vec4.wgsl", PX8C16, 1, 1, true, false;
-    PX4C16_K3S1: "conv2d_px4c16_k3s1", "conv2d_px4c16_k3s1.wgsl", PX4C16, 3, 1, false, false;
-    PX4C16_K3S2: "conv2d_px4c16_k3s2", "conv2d_px4c16_k3s2.wgsl", PX4C16, 3, 2, false, false;
-    PX4C16_K2S1: "conv2d_px4c16_k2s1", "conv2d_px4c16_k2s1.wgsl", PX4C16, 2, 1, false, false;
-    PX4C16_K1S1: "conv2d_px4c16_k1s1", "conv2d_px4c16_k1s1.wgsl", PX4C16, 1, 1, false, false;
-    PX4C16_K1S1_VEC4: "conv2d_px4c16_k1s1_vec4", "conv2d_px4c16_k1s1_vec4.wgsl", PX4C16, 1, 1, true, false;
-    PX8C8_K3S1: "conv2d_px8c8_k3s1", "conv2d_px8c8_k3s1.wgsl", PX8C8, 3, 1, false, false;
-    PX8C8_K3S2: "conv2d_px8c8_k3s2", "conv2d_px8c8_k3s2.wgsl", PX8C8, 3, 2, false, false;
-    PX8C8_K2S1: "conv2d_px8c8_k2s1", "conv2d_px8c8_k2s1.wgsl", PX8C8, 2, 1, false, false;
-    PX8C8_K1S1: "conv2d_px8c8_k1s1", "conv2d_px8c8_k1s1.wgsl", PX8C8, 1, 1, false, false;
-    PX8C8_K1S1_VEC4: "conv2d_px8c8_k1s1_vec4", "conv2d_px8c8_k1s1_vec4.wgsl", PX8C8, 1, 1, true, false;
-    PX32C4_K3S1: "conv2d_px32c4_k3s1", "conv2d_px32c4_k3s1.wgsl", PX32C4, 3, 1, false, false;
-    PX32C4_K1S1: "conv2d_px32c4_k1s1", "conv2d_px32c4_k1s1.wgsl", PX32C4, 1, 1, false, false;
-    PX8C16_K3S2_C1: "conv2d_px8c16_k3s2_c1", "conv2d_px8c16_k3s2_c1.wgsl", PX8C16, 3, 2, false, true;
-    PX4C16_K3S2_C1: "conv2d_px4c16_k3s2_c1", "conv2d_px4c16_k3s2_c1.wgsl", PX4C16, 3, 2, false, true;
-    PX8C8_K3S2_C1: "conv2d_px8c8_k3s2_c1", "conv2d_px8c8_k3s2_c1.wgsl", PX8C8, 3, 2, false, true;
-    PX16C16_K3S1_VEC4: "conv2d_px16c16_k3s1_vec4", "conv2d_px16c16_k3s1_vec4.wgsl", PX16C16, 3, 1, true, false;
-    PX10C16_K3S1_VEC4: "conv2d_px10c16_k3s1_vec4", "conv2d_px10c16_k3s1_vec4.wgsl", PX10C16, 3, 1, true, false;
-    PX10C16_K3S2_VEC4: "conv2d_px10c16_k3s2_vec4", "conv2d_px10c16_k3s2_vec4.wgsl", PX10C16, 3, 2, true, false;
-    PX8C32_K1S1_VEC4: "conv2d_px8c32_k1s1_vec4", "conv2d_px8c32_k1s1_vec4.wgsl", PX8C32, 1, 1, true, false;
+    PX8C16_K3S1: "conv2d_px8c16_k3s1", "conv2d_px8c16_k3s1.wgsl", PX8C16, 3, 1, false, false, true;
+    PX8C16_K3S2: "conv2d_px8c16_k3s2", "conv2d_px8c16_k3s2.wgsl", PX8C16, 3, 2, false, false, true;
+    PX8C16_K2S1: "conv2d_px8c16_k2s1", "conv2d_px8c16_k2s1.wgsl", PX8C16, 2, 1, false, false, true;
+    PX8C16_K1S1: "conv2d_px8c16_k1s1", "conv2d_px8c16_k1s1.wgsl", PX8C16, 1, 1, false, false, true;
+    PX8C16_K1S1_VEC4: "conv2d_px8c16_k1s1_vec4", "conv2d_px8c16_k1s1_vec4.wgsl", PX8C16, 1, 1, true, false, true;
+    PX4C16_K3S1: "conv2d_px4c16_k3s1", "conv2d_px4c16_k3s1.wgsl", PX4C16, 3, 1, false, false, true;
+    PX4C16_K3S2: "conv2d_px4c16_k3s2", "conv2d_px4c16_k3s2.wgsl", PX4C16, 3, 2, false, false, true;
+    PX4C16_K2S1: "conv2d_px4c16_k2s1", "conv2d_px4c16_k2s1.wgsl", PX4C16, 2, 1, false, false, true;
+    PX4C16_K1S1: "conv2d_px4c16_k1s1", "conv2d_px4c16_k1s1.wgsl", PX4C16, 1, 1, false, false, true;
+    PX4C16_K1S1_VEC4: "conv2d_px4c16_k1s1_vec4", "conv2d_px4c16_k1s1_vec4.wgsl", PX4C16, 1, 1, true, false, true;
+    PX8C8_K3S1: "conv2d_px8c8_k3s1", "conv2d_px8c8_k3s1.wgsl", PX8C8, 3, 1, false, false, true;
+    PX8C8_K3S2: "conv2d_px8c8_k3s2", "conv2d_px8c8_k3s2.wgsl", PX8C8, 3, 2, false, false, true;
+    PX8C8_K2S1: "conv2d_px8c8_k2s1", "conv2d_px8c8_k2s1.wgsl", PX8C8, 2, 1, false, false, true;
+    PX8C8_K1S1: "conv2d_px8c8_k1s1", "conv2d_px8c8_k1s1.wgsl", PX8C8, 1, 1, false, false, true;
+    PX8C8_K1S1_VEC4: "conv2d_px8c8_k1s1_vec4", "conv2d_px8c8_k1s1_vec4.wgsl", PX8C8, 1, 1, true, false, true;
+    PX32C4_K3S1: "conv2d_px32c4_k3s1", "conv2d_px32c4_k3s1.wgsl", PX32C4, 3, 1, false, false, true;
+    PX32C4_K1S1: "conv2d_px32c4_k1s1", "conv2d_px32c4_k1s1.wgsl", PX32C4, 1, 1, false, false, true;
+    PX8C16_K3S2_C1: "conv2d_px8c16_k3s2_c1", "conv2d_px8c16_k3s2_c1.wgsl", PX8C16, 3, 2, false, true, true;
+    PX4C16_K3S2_C1: "conv2d_px4c16_k3s2_c1", "conv2d_px4c16_k3s2_c1.wgsl", PX4C16, 3, 2, false, true, true;
+    PX8C8_K3S2_C1: "conv2d_px8c8_k3s2_c1", "conv2d_px8c8_k3s2_c1.wgsl", PX8C8, 3, 2, false, true, true;
+    PX16C16_K3S1_VEC4: "conv2d_px16c16_k3s1_vec4", "conv2d_px16c16_k3s1_vec4.wgsl", PX16C16, 3, 1, true, false, true;
+    PX10C16_K3S1_VEC4: "conv2d_px10c16_k3s1_vec4", "conv2d_px10c16_k3s1_vec4.wgsl", PX10C16, 3, 1, true, false, true;
+    PX10C16_K3S2_VEC4: "conv2d_px10c16_k3s2_vec4", "conv2d_px10c16_k3s2_vec4.wgsl", PX10C16, 3, 2, true, false, true;
+    PX8C32_K1S1_VEC4: "conv2d_px8c32_k1s1_vec4", "conv2d_px8c32_k1s1_vec4.wgsl", PX8C32, 1, 1, true, false, true;
+    // The plain twins: only tiles of at most 10 input columns a row. SwiftShader's compiler
+    // (Subzero) ran out of memory (over 12 GB) on every px kernel of 17 or more, and took
+    // 7.4 s to compile a 10x16 twin (12 columns) against 1.0 s for 8x16, for 11% more speed.
+    PX8C16_K3S1_PLAIN: "conv2d_px8c16_k3s1_plain", "conv2d_px8c16_k3s1_plain.wgsl", PX8C16, 3, 1, false, false, false;
+    PX8C16_K2S1_PLAIN: "conv2d_px8c16_k2s1_plain", "conv2d_px8c16_k2s1_plain.wgsl", PX8C16, 2, 1, false, false, false;
+    PX8C16_K1S1_PLAIN: "conv2d_px8c16_k1s1_plain", "conv2d_px8c16_k1s1_plain.wgsl", PX8C16, 1, 1, false, false, false;
+    PX8C16_K1S1_VEC4_PLAIN: "conv2d_px8c16_k1s1_vec4_plain", "conv2d_px8c16_k1s1_vec4_plain.wgsl", PX8C16, 1, 1, true, false, false;
+    PX4C16_K3S1_PLAIN: "conv2d_px4c16_k3s1_plain", "conv2d_px4c16_k3s1_plain.wgsl", PX4C16, 3, 1, false, false, false;
+    PX4C16_K3S2_PLAIN: "conv2d_px4c16_k3s2_plain", "conv2d_px4c16_k3s2_plain.wgsl", PX4C16, 3, 2, false, false, false;
+    PX4C16_K2S1_PLAIN: "conv2d_px4c16_k2s1_plain", "conv2d_px4c16_k2s1_plain.wgsl", PX4C16, 2, 1, false, false, false;
+    PX4C16_K1S1_PLAIN: "conv2d_px4c16_k1s1_plain", "conv2d_px4c16_k1s1_plain.wgsl", PX4C16, 1, 1, false, false, false;
+    PX4C16_K1S1_VEC4_PLAIN: "conv2d_px4c16_k1s1_vec4_plain", "conv2d_px4c16_k1s1_vec4_plain.wgsl", PX4C16, 1, 1, true, false, false;
+    PX4C16_K3S2_C1_PLAIN: "conv2d_px4c16_k3s2_c1_plain", "conv2d_px4c16_k3s2_c1_plain.wgsl", PX4C16, 3, 2, false, true, false;
+    PX8C8_K3S1_PLAIN: "conv2d_px8c8_k3s1_plain", "conv2d_px8c8_k3s1_plain.wgsl", PX8C8, 3, 1, false, false, false;
+    PX8C8_K2S1_PLAIN: "conv2d_px8c8_k2s1_plain", "conv2d_px8c8_k2s1_plain.wgsl", PX8C8, 2, 1, false, false, false;
+    PX8C8_K1S1_PLAIN: "conv2d_px8c8_k1s1_plain", "conv2d_px8c8_k1s1_plain.wgsl", PX8C8, 1, 1, false, false, false;
+    PX8C8_K1S1_VEC4_PLAIN: "conv2d_px8c8_k1s1_vec4_plain", "conv2d_px8c8_k1s1_vec4_plain.wgsl", PX8C8, 1, 1, true, false, false;
+    PX8C32_K1S1_VEC4_PLAIN: "conv2d_px8c32_k1s1_vec4_plain", "conv2d_px8c32_k1s1_vec4_plain.wgsl", PX8C32, 1, 1, true, false, false;
 }
 
-/// True when these kernels run `p` over inputs of `c0` and `c1` channels on an adapter whose
-/// fixed subgroup size is `lanes`.
-pub fn fits(p: &Conv2d, channels: (usize, usize), lanes: Option<u32>) -> bool {
-    // Any map size will do: every (kernel size, stride, input loads) has both fallback tiles
-    // (a test below), so a layer that fits at one size fits at all.
-    lanes == Some(LANES) && p.kh == p.kw && choose(p, channels, Size { w: 1, h: 1 }, None).is_some()
+/// True when the kernels of one family (broadcast by `subgroups` of [`LANES`] lanes, or the
+/// plain twins) run `p` over inputs of `c0` and `c1` channels.
+pub fn fits(p: &Conv2d, channels: (usize, usize), subgroups: bool) -> bool {
+    // Any map size will do: every (kernel size, stride, input loads) of a family has the 4x16
+    // fallback tile (a test below), so a layer that fits at one size fits at all.
+    p.kh == p.kw && choose(p, channels, Size { w: 1, h: 1 }, None, subgroups).is_some()
 }
 
-/// The variant for the conv `p` over inputs of `c0` and `c1` channels writing a map of
-/// `out`, if one fits: `forced` tile where it has a variant for the kernel size and stride,
+/// The variant of the family (`subgroups` or plain) for the conv `p` over inputs of `c0` and
+/// `c1` channels writing a map of `out`, if one fits: `forced` tile where it has a variant for
+/// the kernel size and stride,
 /// else by the rules measured on lavapipe (PyDNet 640x384, same sitting, see the README): the
 /// narrowest block that holds the outputs; for 3x3 layers of more than 8 outputs the tile of
 /// best [`fit`] (16, 10 or 8 pixels), for 1x1 layers of more than 16 [`PX8C32`], for the
 /// others 8 pixels on maps at least 40 wide; vec4 stores where the outputs are a multiple of
-/// 4, scalar input loads where the inputs are not.
+/// 4, scalar input loads where the inputs are not; a tile the family lacks falls back to 8x8
+/// (up to 8 outputs), then 4x16.
 pub fn choose(
     p: &Conv2d,
     (c0, c1): (usize, usize),
     out: Size,
     forced: Option<Tile>,
+    subgroups: bool,
 ) -> Option<&'static Variant> {
     let scalar_in = !(c0.is_multiple_of(4) && c1.is_multiple_of(4));
     let vec4 = p.cout.is_multiple_of(4);
     let variant = |tile: Tile, vec4_out: bool| {
         VARIANTS.iter().find(|v| {
-            (v.tile, v.k, v.stride, v.vec4_out, v.scalar_in)
-                == (tile, p.kw, p.stride, vec4_out, scalar_in)
+            (v.tile, v.k, v.stride, v.vec4_out, v.scalar_in, v.subgroups)
+                == (tile, p.kw, p.stride, vec4_out, scalar_in, subgroups)
         })
     };
     let exists = |tile: Tile| {
@@ -255,9 +284,14 @@ pub fn choose(
         PX4C16
     };
     let fallback = if p.cout <= 8 { PX8C8 } else { PX4C16 };
-    [(preferred, vec4), (preferred, false), (fallback, false)]
-        .into_iter()
-        .find_map(|(tile, vec4_out)| variant(tile, vec4_out))
+    [
+        (preferred, vec4),
+        (preferred, false),
+        (fallback, false),
+        (PX4C16, false),
+    ]
+    .into_iter()
+    .find_map(|(tile, vec4_out)| variant(tile, vec4_out))
 }
 
 /// How well `tile` runs a 3x3 layer at `stride` (over two inputs where `concat`) writing
@@ -291,6 +325,7 @@ pub fn source(v: &Variant) -> String {
         stride,
         vec4_out,
         scalar_in,
+        subgroups,
         ..
     } = *v;
     // Input channels read per load: a vec4, or one float where the channels are not a
@@ -319,12 +354,23 @@ pub fn source(v: &Variant) -> String {
         s.push_str(t);
         s.push('\n');
     };
+    let (adapters, shared) = if subgroups {
+        (
+            "adapters with 8-lane subgroups",
+            "loaded once per subgroup and broadcast",
+        )
+    } else {
+        (
+            "CPU adapters without 8-lane subgroups",
+            "loaded by each lane itself",
+        )
+    };
     line(&format!(
         "// GENERATED by src/gpu/kernels/conv2d_px4.rs (`source` of the {} variant); do not edit:\n\
          // a test checks this file against the generator (WGDEPTH_BLESS=1 cargo test rewrites it).\n\
-         // {k}x{k} conv, stride {stride}, for adapters with 8-lane subgroups: {pixels} output pixels\n\
+         // {k}x{k} conv, stride {stride}, for {adapters}: {pixels} output pixels\n\
          // along x times {block} output channels per invocation, input columns shared by the taps,\n\
-         // weights [block][tap][cin][{block}] loaded once per subgroup and broadcast. Requires\n\
+         // weights [block][tap][cin][{block}] {shared}. Requires\n\
          // epilogue.wgsl.\n",
         v.kernel.name
     ));
@@ -377,7 +423,15 @@ pub fn source(v: &Variant) -> String {
         }
         // Every broadcast first, then the FMAs accumulator pair by accumulator pair, so
         // each pair stays in registers through its taps.
-        for kx in 0..k {
+        for kx in (0..k).filter(|_| !subgroups) {
+            for n in 0..cg * quads {
+                let (c, j) = (n / quads, n % quads);
+                line(&format!(
+                    "    let v{kx}{c}_{j} = vec4<f32>(wts[wbase + {kx}u * tap_stride + {n}u]);"
+                ));
+            }
+        }
+        for kx in (0..k).filter(|_| subgroups) {
             for l in 0..loads {
                 line(&format!(
                     "    let w{kx}_{l} = vec4<f32>(wts[wbase + {kx}u * tap_stride + {}u + {lane_ix}]);",
@@ -414,14 +468,27 @@ pub fn source(v: &Variant) -> String {
     line(
         "fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {",
     );
-    line("    // All invocations are active here, so the exclusive count is the subgroup lane.");
-    line("    let lane = subgroupExclusiveAdd(1u);");
+    if subgroups {
+        line(
+            "    // All invocations are active here, so the exclusive count is the subgroup lane.",
+        );
+        line("    let lane = subgroupExclusiveAdd(1u);");
+    } else {
+        line(&format!(
+            "    // A workgroup of {LANES} invocations takes one job, a cell each."
+        ));
+        line("    let lane = li;");
+    }
     line(&format!(
         "    // Each subgroup takes one job: {LANES} cells (a lane each) for one block of {block} output\n    // channels, so its lanes share the block's weights, and a small map (7x7: 14 cells)\n    // leaves no lanes of the workgroup idle. The subgroup's index comes from its first lane."
     ));
-    line(&format!(
-        "    let sg = subgroupBroadcastFirst(li) / {LANES}u;"
-    ));
+    if subgroups {
+        line(&format!(
+            "    let sg = subgroupBroadcastFirst(li) / {LANES}u;"
+        ));
+    } else {
+        line("    let sg = 0u;");
+    }
     line(&format!(
         "    let xblocks = (p.out_w + {}u) / {pixels}u;",
         pixels - 1
@@ -554,8 +621,14 @@ pub fn build(
     out: TensorRef,
 ) -> Result<Dispatch> {
     let channels = (inputs[0].shape.c, inputs.get(1).map_or(0, |t| t.shape.c));
-    let Variant { tile, kernel, .. } =
-        *choose(p, channels, out.shape.size(), f.conv_tile()).expect("fits() was checked");
+    let Variant { tile, kernel, .. } = *choose(
+        p,
+        channels,
+        out.shape.size(),
+        f.conv_tile(),
+        f.px_subgroups(),
+    )
+    .expect("fits() was checked");
     let blocks = p.cout.div_ceil(tile.block);
     let mut b = vec![0.0f32; blocks * tile.block];
     b[..p.cout].copy_from_slice(&p.bias);
@@ -581,21 +654,102 @@ pub fn build(
 mod tests {
     use super::*;
 
-    /// `choose` falls back to 4x16 and 8x8 with scalar stores, so each must exist wherever
-    /// any variant of that kernel size, stride and input loading does.
+    /// `choose` falls back last to 4x16 with scalar stores, so it must exist wherever any
+    /// variant of that kernel size, stride, input loading and family does; the broadcast
+    /// family has every 8x8 one too.
     #[test]
-    fn every_kernel_shape_has_both_fallback_tiles() {
+    fn every_kernel_shape_has_its_fallback_tiles() {
         for v in VARIANTS {
-            for tile in [PX4C16, PX8C8] {
+            let tiles: &[Tile] = if v.subgroups {
+                &[PX4C16, PX8C8]
+            } else {
+                &[PX4C16]
+            };
+            for &tile in tiles {
                 assert!(
-                    VARIANTS
-                        .iter()
-                        .any(|f| (f.tile, f.k, f.stride, f.vec4_out, f.scalar_in)
-                            == (tile, v.k, v.stride, false, v.scalar_in)),
+                    VARIANTS.iter().any(|f| (
+                        f.tile,
+                        f.k,
+                        f.stride,
+                        f.vec4_out,
+                        f.scalar_in,
+                        f.subgroups
+                    ) == (
+                        tile,
+                        v.k,
+                        v.stride,
+                        false,
+                        v.scalar_in,
+                        v.subgroups
+                    )),
                     "{} has no {tile} fallback",
                     v.kernel.name
                 );
             }
+        }
+    }
+
+    /// The plain family (no subgroups) has no tile of more than 10 input columns a row, so
+    /// layers fall back: 8x16 or 4x16 for 3x3 stride 1 (concats too), 4x16 at stride 2 (8
+    /// outputs too), 8x8 for 1 to 8 outputs at stride 1, 8x32 for wide 1x1 layers.
+    #[test]
+    fn choose_picks_plain_twins_without_subgroups() {
+        let conv = |k, stride, cout| Conv2d {
+            kh: k,
+            kw: k,
+            stride,
+            padding: crate::ops::Padding::Same,
+            cin: 16,
+            cout,
+            weights: Vec::new(),
+            bias: Vec::new(),
+            act: crate::ops::Activation::None,
+        };
+        let pick = |p: &Conv2d, (c0, c1), h, w| {
+            choose(p, (c0, c1), Size { w, h }, None, false)
+                .unwrap()
+                .kernel
+                .name
+        };
+        let s1 = conv(3, 1, 64);
+        assert_eq!(pick(&s1, (16, 0), 192, 320), "conv2d_px8c16_k3s1_plain");
+        assert_eq!(pick(&s1, (16, 8), 192, 320), "conv2d_px8c16_k3s1_plain");
+        assert_eq!(pick(&s1, (16, 0), 6, 10), "conv2d_px4c16_k3s1_plain");
+        assert_eq!(
+            pick(&conv(3, 2, 32), (16, 0), 96, 160),
+            "conv2d_px4c16_k3s2_plain"
+        );
+        assert_eq!(
+            pick(&conv(3, 2, 8), (16, 0), 96, 160),
+            "conv2d_px4c16_k3s2_plain"
+        );
+        assert_eq!(
+            pick(&conv(3, 2, 16), (3, 0), 96, 160),
+            "conv2d_px4c16_k3s2_c1_plain"
+        );
+        assert_eq!(
+            pick(&conv(3, 1, 8), (16, 0), 96, 160),
+            "conv2d_px8c8_k3s1_plain"
+        );
+        assert_eq!(
+            pick(&conv(3, 1, 1), (16, 0), 96, 160),
+            "conv2d_px8c8_k3s1_plain"
+        );
+        assert_eq!(
+            pick(&conv(2, 1, 8), (8, 0), 96, 160),
+            "conv2d_px8c8_k2s1_plain"
+        );
+        assert_eq!(
+            pick(&conv(1, 1, 1), (16, 0), 112, 112),
+            "conv2d_px8c8_k1s1_plain"
+        );
+        assert_eq!(
+            pick(&conv(1, 1, 56), (16, 0), 7, 7),
+            "conv2d_px8c32_k1s1_vec4_plain"
+        );
+        for v in VARIANTS.iter().filter(|v| !v.subgroups) {
+            let cols = (v.tile.pixels - 1) * v.stride + v.k;
+            assert!(cols <= 10, "{} reads {cols} columns a row", v.kernel.name);
         }
     }
 
@@ -618,13 +772,17 @@ mod tests {
             act: crate::ops::Activation::None,
         };
         let pick = |p: &Conv2d, cin: usize, h, w| {
-            choose(p, (cin, 0), Size { w, h }, None)
+            choose(p, (cin, 0), Size { w, h }, None, true)
                 .unwrap()
                 .kernel
                 .name
         };
-        let concat =
-            |p: &Conv2d, h, w| choose(p, (16, 8), Size { w, h }, None).unwrap().kernel.name;
+        let concat = |p: &Conv2d, h, w| {
+            choose(p, (16, 8), Size { w, h }, None, true)
+                .unwrap()
+                .kernel
+                .name
+        };
         let s1 = conv(3, 1, 64);
         assert_eq!(pick(&s1, 16, 192, 320), "conv2d_px10c16_k3s1_vec4");
         assert_eq!(concat(&s1, 192, 320), "conv2d_px16c16_k3s1_vec4");
@@ -652,6 +810,7 @@ mod tests {
             (16, 0),
             Size { w: 56, h: 56 },
             Some(PX16C16),
+            true,
         );
         assert_eq!(forced.unwrap().kernel.name, "conv2d_px4c16_k1s1");
     }

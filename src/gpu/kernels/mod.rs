@@ -240,11 +240,15 @@ pub enum ConvKernel {
     /// and `resize.wgsl`, one channel per invocation (any adapter).
     Generic,
     /// The kernels for CPU adapters, built around loads per FMA: `conv2d_px*.wgsl`, a tile
-    /// of pixels x output channels per invocation with broadcast weights (8x16, 4x16, 8x8,
-    /// 32x4 by layer width and outputs), with 8-lane subgroups, where the layer has vec4
-    /// inputs; `depthwise_px{8,16}r2_*.wgsl`, 8 or 16 pixels x 2 rows x 4 channels of vec4 loads;
+    /// of pixels x output channels per invocation (by layer width and outputs), its weights
+    /// broadcast where the adapter has 8-lane subgroups, else the plain twins;
+    /// `depthwise_px{8,16}r2_*.wgsl`, 8 or 16 pixels x 2 rows x 4 channels of vec4 loads;
     /// `resize_vec4.wgsl`. The last two need channels in multiples of 4.
     Px4,
+    /// [`ConvKernel::Px4`] with the plain px convs (each lane loads its own weights, no
+    /// subgroup operations) on any adapter: what CPU adapters without 8-lane subgroups (the
+    /// browser's SwiftShader) run, forced here for tests and comparisons.
+    Px4Plain,
 }
 
 /// What kernel drivers build their dispatches with: the device, the pipeline cache, the
@@ -257,6 +261,10 @@ pub struct KernelFactory {
     device_type: wgpu::DeviceType,
     options: GpuOptions,
     conv_subgroup: Option<u32>,
+    /// The px conv family: `Some(true)` broadcast weights (8-lane subgroups), `Some(false)`
+    /// the plain twins, `None` none (8-lane subgroups whose weight loads were forced per
+    /// invocation: the generic conv, as before the twins).
+    px_convs: Option<bool>,
     /// 1x1 convs built with each variant: (tiled, direct).
     pointwise_counts: (usize, usize),
     /// Convs built with the px kernels.
@@ -299,6 +307,13 @@ impl KernelFactory {
                 }
             },
         };
+        let lanes = Some(conv2d_px4::LANES);
+        let px_convs = match options.conv_kernel {
+            Some(ConvKernel::Px4Plain) => Some(false),
+            _ if conv_subgroup == lanes => Some(true),
+            _ if fixed == lanes => None,
+            _ => Some(false),
+        };
         let absent = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("absent input"),
             size: 16,
@@ -313,6 +328,7 @@ impl KernelFactory {
             device_type: ctx.info.device_type,
             options,
             conv_subgroup,
+            px_convs,
             pointwise_counts: (0, 0),
             px4_count: 0,
             depthwise_px4_count: 0,
@@ -350,7 +366,10 @@ impl KernelFactory {
     /// kernel (chosen on CPU adapters with 8-lane subgroups, or forced); counted for reports.
     pub fn conv_px4(&mut self, p: &crate::ops::Conv2d, channels: (usize, usize)) -> bool {
         let wanted = self.cpu_kernels();
-        let px4 = wanted && conv2d_px4::fits(p, channels, self.conv_subgroup);
+        let px4 = wanted
+            && self
+                .px_convs
+                .is_some_and(|subgroups| conv2d_px4::fits(p, channels, subgroups));
         self.px4_count += px4 as usize;
         px4
     }
@@ -377,11 +396,17 @@ impl KernelFactory {
         vec4
     }
 
+    /// Whether the px convs that run broadcast their weights by subgroups (else they are the
+    /// plain twins).
+    pub fn px_subgroups(&self) -> bool {
+        self.px_convs == Some(true)
+    }
+
     /// Whether the kernels built for CPU adapters (the px4 convs and depthwise, vec4 resizes)
     /// are wanted: forced by [`GpuOptions::conv_kernel`], else on CPU adapters.
     fn cpu_kernels(&self) -> bool {
         match self.options.conv_kernel {
-            Some(c) => c == ConvKernel::Px4,
+            Some(c) => c != ConvKernel::Generic,
             None => self.device_type == wgpu::DeviceType::Cpu,
         }
     }
