@@ -423,15 +423,17 @@ pub fn source(v: &Variant) -> String {
         }
         // Every broadcast first, then the FMAs accumulator pair by accumulator pair, so
         // each pair stays in registers through its taps.
-        for kx in (0..k).filter(|_| !subgroups) {
-            for n in 0..cg * quads {
-                let (c, j) = (n / quads, n % quads);
-                line(&format!(
-                    "    let v{kx}{c}_{j} = vec4<f32>(wts[wbase + {kx}u * tap_stride + {n}u]);"
-                ));
+        for kx in 0..k {
+            if !subgroups {
+                // The plain twins: every lane loads each weight vec4 itself.
+                for n in 0..cg * quads {
+                    let (c, j) = (n / quads, n % quads);
+                    line(&format!(
+                        "    let v{kx}{c}_{j} = vec4<f32>(wts[wbase + {kx}u * tap_stride + {n}u]);"
+                    ));
+                }
+                continue;
             }
-        }
-        for kx in (0..k).filter(|_| subgroups) {
             for l in 0..loads {
                 line(&format!(
                     "    let w{kx}_{l} = vec4<f32>(wts[wbase + {kx}u * tap_stride + {}u + {lane_ix}]);",
