@@ -109,8 +109,8 @@ struct ModelArgs {
     #[arg(long, value_enum)]
     pointwise: Option<PointwiseVariant>,
     /// Force the kernels of 3x3 and direct 1x1 convs, depthwise convs and resizes where they
-    /// fit (default: px4 on CPU adapters, generic elsewhere; px4 convs also need 8-lane
-    /// subgroups).
+    /// fit (default: px4 on CPU adapters, generic elsewhere; px4 convs broadcast their
+    /// weights with 8-lane subgroups and run as their plain twins without them).
     #[arg(long, value_enum)]
     conv_kernel: Option<ConvKernel>,
     /// Force the px conv tile, pixels x output channels per invocation, wherever it has a

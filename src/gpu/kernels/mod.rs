@@ -245,9 +245,9 @@ pub enum ConvKernel {
     /// `depthwise_px{8,16}r2_*.wgsl`, 8 or 16 pixels x 2 rows x 4 channels of vec4 loads;
     /// `resize_vec4.wgsl`. The last two need channels in multiples of 4.
     Px4,
-    /// [`ConvKernel::Px4`] with the plain px convs (each lane loads its own weights, no
-    /// subgroup operations) on any adapter: what CPU adapters without 8-lane subgroups (the
-    /// browser's SwiftShader) run, forced here for tests and comparisons.
+    /// The px4 kernels with the plain px convs (each lane loads its own weights, no subgroup
+    /// operations) on any adapter: what CPU adapters without 8-lane subgroups (the browser's
+    /// SwiftShader) run, forced here for tests and comparisons.
     Px4Plain,
 }
 
