@@ -440,7 +440,8 @@ fn conv2d_px4_matches_reference() {
     // (k, h, w, c_first, c_second, cout, stride, padding): widths that are not multiples of
     // the tiles' pixels, odd and even sizes at stride 2, a concat, couts that are not
     // multiples of the blocks (tails), 4 input channels; and shapes that pick every tile
-    // (see conv2d_px4::choose and fit): 3x3 on widths that 16, 10, 8 or 4 pixels fit best,
+    // (see conv2d_px4::choose and fit): 3x3 on widths that 16, 10, 8 or 4 pixels fit best
+    // (5x32 at stride 2 for more than 16 outputs that fill its blocks well),
     // 5 to 8 outputs for 8x8, up to 4 for 32x4 (and 8x8 where 32x4 has no variant), 2x2
     // stride 1 SAME (0 before, 1 after) for the PyDNets' upsampler convs, 1x1 (8x32 above 16
     // outputs, else >= 40 wide for 8x16) for FastDepth's pointwise convs.
@@ -470,6 +471,10 @@ fn conv2d_px4_matches_reference() {
         (3, 9, 19, 4, 0, 36, 1, Padding::Explicit(1)),
         (3, 15, 19, 8, 4, 20, 2, Padding::Same),
         (3, 16, 20, 8, 0, 36, 2, Padding::Explicit(1)),
+        // 5x32 at stride 2: outputs 7x11 from odd sizes, 6x10 from even ones over a concat
+        // with a tail of 28 in the second block.
+        (3, 13, 21, 8, 0, 64, 2, Padding::Same),
+        (3, 12, 20, 8, 4, 60, 2, Padding::Explicit(1)),
         (2, 12, 20, 8, 0, 8, 1, Padding::Same),
         (2, 7, 9, 4, 0, 16, 1, Padding::Same),
         (2, 5, 6, 8, 4, 20, 1, Padding::Same),

@@ -51,7 +51,9 @@ pub struct Tile {
 
 impl Tile {
     /// The tiles there are kernels for.
-    pub const ALL: [Tile; 7] = [PX16C16, PX10C16, PX8C32, PX8C16, PX4C16, PX8C8, PX32C4];
+    pub const ALL: [Tile; 8] = [
+        PX16C16, PX10C16, PX8C32, PX5C32, PX8C16, PX4C16, PX8C8, PX32C4,
+    ];
 }
 
 impl std::fmt::Display for Tile {
@@ -81,8 +83,9 @@ pub const PX16C16: Tile = Tile {
     pixels: 16,
     block: 16,
 };
-/// 10 pixels x 16 channels (40 accumulators): the other 3x3 layers, stride 1 and 2, on maps
-/// 10 fits (all of PyDNet's, 320 to 10 wide: a 6x10 map is 6 cells, not 18 of 4 pixels).
+/// 10 pixels x 16 channels (40 accumulators): the other 3x3 layers on maps 10 fits (all of
+/// PyDNet's, 320 to 10 wide: a 6x10 map is 6 cells, not 18 of 4 pixels), at stride 2 those
+/// whose outputs fill blocks of 32 badly (16, 48).
 pub const PX10C16: Tile = Tile {
     pixels: 10,
     block: 16,
@@ -93,6 +96,15 @@ pub const PX10C16: Tile = Tile {
 /// pointwise layer of 56-512 outputs 10-32% faster than on 8x16 or 4x16.
 pub const PX8C32: Tile = Tile {
     pixels: 8,
+    block: 32,
+};
+/// 5 pixels x 32 channels (40 accumulators): 3x3 stride-2 layers of more than 16 outputs.
+/// At stride 2 the input columns cost most (11 a row for 5 pixels, 21 for 10), and the wider
+/// block halves them per FMA for twice the broadcasts: PyDNet's conv2a..conv6a 10-20% faster
+/// than on 10x16 (conv2a 50% -> 59% of the roof). At stride 1 it is 5-15% slower than 10x16
+/// on every PyDNet layer, so it has no stride-1 kernel.
+pub const PX5C32: Tile = Tile {
+    pixels: 5,
     block: 32,
 };
 /// 8 pixels x 16 channels: 1x1 layers of 9-16 outputs and 2x2 layers of more than 8 on maps
@@ -202,6 +214,7 @@ px_kernels! {
     PX10C16_K3S1_VEC4: "conv2d_px10c16_k3s1_vec4", "conv2d_px10c16_k3s1_vec4.wgsl", PX10C16, 3, 1, true, false, true;
     PX10C16_K3S2_VEC4: "conv2d_px10c16_k3s2_vec4", "conv2d_px10c16_k3s2_vec4.wgsl", PX10C16, 3, 2, true, false, true;
     PX8C32_K1S1_VEC4: "conv2d_px8c32_k1s1_vec4", "conv2d_px8c32_k1s1_vec4.wgsl", PX8C32, 1, 1, true, false, true;
+    PX5C32_K3S2_VEC4: "conv2d_px5c32_k3s2_vec4", "conv2d_px5c32_k3s2_vec4.wgsl", PX5C32, 3, 2, true, false, true;
     // The plain twins: only tiles of at most 10 input columns a row. SwiftShader's compiler
     // (Subzero) ran out of memory (over 12 GB) on every px kernel of 17 or more, and took
     // 7.4 s to compile a 10x16 twin (12 columns) against 1.0 s for 8x16, for 11% more speed.
@@ -235,7 +248,7 @@ pub fn fits(p: &Conv2d, channels: (usize, usize), subgroups: bool) -> bool {
 /// the kernel size and stride,
 /// else by the rules measured on lavapipe (PyDNet 640x384, same sitting, see the README): the
 /// narrowest block that holds the outputs; for 3x3 layers of more than 8 outputs the tile of
-/// best [`fit`] (16, 10 or 8 pixels), for 1x1 layers of more than 16 [`PX8C32`], for the
+/// best [`fit`] (16, 10 or 8 pixels of 16 channels, 5 of 32 at stride 2), for 1x1 layers of more than 16 [`PX8C32`], for the
 /// others 8 pixels on maps at least 40 wide; vec4 stores where the outputs are a multiple of
 /// 4, scalar input loads where the inputs are not; a tile the family lacks falls back to 8x8
 /// (up to 8 outputs), then 4x16.
@@ -266,10 +279,10 @@ pub fn choose(
     } else if p.cout <= 8 {
         PX8C8
     } else if p.kw == 3 {
-        [PX16C16, PX10C16, PX8C16, PX4C16]
+        [PX16C16, PX10C16, PX5C32, PX8C16, PX4C16]
             .into_iter()
             .filter(|&t| exists(t))
-            .map(|t| (t, fit(t, p.stride, c1 > 0, out)))
+            .map(|t| (t, fit(t, p.stride, c1 > 0, out, p.cout)))
             // The first of equals: the wider tile.
             .fold(None, |best: Option<(Tile, f64)>, c| match best {
                 Some(b) if b.1 >= c.1 => Some(b),
@@ -295,26 +308,29 @@ pub fn choose(
 }
 
 /// How well `tile` runs a 3x3 layer at `stride` (over two inputs where `concat`) writing
-/// `out`: its rate on maps it divides (relative, measured on PyDNet 640x384 with each tile
-/// forced, same sitting: stride 1 over one input 10x16 / 16x16 / 8x16 / 4x16 at about 1 /
-/// 0.96 / 0.92 / 0.8, over a concat 16x16 1.06; stride 2 8x16 and 10x16 equal, 4x16 0.8)
-/// times the share of its pixels and lanes that are outputs (a 6x10 map is 18 cells of 4
+/// `cout` channels of `out`: its rate on maps and channel counts it divides (relative,
+/// measured on PyDNet 640x384 with each tile forced, same sitting: stride 1 over one input
+/// 10x16 / 16x16 / 8x16 / 4x16 at about 1 / 0.96 / 0.92 / 0.8, over a concat 16x16 1.06;
+/// stride 2 5x32 1.15 (1.13-1.20 on conv2a..conv5a), 8x16 and 10x16 1, 4x16 0.8) times the
+/// share of its pixels, lanes and channels that are outputs (a 6x10 map is 18 cells of 4
 /// pixels for 24 lanes, 12 pixels a row computed for 10: 0.63; one cell of 10 a row: 6 cells
-/// for 8 lanes, 0.75).
-pub fn fit(tile: Tile, stride: usize, concat: bool, out: Size) -> f64 {
+/// for 8 lanes, 0.75; 48 outputs on blocks of 32: 0.75).
+pub fn fit(tile: Tile, stride: usize, concat: bool, out: Size, cout: usize) -> f64 {
     let rate = match (tile.pixels, stride) {
         (16, _) if concat => 1.06,
         (16, _) => 0.96,
         (10, _) => 1.0,
         (8, 1) => 0.92,
         (8, _) => 1.0,
+        (5, 2) => 1.15,
         _ => 0.8,
     };
     let xblocks = out.w.div_ceil(tile.pixels);
     let pixels = out.w as f64 / (xblocks * tile.pixels) as f64;
     let cells = out.h * xblocks;
     let lanes = cells as f64 / cells.next_multiple_of(LANES as usize) as f64;
-    rate * pixels * lanes
+    let channels = cout as f64 / cout.next_multiple_of(tile.block) as f64;
+    rate * pixels * lanes * channels
 }
 
 /// The WGSL of the `k x k` kernel at `stride` for `tile`, unrolled over taps, pixels, channels.
@@ -795,9 +811,17 @@ mod tests {
         assert_eq!(pick(&s1, 16, 8, 8), "conv2d_px8c16_k3s1");
         assert_eq!(pick(&s1, 16, 8, 4), "conv2d_px4c16_k3s1");
         let s2 = conv(3, 2, 32);
-        assert_eq!(pick(&s2, 16, 96, 160), "conv2d_px10c16_k3s2_vec4");
-        assert_eq!(pick(&s2, 16, 6, 10), "conv2d_px10c16_k3s2_vec4");
-        assert_eq!(pick(&s2, 16, 8, 24), "conv2d_px8c16_k3s2");
+        assert_eq!(pick(&s2, 16, 96, 160), "conv2d_px5c32_k3s2_vec4");
+        assert_eq!(pick(&s2, 16, 6, 10), "conv2d_px5c32_k3s2_vec4");
+        assert_eq!(pick(&s2, 16, 8, 24), "conv2d_px5c32_k3s2_vec4");
+        // Blocks of 32 waste too much of 16 or 48 outputs; 33 has no vec4 store.
+        assert_eq!(
+            pick(&conv(3, 2, 16), 16, 96, 160),
+            "conv2d_px10c16_k3s2_vec4"
+        );
+        assert_eq!(pick(&conv(3, 2, 48), 16, 6, 10), "conv2d_px10c16_k3s2_vec4");
+        assert_eq!(pick(&conv(3, 2, 16), 16, 8, 24), "conv2d_px8c16_k3s2");
+        assert_eq!(pick(&conv(3, 2, 33), 16, 96, 160), "conv2d_px8c16_k3s2");
         assert_eq!(pick(&s2, 3, 192, 320), "conv2d_px8c16_k3s2_c1");
         assert_eq!(pick(&conv(3, 1, 8), 16, 192, 320), "conv2d_px8c8_k3s1");
         assert_eq!(pick(&conv(3, 1, 1), 16, 192, 320), "conv2d_px32c4_k3s1");
