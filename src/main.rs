@@ -114,7 +114,8 @@ struct ModelArgs {
     #[arg(long, value_enum)]
     conv_kernel: Option<ConvKernel>,
     /// Force the px conv tile, pixels x output channels per invocation, wherever it has a
-    /// kernel for the layer (16x16, 10x16, 8x32, 5x32, 8x16, 4x16, 8x8 or 32x4; default: per layer).
+    /// kernel for the layer (16x16, 10x16, 8x32, 5x32, 8x16, 4x16, 8x8 or 32x4; default: per
+    /// layer).
     #[arg(long)]
     conv_tile: Option<Tile>,
     /// Force the px depthwise pixels per invocation (8 or 16; default: per layer).
