@@ -2,8 +2,8 @@
 //! dispatch of each network timed alone, with an explicit wait for the GPU per iteration.
 //! `cargo bench --bench kernels -- conv2d` filters by name; the adapter is the default one or
 //! `WGDEPTH_ADAPTER`. `conv_kernel/...` times PyDNet's largest 3x3 layers (stride 1 and 2, a
-//! concat) on each 3x3 kernel family (generic, px, plain px), so a kernel change can be compared
-//! layer by layer.
+//! concat) on each 3x3 kernel family (generic, px direct and with Winograd, plain px), so a
+//! kernel change can be compared layer by layer.
 
 use std::time::Duration;
 
@@ -49,16 +49,25 @@ fn conv_kernel_variants(c: &mut Criterion) {
         "encoder/conv2a",
     ];
     let mut group = c.benchmark_group("conv_kernel");
-    for variant in [ConvKernel::Generic, ConvKernel::Px4, ConvKernel::Px4Plain] {
+    // The px family with its 3x3 stride-1 layers direct and as Winograd.
+    let variants = [
+        (ConvKernel::Generic, None),
+        (ConvKernel::Px4, Some(false)),
+        (ConvKernel::Px4, Some(true)),
+        (ConvKernel::Px4Plain, None),
+    ];
+    for (variant, winograd) in variants {
         let opts = GpuOptions {
             conv_kernel: Some(variant),
+            winograd,
             ..Default::default()
         };
         let gpu = GpuGraph::with_options(&ctx, &model.graph, opts).unwrap();
         gpu.run(&bench_input(&model.graph)).unwrap();
         for (i, k) in kernel_infos(&model.graph).iter().enumerate() {
             if layers.contains(&k.name.as_str()) {
-                group.bench_function(format!("{variant:?} {}", k.name), |b| {
+                let shader = gpu.dispatches()[i].kernel;
+                group.bench_function(format!("{variant:?} {} {shader}", k.name), |b| {
                     b.iter(|| gpu.run_dispatches(i..i + 1).unwrap())
                 });
             }

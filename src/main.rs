@@ -118,6 +118,13 @@ struct ModelArgs {
     /// layer).
     #[arg(long)]
     conv_tile: Option<Tile>,
+    /// Run the 3x3 stride-1 px convs that fit it as Winograd F(4x4,3x3) everywhere (on) or
+    /// nowhere (off). Default: per layer where it measured faster (maps of 48x80 and up on
+    /// CPU adapters with 8-lane subgroups) for commands that run many frames (bench, stream,
+    /// soak, profile, folders); off for one image, as its kernels take seconds to compile.
+    /// Values: on, off.
+    #[arg(long, value_parser = parse_on_off)]
+    winograd: Option<bool>,
     /// Force the px depthwise pixels per invocation (8 or 16; default: per layer).
     #[arg(long, value_parser = parse_depthwise_pixels)]
     depthwise_pixels: Option<usize>,
@@ -462,17 +469,36 @@ fn parse_depthwise_pixels(s: &str) -> std::result::Result<usize, String> {
     }
 }
 
+fn parse_on_off(s: &str) -> std::result::Result<bool, String> {
+    match s {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        _ => Err("expected on or off".to_string()),
+    }
+}
+
 fn parse_head(s: &str) -> std::result::Result<Head, String> {
     s.parse().map_err(|e: Error| e.to_string())
 }
 
 impl ModelArgs {
+    /// The options for one frame: Winograd off unless asked for, as its large kernels take
+    /// longer to compile on llvmpipe (PyDNet 640x384: load 0.7 -> 3.2 s) than it saves in a
+    /// frame (370 -> 270 ms).
+    fn gpu_options_one_frame(&self) -> GpuOptions {
+        GpuOptions {
+            winograd: self.winograd.or(Some(false)),
+            ..self.gpu_options()
+        }
+    }
+
     fn gpu_options(&self) -> GpuOptions {
         GpuOptions {
             pointwise: self.pointwise,
             conv_weights: self.conv_weights,
             conv_kernel: self.conv_kernel,
             conv_tile: self.conv_tile,
+            winograd: self.winograd,
             depthwise_pixels: self.depthwise_pixels,
             precision: self.precision,
         }
@@ -676,7 +702,7 @@ fn run(args: &RunArgs) -> Result<()> {
         ("CPU reference".to_string(), d, ms(t))
     } else {
         let ctx = GpuContext::new(args.model.adapter.as_deref())?;
-        let gpu = GpuGraph::with_options(&ctx, &model.graph, args.model.gpu_options())?;
+        let gpu = GpuGraph::with_options(&ctx, &model.graph, args.model.gpu_options_one_frame())?;
         let t = Instant::now();
         let d = gpu.run(&input.tensor)?;
         (ctx.describe(), d, ms(t))
@@ -861,7 +887,9 @@ fn run_graph(
 ) -> Result<wgdepth::Tensor> {
     match ctx {
         None => graph.run_cpu_inputs(inputs),
-        Some(ctx) => GpuGraph::with_options(ctx, graph, model.gpu_options())?.run_inputs(inputs),
+        Some(ctx) => {
+            GpuGraph::with_options(ctx, graph, model.gpu_options_one_frame())?.run_inputs(inputs)
+        }
     }
 }
 

@@ -538,6 +538,8 @@ fn conv2d_px4_matches_reference() {
         for &family in families {
             let opts = GpuOptions {
                 conv_kernel: Some(family),
+                // The direct kernels (Winograd has its own test below).
+                winograd: Some(false),
                 ..Default::default()
             };
             let gpu = GpuGraph::with_options(ctx, &g, opts).unwrap();
@@ -564,6 +566,96 @@ fn conv2d_px4_matches_reference() {
         assert!(
             ran.contains(v.kernel.name),
             "no case ran {v:?}; ran {ran:?}"
+        );
+    }
+}
+
+/// Winograd F(4x4,3x3) rounds differently from a direct sum: its transforms scale terms by
+/// up to 5 x 5 on the way in and 8 x 8 on the way out, so its error is a few times the direct
+/// kernel's (see the README for the networks'); bounded relative to the layer's largest output.
+const WINO_RTOL: f32 = 1e-4;
+const WINO_ATOL_OF_MAX: f32 = 2e-5;
+
+#[test]
+fn conv2d_winograd_matches_reference() {
+    use wgdepth::gpu::{ConvKernel, GpuGraph};
+    let Some(ctx) = common::gpu() else { return };
+    if ctx.fixed_subgroup_size() != Some(8) {
+        eprintln!(
+            "{}: no 8-lane subgroups, Winograd does not run here",
+            ctx.describe()
+        );
+        return;
+    }
+    let mut rng = Rng::new(23);
+    // (h, w, c_first, c_second, cout, padding): maps smaller than a tile, one row, odd sizes,
+    // widths that 8 and 16 do not divide, a concat, couts with a tail in the last block of
+    // 16 (20, 36) and one of exactly 16, 4 input channels, explicit padding; widths up to 45
+    // so the 4-tile kernel runs too (Winograd forced on: the variant of best fit).
+    let cases = [
+        (3, 3, 4, 0, 16, Padding::Same),
+        (1, 6, 8, 0, 20, Padding::Same),
+        (7, 9, 4, 4, 36, Padding::Same),
+        (9, 19, 8, 0, 32, Padding::Explicit(1)),
+        (5, 45, 12, 8, 20, Padding::Same),
+        (13, 64, 8, 0, 16, Padding::Same),
+        (8, 30, 16, 4, 12, Padding::Explicit(1)),
+    ];
+    let mut ran = std::collections::BTreeSet::new();
+    for (i, &(h, w, ca, cb, cout, pad)) in cases.iter().enumerate() {
+        let act = ACTS[i % ACTS.len()];
+        let mut g = Graph::new(Shape { h, w, c: ca });
+        let mut inputs = vec![Graph::INPUT];
+        if cb > 0 {
+            let b = g
+                .conv2d(
+                    "make_b",
+                    &[Graph::INPUT],
+                    (1, 1, cb),
+                    1,
+                    Padding::Same,
+                    rng.vec(ca * cb, 0.5),
+                    rng.vec(cb, 0.1),
+                    Activation::None,
+                )
+                .unwrap();
+            inputs.push(b);
+        }
+        let cin = ca + cb;
+        g.conv2d(
+            "conv",
+            &inputs,
+            (3, 3, cout),
+            1,
+            pad,
+            rng.vec(9 * cin * cout, 0.5),
+            rng.vec(cout, 0.5),
+            act,
+        )
+        .unwrap();
+        let x = random_tensor(&mut rng, h, w, ca);
+        let opts = GpuOptions {
+            conv_kernel: Some(ConvKernel::Px4),
+            winograd: Some(true),
+            ..Default::default()
+        };
+        let gpu = GpuGraph::with_options(ctx, &g, opts).unwrap();
+        let last = gpu.dispatches().last().unwrap().kernel;
+        assert!(
+            last.starts_with("conv2d_winograd"),
+            "case {i} ran {last}, not Winograd"
+        );
+        ran.insert(last);
+        let want = g.run_cpu(&x).unwrap();
+        let atol = WINO_ATOL_OF_MAX * want.data.iter().fold(0f32, |m, v| m.max(v.abs()));
+        let what = format!("winograd case {i} {h}x{w}x{ca}+{cb}->{cout} {pad:?} {act:?} on {last}");
+        gpu_matches_cpu_with(&what, &g, &x, WINO_RTOL, atol, opts);
+    }
+    for v in &wgdepth::gpu::kernels::conv2d_winograd::VARIANTS {
+        assert!(
+            ran.contains(v.kernel.name),
+            "no case ran {}; ran {ran:?}",
+            v.kernel.name
         );
     }
 }

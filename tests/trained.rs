@@ -136,6 +136,56 @@ fn pydnet_kitti_matches_the_float_reference_at_640x192_and_384x128() {
 }
 
 #[test]
+fn winograd_stays_close_to_the_direct_kernels_on_the_trained_pydnets() {
+    // Winograd F(4x4,3x3) on every 3x3 stride-1 layer it fits (forced on, more layers than
+    // the automatic choice) against the direct px kernels, same adapter, same input: measured
+    // on lavapipe 1.2e-6 (pydnet-v1) and 1.2e-6 (pydnet-kitti) of the output's maximum at
+    // worst, 3.8e-5 and 5.7e-6 relative per element. Bound: 1e-5 of the maximum plus 1e-4
+    // relative, an order of magnitude inside the parity tests' 1e-4 of the maximum.
+    use wgdepth::gpu::{ConvKernel, GpuOptions};
+    let Some(ctx) = common::gpu() else { return };
+    if ctx.fixed_subgroup_size() != Some(8) {
+        eprintln!("{}: no 8-lane subgroups, no Winograd here", ctx.describe());
+        return;
+    }
+    let cases = [
+        (
+            pydnet_v1::ARCH,
+            Size::new(640, 448),
+            "pydnet_v1_input_640x448_u8.npy",
+        ),
+        (
+            pydnet_kitti::ARCH,
+            Size::new(640, 192),
+            "pydnet_kitti_input_640x192_u8.npy",
+        ),
+    ];
+    for (arch, size, input) in cases {
+        let model = common::load(arch, size);
+        let input = u8_input(&format!("tflite/{input}"));
+        let run = |winograd| {
+            let opts = GpuOptions {
+                conv_kernel: Some(ConvKernel::Px4),
+                winograd: Some(winograd),
+                ..Default::default()
+            };
+            let gpu = GpuGraph::with_options(ctx, &model.graph, opts).unwrap();
+            let ran = gpu
+                .dispatches()
+                .iter()
+                .filter(|d| d.kernel.starts_with("conv2d_winograd"))
+                .count();
+            (gpu.run(&input).unwrap(), ran)
+        };
+        let ((direct, none), (wino, ran)) = (run(false), run(true));
+        assert_eq!(none, 0, "{}: Winograd ran with it off", arch.name());
+        assert!(ran > 10, "{}: Winograd ran on {ran} layers", arch.name());
+        let what = format!("{} {size}: Winograd on {ran} layers vs direct", arch.name());
+        assert_close(&what, &wino, &direct, 1e-4, 1e-5 * max_abs(&direct));
+    }
+}
+
+#[test]
 fn pydnet_kitti_agrees_with_the_authors_runtime_within_its_int8_error() {
     // LiteRT's hybrid kernels quantize each conv's input to int8 on the fly; against the exact
     // float graph its output is off by a median 0.585% per pixel (relative RMS 0.71%),

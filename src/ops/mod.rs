@@ -104,7 +104,10 @@ use crate::gpu::kernels as k;
 
 operations! {
     Conv2d(Conv2d) => [k::conv2d::KERNEL, k::conv2d::KERNEL_SUBGROUP]
-        + k::conv2d_px4::VARIANTS.iter().map(|v| v.kernel),
+        + k::conv2d_px4::VARIANTS
+            .iter()
+            .map(|v| v.kernel)
+            .chain(k::conv2d_winograd::VARIANTS.iter().map(|v| v.kernel)),
     Depthwise(Depthwise) => [k::depthwise::KERNEL]
         + k::depthwise_px4::VARIANTS.iter().map(|v| v.4),
     Pointwise(Pointwise) => [k::pointwise::KERNEL],

@@ -647,6 +647,18 @@ pub fn build(
         f.px_subgroups(),
     )
     .expect("fits() was checked");
+    // Winograd where it fits better than the direct tile (it broadcasts its weights too);
+    // not where a tile is forced for comparing tiles, unless Winograd is forced too.
+    let winograd = f.winograd().unwrap_or(f.conv_tile().is_none());
+    if f.px_subgroups() && winograd {
+        let direct = fit(tile, p.stride, channels.1 > 0, out.shape.size(), p.cout);
+        let forced = f.winograd() == Some(true);
+        if let Some(v) =
+            super::conv2d_winograd::choose(p, channels, out.shape.size(), direct, forced)
+        {
+            return super::conv2d_winograd::build(f, name, p, inputs, out, v);
+        }
+    }
     let blocks = p.cout.div_ceil(tile.block);
     let mut b = vec![0.0f32; blocks * tile.block];
     b[..p.cout].copy_from_slice(&p.bias);

@@ -6,6 +6,7 @@
 
 pub mod conv2d;
 pub mod conv2d_px4;
+pub mod conv2d_winograd;
 pub mod depthwise;
 pub mod depthwise_px4;
 pub mod image;
@@ -224,6 +225,9 @@ pub struct GpuOptions {
     /// Run the px convs on this tile wherever it has a variant for the layer's kernel size
     /// and stride, instead of choosing per layer (for comparing tiles).
     pub conv_tile: Option<conv2d_px4::Tile>,
+    /// Run the 3x3 stride-1 px convs that fit it as Winograd F(4x4,3x3) everywhere (`true`)
+    /// or nowhere (`false`) instead of choosing per layer.
+    pub winograd: Option<bool>,
     /// Run the px depthwise convs with this many pixels per invocation (8 or 16) instead of
     /// choosing per layer.
     pub depthwise_pixels: Option<usize>,
@@ -340,6 +344,11 @@ impl KernelFactory {
     /// The px conv tile forced by [`GpuOptions::conv_tile`], if any.
     pub fn conv_tile(&self) -> Option<conv2d_px4::Tile> {
         self.options.conv_tile
+    }
+
+    /// Winograd forced on or off by [`GpuOptions::winograd`], if it is.
+    pub fn winograd(&self) -> Option<bool> {
+        self.options.winograd
     }
 
     /// Subgroup size for the subgroup-cooperative conv weight loads; `None` loads per

@@ -1,0 +1,540 @@
+//! Driver and generator of `shaders/conv2d_winograd_t4c16.wgsl`: Winograd F(4x4,3x3) for
+//! 3x3 stride-1 convs on CPU adapters with 8-lane subgroups (lavapipe), fused in one pass in
+//! the px kernels' style.
+//!
+//! One invocation computes 4 (`tiles`) 4x4 output tiles side by side along x for a block of
+//! 16 output channels. Per group of 4 input channels it loads the 6 x (4 * tiles + 2) input
+//! vec4s once, transforms each 6x6 patch (`B^T d B`, adds and constant multiplies), and
+//! multiplies it element-wise with the weights, transformed on the CPU at load (`G g G^T`,
+//! 36 per input and output channel, in f64) and broadcast by the subgroup as in the px convs;
+//! each broadcast weight feeds one FMA per tile, each accumulator takes its 4 input channels
+//! in a row (so it stays in a register). After the last group the output transform (`A^T m
+//! A`) and the bias give the 4x4 outputs. 36 products per 4x4 outputs and pair of channels
+//! stand for 144 MACs, so on the maps it fills it does the direct kernel's work in 0.7 times
+//! the time on lavapipe (see `fit`), at a larger rounding error (see the README). The
+//! generated body is large (576 accumulators), so llvmpipe takes seconds to compile it
+//! (PyDNet's load 0.7 -> 3.2 s: one pipeline over one input, one over a concat).
+
+use super::conv2d::{Conv2dParams, ConvLaunch, launch_conv};
+use super::{Dispatch, KernelFactory, TensorRef};
+use crate::error::Result;
+use crate::gpu::shader::{Binding, EPILOGUE, Kernel, STORAGE, UniformParams};
+use crate::ops::Conv2d;
+use crate::tensor::Size;
+use crate::wgsl;
+
+/// The subgroup size the kernels are generated for (they broadcast the weights).
+const LANES: usize = 8;
+/// Output channels per invocation (a block; the weights are laid out per block).
+pub const BLOCK: usize = 16;
+/// Input patch side (F(4x4,3x3): 4 + 3 - 1).
+const N: usize = 6;
+/// Output tile side.
+const M: usize = 4;
+
+/// `B^T` of F(4x4,3x3) (Lavin and Gray's points 0, 1, -1, 2, -2).
+const BT: [[f64; 6]; 6] = [
+    [4.0, 0.0, -5.0, 0.0, 1.0, 0.0],
+    [0.0, -4.0, -4.0, 1.0, 1.0, 0.0],
+    [0.0, 4.0, -4.0, -1.0, 1.0, 0.0],
+    [0.0, -2.0, -1.0, 2.0, 1.0, 0.0],
+    [0.0, 2.0, -1.0, -2.0, 1.0, 0.0],
+    [0.0, 4.0, 0.0, -5.0, 0.0, 1.0],
+];
+/// `G`, the weight transform.
+const G: [[f64; 3]; 6] = [
+    [1.0 / 4.0, 0.0, 0.0],
+    [-1.0 / 6.0, -1.0 / 6.0, -1.0 / 6.0],
+    [-1.0 / 6.0, 1.0 / 6.0, -1.0 / 6.0],
+    [1.0 / 24.0, 1.0 / 12.0, 1.0 / 6.0],
+    [1.0 / 24.0, -1.0 / 12.0, 1.0 / 6.0],
+    [0.0, 0.0, 1.0],
+];
+/// `A^T`, the output transform.
+const AT: [[f64; 6]; 4] = [
+    [1.0, 1.0, 1.0, 1.0, 1.0, 0.0],
+    [0.0, 1.0, -1.0, 2.0, -2.0, 0.0],
+    [0.0, 1.0, 1.0, 4.0, 4.0, 0.0],
+    [0.0, 1.0, -1.0, 8.0, -8.0, 1.0],
+];
+
+const BINDINGS: &[Binding] = &[
+    Binding::Uniform,
+    Binding::Read,
+    Binding::Read,
+    Binding::Read,
+    Binding::Read,
+    Binding::ReadWrite,
+];
+
+/// One generated kernel: tiles per invocation and where its WGSL is.
+#[derive(Clone, Copy, Debug)]
+pub struct Variant {
+    /// 4x4 output tiles along x per invocation.
+    pub tiles: usize,
+    /// Its speed relative to the direct 10x16 kernel on maps both fill (see [`fit`]).
+    pub rate: f64,
+    /// The kernel.
+    pub kernel: &'static Kernel,
+    /// Its file in `shaders/`.
+    pub file: &'static str,
+}
+
+/// `shaders/conv2d_winograd_t4c16.wgsl`: 4 tiles (4x16 outputs) x 16 channels.
+pub static T4C16: Kernel = Kernel {
+    name: "conv2d_winograd_t4c16",
+    parts: &[STORAGE, EPILOGUE, wgsl!("conv2d_winograd_t4c16.wgsl")],
+    bindings: BINDINGS,
+    params: Some(Conv2dParams::LAYOUT),
+    subgroups: true,
+};
+
+/// The generated variants. Rate: PyDNet 640x384, every 3x3 stride-1 layer of more than 8
+/// outputs forced to it, same sitting, against the direct kernels: L1's disp-4 (192x320,
+/// 96 -> 64) 115.1-115.3 ms direct, 83.5 ms on 4 tiles (1.38x). Measured and not kept: 1
+/// tile of 4, 8 or 32 channels 0.6-0.97x; 2 tiles 1.21x, best only on 24x40 maps (about 1
+/// ms of PyDNet's frame) for another second of compile; 3 tiles and 2 tiles of 32 channels
+/// no better than 4 tiles of 16.
+pub const VARIANTS: [Variant; 1] = [Variant {
+    tiles: 4,
+    rate: 1.38,
+    kernel: &T4C16,
+    file: "conv2d_winograd_t4c16.wgsl",
+}];
+
+/// True when a Winograd kernel can run `p` over inputs of `c0` and `c1` channels: 3x3 stride
+/// 1, input channels in multiples of 4 (vec4 loads), outputs a multiple of 4 (vec4 stores)
+/// and more than 8 (narrower layers waste most of a 16-channel block).
+pub fn fits(p: &Conv2d, (c0, c1): (usize, usize)) -> bool {
+    p.kh == 3
+        && p.kw == 3
+        && p.stride == 1
+        && c0.is_multiple_of(4)
+        && c1.is_multiple_of(4)
+        && p.cout.is_multiple_of(4)
+        && p.cout > 8
+}
+
+/// How well `v` runs a layer writing `cout` channels of `out`, on the scale of
+/// [`super::conv2d_px4::fit`]: its rate times the share of its computed pixels (along x and
+/// y), lanes and block channels that are outputs (a 24x40 map: 48 columns computed for 40 on
+/// 18 cells for 24 lanes, 0.63).
+pub fn fit(v: &Variant, out: Size, cout: usize) -> f64 {
+    let wide = M * v.tiles;
+    let (xblocks, yblocks) = (out.w.div_ceil(wide), out.h.div_ceil(M));
+    let pixels = (out.w * out.h) as f64 / (xblocks * wide * yblocks * M) as f64;
+    let cells = xblocks * yblocks;
+    let lanes = cells as f64 / cells.next_multiple_of(LANES) as f64;
+    let channels = cout as f64 / cout.next_multiple_of(BLOCK) as f64;
+    v.rate * pixels * lanes * channels
+}
+
+/// The variant to run `p` writing `out` instead of a direct kernel of fit `direct`: the
+/// Winograd variant of best [`fit`] if it beats `direct` (or whatever `direct` is where
+/// `forced`), `None` where no variant fits the layer.
+pub fn choose(
+    p: &Conv2d,
+    channels: (usize, usize),
+    out: Size,
+    direct: f64,
+    forced: bool,
+) -> Option<&'static Variant> {
+    if !fits(p, channels) {
+        return None;
+    }
+    let (best, f) = VARIANTS.iter().map(|v| (v, fit(v, out, p.cout))).fold(
+        None,
+        |b: Option<(&Variant, f64)>, c| match b {
+            Some(b) if b.1 >= c.1 => Some(b),
+            _ => Some(c),
+        },
+    )?;
+    (forced || f > direct).then_some(best)
+}
+
+/// `sum_k coefs[k] * terms[k]` in WGSL, without the zero terms.
+fn lin(coefs: &[f64], terms: &[String]) -> String {
+    let mut out = String::new();
+    for (&c, t) in coefs.iter().zip(terms) {
+        if c == 0.0 {
+            continue;
+        }
+        let term = if c.abs() == 1.0 {
+            t.clone()
+        } else {
+            format!("{:?} * {t}", c.abs())
+        };
+        out = match (out.is_empty(), c < 0.0) {
+            (true, false) => term,
+            (true, true) => format!("-{term}"),
+            (false, false) => format!("{out} + {term}"),
+            (false, true) => format!("{out} - {term}"),
+        };
+    }
+    out
+}
+
+/// The WGSL of `v`, unrolled over the patch, tiles and channels.
+// Indexed loops: the transforms read as their matrix formulas.
+#[allow(clippy::needless_range_loop)]
+pub fn source(v: &Variant) -> String {
+    let tiles = v.tiles;
+    let quads = BLOCK / 4;
+    let positions = N * N;
+    // Weight vec4s per group of 4 input channels: positions x 4 input channels x quads.
+    let wvecs = positions * 4 * quads;
+    let loads = wvecs / LANES;
+    let cols = M * (tiles - 1) + N;
+    let mut s = String::new();
+    let mut line = |t: &str| {
+        s.push_str(t);
+        s.push('\n');
+    };
+    line(&format!(
+        "// GENERATED by src/gpu/kernels/conv2d_winograd.rs (`source` of the {} variant); do not\n\
+         // edit: a test checks this file against the generator (WGDEPTH_BLESS=1 cargo test rewrites\n\
+         // it). 3x3 stride-1 conv as Winograd F(4x4,3x3), for adapters with 8-lane subgroups:\n\
+         // {tiles} 4x4 output tiles along x times {BLOCK} output channels per invocation, the input\n\
+         // patch transformed per group of 4 input channels, weights transformed at load and laid\n\
+         // out [block][cin / 4][position][cin % 4][{BLOCK}], loaded once per subgroup and\n\
+         // broadcast. Requires epilogue.wgsl.\n",
+        v.kernel.name
+    ));
+    line(
+        "// False where the layer reads one input: the loop over the second input's channels is\n\
+         // then compiled out.\n\
+         override CONCAT: bool = true;\n",
+    );
+    line(
+        "struct Params {\n    in_h: u32,\n    in_w: u32,\n    c0: u32,\n    c1: u32,\n    out_h: u32,\n    out_w: u32,\n    cout: u32,\n    groups4: u32,\n    pad_top: u32,\n    pad_left: u32,\n    pix_per_row: u32,\n    _pad: u32,\n}\n",
+    );
+    line("@group(0) @binding(0) var<uniform> p: Params;");
+    line("@group(0) @binding(1) var<storage, read> in0: array<st4>;");
+    line("@group(0) @binding(2) var<storage, read> in1: array<st4>;");
+    line("@group(0) @binding(3) var<storage, read> wts: array<st4>;");
+    line("@group(0) @binding(4) var<storage, read> bias: array<st4>;");
+    line("@group(0) @binding(5) var<storage, read_write> dst: array<st4>;\n");
+    for t in 0..tiles {
+        for pos in 0..positions {
+            for j in 0..quads {
+                line(&format!("var<private> m{t}_{pos}_{j}: vec4<f32>;"));
+            }
+        }
+    }
+    line("");
+    line(
+        "// Adds input-channel group g of src, its patch at (y_start, x_start), into the products.",
+    );
+    for (name, c) in [("in0", "p.c0"), ("in1", "p.c1")] {
+        line(&format!(
+            "fn group_{name}(lane: u32, y_start: i32, x_start: i32, g: u32, wbase: u32) {{"
+        ));
+        line(&format!("    let c4 = {c} / 4u;"));
+        for r in 0..N {
+            line(&format!("    let iy{r} = y_start + {r};"));
+            line(&format!(
+                "    let row{r} = u32(clamp(iy{r}, 0, i32(p.in_h) - 1)) * p.in_w;"
+            ));
+            line(&format!(
+                "    let y{r}_ok = iy{r} >= 0 && iy{r} < i32(p.in_h);"
+            ));
+            for c in 0..cols {
+                line(&format!(
+                    "    let d{r}_{c} = select(vec4<f32>(0.0), vec4<f32>({name}[(row{r} + u32(clamp(x_start + {c}, 0, i32(p.in_w) - 1))) * c4 + g]), y{r}_ok && x_start + {c} >= 0 && x_start + {c} < i32(p.in_w));"
+                ));
+            }
+        }
+        // Per tile: rows (t = B^T d), then columns (v = t B).
+        for t in 0..tiles {
+            for i in 0..N {
+                for c in 0..N {
+                    let terms: Vec<String> =
+                        (0..N).map(|r| format!("d{r}_{}", M * t + c)).collect();
+                    line(&format!("    let t{t}_{i}_{c} = {};", lin(&BT[i], &terms)));
+                }
+            }
+            for i in 0..N {
+                for j in 0..N {
+                    let terms: Vec<String> = (0..N).map(|c| format!("t{t}_{i}_{c}")).collect();
+                    line(&format!(
+                        "    let v{t}_{} = {};",
+                        i * N + j,
+                        lin(&BT[j], &terms)
+                    ));
+                }
+            }
+        }
+        for l in 0..loads {
+            line(&format!(
+                "    let w{l} = vec4<f32>(wts[wbase + {}u + lane]);",
+                l * LANES
+            ));
+        }
+        let comps = [".x", ".y", ".z", ".w"];
+        for pos in 0..positions {
+            for j in 0..quads {
+                for c in 0..4 {
+                    let w = (pos * 4 + c) * quads + j;
+                    line(&format!(
+                        "    let u{pos}_{j}_{c} = subgroupBroadcast(w{}, {}u);",
+                        w / LANES,
+                        w % LANES
+                    ));
+                }
+                for t in 0..tiles {
+                    for (c, comp) in comps.iter().enumerate() {
+                        line(&format!(
+                            "    m{t}_{pos}_{j} = fma(vec4<f32>(v{t}_{pos}{comp}), u{pos}_{j}_{c}, m{t}_{pos}_{j});"
+                        ));
+                    }
+                }
+            }
+        }
+        line("}\n");
+    }
+    line(&format!("@compute @workgroup_size({LANES})"));
+    line(
+        "fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {",
+    );
+    line("    // All invocations are active here, so the exclusive count is the subgroup lane.");
+    line("    let lane = subgroupExclusiveAdd(1u);");
+    line("    // Each workgroup (one subgroup) takes one job: 8 cells (a lane each) of one block.");
+    line(&format!(
+        "    let xblocks = (p.out_w + {}u) / {}u;",
+        M * tiles - 1,
+        M * tiles
+    ));
+    line(&format!(
+        "    let cells = ((p.out_h + {}u) / {M}u) * xblocks;",
+        M - 1
+    ));
+    line(&format!(
+        "    let groups = (cells + {}u) / {LANES}u;",
+        LANES - 1
+    ));
+    line(&format!("    let jobs = groups * (p.groups4 / {quads}u);"));
+    line("    let job_raw = wid.x + wid.z * nwg.x;");
+    line("    let job = min(job_raw, jobs - 1u);");
+    line("    let block = job / groups;");
+    line(&format!(
+        "    let cell_raw = (job % groups) * {LANES}u + lane;"
+    ));
+    line("    let cell = min(cell_raw, cells - 1u);");
+    line(&format!("    let oy0 = (cell / xblocks) * {M}u;"));
+    line(&format!("    let ox0 = (cell % xblocks) * {}u;", M * tiles));
+    for t in 0..tiles {
+        for pos in 0..positions {
+            for j in 0..quads {
+                line(&format!("    m{t}_{pos}_{j} = vec4<f32>(0.0);"));
+            }
+        }
+    }
+    line("    let y_start = i32(oy0) - i32(p.pad_top);");
+    line("    let x_start = i32(ox0) - i32(p.pad_left);");
+    line(&format!(
+        "    let base = block * ((p.c0 + p.c1) / 4u) * {wvecs}u;"
+    ));
+    line("    for (var g = 0u; g < p.c0 / 4u; g++) {");
+    line(&format!(
+        "        group_in0(lane, y_start, x_start, g, base + g * {wvecs}u);"
+    ));
+    line("    }");
+    line("    if (CONCAT) {");
+    line("        for (var g = 0u; g < p.c1 / 4u; g++) {");
+    line(&format!(
+        "            group_in1(lane, y_start, x_start, g, base + (p.c0 / 4u + g) * {wvecs}u);"
+    ));
+    line("        }");
+    line("    }");
+    line("    if (job_raw >= jobs || cell_raw >= cells) {");
+    line("        return;");
+    line("    }");
+    // Per tile and quad: rows (a = A^T m), then columns (y = a A), plus the bias.
+    for j in 0..quads {
+        line(&format!("    let co{j} = block * {BLOCK}u + {}u;", 4 * j));
+        line(&format!(
+            "    let bias{j} = vec4<f32>(bias[block * {quads}u + {j}u]);"
+        ));
+        for t in 0..tiles {
+            for i in 0..M {
+                for c in 0..N {
+                    let terms: Vec<String> =
+                        (0..N).map(|r| format!("m{t}_{}_{j}", r * N + c)).collect();
+                    line(&format!(
+                        "    let a{t}_{j}_{i}_{c} = {};",
+                        lin(&AT[i], &terms)
+                    ));
+                }
+            }
+            for r in 0..M {
+                for x in 0..M {
+                    let terms: Vec<String> = (0..N).map(|c| format!("a{t}_{j}_{r}_{c}")).collect();
+                    let xx = M * t + x;
+                    line(&format!(
+                        "    if (co{j} < p.cout && oy0 + {r}u < p.out_h && ox0 + {xx}u < p.out_w) {{"
+                    ));
+                    line(&format!(
+                        "        dst[((oy0 + {r}u) * p.out_w + ox0 + {xx}u) * (p.cout / 4u) + co{j} / 4u] = st4(activate4({} + bias{j}));",
+                        lin(&AT[x], &terms)
+                    ));
+                    line("    }");
+                }
+            }
+        }
+    }
+    line("}");
+    s
+}
+
+/// Weights `[3][3][cin][cout]` transformed (`G g G^T`, in f64) and laid out
+/// `[block][cin / 4][position][cin % 4][BLOCK]`, cout padded with zeros to whole blocks.
+#[allow(clippy::needless_range_loop)]
+fn transform(p: &Conv2d) -> Vec<f32> {
+    let blocks = p.cout.div_ceil(BLOCK);
+    let (cin4, positions) = (p.cin / 4, N * N);
+    let mut w = vec![0.0f32; blocks * p.cin * positions * BLOCK];
+    for ci in 0..p.cin {
+        for co in 0..p.cout {
+            let g = |ky: usize, kx: usize| p.weights[((ky * 3 + kx) * p.cin + ci) * p.cout + co];
+            for i in 0..N {
+                for j in 0..N {
+                    let mut u = 0.0f64;
+                    for a in 0..3 {
+                        for b in 0..3 {
+                            u += G[i][a] * g(a, b) as f64 * G[j][b];
+                        }
+                    }
+                    let (block, r) = (co / BLOCK, co % BLOCK);
+                    let pos = i * N + j;
+                    w[(((block * cin4 + ci / 4) * positions + pos) * 4 + ci % 4) * BLOCK + r] =
+                        u as f32;
+                }
+            }
+        }
+    }
+    w
+}
+
+/// Builds the dispatch of the conv `p` over `inputs` (one, or two read as a channel concat)
+/// on `v`.
+pub fn build(
+    f: &mut KernelFactory,
+    name: &str,
+    p: &Conv2d,
+    inputs: &[TensorRef],
+    out: TensorRef,
+    v: &Variant,
+) -> Result<Dispatch> {
+    let blocks = p.cout.div_ceil(BLOCK);
+    let mut b = vec![0.0f32; blocks * BLOCK];
+    b[..p.cout].copy_from_slice(&p.bias);
+    let w = transform(p);
+    let cells = out.shape.h.div_ceil(M) * out.shape.w.div_ceil(M * v.tiles);
+    let jobs = cells.div_ceil(LANES) * blocks;
+    let [x, _, z] = f.fold(name, jobs)?;
+    let [act, act_param] = p.act.constants();
+    let constants = [act, act_param, ("CONCAT", (inputs.len() > 1) as u8 as f64)];
+    let launch = ConvLaunch {
+        kernel: v.kernel,
+        constants: &constants,
+        weights: &w,
+        bias: &b,
+        groups4: blocks * BLOCK / 4,
+        workgroups: [x, 1, z],
+    };
+    Ok(launch_conv(f, name, p, (inputs, out), launch))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The transforms are F(4x4,3x3)'s: `A^T [(G g G^T) .* (B^T d B)] A` is the 4x4
+    /// correlation of a 6x6 patch d with a 3x3 kernel g, checked on integers (exact in f64).
+    #[test]
+    #[allow(clippy::needless_range_loop)]
+    fn transforms_compute_a_3x3_correlation() {
+        let d: Vec<Vec<f64>> = (0..N)
+            .map(|r| {
+                (0..N)
+                    .map(|c| ((r * 7 + c * 3) % 11) as f64 - 5.0)
+                    .collect()
+            })
+            .collect();
+        let g = [[1.0, -2.0, 3.0], [0.0, 4.0, -1.0], [2.0, 1.0, -3.0f64]];
+        let mut u = [[0.0f64; N]; N];
+        let mut v = [[0.0f64; N]; N];
+        for i in 0..N {
+            for j in 0..N {
+                for a in 0..3 {
+                    for b in 0..3 {
+                        u[i][j] += G[i][a] * g[a][b] * G[j][b];
+                    }
+                }
+                for r in 0..N {
+                    for c in 0..N {
+                        v[i][j] += BT[i][r] * d[r][c] * BT[j][c];
+                    }
+                }
+            }
+        }
+        for y in 0..M {
+            for x in 0..M {
+                let mut got = 0.0;
+                for i in 0..N {
+                    for j in 0..N {
+                        got += AT[y][i] * u[i][j] * v[i][j] * AT[x][j];
+                    }
+                }
+                let want: f64 = (0..3)
+                    .flat_map(|a| (0..3).map(move |b| (a, b)))
+                    .map(|(a, b)| g[a][b] * d[y + a][x + b])
+                    .sum();
+                assert!(
+                    (got - want).abs() < 1e-9,
+                    "({y}, {x}): {got} against {want}"
+                );
+            }
+        }
+    }
+
+    /// Winograd on maps it fills (PyDNet's 48x80 and up), not from 24x40 down (the direct
+    /// 10x16 kernel's fit there is 1): the measured choices (see the README).
+    #[test]
+    fn choose_takes_winograd_where_it_measured_faster() {
+        let conv = |cout| Conv2d {
+            kh: 3,
+            kw: 3,
+            stride: 1,
+            padding: crate::ops::Padding::Same,
+            cin: 16,
+            cout,
+            weights: Vec::new(),
+            bias: Vec::new(),
+            act: crate::ops::Activation::None,
+        };
+        let pick = |cout, h, w| {
+            choose(&conv(cout), (16, 0), Size { w, h }, 1.0, false).map(|v| v.kernel.name)
+        };
+        assert_eq!(pick(64, 192, 320), Some("conv2d_winograd_t4c16"));
+        assert_eq!(pick(32, 48, 80), Some("conv2d_winograd_t4c16"));
+        assert_eq!(pick(96, 24, 40), None);
+        assert_eq!(pick(64, 12, 20), None);
+        assert_eq!(pick(192, 6, 10), None);
+        // Narrow, odd and 3-channel layers stay direct.
+        assert_eq!(pick(8, 192, 320), None);
+        assert_eq!(pick(18, 192, 320), None);
+        assert!(choose(&conv(64), (3, 0), Size { w: 320, h: 192 }, 1.0, false).is_none());
+        // Forced, the best variant runs even where the direct kernel fits better.
+        let forced = choose(&conv(64), (16, 0), Size { w: 10, h: 6 }, 1.0, true);
+        assert_eq!(forced.map(|v| v.tiles), Some(4));
+    }
+
+    /// The committed shaders are the generator's output (WGDEPTH_BLESS=1 rewrites them).
+    #[test]
+    fn generated_shaders_are_up_to_date() {
+        for v in &VARIANTS {
+            crate::gpu::shader::assert_generated(v.file, &source(v));
+        }
+    }
+}
