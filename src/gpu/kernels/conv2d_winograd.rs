@@ -425,6 +425,7 @@ pub fn build(
     out: TensorRef,
     v: &Variant,
 ) -> Result<Dispatch> {
+    f.count_winograd();
     let blocks = p.cout.div_ceil(BLOCK);
     let mut b = vec![0.0f32; blocks * BLOCK];
     b[..p.cout].copy_from_slice(&p.bias);

@@ -273,6 +273,8 @@ pub struct KernelFactory {
     pointwise_counts: (usize, usize),
     /// Convs built with the px kernels.
     px4_count: usize,
+    /// Of those, the convs run as Winograd F(4x4,3x3).
+    winograd_count: usize,
     /// Depthwise convs built with the px vec4 kernels.
     depthwise_px4_count: usize,
     /// Resizes built with vec4 loads.
@@ -335,6 +337,7 @@ impl KernelFactory {
             px_convs,
             pointwise_counts: (0, 0),
             px4_count: 0,
+            winograd_count: 0,
             depthwise_px4_count: 0,
             resize_vec4_count: 0,
             precision_error: None,
@@ -349,6 +352,11 @@ impl KernelFactory {
     /// Winograd forced on or off by [`GpuOptions::winograd`], if it is.
     pub fn winograd(&self) -> Option<bool> {
         self.options.winograd
+    }
+
+    /// Counts a conv built as Winograd, for [`Self::variants`].
+    pub fn count_winograd(&mut self) {
+        self.winograd_count += 1;
     }
 
     /// Subgroup size for the subgroup-cooperative conv weight loads; `None` loads per
@@ -428,8 +436,8 @@ impl KernelFactory {
         };
         let (tiled, direct) = self.pointwise_counts;
         format!(
-            "conv2d weight loads {loads}, {} convs on Px4, {} depthwise on Px4, {} resizes on vec4, 1x1 convs {tiled} Tiled / {direct} Direct",
-            self.px4_count, self.depthwise_px4_count, self.resize_vec4_count
+            "conv2d weight loads {loads}, {} convs on Px4 ({} as Winograd), {} depthwise on Px4, {} resizes on vec4, 1x1 convs {tiled} Tiled / {direct} Direct",
+            self.px4_count, self.winograd_count, self.depthwise_px4_count, self.resize_vec4_count
         )
     }
 
