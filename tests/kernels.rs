@@ -422,6 +422,46 @@ fn transposed_conv_matches_reference() {
     }
 }
 
+/// A `k x k` conv of `cout` outputs over an h x w input of `ca` channels, or over a concat of
+/// it and `cb` channels made from it by a 1x1 conv where `cb > 0`, with random weights.
+fn conv_case(
+    rng: &mut Rng,
+    (h, w, ca, cb): (usize, usize, usize, usize),
+    (k, cout, stride, pad): (usize, usize, usize, Padding),
+    act: Activation,
+) -> Graph {
+    let mut g = Graph::new(Shape { h, w, c: ca });
+    let mut inputs = vec![Graph::INPUT];
+    if cb > 0 {
+        let b = g
+            .conv2d(
+                "make_b",
+                &[Graph::INPUT],
+                (1, 1, cb),
+                1,
+                Padding::Same,
+                rng.vec(ca * cb, 0.5),
+                rng.vec(cb, 0.1),
+                Activation::None,
+            )
+            .unwrap();
+        inputs.push(b);
+    }
+    let cin = ca + cb;
+    g.conv2d(
+        "conv",
+        &inputs,
+        (k, k, cout),
+        stride,
+        pad,
+        rng.vec(k * k * cin * cout, 0.5),
+        rng.vec(cout, 0.5),
+        act,
+    )
+    .unwrap();
+    g
+}
+
 #[test]
 fn conv2d_px4_matches_reference() {
     use wgdepth::gpu::{ConvKernel, GpuGraph};
@@ -505,35 +545,7 @@ fn conv2d_px4_matches_reference() {
     let mut ran = std::collections::BTreeSet::new();
     for (i, &(k, (h, w, ca, cb, cout, stride, pad))) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];
-        let mut g = Graph::new(Shape { h, w, c: ca });
-        let mut inputs = vec![Graph::INPUT];
-        if cb > 0 {
-            let b = g
-                .conv2d(
-                    "make_b",
-                    &[Graph::INPUT],
-                    (1, 1, cb),
-                    1,
-                    Padding::Same,
-                    rng.vec(ca * cb, 0.5),
-                    rng.vec(cb, 0.1),
-                    Activation::None,
-                )
-                .unwrap();
-            inputs.push(b);
-        }
-        let cin = ca + cb;
-        g.conv2d(
-            "conv",
-            &inputs,
-            (k, k, cout),
-            stride,
-            pad,
-            rng.vec(k * k * cin * cout, 0.5),
-            rng.vec(cout, 0.5),
-            act,
-        )
-        .unwrap();
+        let g = conv_case(&mut rng, (h, w, ca, cb), (k, cout, stride, pad), act);
         let x = random_tensor(&mut rng, h, w, ca);
         for &family in families {
             let opts = GpuOptions {
@@ -604,35 +616,7 @@ fn conv2d_winograd_matches_reference() {
     let mut ran = std::collections::BTreeSet::new();
     for (i, &(h, w, ca, cb, cout, pad)) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];
-        let mut g = Graph::new(Shape { h, w, c: ca });
-        let mut inputs = vec![Graph::INPUT];
-        if cb > 0 {
-            let b = g
-                .conv2d(
-                    "make_b",
-                    &[Graph::INPUT],
-                    (1, 1, cb),
-                    1,
-                    Padding::Same,
-                    rng.vec(ca * cb, 0.5),
-                    rng.vec(cb, 0.1),
-                    Activation::None,
-                )
-                .unwrap();
-            inputs.push(b);
-        }
-        let cin = ca + cb;
-        g.conv2d(
-            "conv",
-            &inputs,
-            (3, 3, cout),
-            1,
-            pad,
-            rng.vec(9 * cin * cout, 0.5),
-            rng.vec(cout, 0.5),
-            act,
-        )
-        .unwrap();
+        let g = conv_case(&mut rng, (h, w, ca, cb), (3, cout, 1, pad), act);
         let x = random_tensor(&mut rng, h, w, ca);
         let opts = GpuOptions {
             conv_kernel: Some(ConvKernel::Px4),

@@ -24,7 +24,8 @@ crate::uniform_params! {
     }
 }
 
-const BINDINGS: &[Binding] = &[
+/// The conv kernels' bindings: params, both inputs, weights, biases, the output.
+pub(super) const BINDINGS: &[Binding] = &[
     Binding::Uniform,
     Binding::Read,
     Binding::Read,

@@ -22,10 +22,10 @@
 //! WGSL wants the broadcast lane as a constant, and llvmpipe does not unroll loops, so the
 //! unrolled body is generated here; the files in `shaders/` are its output, checked by a test.
 
-use super::conv2d::{Conv2dParams, ConvLaunch, launch_conv};
+use super::conv2d::{BINDINGS, Conv2dParams, ConvLaunch, launch_conv};
 use super::{Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
-use crate::gpu::shader::{Binding, EPILOGUE, Kernel, STORAGE, UniformParams};
+use crate::gpu::shader::{EPILOGUE, Kernel, STORAGE, UniformParams};
 use crate::ops::Conv2d;
 use crate::tensor::Size;
 use crate::wgsl;
@@ -131,15 +131,6 @@ pub const PX32C4: Tile = Tile {
     pixels: 32,
     block: 4,
 };
-
-const BINDINGS: &[Binding] = &[
-    Binding::Uniform,
-    Binding::Read,
-    Binding::Read,
-    Binding::Read,
-    Binding::Read,
-    Binding::ReadWrite,
-];
 
 /// One generated kernel: what it computes and where its WGSL is.
 #[derive(Clone, Copy, Debug)]

@@ -15,10 +15,10 @@
 //! generated body is large (576 accumulators), so llvmpipe takes seconds to compile it
 //! (PyDNet's load 0.7 -> 3.2 s: one pipeline over one input, one over a concat).
 
-use super::conv2d::{Conv2dParams, ConvLaunch, launch_conv};
+use super::conv2d::{BINDINGS, Conv2dParams, ConvLaunch, launch_conv};
 use super::{Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
-use crate::gpu::shader::{Binding, EPILOGUE, Kernel, STORAGE, UniformParams};
+use crate::gpu::shader::{EPILOGUE, Kernel, STORAGE, UniformParams};
 use crate::ops::Conv2d;
 use crate::tensor::Size;
 use crate::wgsl;
@@ -56,15 +56,6 @@ const AT: [[f64; 6]; 4] = [
     [0.0, 1.0, -1.0, 2.0, -2.0, 0.0],
     [0.0, 1.0, 1.0, 4.0, 4.0, 0.0],
     [0.0, 1.0, -1.0, 8.0, -8.0, 1.0],
-];
-
-const BINDINGS: &[Binding] = &[
-    Binding::Uniform,
-    Binding::Read,
-    Binding::Read,
-    Binding::Read,
-    Binding::Read,
-    Binding::ReadWrite,
 ];
 
 /// One generated kernel: tiles per invocation and where its WGSL is.
