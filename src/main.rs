@@ -482,9 +482,9 @@ fn parse_head(s: &str) -> std::result::Result<Head, String> {
 }
 
 impl ModelArgs {
-    /// The options for one frame: Winograd off unless asked for, as its large kernels take
-    /// longer to compile on llvmpipe (PyDNet 640x384: load 0.7 -> 3.2 s) than it saves in a
-    /// frame (370 -> 270 ms).
+    /// The options for one frame: Winograd off unless asked for, as its large kernel takes
+    /// longer to compile on llvmpipe (PyDNet 640x384: load 0.8 -> 3.3 s) than it saves in a
+    /// frame (390 -> 300 ms).
     fn gpu_options_one_frame(&self) -> GpuOptions {
         GpuOptions {
             winograd: self.winograd.or(Some(false)),
