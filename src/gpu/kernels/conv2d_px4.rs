@@ -101,8 +101,8 @@ pub const PX8C32: Tile = Tile {
 /// 5 pixels x 32 channels (40 accumulators): 3x3 stride-2 layers of more than 16 outputs.
 /// At stride 2 the input columns cost most (11 a row for 5 pixels, 21 for 10), and the wider
 /// block halves them per FMA for twice the broadcasts: PyDNet's conv2a..conv6a in 5-23% less
-/// time than on 10x16 (ABBA; conv2a 47-48% -> 61-63% of the roof). At stride 1 it is 5-15% slower than 10x16
-/// on every PyDNet layer, so it has no stride-1 kernel.
+/// time than on 10x16 (ABBA; conv2a 47-48% -> 61-63% of the roof). At stride 1 it is 5-15%
+/// slower than 10x16 on every PyDNet layer, so it has no stride-1 kernel.
 pub const PX5C32: Tile = Tile {
     pixels: 5,
     block: 32,
@@ -240,9 +240,9 @@ pub fn fits(p: &Conv2d, channels: (usize, usize), subgroups: bool) -> bool {
 /// else by the rules measured on lavapipe (PyDNet 640x384, same sitting, see the README): the
 /// narrowest block that holds the outputs; for 3x3 layers of more than 8 outputs the tile of
 /// best [`fit`] (16, 10 or 8 pixels of 16 channels, 5 of 32 at stride 2), for 1x1 layers of
-/// more than 16 [`PX8C32`], for the others 8 pixels on maps at least 40 wide; vec4 stores where the outputs are a multiple of
-/// 4, scalar input loads where the inputs are not; a tile the family lacks falls back to 8x8
-/// (up to 8 outputs), then 4x16.
+/// more than 16 [`PX8C32`], for the others 8 pixels on maps at least 40 wide; vec4 stores
+/// where the outputs are a multiple of 4, scalar input loads where the inputs are not; a tile
+/// the family lacks falls back to 8x8 (up to 8 outputs), then 4x16.
 pub fn choose(
     p: &Conv2d,
     (c0, c1): (usize, usize),

@@ -133,13 +133,10 @@ pub fn choose(
     if !fits(p, channels) {
         return None;
     }
-    let (best, f) = VARIANTS.iter().map(|v| (v, fit(v, out, p.cout))).fold(
-        None,
-        |b: Option<(&Variant, f64)>, c| match b {
-            Some(b) if b.1 >= c.1 => Some(b),
-            _ => Some(c),
-        },
-    )?;
+    let (best, f) = VARIANTS
+        .iter()
+        .map(|v| (v, fit(v, out, p.cout)))
+        .max_by(|a, b| a.1.total_cmp(&b.1))?;
     (forced || f > direct).then_some(best)
 }
 
