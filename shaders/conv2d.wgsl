@@ -24,7 +24,7 @@ struct Params {
     pad_top: u32,
     pad_left: u32,
     pix_per_row: u32, // invocations per dispatch row along x (folding past 65535 workgroups)
-    _pad: u32,
+    in1_offset: u32, // vec4s from in0's binding to in1's start where one binding holds both
 }
 
 override KH: u32 = 3u;

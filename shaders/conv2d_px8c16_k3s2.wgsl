@@ -21,7 +21,7 @@ struct Params {
     pad_top: u32,
     pad_left: u32,
     pix_per_row: u32,
-    _pad: u32,
+    in1_offset: u32,
 }
 
 @group(0) @binding(0) var<uniform> p: Params;

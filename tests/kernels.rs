@@ -422,8 +422,9 @@ fn transposed_conv_matches_reference() {
     }
 }
 
-/// A `k x k` conv of `cout` outputs over an h x w input of `ca` channels, or over a concat of
-/// it and `cb` channels made from it by a 1x1 conv where `cb > 0`, with random weights.
+/// A `k x k` conv of `cout` outputs over an h x w input of `ca` channels, or, where `cb > 0`,
+/// over a concat of `ca` and `cb` channels made from it by two 1x1 convs (so the GPU executor
+/// places them side by side in one buffer, as PyDNet's), with random weights.
 fn conv_case(
     rng: &mut Rng,
     (h, w, ca, cb): (usize, usize, usize, usize),
@@ -433,19 +434,20 @@ fn conv_case(
     let mut g = Graph::new(Shape { h, w, c: ca });
     let mut inputs = vec![Graph::INPUT];
     if cb > 0 {
-        let b = g
-            .conv2d(
-                "make_b",
+        let mut make = |name, c| {
+            g.conv2d(
+                name,
                 &[Graph::INPUT],
-                (1, 1, cb),
+                (1, 1, c),
                 1,
                 Padding::Same,
-                rng.vec(ca * cb, 0.5),
-                rng.vec(cb, 0.1),
+                rng.vec(ca * c, 0.5),
+                rng.vec(c, 0.1),
                 Activation::None,
             )
-            .unwrap();
-        inputs.push(b);
+            .unwrap()
+        };
+        inputs = vec![make("make_a", ca), make("make_b", cb)];
     }
     let cin = ca + cb;
     g.conv2d(
@@ -642,6 +644,45 @@ fn conv2d_winograd_matches_reference() {
             v.kernel.name
         );
     }
+    // A concat of the graph input, which the executor cannot place beside the other input:
+    // the direct kernel runs it, Winograd forced or not.
+    let (h, w, ca, cb, cout) = (7, 9, 8, 4, 20);
+    let mut g = Graph::new(Shape { h, w, c: ca });
+    let b = g
+        .conv2d(
+            "make_b",
+            &[Graph::INPUT],
+            (1, 1, cb),
+            1,
+            Padding::Same,
+            rng.vec(ca * cb, 0.5),
+            rng.vec(cb, 0.1),
+            Activation::None,
+        )
+        .unwrap();
+    g.conv2d(
+        "concat",
+        &[Graph::INPUT, b],
+        (3, 3, cout),
+        1,
+        Padding::Same,
+        rng.vec(9 * (ca + cb) * cout, 0.5),
+        rng.vec(cout, 0.5),
+        Activation::Relu,
+    )
+    .unwrap();
+    let opts = GpuOptions {
+        conv_kernel: Some(ConvKernel::Px4),
+        winograd: Some(true),
+        ..Default::default()
+    };
+    let last = GpuGraph::with_options(ctx, &g, opts).unwrap().dispatches()[1].kernel;
+    assert!(
+        last.starts_with("conv2d_px"),
+        "a concat of the graph input ran {last}"
+    );
+    let x = random_tensor(&mut rng, h, w, ca);
+    gpu_matches_cpu_with("concat of the graph input", &g, &x, RTOL, ATOL, opts);
 }
 
 #[test]

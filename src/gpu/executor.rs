@@ -34,61 +34,165 @@ pub struct GpuGraph {
     precision: Precision,
 }
 
-/// Assigns every tensor to a buffer slot so that tensors whose lifetimes do not overlap share
-/// memory. Returns the slot of each tensor and each slot's size in elements.
-fn plan_buffers(graph: &Graph) -> (Vec<usize>, Vec<usize>) {
-    let last = graph.last_uses();
-    let mut slot_of = vec![usize::MAX; graph.tensors.len()];
-    let mut sizes: Vec<usize> = Vec::new();
-    let mut free: Vec<usize> = Vec::new();
-    let take = |len: usize, free: &mut Vec<usize>, sizes: &mut Vec<usize>| -> usize {
-        // Best fit among free slots: the smallest that holds it, else the largest, grown.
-        let pick = free
+/// Where a tensor lives: a buffer slot of [`plan_buffers`] and an element offset in it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Place {
+    slot: usize,
+    offset: usize,
+}
+
+/// The inputs of channel concats (two-input nodes of ops that read them as one, see
+/// [`crate::ops::Operation::reads_concat`]) that can share one buffer, first input first, so
+/// a kernel can read both through one binding. A pair qualifies where both are written by
+/// nodes (graph inputs are uploaded whole), neither is the graph's output or in another pair,
+/// and the later one's producer does not read the earlier one (a dispatch may not read and
+/// write one buffer).
+fn concat_pairs(graph: &Graph) -> Vec<(TensorId, TensorId)> {
+    let mut producer = vec![None; graph.tensors.len()];
+    for (i, node) in graph.nodes.iter().enumerate() {
+        producer[node.output] = Some(i);
+    }
+    let mut paired = vec![false; graph.tensors.len()];
+    let mut pairs = Vec::new();
+    for node in &graph.nodes {
+        let &[a, b] = node.inputs.as_slice() else {
+            continue;
+        };
+        let (Some(pa), Some(pb)) = (producer[a], producer[b]) else {
+            continue;
+        };
+        let (first, later) = if pa < pb { (a, pb) } else { (b, pa) };
+        if node.op.reads_concat()
+            && a != b
+            && !paired[a]
+            && !paired[b]
+            && ![a, b].contains(&graph.output)
+            && !graph.nodes[later].inputs.contains(&first)
+        {
+            paired[a] = true;
+            paired[b] = true;
+            pairs.push((a, b));
+        }
+    }
+    pairs
+}
+
+/// Buffer slots being handed out: their sizes, how many placed tensors each still holds,
+/// and which are free.
+#[derive(Default)]
+struct Slots {
+    sizes: Vec<usize>,
+    live: Vec<usize>,
+    free: Vec<usize>,
+}
+
+impl Slots {
+    /// A slot of at least `len` elements holding `count` tensors: best fit among the free
+    /// ones (the smallest that holds it, else the largest, grown), or a new one.
+    fn take(&mut self, len: usize, count: usize) -> usize {
+        let sizes = &self.sizes;
+        let pick = self
+            .free
             .iter()
             .enumerate()
             .filter(|&(_, &s)| sizes[s] >= len)
             .min_by_key(|&(_, &s)| sizes[s])
-            .or_else(|| free.iter().enumerate().max_by_key(|&(_, &s)| sizes[s]))
+            .or_else(|| self.free.iter().enumerate().max_by_key(|&(_, &s)| sizes[s]))
             .map(|(i, _)| i);
-        match pick {
-            Some(i) => {
-                let s = free.swap_remove(i);
-                sizes[s] = sizes[s].max(len);
-                s
-            }
+        let slot = match pick {
+            Some(i) => self.free.swap_remove(i),
             None => {
-                sizes.push(len);
-                sizes.len() - 1
+                self.sizes.push(0);
+                self.live.push(0);
+                self.sizes.len() - 1
+            }
+        };
+        self.sizes[slot] = self.sizes[slot].max(len);
+        self.live[slot] = count;
+        slot
+    }
+
+    /// One of the slot's tensors is dead; the slot is free once all are.
+    fn release(&mut self, slot: usize) {
+        self.live[slot] -= 1;
+        if self.live[slot] == 0 {
+            self.free.push(slot);
+        }
+    }
+}
+
+/// Assigns every tensor a place so that tensors whose lifetimes do not overlap share memory,
+/// and the two inputs of each [`concat_pairs`] pair lie in one slot, the second at the first
+/// multiple of `align` elements past the first (the slot is taken when the first of them is
+/// written and freed when both are dead). Returns each tensor's place and each slot's size in
+/// elements.
+fn plan_buffers(graph: &Graph, align: usize) -> (Vec<Place>, Vec<usize>) {
+    let n = graph.tensors.len();
+    let last = graph.last_uses();
+    let mut pair_of = vec![None; n];
+    for (a, b) in concat_pairs(graph) {
+        pair_of[a] = Some((a, b));
+        pair_of[b] = Some((a, b));
+    }
+    let mut place: Vec<Option<Place>> = vec![None; n];
+    let mut slots = Slots::default();
+    let put = |t: TensorId, place: &mut Vec<Option<Place>>, slots: &mut Slots| {
+        if place[t].is_some() {
+            return; // the second of a pair, placed with the first
+        }
+        let len = |t: TensorId| graph.shape(t).len();
+        match pair_of[t] {
+            None => {
+                let slot = slots.take(len(t), 1);
+                place[t] = Some(Place { slot, offset: 0 });
+            }
+            Some((a, b)) => {
+                let second = len(a).next_multiple_of(align);
+                let slot = slots.take(second + len(b), 2);
+                place[a] = Some(Place { slot, offset: 0 });
+                place[b] = Some(Place {
+                    slot,
+                    offset: second,
+                });
             }
         }
     };
     for &t in &graph.inputs {
-        slot_of[t] = take(graph.shape(t).len(), &mut free, &mut sizes);
+        put(t, &mut place, &mut slots);
     }
+    let mut dead = vec![false; n];
     for (i, node) in graph.nodes.iter().enumerate() {
         // The output is placed before the inputs are released, so it never aliases them.
-        slot_of[node.output] = take(graph.shape(node.output).len(), &mut free, &mut sizes);
+        put(node.output, &mut place, &mut slots);
         for &t in node.inputs.iter().chain([&node.output]) {
-            if last[t] == i && t != graph.output && !free.contains(&slot_of[t]) {
-                free.push(slot_of[t]);
+            if last[t] == i && t != graph.output && !dead[t] {
+                dead[t] = true;
+                slots.release(place[t].expect("placed").slot);
             }
         }
     }
-    (slot_of, sizes)
+    let place = place
+        .into_iter()
+        .map(|p| p.expect("every tensor is placed"))
+        .collect();
+    (place, slots.sizes)
 }
 
 /// Activation buffers of a graph: one per slot of [`plan_buffers`], shared by tensors whose
 /// lifetimes do not overlap.
 struct Activations {
     buffers: Vec<wgpu::Buffer>,
-    slot_of: Vec<usize>,
+    place: Vec<Place>,
+    elem: usize,
     bytes: u64,
 }
 
 impl Activations {
-    fn new(device: &wgpu::Device, graph: &Graph, precision: Precision) -> Self {
-        let elem = precision.bytes();
-        let (slot_of, sizes) = plan_buffers(graph);
+    fn new(ctx: &GpuContext, graph: &Graph, precision: Precision) -> Self {
+        let (device, elem) = (&ctx.device, precision.bytes());
+        // A pair's second tensor starts where the adapter may bind from (and on a vec4).
+        let align = (ctx.limits.min_storage_buffer_offset_alignment as usize).max(16) / elem;
+        let (place, sizes) = plan_buffers(graph, align);
         let buffers = sizes
             .iter()
             .enumerate()
@@ -106,13 +210,28 @@ impl Activations {
             .collect();
         Activations {
             buffers,
-            slot_of,
+            place,
+            elem,
             bytes: sizes.iter().map(|&s| (s * elem) as u64).sum(),
         }
     }
 
+    /// The buffer of a tensor that starts it (graph inputs and output are never paired).
     fn buffer(&self, t: TensorId) -> &wgpu::Buffer {
-        &self.buffers[self.slot_of[t]]
+        debug_assert_eq!(self.place[t].offset, 0);
+        &self.buffers[self.place[t].slot]
+    }
+
+    /// Tensor `t` of shape `shape` where it lives.
+    fn tensor(&self, t: TensorId, shape: Shape) -> TensorRef<'_> {
+        let Place { slot, offset } = self.place[t];
+        TensorRef {
+            buffer: &self.buffers[slot],
+            offset: (offset * self.elem) as u64,
+            // Whole vec4s: kernels bind activations as vec4 arrays.
+            size: (shape.len() * self.elem).next_multiple_of(16).max(16) as u64,
+            shape,
+        }
     }
 }
 
@@ -170,16 +289,13 @@ impl GpuGraph {
 
     fn create(ctx: &GpuContext, graph: &Graph, options: GpuOptions) -> Result<Self> {
         let device = &ctx.device;
-        let acts = Activations::new(device, graph, options.precision);
+        let acts = Activations::new(ctx, graph, options.precision);
         let mut factory = KernelFactory::new(ctx, options)?;
         let dispatches = graph
             .nodes
             .iter()
             .map(|node| {
-                let tref = |t: TensorId| TensorRef {
-                    buffer: acts.buffer(t),
-                    shape: graph.shape(t),
-                };
+                let tref = |t: TensorId| acts.tensor(t, graph.shape(t));
                 let inputs: Vec<TensorRef> = node.inputs.iter().map(|&t| tref(t)).collect();
                 let io = NodeIo {
                     layer: &node.name,
@@ -494,8 +610,31 @@ fn from_f16(bits: &[u16]) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ops::{Activation, ResizeMode};
+    use crate::ops::{Activation, Padding, ResizeMode};
     use crate::tensor::Size;
+
+    /// Tensor t is live from the node that writes it (0 for inputs) to its last use.
+    fn born(g: &Graph, t: usize) -> usize {
+        g.nodes.iter().position(|n| n.output == t).unwrap_or(0)
+    }
+
+    /// No two tensors live at the same time overlap in their slots.
+    fn assert_no_live_overlap(g: &Graph, place: &[Place]) {
+        let last = g.last_uses();
+        let span = |t: usize| place[t].offset..place[t].offset + g.shape(t).len();
+        for x in 0..g.tensors.len() {
+            for y in x + 1..g.tensors.len() {
+                let live = born(g, x) <= last[y] && born(g, y) <= last[x];
+                let (a, b) = (span(x), span(y));
+                let overlap = place[x].slot == place[y].slot && a.start < b.end && b.start < a.end;
+                assert!(
+                    !(live && overlap),
+                    "tensors {x} ({a:?}) and {y} ({b:?}) overlap in slot {} while both live",
+                    place[x].slot
+                );
+            }
+        }
+    }
 
     #[test]
     fn buffer_plan_never_aliases_live_tensors() {
@@ -511,29 +650,55 @@ mod tests {
         let c = g
             .resize("c", b2, ResizeMode::Nearest, Size::new(4, 4), Some(a))
             .unwrap();
-        let (slot, _) = plan_buffers(&g);
-        let last = g.last_uses();
-        // Tensor t is live from the node that writes it to its last use.
-        let born = |t: usize| {
-            if t == 0 {
-                0
-            } else {
-                g.nodes.iter().position(|n| n.output == t).unwrap()
-            }
-        };
-        for x in 0..g.tensors.len() {
-            for y in x + 1..g.tensors.len() {
-                let overlap = born(x) <= last[y] && born(y) <= last[x];
-                assert!(
-                    !(overlap && slot[x] == slot[y]),
-                    "tensors {x} and {y} share a slot while both live"
-                );
-            }
-        }
+        let (place, _) = plan_buffers(&g, 4);
+        assert_no_live_overlap(&g, &place);
         assert_eq!(g.output, c);
-        assert!(
-            slot.iter().max().unwrap() + 1 < g.tensors.len(),
-            "no slot was reused"
+        assert!(place.iter().all(|p| p.offset == 0), "no concat, no offsets");
+        let slots = place.iter().map(|p| p.slot).max().unwrap() + 1;
+        assert!(slots < g.tensors.len(), "no slot was reused");
+    }
+
+    #[test]
+    fn concat_inputs_share_a_slot_where_no_dispatch_reads_and_writes_it() {
+        // feat (5x3x6 = 90 elements) lives long; up is written just before the concat conv.
+        let mut g = Graph::new(Shape { h: 5, w: 3, c: 2 });
+        let pw = |g: &mut Graph, name, x, c: usize| {
+            g.pointwise(name, x, c, vec![0.5; 2 * c], vec![0.0; c], Activation::None)
+                .unwrap()
+        };
+        let conv = |g: &mut Graph, name, inputs: &[usize], cin: usize| {
+            g.conv2d(
+                name,
+                inputs,
+                (1, 1, 2),
+                1,
+                Padding::Same,
+                vec![0.1; cin * 2],
+                vec![0.0; 2],
+                Activation::None,
+            )
+            .unwrap()
+        };
+        let feat = pw(&mut g, "feat", Graph::INPUT, 6);
+        let mid = conv(&mut g, "mid", &[feat], 6);
+        let up = pw(&mut g, "up", mid, 2);
+        let cat = conv(&mut g, "cat", &[feat, up], 8);
+        // A concat with the graph input, and one whose second input's producer reads the first.
+        let with_input = conv(&mut g, "with_input", &[Graph::INPUT, cat], 4);
+        let from_first = pw(&mut g, "from_first", with_input, 2);
+        let out = conv(&mut g, "out", &[with_input, from_first], 4);
+        assert_eq!(concat_pairs(&g), vec![(feat, up)]);
+        let (place, sizes) = plan_buffers(&g, 64);
+        assert_no_live_overlap(&g, &place);
+        assert_eq!(place[up].slot, place[feat].slot);
+        assert_eq!(
+            (place[feat].offset, place[up].offset),
+            (0, 128),
+            "90 rounded up to 64s"
         );
+        assert!(sizes[place[feat].slot] >= 128 + 30);
+        for t in [Graph::INPUT, cat, with_input, from_first, out] {
+            assert_eq!(place[t].offset, 0, "tensor {t} is not paired");
+        }
     }
 }

@@ -84,6 +84,10 @@ impl Operation for Conv2d {
         self.weights.len() + self.bias.len()
     }
 
+    fn reads_concat(&self) -> bool {
+        true
+    }
+
     fn run_cpu(&self, inputs: &[&Tensor], out: Shape) -> Tensor {
         reference::conv2d(inputs, self, out)
     }

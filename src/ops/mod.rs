@@ -50,6 +50,12 @@ pub trait Operation: Debug {
         0
     }
 
+    /// True when two inputs are read as one tensor, their channels concatenated (the GPU
+    /// executor then places them side by side where it can, see `GpuGraph`).
+    fn reads_concat(&self) -> bool {
+        false
+    }
+
     /// The CPU reference: the output of shape `out` for `inputs`.
     fn run_cpu(&self, inputs: &[&Tensor], out: Shape) -> Tensor;
 

@@ -20,7 +20,9 @@ crate::uniform_params! {
         pad_top: u32,
         pad_left: u32,
         pix_per_row: u32,
-        _pad: u32,
+        /// Where the second input starts, in vec4s from the first's binding, for kernels
+        /// that read both through that one binding ([`ConvLaunch::one_binding`]); 0 otherwise.
+        in1_offset: u32,
     }
 }
 
@@ -153,6 +155,7 @@ pub fn build(
         bias: &b,
         groups4,
         workgroups: [x, blocks as u32, z],
+        one_binding: None,
     };
     Ok(launch_conv(f, name, p, (inputs, out), launch))
 }
@@ -172,6 +175,10 @@ pub(super) struct ConvLaunch<'a> {
     pub groups4: usize,
     /// Workgroups; x times the 64-invocation workgroup is a dispatch row's invocations.
     pub workgroups: [u32; 3],
+    /// The second input's start, in vec4s from the first's, where the kernel reads a concat
+    /// through the first input's binding, extended over both (see
+    /// [`KernelFactory::one_binding`]).
+    pub one_binding: Option<u32>,
 }
 
 /// Launches a conv kernel over `inputs` (one, or two read as a channel concat).
@@ -196,15 +203,22 @@ pub(super) fn launch_conv(
         pad_top: win.pad_top as u32,
         pad_left: win.pad_left as u32,
         pix_per_row: l.workgroups[0] * WORKGROUP as u32,
-        _pad: 0,
+        in1_offset: l.one_binding.unwrap_or(0),
+    };
+    let (first, second) = match (l.one_binding, in1) {
+        (Some(_), Some(b)) => (
+            Bind::Range(in0.buffer, in0.offset, b.offset + b.size - in0.offset),
+            Bind::Absent,
+        ),
+        _ => (in0.bind(), in1.map_or(Bind::Absent, |t| t.bind())),
     };
     let binds = [
         Bind::Params(&params),
-        Bind::Buffer(in0.buffer),
-        in1.map_or(Bind::Absent, |t| Bind::Buffer(t.buffer)),
+        first,
+        second,
         Bind::Data(l.weights),
         Bind::Data(l.bias),
-        Bind::Buffer(out.buffer),
+        out.bind(),
     ];
     f.launch(name, l.kernel, l.constants, &binds, l.workgroups)
 }

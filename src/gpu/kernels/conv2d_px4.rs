@@ -387,7 +387,7 @@ pub fn source(v: &Variant) -> String {
          override CONCAT: bool = true;\n",
     );
     line(
-        "struct Params {\n    in_h: u32,\n    in_w: u32,\n    c0: u32,\n    c1: u32,\n    out_h: u32,\n    out_w: u32,\n    cout: u32,\n    groups4: u32,\n    pad_top: u32,\n    pad_left: u32,\n    pix_per_row: u32,\n    _pad: u32,\n}\n",
+        "struct Params {\n    in_h: u32,\n    in_w: u32,\n    c0: u32,\n    c1: u32,\n    out_h: u32,\n    out_w: u32,\n    cout: u32,\n    groups4: u32,\n    pad_top: u32,\n    pad_left: u32,\n    pix_per_row: u32,\n    in1_offset: u32,\n}\n",
     );
     line("@group(0) @binding(0) var<uniform> p: Params;");
     line(&format!(
@@ -640,7 +640,10 @@ pub fn build(
     .expect("fits() was checked");
     // Winograd where it fits better than the direct tile (it broadcasts its weights too);
     // not where a tile is forced for comparing tiles, unless Winograd is forced too.
-    let winograd = f.winograd().unwrap_or(f.conv_tile().is_none());
+    // It reads a concat through one binding, so only where the executor placed the inputs
+    // side by side.
+    let winograd = f.winograd().unwrap_or(f.conv_tile().is_none())
+        && (inputs.len() == 1 || f.one_binding(inputs).is_some());
     if f.px_subgroups() && winograd {
         let direct = fit(tile, p.stride, channels.1 > 0, out.shape.size(), p.cout);
         let forced = f.winograd() == Some(true);
@@ -667,6 +670,7 @@ pub fn build(
         bias: &b,
         groups4: blocks * tile.block / 4,
         workgroups: [x, 1, z],
+        one_binding: None,
     };
     Ok(launch_conv(f, name, p, (inputs, out), launch))
 }

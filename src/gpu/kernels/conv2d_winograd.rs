@@ -189,15 +189,14 @@ pub fn source(v: &Variant) -> String {
         v.kernel.name
     ));
     line(
-        "// False where the layer reads one input: the loop over the second input's channels is\n\
-         // then compiled out.\n\
-         override CONCAT: bool = true;\n",
-    );
-    line(
-        "struct Params {\n    in_h: u32,\n    in_w: u32,\n    c0: u32,\n    c1: u32,\n    out_h: u32,\n    out_w: u32,\n    cout: u32,\n    groups4: u32,\n    pad_top: u32,\n    pad_left: u32,\n    pix_per_row: u32,\n    _pad: u32,\n}\n",
+        "struct Params {\n    in_h: u32,\n    in_w: u32,\n    c0: u32,\n    c1: u32,\n    out_h: u32,\n    out_w: u32,\n    cout: u32,\n    groups4: u32,\n    pad_top: u32,\n    pad_left: u32,\n    pix_per_row: u32,\n    in1_offset: u32,\n}\n",
     );
     line("@group(0) @binding(0) var<uniform> p: Params;");
     line("@group(0) @binding(1) var<storage, read> in0: array<st4>;");
+    line(
+        "// Unused: a concat's second input is read through in0, which the executor binds over\n\
+         // both (they lie side by side, the second at p.in1_offset).",
+    );
     line("@group(0) @binding(2) var<storage, read> in1: array<st4>;");
     line("@group(0) @binding(3) var<storage, read> wts: array<st4>;");
     line("@group(0) @binding(4) var<storage, read> bias: array<st4>;");
@@ -211,13 +210,13 @@ pub fn source(v: &Variant) -> String {
     }
     line("");
     line(
-        "// Adds input-channel group g of src, its patch at (y_start, x_start), into the products.",
+        "// Adds input-channel group g of the input at vec4 `base` of in0 (c4 vec4s a pixel), its\n\
+         // patch at (y_start, x_start), into the products.",
     );
-    for (name, c) in [("in0", "p.c0"), ("in1", "p.c1")] {
-        line(&format!(
-            "fn group_{name}(lane: u32, y_start: i32, x_start: i32, g: u32, wbase: u32) {{"
-        ));
-        line(&format!("    let c4 = {c} / 4u;"));
+    {
+        line(
+            "fn group(lane: u32, y_start: i32, x_start: i32, base: u32, c4: u32, g: u32, wbase: u32) {",
+        );
         for r in 0..N {
             line(&format!("    let iy{r} = y_start + {r};"));
             line(&format!(
@@ -228,7 +227,7 @@ pub fn source(v: &Variant) -> String {
             ));
             for c in 0..cols {
                 line(&format!(
-                    "    let d{r}_{c} = select(vec4<f32>(0.0), vec4<f32>({name}[(row{r} + u32(clamp(x_start + {c}, 0, i32(p.in_w) - 1))) * c4 + g]), y{r}_ok && x_start + {c} >= 0 && x_start + {c} < i32(p.in_w));"
+                    "    let d{r}_{c} = select(vec4<f32>(0.0), vec4<f32>(in0[base + (row{r} + u32(clamp(x_start + {c}, 0, i32(p.in_w) - 1))) * c4 + g]), y{r}_ok && x_start + {c} >= 0 && x_start + {c} < i32(p.in_w));"
                 ));
             }
         }
@@ -322,17 +321,14 @@ pub fn source(v: &Variant) -> String {
     line(&format!(
         "    let base = block * ((p.c0 + p.c1) / 4u) * {wvecs}u;"
     ));
-    line("    for (var g = 0u; g < p.c0 / 4u; g++) {");
+    // One loop over both inputs' channels: a second loop for the concat's second input cost
+    // 9-30% on every layer, even where it ran no iteration.
+    line("    let g0 = p.c0 / 4u;");
+    line("    for (var g = 0u; g < g0 + p.c1 / 4u; g++) {");
+    line("        let second = g >= g0;");
     line(&format!(
-        "        group_in0(lane, y_start, x_start, g, base + g * {wvecs}u);"
+        "        group(lane, y_start, x_start, select(0u, p.in1_offset, second), select(g0, p.c1 / 4u, second), select(g, g - g0, second), base + g * {wvecs}u);"
     ));
-    line("    }");
-    line("    if (CONCAT) {");
-    line("        for (var g = 0u; g < p.c1 / 4u; g++) {");
-    line(&format!(
-        "            group_in1(lane, y_start, x_start, g, base + (p.c0 / 4u + g) * {wvecs}u);"
-    ));
-    line("        }");
     line("    }");
     line("    if (job_raw >= jobs || cell_raw >= cells) {");
     line("        return;");
@@ -421,8 +417,7 @@ pub fn build(
     let cells = out.shape.h.div_ceil(M) * out.shape.w.div_ceil(M * v.tiles);
     let jobs = cells.div_ceil(LANES) * blocks;
     let [x, _, z] = f.fold(name, jobs)?;
-    let [act, act_param] = p.act.constants();
-    let constants = [act, act_param, ("CONCAT", (inputs.len() > 1) as u8 as f64)];
+    let constants = p.act.constants();
     let launch = ConvLaunch {
         kernel: v.kernel,
         constants: &constants,
@@ -430,6 +425,7 @@ pub fn build(
         bias: &b,
         groups4: blocks * BLOCK / 4,
         workgroups: [x, 1, z],
+        one_binding: f.one_binding(inputs),
     };
     Ok(launch_conv(f, name, p, (inputs, out), launch))
 }

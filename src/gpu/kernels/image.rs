@@ -133,9 +133,9 @@ pub fn build_blur(f: &mut KernelFactory, io: NodeIo, p: &Blur1d) -> Result<Dispa
     };
     let binds = [
         Bind::Params(&params),
-        Bind::Buffer(io.inputs[0].buffer),
+        io.inputs[0].bind(),
         Bind::Data(&p.weights),
-        Bind::Buffer(io.output.buffer),
+        io.output.bind(),
     ];
     let workgroups = f.fold(io.layer, s.len().div_ceil(64))?;
     Ok(f.launch(io.layer, &BLUR, &[("AXIS", axis)], &binds, workgroups))
@@ -149,11 +149,7 @@ pub fn build_range(f: &mut KernelFactory, io: NodeIo, p: &Range) -> Result<Dispa
         _pad1: 0,
         _pad2: 0,
     };
-    let binds = [
-        Bind::Params(&params),
-        Bind::Buffer(io.inputs[0].buffer),
-        Bind::Buffer(io.output.buffer),
-    ];
+    let binds = [Bind::Params(&params), io.inputs[0].bind(), io.output.bind()];
     Ok(f.launch(io.layer, &RANGE, &[farther(p.larger)], &binds, [1, 1, 1]))
 }
 
@@ -168,9 +164,9 @@ pub fn build_focus_mask(f: &mut KernelFactory, io: NodeIo, p: &FocusMask) -> Res
     };
     let binds = [
         Bind::Params(&params),
-        Bind::Buffer(io.inputs[0].buffer),
-        Bind::Buffer(io.inputs[1].buffer),
-        Bind::Buffer(io.output.buffer),
+        io.inputs[0].bind(),
+        io.inputs[1].bind(),
+        io.output.bind(),
     ];
     let workgroups = f.fold(io.layer, n.div_ceil(64))?;
     Ok(f.launch(
@@ -193,10 +189,10 @@ pub fn build_blend(f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
     };
     let binds = [
         Bind::Params(&params),
-        Bind::Buffer(io.inputs[0].buffer),
-        Bind::Buffer(io.inputs[1].buffer),
-        Bind::Buffer(io.inputs[2].buffer),
-        Bind::Buffer(io.output.buffer),
+        io.inputs[0].bind(),
+        io.inputs[1].bind(),
+        io.inputs[2].bind(),
+        io.output.bind(),
     ];
     let workgroups = f.fold(io.layer, s.len().div_ceil(64))?;
     Ok(f.launch(io.layer, &BLEND, &[], &binds, workgroups))
@@ -246,10 +242,10 @@ pub fn build_occlude(f: &mut KernelFactory, io: NodeIo, p: &Occlude) -> Result<D
     };
     let binds = [
         Bind::Params(&params),
-        Bind::Buffer(io.inputs[0].buffer),
-        Bind::Buffer(io.inputs[1].buffer),
-        Bind::Buffer(io.inputs[2].buffer),
-        Bind::Buffer(io.output.buffer),
+        io.inputs[0].bind(),
+        io.inputs[1].bind(),
+        io.inputs[2].bind(),
+        io.output.bind(),
     ];
     let workgroups = f.fold(io.layer, s.len().div_ceil(64))?;
     Ok(f.launch(io.layer, &OCCLUDE, &[], &binds, workgroups))

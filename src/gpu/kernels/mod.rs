@@ -163,13 +163,36 @@ pub fn record_pass(encoder: &mut wgpu::CommandEncoder, label: &str, dispatches: 
     }
 }
 
-/// A tensor living in a GPU buffer.
+/// A tensor living in a GPU buffer: the whole buffer, or a range of it where the executor
+/// placed two tensors side by side (the inputs of a channel concat, see
+/// `executor::plan_buffers`).
 #[derive(Clone, Copy)]
 pub struct TensorRef<'a> {
-    /// The buffer (at least `shape.len() * 4` bytes).
+    /// The buffer.
     pub buffer: &'a wgpu::Buffer,
+    /// Byte offset of the tensor's first element (a multiple of the adapter's storage offset
+    /// alignment).
+    pub offset: u64,
+    /// Bytes of its binding: the elements at the run's precision, in whole vec4s.
+    pub size: u64,
     /// Its shape.
     pub shape: Shape,
+}
+
+impl<'a> TensorRef<'a> {
+    /// The tensor bound alone.
+    pub fn bind(&self) -> Bind<'a> {
+        Bind::Range(self.buffer, self.offset, self.size)
+    }
+
+    /// Where `next` starts in vec4s of `elem`-byte elements from this tensor's start, if it
+    /// lies after it in the same buffer (so one binding from here covers both).
+    pub fn vec4s_to(&self, next: &TensorRef, elem: u64) -> Option<u32> {
+        let gap = next.offset.checked_sub(self.offset)?;
+        (self.buffer == next.buffer && gap >= self.size && gap.is_multiple_of(4 * elem))
+            .then(|| u32::try_from(gap / (4 * elem)).ok())
+            .flatten()
+    }
 }
 
 /// One node's tensors on the GPU, as an op's driver receives them.
@@ -187,8 +210,10 @@ pub struct NodeIo<'a> {
 pub enum Bind<'a> {
     /// The kernel's uniform parameters.
     Params(&'a dyn ParamsBytes),
-    /// An existing buffer (an activation tensor).
+    /// An existing buffer, whole.
     Buffer(&'a wgpu::Buffer),
+    /// `size` bytes of an existing buffer from byte `offset` (an activation tensor).
+    Range(&'a wgpu::Buffer, u64, u64),
     /// Constant data (weights, biases) to upload once into a read-only storage buffer.
     Data(&'a [f32]),
     /// An optional input that is absent: a tiny placeholder buffer the kernel never reads.
@@ -262,6 +287,8 @@ pub struct KernelFactory {
     cache: PipelineCache,
     absent: wgpu::Buffer,
     max_workgroups: u32,
+    /// The adapter's largest storage binding, bytes.
+    max_binding: u64,
     device_type: wgpu::DeviceType,
     options: GpuOptions,
     conv_subgroup: Option<u32>,
@@ -331,6 +358,7 @@ impl KernelFactory {
             cache: PipelineCache::new(&ctx.device),
             absent,
             max_workgroups: ctx.limits.max_compute_workgroups_per_dimension,
+            max_binding: ctx.limits.max_storage_buffer_binding_size,
             device_type: ctx.info.device_type,
             options,
             conv_subgroup,
@@ -347,6 +375,15 @@ impl KernelFactory {
     /// The px conv tile forced by [`GpuOptions::conv_tile`], if any.
     pub fn conv_tile(&self) -> Option<conv2d_px4::Tile> {
         self.options.conv_tile
+    }
+
+    /// Where the second of a concat's `inputs` starts, in vec4s from the first, if the
+    /// executor placed them side by side so that one binding of at most the adapter's
+    /// storage binding size covers both.
+    pub fn one_binding(&self, inputs: &[TensorRef]) -> Option<u32> {
+        let [a, b] = inputs else { return None };
+        let vec4s = a.vec4s_to(b, self.options.precision.bytes() as u64)?;
+        (b.offset + b.size - a.offset <= self.max_binding).then_some(vec4s)
     }
 
     /// Winograd forced on or off by [`GpuOptions::winograd`], if it is.
@@ -464,7 +501,8 @@ impl KernelFactory {
             kernel.name,
             kernel.bindings.len()
         );
-        let buffers: Vec<wgpu::Buffer> = binds
+        // Each binding's buffer and, for a range, its offset and size.
+        let buffers: Vec<(wgpu::Buffer, Option<(u64, u64)>)> = binds
             .iter()
             .zip(kernel.bindings)
             .map(|(b, slot)| match (b, slot) {
@@ -476,16 +514,23 @@ impl KernelFactory {
                         "{layer}: {} params",
                         kernel.name
                     );
-                    self.upload(layer, p.bytes(), wgpu::BufferUsages::UNIFORM)
+                    (
+                        self.upload(layer, p.bytes(), wgpu::BufferUsages::UNIFORM),
+                        None,
+                    )
                 }
-                (Bind::Buffer(buf), _) => (*buf).clone(),
+                (Bind::Buffer(buf), _) => ((*buf).clone(), None),
+                (Bind::Range(buf, offset, size), _) => ((*buf).clone(), Some((*offset, *size))),
                 (Bind::Data(d), Binding::Read) => {
                     // Never empty, and whole vec4s for kernels that read weights as vec4.
                     let mut bytes = to_storage(d, self.options.precision).into_owned();
                     bytes.resize(bytes.len().max(16), 0);
-                    self.upload(layer, &bytes, wgpu::BufferUsages::STORAGE)
+                    (
+                        self.upload(layer, &bytes, wgpu::BufferUsages::STORAGE),
+                        None,
+                    )
                 }
-                (Bind::Absent, Binding::Read) => self.absent.clone(),
+                (Bind::Absent, Binding::Read) => (self.absent.clone(), None),
                 (_, slot) => panic!(
                     "{layer}: {} cannot bind that to a {slot:?} slot",
                     kernel.name
@@ -508,9 +553,16 @@ impl KernelFactory {
         let entries: Vec<_> = buffers
             .iter()
             .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry {
+            .map(|(i, (b, range))| wgpu::BindGroupEntry {
                 binding: i as u32,
-                resource: b.as_entire_binding(),
+                resource: match *range {
+                    None => b.as_entire_binding(),
+                    Some((offset, size)) => wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: b,
+                        offset,
+                        size: wgpu::BufferSize::new(size),
+                    }),
+                },
             })
             .collect();
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {

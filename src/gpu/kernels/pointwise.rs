@@ -89,10 +89,10 @@ pub fn build(
     }
     let binds = [
         Bind::Params(&params),
-        Bind::Buffer(input.buffer),
+        input.bind(),
         Bind::Data(&p.weights),
         Bind::Data(&p.bias),
-        Bind::Buffer(out.buffer),
+        out.bind(),
     ];
     let constants = p.act.constants();
     Ok(f.launch(name, &KERNEL, &constants, &binds, [gx as u32, gy as u32, 1]))

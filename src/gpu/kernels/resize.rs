@@ -86,9 +86,9 @@ pub fn build(
     ];
     let binds = [
         Bind::Params(&params),
-        Bind::Buffer(input.buffer),
-        skip.map_or(Bind::Absent, |t| Bind::Buffer(t.buffer)),
-        Bind::Buffer(out.buffer),
+        input.bind(),
+        skip.map_or(Bind::Absent, |t| t.bind()),
+        out.bind(),
     ];
     let workgroups = f.fold(name, total.div_ceil(64))?;
     Ok(f.launch(name, kernel, &constants, &binds, workgroups))

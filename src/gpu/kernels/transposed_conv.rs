@@ -65,10 +65,10 @@ pub fn build(
     constants.extend(p.act.constants());
     let binds = [
         Bind::Params(&params),
-        Bind::Buffer(input.buffer),
+        input.bind(),
         Bind::Data(&p.weights),
         Bind::Data(&p.bias),
-        Bind::Buffer(out.buffer),
+        out.bind(),
     ];
     let workgroups = f.fold(name, total.div_ceil(64))?;
     Ok(f.launch(name, &KERNEL, &constants, &binds, workgroups))
