@@ -298,7 +298,7 @@ fn resize_matches_reference() {
                     .unwrap()
                     .variants()
                     .to_string();
-                assert_eq!(v.contains(", 1 resizes on vec4"), c % 4 == 0, "{v}");
+                assert_eq!(v.contains(", 1 resizes and"), c % 4 == 0, "{v}");
             }
             for kernel in KERNEL_FAMILIES {
                 gpu_matches_cpu_with(
@@ -380,10 +380,13 @@ fn resize_with_fused_skip_add_matches_reference() {
 
 #[test]
 fn transposed_conv_matches_reference() {
+    use wgdepth::gpu::{ConvKernel, GpuGraph};
     use wgdepth::ops::TransposedConv;
+    let Some(ctx) = common::gpu() else { return };
     let mut rng = Rng::new(8);
     // (h, w, cin, cout, k, stride, padding): PyDNet v1's 2x2/2 upsampler on odd and even
-    // sizes, overlapping windows (k > stride), channels not divisible by 4, 1 channel.
+    // sizes, overlapping windows (k > stride), channels not divisible by 4, 1 channel; and
+    // channels in multiples of 4 (the vec4 kernel) with overlap, stride 1 and explicit padding.
     let cases = [
         (7, 10, 8, 8, 2, 2, Padding::Same),
         (4, 5, 3, 5, 2, 2, Padding::Same),
@@ -393,6 +396,9 @@ fn transposed_conv_matches_reference() {
         (5, 5, 4, 6, 3, 1, Padding::Same),
         (4, 6, 6, 2, 3, 2, Padding::Explicit(1)),
         (3, 3, 1, 13, 5, 3, Padding::Explicit(2)),
+        (6, 7, 4, 12, 3, 2, Padding::Same),
+        (5, 4, 12, 4, 4, 2, Padding::Explicit(1)),
+        (3, 5, 8, 4, 3, 1, Padding::Same),
     ];
     for (i, &(h, w, cin, cout, k, stride, padding)) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];
@@ -410,15 +416,28 @@ fn transposed_conv_matches_reference() {
         };
         g.add("up", op, &[Graph::INPUT]).unwrap();
         let x = random_tensor(&mut rng, h, w, cin);
-        gpu_matches_cpu(
-            &format!(
-                "transposed conv case {i} {h}x{w}x{cin}->{cout} k{k} s{stride} {padding:?} {act:?}"
-            ),
-            &g,
-            &x,
-            RTOL,
-            ATOL,
-        );
+        // The vec4 kernel where the channels allow it (forced as on CPU adapters), and the
+        // per-element one everywhere.
+        for (family, vec4) in [
+            (ConvKernel::Px4, cin % 4 == 0 && cout % 4 == 0),
+            (ConvKernel::Generic, false),
+        ] {
+            let opts = GpuOptions {
+                conv_kernel: Some(family),
+                ..Default::default()
+            };
+            let shader = GpuGraph::with_options(ctx, &g, opts).unwrap().dispatches()[0].kernel;
+            let want = if vec4 {
+                "transposed_conv_vec4"
+            } else {
+                "transposed_conv"
+            };
+            assert_eq!(shader, want, "case {i} {family:?}");
+            let what = format!(
+                "transposed conv case {i} {h}x{w}x{cin}->{cout} k{k} s{stride} {padding:?} {act:?} on {shader}"
+            );
+            gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
+        }
     }
 }
 

@@ -12,8 +12,11 @@
 //! A`) and the bias give the 4x4 outputs. 36 products per 4x4 outputs and pair of channels
 //! stand for 144 MACs, so on the maps it fills it does the direct kernel's work in 0.7 times
 //! the time on lavapipe (see `fit`), at a larger rounding error (see the README). The
-//! generated body is large (576 accumulators), so llvmpipe takes seconds to compile it
-//! (PyDNet's load 0.7 -> 3.2 s: one pipeline over one input, one over a concat).
+//! generated body is large (576 accumulators), so llvmpipe takes a second to compile it
+//! (PyDNet's load 0.8 -> 1.8-2.0 s). A concat is read through one binding over both inputs,
+//! which the executor places side by side, in the same loop as one input, so one pipeline
+//! serves every layer (a second loop for the second input cost 10-16% on the concat layers
+//! and, as a pipeline of its own for them, 1.8 s of load).
 
 use super::conv2d::{BINDINGS, Conv2dParams, ConvLaunch, launch_conv};
 use super::{Dispatch, KernelFactory, TensorRef};

@@ -306,6 +306,8 @@ pub struct KernelFactory {
     depthwise_px4_count: usize,
     /// Resizes built with vec4 loads.
     resize_vec4_count: usize,
+    /// Transposed convs built with vec4 loads.
+    transposed_vec4_count: usize,
     /// Set when a kernel without f16 storage was launched at [`Precision::F16`].
     precision_error: Option<Error>,
 }
@@ -368,6 +370,7 @@ impl KernelFactory {
             winograd_count: 0,
             depthwise_px4_count: 0,
             resize_vec4_count: 0,
+            transposed_vec4_count: 0,
             precision_error: None,
         })
     }
@@ -450,6 +453,15 @@ impl KernelFactory {
         vec4
     }
 
+    /// True when a transposed conv of `cin` to `cout` channels reads vec4s
+    /// (`transposed_conv_vec4.wgsl`): on CPU adapters (or forced with [`ConvKernel::Px4`]) for
+    /// channels in multiples of 4.
+    pub fn transposed_conv_vec4(&mut self, cin: usize, cout: usize) -> bool {
+        let vec4 = self.cpu_kernels() && cin.is_multiple_of(4) && cout.is_multiple_of(4);
+        self.transposed_vec4_count += vec4 as usize;
+        vec4
+    }
+
     /// Whether the px convs that run broadcast their weights by subgroups (else they are the
     /// plain twins).
     pub fn px_subgroups(&self) -> bool {
@@ -473,8 +485,12 @@ impl KernelFactory {
         };
         let (tiled, direct) = self.pointwise_counts;
         format!(
-            "conv2d weight loads {loads}, {} convs on Px4 ({} as Winograd), {} depthwise on Px4, {} resizes on vec4, 1x1 convs {tiled} Tiled / {direct} Direct",
-            self.px4_count, self.winograd_count, self.depthwise_px4_count, self.resize_vec4_count
+            "conv2d weight loads {loads}, {} convs on Px4 ({} as Winograd), {} depthwise on Px4, {} resizes and {} transposed convs on vec4, 1x1 convs {tiled} Tiled / {direct} Direct",
+            self.px4_count,
+            self.winograd_count,
+            self.depthwise_px4_count,
+            self.resize_vec4_count,
+            self.transposed_vec4_count
         )
     }
 

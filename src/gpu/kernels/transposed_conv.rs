@@ -1,4 +1,4 @@
-//! Driver of `shaders/transposed_conv.wgsl`.
+//! Driver of `shaders/transposed_conv.wgsl` and its vec4 twin.
 
 use super::{Bind, Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
@@ -33,7 +33,19 @@ pub static KERNEL: Kernel = Kernel {
     subgroups: false,
 };
 
-/// Builds the dispatch of a transposed conv: one invocation per output element.
+/// `shaders/transposed_conv_vec4.wgsl`: the same for channels in multiples of 4, vec4 loads
+/// (CPU adapters).
+pub static KERNEL_VEC4: Kernel = Kernel {
+    name: "transposed_conv_vec4",
+    parts: &[STORAGE, EPILOGUE, wgsl!("transposed_conv_vec4.wgsl")],
+    bindings: WEIGHTED_BINDINGS,
+    params: Some(TransposedConvParams::LAYOUT),
+    subgroups: false,
+};
+
+/// Builds the dispatch of a transposed conv: one invocation per output element, or per pixel
+/// and 4 output channels where the factory picks vec4 loads (CPU adapters, channels in
+/// multiples of 4).
 pub fn build(
     f: &mut KernelFactory,
     name: &str,
@@ -42,7 +54,11 @@ pub fn build(
     out: TensorRef,
 ) -> Result<Dispatch> {
     let (_, (top, left)) = p.geometry(input.shape.h, input.shape.w);
-    let total = out.shape.len();
+    let (kernel, total) = if f.transposed_conv_vec4(p.cin, p.cout) {
+        (&KERNEL_VEC4, out.shape.len() / 4)
+    } else {
+        (&KERNEL, out.shape.len())
+    };
     let params = TransposedConvParams {
         in_h: input.shape.h as u32,
         in_w: input.shape.w as u32,
@@ -71,5 +87,5 @@ pub fn build(
         out.bind(),
     ];
     let workgroups = f.fold(name, total.div_ceil(64))?;
-    Ok(f.launch(name, &KERNEL, &constants, &binds, workgroups))
+    Ok(f.launch(name, kernel, &constants, &binds, workgroups))
 }
