@@ -399,7 +399,11 @@ fn transposed_conv_matches_reference() {
         (6, 7, 4, 12, 3, 2, Padding::Same),
         (5, 4, 12, 4, 4, 2, Padding::Explicit(1)),
         (3, 5, 8, 4, 3, 1, Padding::Same),
+        (5, 3, 16, 4, 3, 3, Padding::Explicit(1)),
+        (4, 5, 8, 12, 1, 1, Padding::Same),
+        (3, 3, 24, 8, 2, 2, Padding::Explicit(1)),
     ];
+    let eight_lanes = ctx.fixed_subgroup_size() == Some(8);
     for (i, &(h, w, cin, cout, k, stride, padding)) in cases.iter().enumerate() {
         let act = ACTS[i % ACTS.len()];
         let mut g = Graph::new(Shape { h, w, c: cin });
@@ -416,22 +420,37 @@ fn transposed_conv_matches_reference() {
         };
         g.add("up", op, &[Graph::INPUT]).unwrap();
         let x = random_tensor(&mut rng, h, w, cin);
-        // The vec4 kernel where the channels allow it (forced as on CPU adapters), and the
-        // per-element one everywhere.
-        for (family, vec4) in [
-            (ConvKernel::Px4, cin % 4 == 0 && cout % 4 == 0),
-            (ConvKernel::Generic, false),
+        // Forced as on CPU adapters: the broadcast kernel where the kernel equals the stride,
+        // the input channels are a multiple of 8 and the subgroups 8 lanes, else the vec4
+        // kernel where the channels allow it; the per-element one everywhere.
+        let vec4 = cin % 4 == 0 && cout % 4 == 0;
+        let bcast = vec4 && k == stride && cin % 8 == 0;
+        for (family, want) in [
+            (
+                ConvKernel::Px4,
+                if bcast && eight_lanes {
+                    "transposed_conv_bcast"
+                } else if vec4 {
+                    "transposed_conv_vec4"
+                } else {
+                    "transposed_conv"
+                },
+            ),
+            (
+                ConvKernel::Px4Plain,
+                if vec4 {
+                    "transposed_conv_vec4"
+                } else {
+                    "transposed_conv"
+                },
+            ),
+            (ConvKernel::Generic, "transposed_conv"),
         ] {
             let opts = GpuOptions {
                 conv_kernel: Some(family),
                 ..Default::default()
             };
             let shader = GpuGraph::with_options(ctx, &g, opts).unwrap().dispatches()[0].kernel;
-            let want = if vec4 {
-                "transposed_conv_vec4"
-            } else {
-                "transposed_conv"
-            };
             assert_eq!(shader, want, "case {i} {family:?}");
             let what = format!(
                 "transposed conv case {i} {h}x{w}x{cin}->{cout} k{k} s{stride} {padding:?} {act:?} on {shader}"

@@ -118,7 +118,11 @@ operations! {
         + k::depthwise_px4::VARIANTS.iter().map(|v| v.4),
     Pointwise(Pointwise) => [k::pointwise::KERNEL],
     Resize(Resize) => [k::resize::KERNEL, k::resize::KERNEL_VEC4],
-    TransposedConv(TransposedConv) => [k::transposed_conv::KERNEL, k::transposed_conv::KERNEL_VEC4],
+    TransposedConv(TransposedConv) => [
+        k::transposed_conv::KERNEL,
+        k::transposed_conv::KERNEL_VEC4,
+        k::transposed_conv::KERNEL_BCAST,
+    ],
     Blur1d(Blur1d) => [k::image::BLUR],
     Range(Range) => [k::image::RANGE],
     FocusMask(FocusMask) => [k::image::FOCUS_MASK],

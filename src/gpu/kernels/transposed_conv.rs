@@ -1,4 +1,5 @@
-//! Driver of `shaders/transposed_conv.wgsl` and its vec4 twin.
+//! Driver of `shaders/transposed_conv.wgsl`, its vec4 twin and the subgroup-broadcast kernel
+//! for kernels that equal their stride.
 
 use super::{Bind, Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
@@ -43,9 +44,22 @@ pub static KERNEL_VEC4: Kernel = Kernel {
     subgroups: false,
 };
 
-/// Builds the dispatch of a transposed conv: one invocation per output element, or per pixel
-/// and 4 output channels where the factory picks vec4 loads (CPU adapters, channels in
-/// multiples of 4).
+/// `shaders/transposed_conv_bcast.wgsl`: kernels equal to their stride (no overlap), input
+/// channels in multiples of 8, outputs in multiples of 4, weights broadcast by 8-lane
+/// subgroups.
+pub static KERNEL_BCAST: Kernel = Kernel {
+    name: "transposed_conv_bcast",
+    parts: &[STORAGE, EPILOGUE, wgsl!("transposed_conv_bcast.wgsl")],
+    bindings: WEIGHTED_BINDINGS,
+    params: Some(TransposedConvParams::LAYOUT),
+    subgroups: true,
+};
+
+/// Builds the dispatch of a transposed conv: one invocation per output element, or, where the
+/// factory picks vec4 loads (CPU adapters, channels in multiples of 4), per pixel and 4 output
+/// channels, or, where the kernel also equals the stride, the input channels are a multiple
+/// of 8 and the subgroups 8 lanes, per input pixel, tap and 4 output channels with the
+/// weights broadcast.
 pub fn build(
     f: &mut KernelFactory,
     name: &str,
@@ -54,7 +68,13 @@ pub fn build(
     out: TensorRef,
 ) -> Result<Dispatch> {
     let (_, (top, left)) = p.geometry(input.shape.h, input.shape.w);
-    let (kernel, total) = if f.transposed_conv_vec4(p.cin, p.cout) {
+    let vec4 = f.transposed_conv_vec4(p.cin, p.cout);
+    let no_overlap = p.kh == p.stride && p.kw == p.stride;
+    let (kernel, total) = if vec4 && no_overlap && p.cin.is_multiple_of(8) && f.px_subgroups() {
+        // [output vec4][tap][input pixel], the pixels padded to whole subgroups.
+        let pixels = (input.shape.h * input.shape.w).next_multiple_of(8);
+        (&KERNEL_BCAST, p.cout / 4 * p.kh * p.kw * pixels)
+    } else if vec4 {
         (&KERNEL_VEC4, out.shape.len() / 4)
     } else {
         (&KERNEL, out.shape.len())
