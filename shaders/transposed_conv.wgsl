@@ -2,26 +2,7 @@
 // invocation per output element (pixel, channel) sums x[iy, ix, ci] * w[ky, kx, ci, co] over
 // the taps that reach it, iy * STRIDE + ky - crop_top = oy (the same along x). PyDNet's
 // upsamplers are 8 -> 8 channels, 2x2 stride 2: one tap per output, so the loop is short.
-// Requires epilogue.wgsl.
-
-struct Params {
-    in_h: u32,
-    in_w: u32,
-    cin: u32,
-    cout: u32,
-    out_h: u32,
-    out_w: u32,
-    crop_top: u32,
-    crop_left: u32,
-    total: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
-
-override KH: u32 = 2u;
-override KW: u32 = 2u;
-override STRIDE: u32 = 2u;
+// Requires epilogue.wgsl and transposed_conv_common.wgsl.
 
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> src: array<st>;

@@ -5,26 +5,7 @@
 // per 8 input channels each lane loads one weight vec4 (input channel `lane`) and hands it out
 // with subgroupBroadcast(v, constant lane), an extract and a splat, so 8 input channels cost 2
 // input and 1 weight load for 4 outputs instead of 2 + 8 (transposed_conv_vec4.wgsl).
-// Requires epilogue.wgsl.
-
-struct Params {
-    in_h: u32,
-    in_w: u32,
-    cin: u32,
-    cout: u32,
-    out_h: u32,
-    out_w: u32,
-    crop_top: u32,
-    crop_left: u32,
-    total: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
-
-override KH: u32 = 2u;
-override KW: u32 = 2u;
-override STRIDE: u32 = 2u;
+// Requires epilogue.wgsl and transposed_conv_common.wgsl.
 
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> src: array<st4>;

@@ -3,26 +3,7 @@
 // storage load is a loop over the SIMD lanes whatever its width. Per tap that reaches the
 // pixel, each input vec4 (4 input channels) meets the 4 weight vec4s of those channels, so a
 // tap of 8 input channels is 2 + 8 loads for 4 outputs instead of 16 loads for each.
-// Requires epilogue.wgsl.
-
-struct Params {
-    in_h: u32,
-    in_w: u32,
-    cin: u32,
-    cout: u32,
-    out_h: u32,
-    out_w: u32,
-    crop_top: u32,
-    crop_left: u32,
-    total: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
-
-override KH: u32 = 2u;
-override KW: u32 = 2u;
-override STRIDE: u32 = 2u;
+// Requires epilogue.wgsl and transposed_conv_common.wgsl.
 
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> src: array<st4>;

@@ -114,30 +114,7 @@ fn conv2d_reads_a_concat_of_two_inputs() {
     .enumerate()
     {
         for act in [Activation::LeakyRelu(0.2), Activation::None] {
-            let mut g = Graph::new(Shape { h, w, c: ca });
-            let b = g
-                .conv2d(
-                    "make_b",
-                    &[Graph::INPUT],
-                    (1, 1, cb),
-                    1,
-                    Padding::Same,
-                    rng.vec(ca * cb, 0.5),
-                    rng.vec(cb, 0.1),
-                    Activation::None,
-                )
-                .unwrap();
-            g.conv2d(
-                "concat",
-                &[Graph::INPUT, b],
-                (3, 3, cout),
-                1,
-                Padding::Same,
-                rng.vec(9 * (ca + cb) * cout, 0.5),
-                rng.vec(cout, 0.5),
-                act,
-            )
-            .unwrap();
+            let g = input_concat_case(&mut rng, (h, w, ca, cb), cout, act);
             let x = random_tensor(&mut rng, h, w, ca);
             for loads in conv_weight_variants_or_default() {
                 for conv_kernel in [None, Some(wgdepth::gpu::ConvKernel::Generic)] {
@@ -154,6 +131,42 @@ fn conv2d_reads_a_concat_of_two_inputs() {
             }
         }
     }
+}
+
+/// A 3x3 conv of `cout` outputs over the concat of an h x w input of `ca` channels (the graph
+/// input itself, which the GPU executor cannot place beside another tensor) and `cb` channels
+/// made from it by a 1x1 conv, with random weights.
+fn input_concat_case(
+    rng: &mut Rng,
+    (h, w, ca, cb): (usize, usize, usize, usize),
+    cout: usize,
+    act: Activation,
+) -> Graph {
+    let mut g = Graph::new(Shape { h, w, c: ca });
+    let b = g
+        .conv2d(
+            "make_b",
+            &[Graph::INPUT],
+            (1, 1, cb),
+            1,
+            Padding::Same,
+            rng.vec(ca * cb, 0.5),
+            rng.vec(cb, 0.1),
+            Activation::None,
+        )
+        .unwrap();
+    g.conv2d(
+        "concat",
+        &[Graph::INPUT, b],
+        (3, 3, cout),
+        1,
+        Padding::Same,
+        rng.vec(9 * (ca + cb) * cout, 0.5),
+        rng.vec(cout, 0.5),
+        act,
+    )
+    .unwrap();
+    g
 }
 
 /// One depthwise conv of random weights over an `h x w x c` random input: (h, w, c, kernel,
@@ -684,31 +697,8 @@ fn conv2d_winograd_matches_reference() {
     }
     // A concat of the graph input, which the executor cannot place beside the other input:
     // the direct kernel runs it, Winograd forced or not.
-    let (h, w, ca, cb, cout) = (7, 9, 8, 4, 20);
-    let mut g = Graph::new(Shape { h, w, c: ca });
-    let b = g
-        .conv2d(
-            "make_b",
-            &[Graph::INPUT],
-            (1, 1, cb),
-            1,
-            Padding::Same,
-            rng.vec(ca * cb, 0.5),
-            rng.vec(cb, 0.1),
-            Activation::None,
-        )
-        .unwrap();
-    g.conv2d(
-        "concat",
-        &[Graph::INPUT, b],
-        (3, 3, cout),
-        1,
-        Padding::Same,
-        rng.vec(9 * (ca + cb) * cout, 0.5),
-        rng.vec(cout, 0.5),
-        Activation::Relu,
-    )
-    .unwrap();
+    let (h, w, ca) = (7, 9, 8);
+    let g = input_concat_case(&mut rng, (h, w, ca, 4), 20, Activation::Relu);
     let opts = GpuOptions {
         conv_kernel: Some(ConvKernel::Px4),
         winograd: Some(true),

@@ -8,7 +8,7 @@ use crate::ops::TransposedConv;
 use crate::wgsl;
 
 crate::uniform_params! {
-    /// Mirrors `Params` in `shaders/transposed_conv.wgsl`.
+    /// Mirrors `Params` in `shaders/transposed_conv_common.wgsl`.
     pub struct TransposedConvParams {
         in_h: u32,
         in_w: u32,
@@ -25,10 +25,13 @@ crate::uniform_params! {
     }
 }
 
+/// The `Params` and constants the three kernels share.
+const COMMON: (&str, &str) = wgsl!("transposed_conv_common.wgsl");
+
 /// `shaders/transposed_conv.wgsl`.
 pub static KERNEL: Kernel = Kernel {
     name: "transposed_conv",
-    parts: &[STORAGE, EPILOGUE, wgsl!("transposed_conv.wgsl")],
+    parts: &[STORAGE, EPILOGUE, COMMON, wgsl!("transposed_conv.wgsl")],
     bindings: WEIGHTED_BINDINGS,
     params: Some(TransposedConvParams::LAYOUT),
     subgroups: false,
@@ -38,7 +41,12 @@ pub static KERNEL: Kernel = Kernel {
 /// (CPU adapters).
 pub static KERNEL_VEC4: Kernel = Kernel {
     name: "transposed_conv_vec4",
-    parts: &[STORAGE, EPILOGUE, wgsl!("transposed_conv_vec4.wgsl")],
+    parts: &[
+        STORAGE,
+        EPILOGUE,
+        COMMON,
+        wgsl!("transposed_conv_vec4.wgsl"),
+    ],
     bindings: WEIGHTED_BINDINGS,
     params: Some(TransposedConvParams::LAYOUT),
     subgroups: false,
@@ -49,7 +57,12 @@ pub static KERNEL_VEC4: Kernel = Kernel {
 /// subgroups.
 pub static KERNEL_BCAST: Kernel = Kernel {
     name: "transposed_conv_bcast",
-    parts: &[STORAGE, EPILOGUE, wgsl!("transposed_conv_bcast.wgsl")],
+    parts: &[
+        STORAGE,
+        EPILOGUE,
+        COMMON,
+        wgsl!("transposed_conv_bcast.wgsl"),
+    ],
     bindings: WEIGHTED_BINDINGS,
     params: Some(TransposedConvParams::LAYOUT),
     subgroups: true,
