@@ -483,9 +483,10 @@ fn parse_head(s: &str) -> std::result::Result<Head, String> {
 
 impl ModelArgs {
     /// The options for one frame: Winograd off unless asked for, as its large kernel takes
-    /// longer to compile on llvmpipe (PyDNet 640x384: load 0.8 -> 1.8-2.0 s) than it saves in
-    /// a frame (390 -> 300 ms): `run` on one pydnet-v1 image totals 1.40-1.46 s off, 2.11-2.16 s
-    /// on.
+    /// longer to compile on llvmpipe (PyDNet 640x384: load 0.8 -> 1.8-2.0 s, and about 21 s at
+    /// the first dispatch where Mesa's shader cache lacks it) than it saves in a frame (390 ->
+    /// 300 ms): `run` on one pydnet-v1 image totals 1.40-1.46 s off, 2.11-2.16 s on (cache
+    /// warm).
     fn gpu_options_one_frame(&self) -> GpuOptions {
         GpuOptions {
             winograd: self.winograd.or(Some(false)),

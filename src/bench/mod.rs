@@ -150,11 +150,16 @@ pub fn run(
     let gpu = GpuGraph::with_options(ctx, &model.graph, opts.gpu)?;
     let load_ms = ms(load_started);
     let input = bench_input(&model.graph);
+    // Said before the first frame, which can take long without a word otherwise.
+    progress(&format!(
+        "loaded in {load_ms:.0} ms; first inference (drivers compile kernels they have not \
+         cached on first use: llvmpipe with an empty shader cache takes about 30 s for PyDNet)"
+    ));
     let t = Instant::now();
     gpu.run(&input)?;
     let first_ms = ms(t);
     progress(&format!(
-        "loaded in {load_ms:.0} ms, first inference {first_ms:.0} ms; warming up ({} runs)",
+        "first inference {first_ms:.0} ms; warming up ({} runs)",
         opts.warmup
     ));
     for _ in 0..opts.warmup {
