@@ -22,17 +22,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let ox = pix % p.out_w;
     var acc = f32(bias[co]);
     for (var ky = 0u; ky < KH; ky++) {
-        let ty = oy + p.crop_top;
-        if (ty < ky || (ty - ky) % STRIDE != 0u || (ty - ky) / STRIDE >= p.in_h) {
+        let sy = source(oy, p.crop_top, ky, p.in_h);
+        if (sy < 0) {
             continue;
         }
-        let iy = (ty - ky) / STRIDE;
+        let iy = u32(sy);
         for (var kx = 0u; kx < KW; kx++) {
-            let tx = ox + p.crop_left;
-            if (tx < kx || (tx - kx) % STRIDE != 0u || (tx - kx) / STRIDE >= p.in_w) {
+            let sx = source(ox, p.crop_left, kx, p.in_w);
+            if (sx < 0) {
                 continue;
             }
-            let ix = (tx - kx) / STRIDE;
+            let ix = u32(sx);
             let x0 = (iy * p.in_w + ix) * p.cin;
             let w0 = (ky * KW + kx) * p.cin;
             for (var ci = 0u; ci < p.cin; ci++) {
