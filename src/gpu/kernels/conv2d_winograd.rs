@@ -324,8 +324,8 @@ pub fn source(v: &Variant) -> String {
     line(&format!(
         "    let base = block * ((p.c0 + p.c1) / 4u) * {wvecs}u;"
     ));
-    // One loop over both inputs' channels: a second loop for the concat's second input cost
-    // 9-30% on every layer, even where it ran no iteration.
+    // One loop over both inputs' channels: a second loop for a concat's second input cost
+    // 10-16% on the concat layers, and 9-30% on one-input layers where it ran no iteration.
     line("    let g0 = p.c0 / 4u;");
     line("    for (var g = 0u; g < g0 + p.c1 / 4u; g++) {");
     line("        let second = g >= g0;");
