@@ -228,27 +228,27 @@ pub fn source(v: &Variant) -> String {
             line(&format!(
                 "    let y{r}_ok = iy{r} >= 0 && iy{r} < i32(p.in_h);"
             ));
-            for c in 0..cols {
+        }
+        // Column by column: its 6 loads, then its rows' transform (t = B^T d), shared by the
+        // tiles that overlap there; the columns' transform (v = t B) comes per position below.
+        for c in 0..cols {
+            for r in 0..N {
                 line(&format!(
                     "    let d{r}_{c} = select(vec4<f32>(0.0), vec4<f32>(in0[base + (row{r} + u32(clamp(x_start + {c}, 0, i32(p.in_w) - 1))) * c4 + g]), y{r}_ok && x_start + {c} >= 0 && x_start + {c} < i32(p.in_w));"
                 ));
             }
-        }
-        // Per tile, the rows (t = B^T d); the columns (v = t B) come per position below.
-        for t in 0..tiles {
             for i in 0..N {
-                for c in 0..N {
-                    let terms: Vec<String> =
-                        (0..N).map(|r| format!("d{r}_{}", M * t + c)).collect();
-                    line(&format!("    let t{t}_{i}_{c} = {};", lin(&BT[i], &terms)));
-                }
+                let terms: Vec<String> = (0..N).map(|r| format!("d{r}_{c}")).collect();
+                line(&format!("    let t{i}_{c} = {};", lin(&BT[i], &terms)));
             }
         }
         // Each position's transformed inputs (v = t B) and weights are made right before its
         // products: on llvmpipe every storage load is a loop over the lanes, which nothing is
-        // moved across, so what is made early stays live (and spilled) until used. Made per
-        // position, PyDNet's first frame with Mesa's shader cache empty took 22.7 s against
-        // 33.2 s with all of them made up front, at the same speed.
+        // moved across, so what is made early stays live (and spilled) until used. PyDNet
+        // 640x384's first frame with Mesa's shader cache disabled: 33.2 s with the loads and
+        // transforms all up front, 22.7 s with v and the weights per position (same speed);
+        // in another sitting 19.1 s with that, 17.1 s with the loads column by column (the
+        // Winograd layers 4% faster).
         let comps = [".x", ".y", ".z", ".w"];
         let per_pos = loads / positions;
         assert_eq!(
@@ -259,7 +259,7 @@ pub fn source(v: &Variant) -> String {
         for pos in 0..positions {
             let (row, col) = (pos / N, pos % N);
             for t in 0..tiles {
-                let terms: Vec<String> = (0..N).map(|c| format!("t{t}_{row}_{c}")).collect();
+                let terms: Vec<String> = (0..N).map(|c| format!("t{row}_{}", M * t + c)).collect();
                 line(&format!("    let v{t}_{pos} = {};", lin(&BT[col], &terms)));
             }
             for l in pos * per_pos..(pos + 1) * per_pos {
