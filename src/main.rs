@@ -119,7 +119,7 @@ struct ModelArgs {
     #[arg(long)]
     conv_tile: Option<Tile>,
     /// Run the 3x3 stride-1 px convs that fit it as Winograd F(4x4,3x3) everywhere (on) or
-    /// nowhere (off). Default: per layer where it measured faster (maps of 48x80 and up on
+    /// nowhere (off). Default: per layer where it measured faster (maps of 24x40 and up on
     /// CPU adapters with 8-lane subgroups) for commands that run many frames (bench, stream,
     /// soak, profile, folders); off for one image, as its kernels take seconds to compile.
     /// Values: on, off.
@@ -483,10 +483,10 @@ fn parse_head(s: &str) -> std::result::Result<Head, String> {
 
 impl ModelArgs {
     /// The options for one frame: Winograd off unless asked for, as its large kernel takes
-    /// longer to compile on llvmpipe (PyDNet 640x384: load 0.8 -> 1.8-2.0 s, and about 21 s at
-    /// the first dispatch where Mesa's shader cache lacks it) than it saves in a frame (390 ->
-    /// 300 ms): `run` on one pydnet-v1 image totals 1.40-1.46 s off, 2.11-2.16 s on (cache
-    /// warm).
+    /// longer to compile on llvmpipe (PyDNet 640x384: load 0.7 -> 3.2 s, and about 35 s at
+    /// the first dispatch where Mesa's shader cache lacks it) than it saves in a frame (377-395
+    /// -> 222-250 ms): `run` on one pydnet-v1 image totals 1.31-1.37 s off, 3.82-3.83 s on
+    /// (cache warm).
     fn gpu_options_one_frame(&self) -> GpuOptions {
         GpuOptions {
             winograd: self.winograd.or(Some(false)),

@@ -655,7 +655,8 @@ fn conv2d_winograd_matches_reference() {
     let mut rng = Rng::new(23);
     // (h, w, c_first, c_second, cout, padding): maps smaller than a tile, one row, odd sizes,
     // widths that 8 and 16 do not divide, a concat, couts with a tail in the last block of
-    // 16 (20, 36) and one of exactly 16, 4 input channels, explicit padding; widths up to 45
+    // 32 (12, 16, 20, 36: a second block of 4) and one of exactly 32, 4 input channels,
+    // explicit padding; widths up to 45
     // so the 4-tile kernel runs too (Winograd forced on: the variant of best fit).
     let cases = [
         (3, 3, 4, 0, 16, Padding::Same),

@@ -1,22 +1,26 @@
-//! Driver and generator of `shaders/conv2d_winograd_t4c16.wgsl`: Winograd F(4x4,3x3) for
+//! Driver and generator of `shaders/conv2d_winograd_t4c32.wgsl`: Winograd F(4x4,3x3) for
 //! 3x3 stride-1 convs on CPU adapters with 8-lane subgroups (lavapipe), fused in one pass in
 //! the px kernels' style.
 //!
 //! One invocation computes 4 (`tiles`) 4x4 output tiles side by side along x for a block of
-//! 16 output channels. Per group of 4 input channels it loads the 6 x (4 * tiles + 2) input
-//! vec4s once, transforms each 6x6 patch (`B^T d B`, adds and constant multiplies), and
-//! multiplies it element-wise with the weights, transformed on the CPU at load (`G g G^T`,
-//! 36 per input and output channel, in f64) and broadcast by the subgroup as in the px convs;
-//! each broadcast weight feeds one FMA per tile, each accumulator takes its 4 input channels
-//! in a row (so it stays in a register). After the last group the output transform (`A^T m
-//! A`) and the bias give the 4x4 outputs. 36 products per 4x4 outputs and pair of channels
-//! stand for 144 MACs, so on the maps it fills it does the direct kernel's work in 0.7 times
-//! the time on lavapipe (see `fit`), at a larger rounding error (see the README). The
-//! generated body is large (576 accumulators), so llvmpipe takes a second to compile it
-//! (PyDNet's load 0.8 -> 1.8-2.0 s). A concat is read through one binding over both inputs,
-//! which the executor places side by side, in the same loop as one input, so one pipeline
-//! serves every layer (a second loop for the second input cost 10-16% on the concat layers
-//! and, as a pipeline of its own for them, 1.8 s of load).
+//! 32 (`block`) output channels. Per group of 4 input channels it loads the 6 x (4 * tiles +
+//! 2) input vec4s once, transforms each 6x6 patch (`B^T d B`, adds and constant multiplies),
+//! and multiplies it element-wise with the weights, transformed on the CPU at load (`G g
+//! G^T`, 36 per input and output channel, in f64) and broadcast by the subgroup as in the px
+//! convs; each broadcast weight feeds one FMA per tile, each accumulator takes its 4 input
+//! channels in a row (so it stays in a register). After the last group the output transform
+//! (`A^T m A`) and the bias give the 4x4 outputs. 36 products per 4x4 outputs and pair of
+//! channels stand for 144 MACs, so on the maps it fills it does the direct kernel's work in
+//! about half the time on lavapipe (see `fit`), at a larger rounding error (see the README).
+//! On llvmpipe the input loads are the dearest part (every storage load is a loop over the
+//! lanes: loading a third of the patch, the rest aliased, took 22% off), so the block is as
+//! wide as the compile allows: 32 channels share each loaded patch. The generated body is
+//! large (1152 accumulators), so it costs compile time: PyDNet 640x384's load 1.6 -> 3.4 s
+//! against 16 channels, and its first frame with Mesa's shader cache empty 17.5 -> 43.1 s. A
+//! concat is read through one binding over both inputs, which the executor places side by
+//! side, in the same loop as one input, so one pipeline serves every layer (a second loop for
+//! the second input cost 10-16% on the concat layers and, as a pipeline of its own for them,
+//! 1.8 s of load).
 
 use super::conv2d::{BINDINGS, Conv2dParams, ConvLaunch, launch_conv};
 use super::{Dispatch, KernelFactory, TensorRef};
@@ -28,8 +32,6 @@ use crate::wgsl;
 
 /// The subgroup size the kernels are generated for (they broadcast the weights).
 const LANES: usize = 8;
-/// Output channels per invocation (a block; the weights are laid out per block).
-pub const BLOCK: usize = 16;
 /// Input patch side (F(4x4,3x3): 4 + 3 - 1).
 const N: usize = 6;
 /// Output tile side.
@@ -61,11 +63,13 @@ const AT: [[f64; 6]; 4] = [
     [0.0, 1.0, -1.0, 8.0, -8.0, 1.0],
 ];
 
-/// One generated kernel: tiles per invocation and where its WGSL is.
+/// One generated kernel: tiles and output channels per invocation and where its WGSL is.
 #[derive(Clone, Copy, Debug)]
 pub struct Variant {
     /// 4x4 output tiles along x per invocation.
     pub tiles: usize,
+    /// Output channels per invocation, a block (the weights are laid out per block).
+    pub block: usize,
     /// Its speed relative to the direct 10x16 kernel on maps both fill (see [`fit`]).
     pub rate: f64,
     /// The kernel.
@@ -74,31 +78,33 @@ pub struct Variant {
     pub file: &'static str,
 }
 
-/// `shaders/conv2d_winograd_t4c16.wgsl`: 4 tiles (4x16 outputs) x 16 channels.
-pub static T4C16: Kernel = Kernel {
-    name: "conv2d_winograd_t4c16",
-    parts: &[STORAGE, EPILOGUE, wgsl!("conv2d_winograd_t4c16.wgsl")],
+/// `shaders/conv2d_winograd_t4c32.wgsl`: 4 tiles (4x16 outputs) x 32 channels.
+pub static T4C32: Kernel = Kernel {
+    name: "conv2d_winograd_t4c32",
+    parts: &[STORAGE, EPILOGUE, wgsl!("conv2d_winograd_t4c32.wgsl")],
     bindings: BINDINGS,
     params: Some(Conv2dParams::LAYOUT),
     subgroups: true,
 };
 
-/// The generated variants. Rate: PyDNet 640x384, every 3x3 stride-1 layer of more than 8
-/// outputs forced to it, same sitting, against the direct kernels: L1's disp-4 (192x320,
-/// 96 -> 64) 115.1-115.3 ms direct, 83.5 ms on 4 tiles (1.38x). Measured and not kept: 1
-/// tile of 4, 8 or 32 channels 0.6-0.97x; 2 tiles 1.21x, best only on 24x40 maps (about 1
-/// ms of PyDNet's frame) for another second of compile; 3 tiles and 2 tiles of 32 channels
-/// no better than 4 tiles of 16.
+/// The generated variants. Rate: PyDNet 640x384, same sitting, against the direct kernels
+/// (`--winograd off`): L1's disp-4 (192x320, 96 -> 64) 117.8-126.0 ms direct, 61.2-62.0 ms on
+/// 4 tiles of 32 channels (1.9x; L2's 1.9x, L3's at 48x80 1.75x). Measured and not kept, in
+/// interleaved rounds of PyDNet on every layer the fit chose: 4 tiles of 16 channels 1.29x the
+/// time of 4 of 32 on L1's disp-4 (the frame 1.14x), 3 tiles of 32 1.11x (1.08x); both cheaper
+/// to compile (first frame with an empty shader cache 17.5 and 28.7 s against 43.1 s). Earlier:
+/// 1 tile of 4, 8 or 32 channels 0.6-0.97x the direct kernel, 2 tiles of 16 1.21x.
 pub const VARIANTS: [Variant; 1] = [Variant {
     tiles: 4,
-    rate: 1.38,
-    kernel: &T4C16,
-    file: "conv2d_winograd_t4c16.wgsl",
+    block: 32,
+    rate: 1.9,
+    kernel: &T4C32,
+    file: "conv2d_winograd_t4c32.wgsl",
 }];
 
 /// True when a Winograd kernel can run `p` over inputs of `c0` and `c1` channels: 3x3 stride
 /// 1, input channels in multiples of 4 (vec4 loads), outputs a multiple of 4 (vec4 stores)
-/// and more than 8 (narrower layers waste most of a 16-channel block).
+/// and more than 8 (narrower layers waste most of a block).
 pub fn fits(p: &Conv2d, (c0, c1): (usize, usize)) -> bool {
     p.kh == 3
         && p.kw == 3
@@ -119,7 +125,7 @@ pub fn fit(v: &Variant, out: Size, cout: usize) -> f64 {
     let pixels = (out.w * out.h) as f64 / (xblocks * wide * yblocks * M) as f64;
     let cells = xblocks * yblocks;
     let lanes = cells as f64 / cells.next_multiple_of(LANES) as f64;
-    let channels = cout as f64 / cout.next_multiple_of(BLOCK) as f64;
+    let channels = cout as f64 / cout.next_multiple_of(v.block) as f64;
     v.rate * pixels * lanes * channels
 }
 
@@ -170,7 +176,7 @@ fn lin(coefs: &[f64], terms: &[String]) -> String {
 #[allow(clippy::needless_range_loop)]
 pub fn source(v: &Variant) -> String {
     let tiles = v.tiles;
-    let quads = BLOCK / 4;
+    let (block, quads) = (v.block, v.block / 4);
     let positions = N * N;
     // Weight vec4s per group of 4 input channels: positions x 4 input channels x quads.
     let wvecs = positions * 4 * quads;
@@ -185,9 +191,9 @@ pub fn source(v: &Variant) -> String {
         "// GENERATED by src/gpu/kernels/conv2d_winograd.rs (`source` of the {} variant); do not\n\
          // edit: a test checks this file against the generator (WGDEPTH_BLESS=1 cargo test rewrites\n\
          // it). 3x3 stride-1 conv as Winograd F(4x4,3x3), for adapters with 8-lane subgroups:\n\
-         // {tiles} 4x4 output tiles along x times {BLOCK} output channels per invocation, the input\n\
+         // {tiles} 4x4 output tiles along x times {block} output channels per invocation, the input\n\
          // patch transformed per group of 4 input channels, weights transformed at load and laid\n\
-         // out [block][cin / 4][position][cin % 4][{BLOCK}], loaded once per subgroup and\n\
+         // out [block][cin / 4][position][cin % 4][{block}], loaded once per subgroup and\n\
          // broadcast. Requires epilogue.wgsl.\n",
         v.kernel.name
     ));
@@ -344,7 +350,7 @@ pub fn source(v: &Variant) -> String {
     line("    }");
     // Per tile and quad: rows (a = A^T m), then columns (y = a A), plus the bias.
     for j in 0..quads {
-        line(&format!("    let co{j} = block * {BLOCK}u + {}u;", 4 * j));
+        line(&format!("    let co{j} = block * {block}u + {}u;", 4 * j));
         line(&format!(
             "    let bias{j} = vec4<f32>(bias[block * {quads}u + {j}u]);"
         ));
@@ -380,12 +386,13 @@ pub fn source(v: &Variant) -> String {
 }
 
 /// Weights `[3][3][cin][cout]` transformed (`G g G^T`, in f64) and laid out
-/// `[block][cin / 4][position][cin % 4][BLOCK]`, cout padded with zeros to whole blocks.
+/// `[block][cin / 4][position][cin % 4][channel in block]`, cout padded with zeros to whole
+/// blocks of `block` channels.
 #[allow(clippy::needless_range_loop)]
-fn transform(p: &Conv2d) -> Vec<f32> {
-    let blocks = p.cout.div_ceil(BLOCK);
+fn transform(p: &Conv2d, block: usize) -> Vec<f32> {
+    let blocks = p.cout.div_ceil(block);
     let (cin4, positions) = (p.cin / 4, N * N);
-    let mut w = vec![0.0f32; blocks * p.cin * positions * BLOCK];
+    let mut w = vec![0.0f32; blocks * p.cin * positions * block];
     for ci in 0..p.cin {
         for co in 0..p.cout {
             let g = |ky: usize, kx: usize| p.weights[((ky * 3 + kx) * p.cin + ci) * p.cout + co];
@@ -397,9 +404,9 @@ fn transform(p: &Conv2d) -> Vec<f32> {
                             u += G[i][a] * g(a, b) as f64 * G[j][b];
                         }
                     }
-                    let (block, r) = (co / BLOCK, co % BLOCK);
+                    let (b, r) = (co / block, co % block);
                     let pos = i * N + j;
-                    w[(((block * cin4 + ci / 4) * positions + pos) * 4 + ci % 4) * BLOCK + r] =
+                    w[(((b * cin4 + ci / 4) * positions + pos) * 4 + ci % 4) * block + r] =
                         u as f32;
                 }
             }
@@ -419,10 +426,10 @@ pub fn build(
     v: &Variant,
 ) -> Result<Dispatch> {
     f.count_winograd();
-    let blocks = p.cout.div_ceil(BLOCK);
-    let mut b = vec![0.0f32; blocks * BLOCK];
+    let blocks = p.cout.div_ceil(v.block);
+    let mut b = vec![0.0f32; blocks * v.block];
     b[..p.cout].copy_from_slice(&p.bias);
-    let w = transform(p);
+    let w = transform(p, v.block);
     let cells = out.shape.h.div_ceil(M) * out.shape.w.div_ceil(M * v.tiles);
     let jobs = cells.div_ceil(LANES) * blocks;
     let [x, _, z] = f.fold(name, jobs)?;
@@ -432,7 +439,7 @@ pub fn build(
         constants: &constants,
         weights: &w,
         bias: &b,
-        groups4: blocks * BLOCK / 4,
+        groups4: blocks * v.block / 4,
         workgroups: [x, 1, z],
         one_binding: f.one_binding(inputs),
     };
@@ -492,7 +499,7 @@ mod tests {
         }
     }
 
-    /// Winograd on maps it fills (PyDNet's 48x80 and up), not from 24x40 down (the direct
+    /// Winograd on maps it fills (PyDNet's 24x40 and up), not from 12x20 down (the direct
     /// 10x16 kernel's fit there is 1): the measured choices (see the README).
     #[test]
     fn choose_takes_winograd_where_it_measured_faster() {
@@ -510,12 +517,14 @@ mod tests {
         let pick = |cout, h, w| {
             choose(&conv(cout), (16, 0), Size { w, h }, 1.0, false).map(|v| v.kernel.name)
         };
-        assert_eq!(pick(64, 192, 320), Some("conv2d_winograd_t4c16"));
-        assert_eq!(pick(32, 48, 80), Some("conv2d_winograd_t4c16"));
-        assert_eq!(pick(96, 24, 40), None);
+        assert_eq!(pick(64, 192, 320), Some("conv2d_winograd_t4c32"));
+        assert_eq!(pick(32, 48, 80), Some("conv2d_winograd_t4c32"));
+        assert_eq!(pick(96, 24, 40), Some("conv2d_winograd_t4c32"));
         assert_eq!(pick(64, 12, 20), None);
         assert_eq!(pick(192, 6, 10), None);
-        // Narrow, odd and 3-channel layers stay direct.
+        // Narrow, odd and 3-channel layers stay direct; so does a 16-output layer (half a
+        // block: conv1b 6.9-7.1 ms direct against 7.4-8.2 ms on Winograd).
+        assert_eq!(pick(16, 192, 320), None);
         assert_eq!(pick(8, 192, 320), None);
         assert_eq!(pick(18, 192, 320), None);
         assert!(choose(&conv(64), (3, 0), Size { w: 320, h: 192 }, 1.0, false).is_none());
