@@ -655,9 +655,9 @@ fn conv2d_winograd_matches_reference() {
     let mut rng = Rng::new(23);
     // (h, w, c_first, c_second, cout, padding): maps smaller than a tile, one row, odd sizes,
     // widths that 8 and 16 do not divide, a concat, couts with a tail in the last block of
-    // 32 (12, 16, 20, 36: a second block of 4) and one of exactly 32, 4 input channels,
-    // explicit padding; widths up to 45
-    // so the 4-tile kernel runs too (Winograd forced on: the variant of best fit).
+    // 32 (12, 16, 20, 36: a second block of 4) and one of exactly 32, 8 outputs (the 8-channel
+    // variant, on a concat and a map smaller than a tile), 4 input channels, explicit
+    // padding; widths up to 45, past one cell of 4 tiles (Winograd forced on).
     let cases = [
         (3, 3, 4, 0, 16, Padding::Same),
         (1, 6, 8, 0, 20, Padding::Same),
@@ -666,6 +666,8 @@ fn conv2d_winograd_matches_reference() {
         (5, 45, 12, 8, 20, Padding::Same),
         (13, 64, 8, 0, 16, Padding::Same),
         (8, 30, 16, 4, 12, Padding::Explicit(1)),
+        (11, 37, 8, 4, 8, Padding::Same),
+        (2, 5, 4, 0, 8, Padding::Explicit(1)),
     ];
     let mut ran = std::collections::BTreeSet::new();
     for (i, &(h, w, ca, cb, cout, pad)) in cases.iter().enumerate() {

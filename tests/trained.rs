@@ -139,8 +139,9 @@ fn pydnet_kitti_matches_the_float_reference_at_640x192_and_384x128() {
 fn winograd_stays_close_to_the_direct_kernels_on_the_trained_pydnets() {
     // Winograd F(4x4,3x3) on every 3x3 stride-1 layer it fits (forced on, more layers than
     // the automatic choice) against the direct px kernels, same adapter, same input: measured
-    // on lavapipe 1.2e-6 (pydnet-v1) and 1.2e-6 (pydnet-kitti) of the output's maximum at
-    // worst, 3.8e-5 and 5.7e-6 relative per element. Bound: 1e-5 of the maximum plus 1e-4
+    // on lavapipe 1.5e-6 (pydnet-v1) and 1.0e-6 (pydnet-kitti) of the output's maximum at
+    // worst, 3.7e-5 and 4.6e-6 relative per element (30 layers each, with the 32- and
+    // 8-channel variants). Bound: 1e-5 of the maximum plus 1e-4
     // relative, an order of magnitude inside the parity tests' 1e-4 of the maximum.
     use wgdepth::gpu::{ConvKernel, GpuOptions};
     let Some(ctx) = common::gpu() else { return };

@@ -1,9 +1,9 @@
-//! Driver and generator of `shaders/conv2d_winograd_t4c32.wgsl`: Winograd F(4x4,3x3) for
-//! 3x3 stride-1 convs on CPU adapters with 8-lane subgroups (lavapipe), fused in one pass in
-//! the px kernels' style.
+//! Driver and generator of `shaders/conv2d_winograd_t4c32.wgsl` (and `_t4c8` for 8-output
+//! layers): Winograd F(4x4,3x3) for 3x3 stride-1 convs on CPU adapters with 8-lane subgroups
+//! (lavapipe), fused in one pass in the px kernels' style.
 //!
 //! One invocation computes 4 (`tiles`) 4x4 output tiles side by side along x for a block of
-//! 32 (`block`) output channels. Per group of 4 input channels it loads the 6 x (4 * tiles +
+//! 32 (`block`; 8 in the narrow variant) output channels. Per group of 4 input channels it loads the 6 x (4 * tiles +
 //! 2) input vec4s once, transforms each 6x6 patch (`B^T d B`, adds and constant multiplies),
 //! and multiplies it element-wise with the weights, transformed on the CPU at load (`G g
 //! G^T`, 36 per input and output channel, in f64) and broadcast by the subgroup as in the px
@@ -87,20 +87,44 @@ pub static T4C32: Kernel = Kernel {
     subgroups: true,
 };
 
+/// `shaders/conv2d_winograd_t4c8.wgsl`: 4 tiles (4x16 outputs) x 8 channels, for the
+/// 8-output layers.
+pub static T4C8: Kernel = Kernel {
+    name: "conv2d_winograd_t4c8",
+    parts: &[STORAGE, EPILOGUE, wgsl!("conv2d_winograd_t4c8.wgsl")],
+    bindings: BINDINGS,
+    params: Some(Conv2dParams::LAYOUT),
+    subgroups: true,
+};
+
 /// The generated variants. Rate: PyDNet 640x384, same sitting, against the direct kernels
 /// (`--winograd off`): L1's disp-4 (192x320, 96 -> 64) 117.8-126.0 ms direct, 61.2-62.0 ms on
 /// 4 tiles of 32 channels (1.9x; L2's 1.9x, L3's at 48x80 1.75x). Measured and not kept, in
 /// interleaved rounds of PyDNet on every layer the fit chose: 4 tiles of 16 channels 1.29x the
 /// time of 4 of 32 on L1's disp-4 (the frame 1.14x), 3 tiles of 32 1.11x (1.08x); both cheaper
 /// to compile (first frame with an empty shader cache 17.5 and 28.7 s against 43.1 s). Earlier:
-/// 1 tile of 4, 8 or 32 channels 0.6-0.97x the direct kernel, 2 tiles of 16 1.21x.
-pub const VARIANTS: [Variant; 1] = [Variant {
-    tiles: 4,
-    block: 32,
-    rate: 1.9,
-    kernel: &T4C32,
-    file: "conv2d_winograd_t4c32.wgsl",
-}];
+/// 1 tile of 4, 8 or 32 channels 0.6-0.97x the direct kernel, 2 tiles of 16 1.21x. For the
+/// 8-output layers, 4 tiles of 8 channels against the direct 8x8 tile (whose fit is 0.92):
+/// L1's disp-6 (192x320, 32 -> 8) 8.1 -> 5.2-5.5 ms (1.5x, so rate 1.4), L2's 2.1 -> 1.5-1.7
+/// ms, L3's (48x80) 0.63 -> 0.57-0.59 ms; it lost on conv1b (16 outputs) to the direct 10x16
+/// tile, 7.0-7.2 against 6.7 ms, so [`choose`] takes it only for 8 outputs. It adds 3.2 s to
+/// PyDNet's first frame with an empty shader cache.
+pub const VARIANTS: [Variant; 2] = [
+    Variant {
+        tiles: 4,
+        block: 32,
+        rate: 1.9,
+        kernel: &T4C32,
+        file: "conv2d_winograd_t4c32.wgsl",
+    },
+    Variant {
+        tiles: 4,
+        block: 8,
+        rate: 1.4,
+        kernel: &T4C8,
+        file: "conv2d_winograd_t4c8.wgsl",
+    },
+];
 
 /// True when a Winograd kernel can run `p` over inputs of `c0` and `c1` channels: 3x3 stride
 /// 1, input channels in multiples of 4 (vec4 loads), outputs a multiple of 4 (vec4 stores)
@@ -112,7 +136,7 @@ pub fn fits(p: &Conv2d, (c0, c1): (usize, usize)) -> bool {
         && c0.is_multiple_of(4)
         && c1.is_multiple_of(4)
         && p.cout.is_multiple_of(4)
-        && p.cout > 8
+        && p.cout >= 8
 }
 
 /// How well `v` runs a layer writing `cout` channels of `out`, on the scale of
@@ -130,8 +154,10 @@ pub fn fit(v: &Variant, out: Size, cout: usize) -> f64 {
 }
 
 /// The variant to run `p` writing `out` instead of a direct kernel of fit `direct`: the
-/// Winograd variant of best [`fit`] if it beats `direct` (or whatever `direct` is where
-/// `forced`), `None` where no variant fits the layer.
+/// variant of the narrowest block that holds the outputs (the widest where none does), as the
+/// px tiles go, if its [`fit`] beats `direct` (or whatever `direct` is where `forced`), `None`
+/// where no variant fits the layer. By block, not by best fit: the rates are each against
+/// the direct tile of their layers (8x8 for 8 outputs), which 16-output layers do not share.
 pub fn choose(
     p: &Conv2d,
     channels: (usize, usize),
@@ -142,11 +168,12 @@ pub fn choose(
     if !fits(p, channels) {
         return None;
     }
-    let (best, f) = VARIANTS
+    let holds = VARIANTS
         .iter()
-        .map(|v| (v, fit(v, out, p.cout)))
-        .max_by(|a, b| a.1.total_cmp(&b.1))?;
-    (forced || f > direct).then_some(best)
+        .filter(|v| v.block >= p.cout)
+        .min_by_key(|v| v.block);
+    let v = holds.or_else(|| VARIANTS.iter().max_by_key(|v| v.block))?;
+    (forced || fit(v, out, p.cout) > direct).then_some(v)
 }
 
 /// `sum_k coefs[k] * terms[k]` in WGSL, without the zero terms.
@@ -522,13 +549,22 @@ mod tests {
         assert_eq!(pick(96, 24, 40), Some("conv2d_winograd_t4c32"));
         assert_eq!(pick(64, 12, 20), None);
         assert_eq!(pick(192, 6, 10), None);
-        // Narrow, odd and 3-channel layers stay direct; so does a 16-output layer (half a
-        // block: conv1b 6.9-7.1 ms direct against 7.4-8.2 ms on Winograd).
+        // 8 outputs on their own block, where it fills the map (the direct 8x8 tile's fit is
+        // 0.92); a 16-output layer stays direct (conv1b 6.7-7.1 ms direct against 7.4-8.2 ms
+        // on 32 channels and 7.0-7.2 on 8).
+        let narrow = |h, w| {
+            use crate::gpu::kernels::conv2d_px4::{PX8C8, fit};
+            let d = fit(PX8C8, 1, false, Size { w, h }, 8);
+            choose(&conv(8), (16, 0), Size { w, h }, d, false).map(|v| v.kernel.name)
+        };
+        assert_eq!(narrow(192, 320), Some("conv2d_winograd_t4c8"));
+        assert_eq!(narrow(48, 80), Some("conv2d_winograd_t4c8"));
+        assert_eq!(narrow(24, 40), None);
         assert_eq!(pick(16, 192, 320), None);
-        assert_eq!(pick(8, 192, 320), None);
+        // Odd and 3-channel layers stay direct.
         assert_eq!(pick(18, 192, 320), None);
         assert!(choose(&conv(64), (3, 0), Size { w: 320, h: 192 }, 1.0, false).is_none());
-        // Forced, the best variant runs even where the direct kernel fits better.
+        // Forced, the variant runs even where the direct kernel fits better.
         let forced = choose(&conv(64), (16, 0), Size { w: 10, h: 6 }, 1.0, true);
         assert_eq!(forced.map(|v| v.tiles), Some(4));
     }
