@@ -2,16 +2,17 @@
 //! layers): Winograd F(4x4,3x3) for 3x3 stride-1 convs on CPU adapters with 8-lane subgroups
 //! (lavapipe), fused in one pass in the px kernels' style.
 //!
-//! One invocation computes 4 (`tiles`) 4x4 output tiles side by side along x for a block of
-//! 32 (`block`; 8 in the narrow variant) output channels. Per group of 4 input channels it loads the 6 x (4 * tiles +
-//! 2) input vec4s once, transforms each 6x6 patch (`B^T d B`, adds and constant multiplies),
-//! and multiplies it element-wise with the weights, transformed on the CPU at load (`G g
-//! G^T`, 36 per input and output channel, in f64) and broadcast by the subgroup as in the px
-//! convs; each broadcast weight feeds one FMA per tile, each accumulator takes its 4 input
-//! channels in a row (so it stays in a register). After the last group the output transform
-//! (`A^T m A`) and the bias give the 4x4 outputs. 36 products per 4x4 outputs and pair of
-//! channels stand for 144 MACs, so on the maps it fills it does the direct kernel's work in
-//! about half the time on lavapipe (see `fit`), at a larger rounding error (see the README).
+//! One invocation computes 4 (`tiles`) 4x4 output tiles side by side along x for a block of 32
+//! (`block`; 8 in the narrow variant) output channels. Per group of 4 input channels it loads
+//! the 6 x (4 * tiles + 2) input vec4s once, transforms each 6x6 patch (`B^T d B`, adds and
+//! constant multiplies), and multiplies it element-wise with the weights, transformed on the
+//! CPU at load (`G g G^T`, 36 per input and output channel, in f64) and broadcast by the
+//! subgroup as in the px convs; each broadcast weight feeds one FMA per tile, each accumulator
+//! takes its 4 input channels in a row (so it stays in a register). After the last group the
+//! output transform (`A^T m A`) and the bias give the 4x4 outputs. 36 products per 4x4 outputs
+//! and pair of channels stand for 144 MACs, so on the maps it fills it does the direct kernel's
+//! work in about half the time on lavapipe (see `fit`), at a larger rounding error (see the
+//! README).
 //! On llvmpipe the input loads are the dearest part (every storage load is a loop over the
 //! lanes: loading a third of the patch, the rest aliased, took 22% off), so the block is as
 //! wide as the compile allows: 32 channels share each loaded patch. The generated body is
@@ -128,7 +129,7 @@ pub const VARIANTS: [Variant; 2] = [
 
 /// True when a Winograd kernel can run `p` over inputs of `c0` and `c1` channels: 3x3 stride
 /// 1, input channels in multiples of 4 (vec4 loads), outputs a multiple of 4 (vec4 stores)
-/// and more than 8 (narrower layers waste most of a block).
+/// and at least 8 (narrower layers waste most of a block).
 pub fn fits(p: &Conv2d, (c0, c1): (usize, usize)) -> bool {
     p.kh == 3
         && p.kw == 3
