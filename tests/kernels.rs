@@ -691,7 +691,7 @@ fn conv2d_winograd_matches_reference() {
         let what = format!("winograd case {i} {h}x{w}x{ca}+{cb}->{cout} {pad:?} {act:?} on {last}");
         gpu_matches_cpu_with(&what, &g, &x, WINO_RTOL, atol, opts);
     }
-    for v in &wgdepth::gpu::kernels::conv2d_winograd::VARIANTS {
+    for v in wgdepth::gpu::kernels::conv2d_winograd::VARIANTS {
         assert!(
             ran.contains(v.kernel.name),
             "no case ran {}; ran {ran:?}",

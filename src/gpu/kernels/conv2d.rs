@@ -21,7 +21,7 @@ crate::uniform_params! {
         pad_left: u32,
         pix_per_row: u32,
         /// Where the second input starts, in vec4s from the first's binding, for kernels
-        /// that read both through that one binding ([`ConvLaunch::one_binding`]); 0 otherwise.
+        /// that read both through that one binding (`ConvLaunch::one_binding`); 0 otherwise.
         in1_offset: u32,
     }
 }

@@ -79,53 +79,45 @@ pub struct Variant {
     pub file: &'static str,
 }
 
-/// `shaders/conv2d_winograd_t4c32.wgsl`: 4 tiles (4x16 outputs) x 32 channels.
-pub static T4C32: Kernel = Kernel {
-    name: "conv2d_winograd_t4c32",
-    parts: &[STORAGE, EPILOGUE, wgsl!("conv2d_winograd_t4c32.wgsl")],
-    bindings: BINDINGS,
-    params: Some(Conv2dParams::LAYOUT),
-    subgroups: true,
-};
+/// Declares each generated kernel and its [`Variant`] in one line, and `VARIANTS`, the list
+/// `choose` picks from, with the doc comment given.
+macro_rules! winograd_kernels {
+    ($(#[$doc:meta])* $all:ident; $($id:ident: $name:literal, $file:literal, $tiles:literal tiles, $block:literal channels, rate $rate:literal;)*) => {
+        $(
+            #[doc = concat!("`shaders/", $file, "`: ", stringify!($tiles), " tiles of 4x4 outputs x ",
+                stringify!($block), " channels.")]
+            pub static $id: Kernel = Kernel {
+                name: $name,
+                parts: &[STORAGE, EPILOGUE, wgsl!($file)],
+                bindings: BINDINGS,
+                params: Some(Conv2dParams::LAYOUT),
+                subgroups: true,
+            };
+        )*
+        $(#[$doc])*
+        pub const $all: &[Variant] = &[
+            $(Variant { tiles: $tiles, block: $block, rate: $rate, kernel: &$id, file: $file },)*
+        ];
+    };
+}
 
-/// `shaders/conv2d_winograd_t4c8.wgsl`: 4 tiles (4x16 outputs) x 8 channels, for the
-/// 8-output layers.
-pub static T4C8: Kernel = Kernel {
-    name: "conv2d_winograd_t4c8",
-    parts: &[STORAGE, EPILOGUE, wgsl!("conv2d_winograd_t4c8.wgsl")],
-    bindings: BINDINGS,
-    params: Some(Conv2dParams::LAYOUT),
-    subgroups: true,
-};
-
-/// The generated variants. Rate: PyDNet 640x384, same sitting, against the direct kernels
-/// (`--winograd off`): L1's disp-4 (192x320, 96 -> 64) 117.8-126.0 ms direct, 61.2-62.0 ms on
-/// 4 tiles of 32 channels (1.9x; L2's 1.9x, L3's at 48x80 1.75x). Measured and not kept, in
-/// interleaved rounds of PyDNet on every layer the fit chose: 4 tiles of 16 channels 1.29x the
-/// time of 4 of 32 on L1's disp-4 (the frame 1.14x), 3 tiles of 32 1.11x (1.08x); both cheaper
-/// to compile (first frame with an empty shader cache 17.5 and 28.7 s against 43.1 s). Earlier:
-/// 1 tile of 4, 8 or 32 channels 0.6-0.97x the direct kernel, 2 tiles of 16 1.21x. For the
-/// 8-output layers, 4 tiles of 8 channels against the direct 8x8 tile (whose fit is 0.92):
-/// L1's disp-6 (192x320, 32 -> 8) 8.1 -> 5.2-5.5 ms (1.5x, so rate 1.4), L2's 2.1 -> 1.5-1.7
-/// ms, L3's (48x80) 0.63 -> 0.57-0.59 ms; it lost on conv1b (16 outputs) to the direct 10x16
-/// tile, 7.0-7.2 against 6.7 ms, so [`choose`] takes it only for 8 outputs. It adds 3.2 s to
-/// PyDNet's first frame with an empty shader cache.
-pub const VARIANTS: [Variant; 2] = [
-    Variant {
-        tiles: 4,
-        block: 32,
-        rate: 1.9,
-        kernel: &T4C32,
-        file: "conv2d_winograd_t4c32.wgsl",
-    },
-    Variant {
-        tiles: 4,
-        block: 8,
-        rate: 1.4,
-        kernel: &T4C8,
-        file: "conv2d_winograd_t4c8.wgsl",
-    },
-];
+winograd_kernels! {
+    /// The generated variants. Rate: PyDNet 640x384, same sitting, against the direct kernels
+    /// (`--winograd off`): L1's disp-4 (192x320, 96 -> 64) 117.8-126.0 ms direct, 61.2-62.0 ms
+    /// on 4 tiles of 32 channels (1.9x; L2's 1.9x, L3's at 48x80 1.75x). Measured and not kept,
+    /// in interleaved rounds of PyDNet on every layer the fit chose: 4 tiles of 16 channels
+    /// 1.29x the time of 4 of 32 on L1's disp-4 (the frame 1.14x), 3 tiles of 32 1.11x (1.08x);
+    /// both cheaper to compile (first frame with an empty shader cache 17.5 and 28.7 s against
+    /// 43.1 s). Earlier: 1 tile of 4, 8 or 32 channels 0.6-0.97x the direct kernel, 2 tiles of
+    /// 16 1.21x. For the 8-output layers, 4 tiles of 8 channels against the direct 8x8 tile
+    /// (whose fit is 0.92): L1's disp-6 (192x320, 32 -> 8) 8.1 -> 5.2-5.5 ms (1.5x, so rate
+    /// 1.4), L2's 2.1 -> 1.5-1.7 ms, L3's (48x80) 0.63 -> 0.57-0.59 ms; it lost on conv1b (16
+    /// outputs) to the direct 10x16 tile, 7.0-7.2 against 6.7 ms, so [`choose`] takes it only
+    /// for 8 outputs. It adds 3.2 s to PyDNet's first frame with an empty shader cache.
+    VARIANTS;
+    T4C32: "conv2d_winograd_t4c32", "conv2d_winograd_t4c32.wgsl", 4 tiles, 32 channels, rate 1.9;
+    T4C8: "conv2d_winograd_t4c8", "conv2d_winograd_t4c8.wgsl", 4 tiles, 8 channels, rate 1.4;
+}
 
 /// True when a Winograd kernel can run `p` over inputs of `c0` and `c1` channels: 3x3 stride
 /// 1, input channels in multiples of 4 (vec4 loads), outputs a multiple of 4 (vec4 stores)
@@ -573,7 +565,7 @@ mod tests {
     /// The committed shaders are the generator's output (WGDEPTH_BLESS=1 rewrites them).
     #[test]
     fn generated_shaders_are_up_to_date() {
-        for v in &VARIANTS {
+        for v in VARIANTS {
             crate::gpu::shader::assert_generated(v.file, &source(v));
         }
     }
