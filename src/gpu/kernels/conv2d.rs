@@ -27,6 +27,10 @@ crate::uniform_params! {
 }
 
 /// The conv kernels' bindings: params, both inputs, weights, biases, the output.
+/// The WGSL of [`Conv2dParams`] for the generated conv kernels (px and Winograd); each
+/// kernel's `params` layout is checked against it.
+pub(super) const PARAMS_WGSL: &str = "struct Params {\n    in_h: u32,\n    in_w: u32,\n    c0: u32,\n    c1: u32,\n    out_h: u32,\n    out_w: u32,\n    cout: u32,\n    groups4: u32,\n    pad_top: u32,\n    pad_left: u32,\n    pix_per_row: u32,\n    in1_offset: u32,\n}\n";
+
 pub(super) const BINDINGS: &[Binding] = &[
     Binding::Uniform,
     Binding::Read,

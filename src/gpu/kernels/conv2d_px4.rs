@@ -22,7 +22,7 @@
 //! WGSL wants the broadcast lane as a constant, and llvmpipe does not unroll loops, so the
 //! unrolled body is generated here; the files in `shaders/` are its output, checked by a test.
 
-use super::conv2d::{BINDINGS, Conv2dParams, ConvLaunch, launch_conv};
+use super::conv2d::{BINDINGS, Conv2dParams, ConvLaunch, PARAMS_WGSL, launch_conv};
 use super::{Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
 use crate::gpu::shader::{EPILOGUE, Kernel, STORAGE, UniformParams};
@@ -386,9 +386,7 @@ pub fn source(v: &Variant) -> String {
          // then compiled out (an empty loop still cost 19% of a 16-channel layer on llvmpipe).\n\
          override CONCAT: bool = true;\n",
     );
-    line(
-        "struct Params {\n    in_h: u32,\n    in_w: u32,\n    c0: u32,\n    c1: u32,\n    out_h: u32,\n    out_w: u32,\n    cout: u32,\n    groups4: u32,\n    pad_top: u32,\n    pad_left: u32,\n    pix_per_row: u32,\n    in1_offset: u32,\n}\n",
-    );
+    line(PARAMS_WGSL);
     line("@group(0) @binding(0) var<uniform> p: Params;");
     line(&format!(
         "@group(0) @binding(1) var<storage, read> in0: array<{in_st}>;"

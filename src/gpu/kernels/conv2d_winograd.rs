@@ -23,7 +23,7 @@
 //! the second input cost 10-16% on the concat layers and, as a pipeline of its own for them,
 //! 1.8 s of load).
 
-use super::conv2d::{BINDINGS, Conv2dParams, ConvLaunch, launch_conv};
+use super::conv2d::{BINDINGS, Conv2dParams, ConvLaunch, PARAMS_WGSL, launch_conv};
 use super::{Dispatch, KernelFactory, TensorRef};
 use crate::error::Result;
 use crate::gpu::shader::{EPILOGUE, Kernel, STORAGE, UniformParams};
@@ -217,9 +217,7 @@ pub fn source(v: &Variant) -> String {
          // broadcast. Requires epilogue.wgsl.\n",
         v.kernel.name
     ));
-    line(
-        "struct Params {\n    in_h: u32,\n    in_w: u32,\n    c0: u32,\n    c1: u32,\n    out_h: u32,\n    out_w: u32,\n    cout: u32,\n    groups4: u32,\n    pad_top: u32,\n    pad_left: u32,\n    pix_per_row: u32,\n    in1_offset: u32,\n}\n",
-    );
+    line(PARAMS_WGSL);
     line("@group(0) @binding(0) var<uniform> p: Params;");
     line("@group(0) @binding(1) var<storage, read> in0: array<st4>;");
     line(
