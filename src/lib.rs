@@ -25,6 +25,7 @@
 
 pub mod bench;
 pub mod bokeh;
+pub mod choice;
 pub mod colormap;
 pub mod error;
 pub mod eval;
