@@ -103,15 +103,15 @@ struct ModelArgs {
     #[arg(long)]
     adapter: Option<String>,
     /// Force how conv2d loads weights (default: per adapter).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = parse_choice::<ConvWeightLoads>)]
     conv_weights: Option<ConvWeightLoads>,
     /// Force the 1x1 conv kernel (default: per adapter and layer).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = parse_choice::<PointwiseVariant>)]
     pointwise: Option<PointwiseVariant>,
     /// Force the kernels of 3x3 and direct 1x1 convs, depthwise convs and resizes where they
     /// fit (default: px4 on CPU adapters, generic elsewhere; px4 convs broadcast their
     /// weights with 8-lane subgroups and run as their plain twins without them).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = parse_choice::<ConvKernel>)]
     conv_kernel: Option<ConvKernel>,
     /// Force the px conv tile, pixels x output channels per invocation, wherever it has a
     /// kernel for the layer (16x16, 10x16, 8x32, 5x32, 8x16, 4x16, 8x8 or 32x4; default: per
@@ -130,7 +130,7 @@ struct ModelArgs {
     depthwise_pixels: Option<usize>,
     /// How the GPU stores activations, weights and biases: f32, or f16 (half the memory,
     /// arithmetic still f32; needs the adapter's SHADER_F16; network ops only).
-    #[arg(long, value_enum, default_value_t = Precision::F32)]
+    #[arg(long, value_parser = parse_choice::<Precision>, default_value_t = Precision::F32)]
     precision: Precision,
 }
 
@@ -459,6 +459,11 @@ fn size_help() -> String {
 
 fn parse_arch(s: &str) -> std::result::Result<Arch, String> {
     s.parse().map_err(|e: Error| e.to_string())
+}
+
+/// A [`wgdepth::named_enum!`] choice by name.
+fn parse_choice<T: std::str::FromStr<Err = String>>(s: &str) -> std::result::Result<T, String> {
+    s.parse()
 }
 
 fn parse_depthwise_pixels(s: &str) -> std::result::Result<usize, String> {

@@ -135,15 +135,17 @@ pub const STORAGE: (&str, &str) = wgsl!("storage.wgsl");
 /// `shaders/storage_f16.wgsl`: what replaces [`STORAGE`] for [`Precision::F16`].
 pub const STORAGE_F16: (&str, &str) = wgsl!("storage_f16.wgsl");
 
-/// How activations, weights and biases are stored on the GPU. Kernels always compute in f32.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, clap::ValueEnum)]
-pub enum Precision {
-    /// 32-bit floats: the reference's numbers to float tolerance.
-    #[default]
-    F32,
-    /// 16-bit floats in memory (half the activation and weight memory and traffic), f32
-    /// arithmetic; needs the adapter's SHADER_F16. Network ops only.
-    F16,
+crate::named_enum! {
+    /// How activations, weights and biases are stored on the GPU. Kernels always compute in f32.
+    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+    pub enum Precision {
+        /// 32-bit floats: the reference's numbers to float tolerance.
+        #[default]
+        F32 = "f32",
+        /// 16-bit floats in memory (half the activation and weight memory and traffic), f32
+        /// arithmetic; needs the adapter's SHADER_F16. Network ops only.
+        F16 = "f16",
+    }
 }
 
 impl Precision {

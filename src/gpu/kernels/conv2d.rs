@@ -72,16 +72,18 @@ pub(super) const WORKGROUP: usize = 64;
 /// Most vec4 accumulators per invocation (the shader's array size).
 const MAX_COB: usize = 4;
 
-/// How conv2d.wgsl loads its weights.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum ConvWeightLoads {
-    /// `conv2d_weights.wgsl`: every invocation loads what it uses (GPUs broadcast these
-    /// same-address loads from cache).
-    PerInvocation,
-    /// `conv2d_weights_subgroup.wgsl`: a subgroup loads each weight row once and shares it
-    /// by shuffles. For CPU adapters whose storage loads cost a loop over SIMD lanes
-    /// whatever the address (Mesa 22 lavapipe: about 5x faster 1x1 convs).
-    Subgroup,
+crate::named_enum! {
+    /// How conv2d.wgsl loads its weights.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum ConvWeightLoads {
+        /// `conv2d_weights.wgsl`: every invocation loads what it uses (GPUs broadcast these
+        /// same-address loads from cache).
+        PerInvocation = "per-invocation",
+        /// `conv2d_weights_subgroup.wgsl`: a subgroup loads each weight row once and shares it
+        /// by shuffles. For CPU adapters whose storage loads cost a loop over SIMD lanes
+        /// whatever the address (Mesa 22 lavapipe: about 5x faster 1x1 convs).
+        Subgroup = "subgroup",
+    }
 }
 
 impl ConvWeightLoads {

@@ -261,23 +261,25 @@ pub struct GpuOptions {
     pub precision: Precision,
 }
 
-/// Which family of kernels runs a 3x3 conv (and a 1x1 conv on the direct path), a depthwise
-/// conv and a resize.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum ConvKernel {
-    /// `conv2d.wgsl`, one pixel and up to 16 channels per invocation; `depthwise_conv.wgsl`
-    /// and `resize.wgsl`, one channel per invocation (any adapter).
-    Generic,
-    /// The kernels for CPU adapters, built around loads per FMA: `conv2d_px*.wgsl`, a tile
-    /// of pixels x output channels per invocation (by layer width and outputs), its weights
-    /// broadcast where the adapter has 8-lane subgroups, else the plain twins;
-    /// `depthwise_px{8,16}r2_*.wgsl`, 8 or 16 pixels x 2 rows x 4 channels of vec4 loads;
-    /// `resize_vec4.wgsl`. The last two need channels in multiples of 4.
-    Px4,
-    /// The px4 kernels with the plain px convs (each lane loads its own weights, no subgroup
-    /// operations) on any adapter: what CPU adapters without 8-lane subgroups (the browser's
-    /// SwiftShader) run, forced here for tests and comparisons.
-    Px4Plain,
+crate::named_enum! {
+    /// Which family of kernels runs a 3x3 conv (and a 1x1 conv on the direct path), a depthwise
+    /// conv and a resize.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum ConvKernel {
+        /// `conv2d.wgsl`, one pixel and up to 16 channels per invocation; `depthwise_conv.wgsl`
+        /// and `resize.wgsl`, one channel per invocation (any adapter).
+        Generic = "generic",
+        /// The kernels for CPU adapters, built around loads per FMA: `conv2d_px*.wgsl`, a tile
+        /// of pixels x output channels per invocation (by layer width and outputs), its weights
+        /// broadcast where the adapter has 8-lane subgroups, else the plain twins;
+        /// `depthwise_px{8,16}r2_*.wgsl`, 8 or 16 pixels x 2 rows x 4 channels of vec4 loads;
+        /// `resize_vec4.wgsl`. The last two need channels in multiples of 4.
+        Px4 = "px4",
+        /// The px4 kernels with the plain px convs (each lane loads its own weights, no subgroup
+        /// operations) on any adapter: what CPU adapters without 8-lane subgroups (the browser's
+        /// SwiftShader) run, forced here for tests and comparisons.
+        Px4Plain = "px4-plain",
+    }
 }
 
 /// What kernel drivers build their dispatches with: the device, the pipeline cache, the

@@ -28,16 +28,18 @@ pub static KERNEL: Kernel = Kernel {
     subgroups: false,
 };
 
-/// Which kernel runs a 1x1 conv.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum PointwiseVariant {
-    /// `shaders/pointwise_conv.wgsl`: shared-memory tiled matrix product (GPUs).
-    Tiled,
-    /// `shaders/conv2d.wgsl` specialised to 1x1: one pixel per invocation, 16 output
-    /// channels in registers, no shared memory or barriers. About 3x faster than `Tiled` on
-    /// CPU adapters (lavapipe), where barriers are expensive, and better for narrow outputs
-    /// on any adapter, where a 64-wide tile would mostly idle.
-    Direct,
+crate::named_enum! {
+    /// Which kernel runs a 1x1 conv.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum PointwiseVariant {
+        /// `shaders/pointwise_conv.wgsl`: shared-memory tiled matrix product (GPUs).
+        Tiled = "tiled",
+        /// `shaders/conv2d.wgsl` specialised to 1x1: one pixel per invocation, 16 output
+        /// channels in registers, no shared memory or barriers. About 3x faster than `Tiled`
+        /// on CPU adapters (lavapipe), where barriers are expensive, and better for narrow
+        /// outputs on any adapter, where a 64-wide tile would mostly idle.
+        Direct = "direct",
+    }
 }
 
 impl PointwiseVariant {
