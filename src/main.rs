@@ -10,7 +10,7 @@ use wgdepth::gpu::kernels::conv2d_px4::Tile;
 use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
 use wgdepth::gpu::profiler::TimingMode;
 use wgdepth::gpu::shader::Precision;
-use wgdepth::gpu::{ConvKernel, GpuContext, GpuGraph, GpuOptions, context, roofline};
+use wgdepth::gpu::{ConvKernel, GpuContext, GpuGraph, GpuOptions, Workload, context, roofline};
 use wgdepth::models::{self, Arch, Head, LoadRequest, Upsample};
 use wgdepth::output::write_atomically;
 use wgdepth::weights::{self, StoreDtype};
@@ -487,14 +487,10 @@ fn parse_head(s: &str) -> std::result::Result<Head, String> {
 }
 
 impl ModelArgs {
-    /// The options for one frame: Winograd off unless asked for, as its large kernel takes
-    /// longer to compile on llvmpipe (PyDNet 640x384: load 0.7 -> 3.2 s, and about 35 s at
-    /// the first dispatch where Mesa's shader cache lacks it) than it saves in a frame (377-395
-    /// -> 222-250 ms): `run` on one pydnet-v1 image totals 1.31-1.37 s off, 3.82-3.83 s on
-    /// (cache warm).
+    /// The options for one image: the library's [`Workload::OneImage`] hint.
     fn gpu_options_one_frame(&self) -> GpuOptions {
         GpuOptions {
-            winograd: self.winograd.or(Some(false)),
+            workload: Workload::OneImage,
             ..self.gpu_options()
         }
     }
@@ -508,6 +504,7 @@ impl ModelArgs {
             winograd: self.winograd,
             depthwise_pixels: self.depthwise_pixels,
             precision: self.precision,
+            workload: Workload::Frames,
         }
     }
 

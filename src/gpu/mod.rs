@@ -11,7 +11,7 @@ pub mod shader;
 
 pub use context::GpuContext;
 pub use executor::{GpuGraph, Pipeline};
-pub use kernels::{ConvKernel, GpuOptions};
+pub use kernels::{ConvKernel, GpuOptions, Workload};
 pub use shader::Precision;
 
 use crate::error::{Error, Result};

@@ -640,7 +640,9 @@ pub fn build(
     // not where a tile is forced for comparing tiles, unless Winograd is forced too.
     // It reads a concat through one binding, so only where the executor placed the inputs
     // side by side.
-    let winograd = f.winograd().unwrap_or(f.conv_tile().is_none())
+    let winograd = f
+        .winograd()
+        .unwrap_or(f.conv_tile().is_none() && f.workload() == super::Workload::Frames)
         && (inputs.len() == 1 || f.one_binding(inputs).is_some());
     if f.px_subgroups() && winograd {
         let direct = fit(tile, p.stride, channels.1 > 0, out.shape.size(), p.cout);

@@ -259,6 +259,23 @@ pub struct GpuOptions {
     /// How activations, weights and biases are stored (f16 needs the adapter's SHADER_F16
     /// and covers the network ops).
     pub precision: Precision,
+    /// What the graph will run, so kernel choices can weigh compile time against frame time.
+    pub workload: Workload,
+}
+
+crate::named_enum! {
+    /// What a graph is loaded for: a hint for the kernel choices, not a forcing knob.
+    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+    pub enum Workload {
+        /// Frame after frame (bench, stream, folders): the kernels fastest per frame.
+        #[default]
+        Frames = "frames",
+        /// One image: no Winograd unless forced, as its large kernel takes longer to compile
+        /// on llvmpipe (PyDNet 640x384: load 0.7 -> 3.2 s, about 35 s more where Mesa's shader
+        /// cache lacks it) than it saves in a frame (377-395 -> 222-250 ms): `run` on one
+        /// pydnet-v1 image totals 1.31-1.37 s without, 3.82-3.83 s with (cache warm).
+        OneImage = "one-image",
+    }
 }
 
 crate::named_enum! {
@@ -394,6 +411,11 @@ impl KernelFactory {
     /// Winograd forced on or off by [`GpuOptions::winograd`], if it is.
     pub fn winograd(&self) -> Option<bool> {
         self.options.winograd
+    }
+
+    /// The workload hint of [`GpuOptions::workload`].
+    pub fn workload(&self) -> Workload {
+        self.options.workload
     }
 
     /// Counts a conv built as Winograd, for [`Self::variants`].
