@@ -9,7 +9,8 @@ use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use wgdepth::bench::{bench_context, bench_input, kernel_infos};
-use wgdepth::gpu::kernels::conv2d_px4::Tile;
+use wgdepth::gpu::kernels::conv_px::Tile;
+use wgdepth::gpu::kernels::depthwise_px;
 use wgdepth::gpu::{ConvKernel, GpuGraph, GpuOptions};
 use wgdepth::models::{self, Arch, LoadRequest};
 
@@ -111,9 +112,13 @@ fn tile_variants(c: &mut Criterion) {
         })
         .unwrap();
         let forced = Tile::ALL
-            .into_iter()
-            .map(|t| (t.to_string(), Some(t), None))
-            .chain([8, 16].map(|px| (format!("dw{px}"), None, Some(px))));
+            .iter()
+            .map(|&t| (t.to_string(), Some(t), None))
+            .chain(
+                depthwise_px::pixel_counts()
+                    .into_iter()
+                    .map(|px| (format!("dw{px}"), None, Some(px))),
+            );
         for (label, conv_tile, depthwise_pixels) in forced {
             let opts = GpuOptions {
                 conv_kernel: Some(ConvKernel::Px4),

@@ -1,11 +1,6 @@
 // out = a * (1 - w) + b * w per element, one weight w per pixel of C-channel images.
 
-struct Params {
-    total: u32,
-    c: u32,
-    _pad0: u32,
-    _pad1: u32,
-}
+// `Params` (the uniform p) is declared from the Rust `BlendParams` in src/gpu/kernels/image.rs.
 
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> a: array<f32>;

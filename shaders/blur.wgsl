@@ -2,16 +2,7 @@
 // output element, borders reflected without repeating the edge (OpenCV's BORDER_REFLECT_101),
 // as often as a kernel wider than the image needs.
 
-struct Params {
-    h: u32,
-    w: u32,
-    c: u32,
-    total: u32,
-    taps: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
+// `Params` (the uniform p) is declared from the Rust `BlurParams` in src/gpu/kernels/image.rs.
 
 override AXIS: u32 = 0u;
 

@@ -12,20 +12,7 @@
 // invocation loads the weights it uses) or conv2d_weights_subgroup.wgsl (a subgroup loads each
 // weight row once, cooperatively, and shares it by shuffles).
 
-struct Params {
-    in_h: u32,
-    in_w: u32,
-    c0: u32,
-    c1: u32,
-    out_h: u32,
-    out_w: u32,
-    cout: u32,
-    groups4: u32,   // padded cout / 4
-    pad_top: u32,
-    pad_left: u32,
-    pix_per_row: u32, // invocations per dispatch row along x (folding past 65535 workgroups)
-    in1_offset: u32, // vec4s from in0's binding to in1's start where one binding holds both
-}
+// `Params` (the uniform p) is declared from the Rust `Conv2dParams` in src/gpu/kernels/conv.rs.
 
 override KH: u32 = 3u;
 override KW: u32 = 3u;

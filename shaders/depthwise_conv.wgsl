@@ -5,16 +5,7 @@
 // Neighbouring invocations take neighbouring channels, so loads coalesce.
 // Requires epilogue.wgsl.
 
-struct Params {
-    in_h: u32,
-    in_w: u32,
-    c: u32,
-    total: u32,      // out_h * x_blocks * c invocations
-    out_h: u32,
-    out_w: u32,
-    pad_top: u32,
-    pad_left: u32,
-}
+// `Params` (the uniform p) is declared from the Rust `DepthwiseParams` in src/gpu/kernels/depthwise.rs.
 
 override KH: u32 = 3u;
 override KW: u32 = 3u;

@@ -2,12 +2,7 @@
 // from its near-high value normalised over [lo, hi] and clamped to [0, 1] (see
 // src/ops/image.rs, FocusMask).
 
-struct Params {
-    n: u32,
-    focus: f32,
-    feather: f32,
-    _pad: u32,
-}
+// `Params` (the uniform p) is declared from the Rust `FocusMaskParams` in src/gpu/kernels/image.rs.
 
 // SENSE: 0 larger = nearer (v), 1 larger = farther (1 / max(v, 1e-6)), 2 negated nearer (-v).
 override SENSE: u32 = 0u;

@@ -1,16 +1,7 @@
 // AR occlusion: an RGBA sprite over an RGB photo, top-left at (x0, y0), hidden where the
 // scene's metric depth is nearer than the sprite's. One invocation per output element.
 
-struct Params {
-    h: u32,
-    w: u32,
-    sh: u32,
-    sw: u32,
-    x0: i32,
-    y0: i32,
-    depth: f32,
-    total: u32,
-}
+// `Params` (the uniform p) is declared from the Rust `OccludeParams` in src/gpu/kernels/image.rs.
 
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> photo: array<f32>;

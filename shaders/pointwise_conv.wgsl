@@ -4,12 +4,7 @@
 // Edges (M, N, K not multiples of the tile) are zero-filled on load and masked on store.
 // Requires epilogue.wgsl.
 
-struct Params {
-    m: u32,
-    k: u32,
-    n: u32,
-    _pad: u32,
-}
+// `Params` (the uniform p) is declared from the Rust `PointwiseParams` in src/gpu/kernels/pointwise.rs.
 
 const TM: u32 = 64u;
 const TN: u32 = 64u;

@@ -5,12 +5,7 @@
 // workgroup strides over the map twice (min/max, then the histogram) and reduces in
 // workgroup memory. src/reference/image.rs computes the same, bin by bin.
 
-struct Params {
-    n: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
+// `Params` (the uniform p) is declared from the Rust `RangeParams` in src/gpu/kernels/image.rs.
 
 // SENSE: 0 larger = nearer (v), 1 larger = farther (1 / max(v, 1e-6)), 2 negated nearer (-v).
 override SENSE: u32 = 0u;

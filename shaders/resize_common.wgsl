@@ -5,16 +5,7 @@
 // scale = in / out, or (in - 1) / (out - 1) for MODE 3, computed in f32 on the host exactly
 // as the CPU reference does (ops::ResizeMode::scale).
 
-struct Params {
-    in_h: u32,
-    in_w: u32,
-    c: u32,
-    total: u32,
-    out_h: u32,
-    out_w: u32,
-    scale_y: f32,
-    scale_x: f32,
-}
+// `Params` (the uniform p) is declared from the Rust `ResizeParams` in src/gpu/kernels/resize.rs.
 
 override MODE: u32 = 0u;
 override HAS_SKIP: bool = false;

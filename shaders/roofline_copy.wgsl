@@ -1,12 +1,7 @@
 // Roofline microbenchmark: attainable memory bandwidth, a streaming vec4 copy of a buffer
 // much larger than any cache. Bytes moved = 2 * buffer size (read + write).
 
-struct Params {
-    count: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
+// `Params` (the uniform p) is declared from the Rust `CopyParams` in src/gpu/kernels/roofline.rs.
 
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> src: array<vec4<f32>>;

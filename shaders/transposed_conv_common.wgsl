@@ -3,20 +3,7 @@
 // of input pixel (iy, ix) where iy * STRIDE + ky = oy + crop_top (the same along x); source()
 // finds iy.
 
-struct Params {
-    in_h: u32,
-    in_w: u32,
-    cin: u32,
-    cout: u32,
-    out_h: u32,
-    out_w: u32,
-    crop_top: u32,
-    crop_left: u32,
-    total: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
+// `Params` (the uniform p) is declared from the Rust `TransposedConvParams` in src/gpu/kernels/transposed_conv.rs.
 
 override KH: u32 = 2u;
 override KW: u32 = 2u;

@@ -5,9 +5,9 @@ use std::process::ExitCode;
 use web_time::Instant;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
-use wgdepth::gpu::kernels::conv2d_px4::Tile;
-use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
+use wgdepth::gpu::ConvWeightLoads;
+use wgdepth::gpu::PointwiseVariant;
+use wgdepth::gpu::kernels::conv_px::Tile;
 use wgdepth::gpu::profiler::TimingMode;
 use wgdepth::gpu::shader::Precision;
 use wgdepth::gpu::{ConvKernel, GpuContext, GpuGraph, GpuOptions, Workload, context, roofline};

@@ -8,9 +8,9 @@ mod common;
 use std::path::Path;
 
 use wgdepth::Tensor;
+use wgdepth::gpu::ConvWeightLoads;
 use wgdepth::gpu::GpuOptions;
-use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
-use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
+use wgdepth::gpu::PointwiseVariant;
 use wgdepth::image_io::load_input;
 use wgdepth::models;
 

@@ -5,9 +5,9 @@
 mod common;
 
 use common::{gpu_matches_cpu, gpu_matches_cpu_with, random_tensor};
+use wgdepth::gpu::ConvWeightLoads;
 use wgdepth::gpu::GpuOptions;
-use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
-use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
+use wgdepth::gpu::PointwiseVariant;
 use wgdepth::graph::Graph;
 use wgdepth::ops::{Activation, Padding, ResizeMode};
 use wgdepth::rng::Rng;
@@ -25,7 +25,7 @@ fn conv_weight_variants_or_default() -> Vec<ConvWeightLoads> {
 #[test]
 fn cpu_adapters_with_fixed_subgroups_choose_subgroup_weight_loads() {
     let Some(ctx) = common::gpu() else { return };
-    let chosen = ConvWeightLoads::choose(ctx.info.device_type, ctx.fixed_subgroup_size());
+    let chosen = ConvWeightLoads::choose(&ctx.caps());
     if ctx.info.device_type == wgpu::DeviceType::Cpu
         && ctx
             .fixed_subgroup_size()
@@ -624,7 +624,7 @@ fn conv2d_px4_matches_reference() {
         }
     }
     let broadcast = families.contains(&ConvKernel::Px4);
-    for v in wgdepth::gpu::kernels::conv2d_px4::VARIANTS
+    for v in wgdepth::gpu::kernels::conv_px::VARIANTS
         .iter()
         .filter(|v| broadcast || !v.subgroups)
     {
@@ -691,7 +691,7 @@ fn conv2d_winograd_matches_reference() {
         let what = format!("winograd case {i} {h}x{w}x{ca}+{cb}->{cout} {pad:?} {act:?} on {last}");
         gpu_matches_cpu_with(&what, &g, &x, WINO_RTOL, atol, opts);
     }
-    for v in wgdepth::gpu::kernels::conv2d_winograd::VARIANTS {
+    for v in wgdepth::gpu::kernels::winograd::VARIANTS {
         assert!(
             ran.contains(v.kernel.name),
             "no case ran {}; ran {ran:?}",
@@ -757,7 +757,8 @@ fn depthwise_px4_matches_reference_on_both_kernels() {
             gpu_matches_cpu_with(&what, &g, &x, RTOL, ATOL, opts);
         }
     }
-    for &(px, rows, k, s, kernel, _) in wgdepth::gpu::kernels::depthwise_px4::VARIANTS {
+    for v in wgdepth::gpu::kernels::depthwise_px::VARIANTS {
+        let (px, rows, k, s, kernel) = (v.pixels, v.rows, v.k, v.stride, v.kernel);
         assert!(
             ran.contains(kernel.name),
             "no case ran {} ({px} pixels x {rows} rows, k{k} s{s}); ran {ran:?}",

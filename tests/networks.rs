@@ -201,7 +201,7 @@ fn fastdepth_with_the_tiled_pointwise_kernel_matches_cpu() {
     // CPU adapters choose the direct 1x1 kernel; GPUs the tiled one. Run the whole network
     // with the tiled one too, so both are covered wherever the tests run.
     use wgdepth::gpu::GpuOptions;
-    use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
+    use wgdepth::gpu::PointwiseVariant;
     let req = common::synthetic(fastdepth::ARCH);
     let model = models::load(&req).unwrap();
     let input = load_input(&photo("nyu_indoor.png"), Size::new(224, 224)).unwrap();
@@ -223,8 +223,8 @@ fn fastdepth_with_the_tiled_pointwise_kernel_matches_cpu() {
 fn whole_networks_with_per_invocation_weight_loads_match_cpu() {
     // On lavapipe convs default to subgroup weight loads; GPUs use per-invocation loads. Run
     // both networks with the GPU path too, so it is covered wherever the tests run.
+    use wgdepth::gpu::ConvWeightLoads;
     use wgdepth::gpu::GpuOptions;
-    use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
     let opts = GpuOptions {
         conv_weights: Some(ConvWeightLoads::PerInvocation),
         ..Default::default()

@@ -125,6 +125,16 @@ impl GpuContext {
         (self.features.contains(wgpu::Features::SUBGROUP) && lo == hi && lo > 0).then_some(lo)
     }
 
+    /// What the kernel plans know of this adapter.
+    pub fn caps(&self) -> super::plan::Caps {
+        super::plan::Caps {
+            cpu: self.info.device_type == wgpu::DeviceType::Cpu,
+            fixed_subgroup: self.fixed_subgroup_size(),
+            f16: self.features.contains(wgpu::Features::SHADER_F16),
+            adapter: self.describe(),
+        }
+    }
+
     /// True when GPU timestamps can be written.
     pub fn has_timestamps(&self) -> bool {
         self.features.contains(wgpu::Features::TIMESTAMP_QUERY)

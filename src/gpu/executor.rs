@@ -4,9 +4,9 @@
 //! buffer holding every dispatch, and one readback of the output.
 
 use super::context::GpuContext;
-use super::kernels::{
-    Dispatch, GpuOptions, KernelFactory, NodeIo, TensorRef, record_pass, to_storage,
-};
+use super::drivers::GpuOp;
+use super::launch::{Dispatch, Launcher, NodeIo, TensorRef, record_pass, to_storage};
+use super::plan::{self, GpuOptions, Layer, Plan};
 use super::profiler::{FrameTiming, Profiler, TimingMode};
 use super::shader::Precision;
 use crate::error::{Error, Result};
@@ -18,6 +18,8 @@ pub struct GpuGraph {
     device: wgpu::Device,
     queue: wgpu::Queue,
     dispatches: Vec<Dispatch>,
+    /// Each dispatch's plan, with its op's label.
+    plans: Vec<(&'static str, Plan)>,
     /// The input buffers and shapes, in [`Graph::inputs`] order.
     inputs: Vec<(wgpu::Buffer, Shape)>,
     /// Held through a frame's upload, submit and readback: frames from several threads take
@@ -32,6 +34,48 @@ pub struct GpuGraph {
     activation_bytes: u64,
     variants: String,
     precision: Precision,
+}
+
+/// Plans every node of `graph` whose tensors `acts` holds; fails where a plan's kernel cannot
+/// store at the requested precision.
+fn plan_nodes(
+    ctx: &GpuContext,
+    graph: &Graph,
+    acts: &Activations,
+    launcher: &Launcher,
+    options: &GpuOptions,
+) -> Result<Vec<(&'static str, Plan)>> {
+    let caps = ctx.caps();
+    plan::check(&caps, options)?;
+    graph
+        .nodes
+        .iter()
+        .map(|node| {
+            let shapes: Vec<Shape> = node.inputs.iter().map(|&t| graph.shape(t)).collect();
+            let refs: Vec<TensorRef> = node
+                .inputs
+                .iter()
+                .map(|&t| acts.tensor(t, graph.shape(t)))
+                .collect();
+            let layer = Layer {
+                inputs: &shapes,
+                output: graph.shape(node.output),
+                adjacent: launcher.one_binding(&refs).is_some(),
+            };
+            let p = plan::plan(&node.op, &layer, &caps, options);
+            if options.precision == Precision::F16 && !p.kernel().has_precisions() {
+                return Err(Error::argument(
+                    "--precision",
+                    format!(
+                        "--precision f16 covers the network ops; {} runs {}, which stores f32 only",
+                        node.name,
+                        p.kernel().name
+                    ),
+                ));
+            }
+            Ok((node.op.label(), p))
+        })
+        .collect()
 }
 
 /// Where a tensor lives: a buffer slot of [`plan_buffers`] and an element offset in it.
@@ -290,11 +334,13 @@ impl GpuGraph {
     fn create(ctx: &GpuContext, graph: &Graph, options: GpuOptions) -> Result<Self> {
         let device = &ctx.device;
         let acts = Activations::new(ctx, graph, options.precision);
-        let mut factory = KernelFactory::new(ctx, options)?;
+        let mut launcher = Launcher::new(ctx, options.precision);
+        let plans = plan_nodes(ctx, graph, &acts, &launcher, &options)?;
         let dispatches = graph
             .nodes
             .iter()
-            .map(|node| {
+            .zip(&plans)
+            .map(|(node, (_, plan))| {
                 let tref = |t: TensorId| acts.tensor(t, graph.shape(t));
                 let inputs: Vec<TensorRef> = node.inputs.iter().map(|&t| tref(t)).collect();
                 let io = NodeIo {
@@ -302,10 +348,9 @@ impl GpuGraph {
                     inputs: &inputs,
                     output: tref(node.output),
                 };
-                node.op.encode_gpu(&mut factory, io)
+                node.op.launch(plan, &mut launcher, io)
             })
             .collect::<Result<Vec<_>>>()?;
-        factory.check_precision()?;
         let precision = options.precision;
         let output_shape = graph.shape(graph.output);
         let readback = device.create_buffer(&wgpu::BufferDescriptor {
@@ -326,9 +371,10 @@ impl GpuGraph {
             output: acts.buffer(graph.output).clone(),
             readback,
             output_shape,
-            pipelines: factory.pipeline_count(),
+            pipelines: launcher.pipeline_count(),
             activation_bytes: acts.bytes,
-            variants: factory.variants(),
+            variants: plan::summary(plans.iter().copied(), &ctx.caps(), &options),
+            plans,
             frame: std::sync::Mutex::new(()),
             health: ctx.health.clone(),
             precision,
@@ -338,6 +384,12 @@ impl GpuGraph {
     /// The recorded kernel launches, in execution order.
     pub fn dispatches(&self) -> &[Dispatch] {
         &self.dispatches
+    }
+
+    /// Each dispatch's plan (the kernel and its specialisation), with its op's label, in
+    /// execution order.
+    pub fn plans(&self) -> &[(&'static str, Plan)] {
+        &self.plans
     }
 
     /// Number of distinct pipelines the graph compiled.

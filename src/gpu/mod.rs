@@ -1,20 +1,36 @@
-//! Everything that touches wgpu: adapter selection, shader sources, one driver per WGSL
-//! kernel, and the executor that turns a [`crate::graph::Graph`] into one command buffer.
+//! The GPU side: adapter selection ([`context`]), the kernel catalogue ([`kernels`], no wgpu:
+//! every WGSL kernel, hand-written or generated, as data), the kernel plans ([`plan`], no
+//! wgpu: which kernel runs each layer), the drivers that launch a plan ([`drivers`]), and the
+//! executor that turns a [`crate::graph::Graph`] into one command buffer ([`executor`]).
+//! Dependencies run one way: `shader` <- `kernels` <- `plan` <- `drivers` <- `executor`.
 
 pub mod context;
+pub mod drivers;
+pub mod dump;
 pub mod errors;
 pub mod executor;
 pub mod kernels;
+pub mod launch;
+mod pipelines;
+pub mod plan;
 pub mod profiler;
 pub mod roofline;
 pub mod shader;
 
 pub use context::GpuContext;
 pub use executor::{GpuGraph, Pipeline};
-pub use kernels::{ConvKernel, GpuOptions, Workload};
+pub use plan::{ConvKernel, ConvWeightLoads, GpuOptions, PointwiseVariant, Workload};
 pub use shader::Precision;
 
 use crate::error::{Error, Result};
+
+/// Every kernel of the engine: those the ops' drivers may launch, and the roofline
+/// microbenchmarks'. What the tests validate, mirror-check and dump.
+pub fn all_kernels() -> Vec<&'static shader::Kernel> {
+    let mut v = drivers::kernels();
+    v.extend(kernels::roofline::KERNELS);
+    v
+}
 
 /// Blocks until every submitted command buffer has finished.
 pub fn wait_idle(device: &wgpu::Device) -> Result<()> {

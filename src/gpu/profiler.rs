@@ -125,7 +125,7 @@ impl Profiler {
     pub fn encode(
         &self,
         encoder: &mut wgpu::CommandEncoder,
-        dispatches: &[super::kernels::Dispatch],
+        dispatches: &[super::launch::Dispatch],
     ) {
         assert_eq!(
             dispatches.len(),
@@ -158,7 +158,7 @@ impl Profiler {
                     d.record(&mut pass);
                 }
             }
-            _ => super::kernels::record_pass(encoder, "inference", dispatches),
+            _ => super::launch::record_pass(encoder, "inference", dispatches),
         }
         if let (Some(qs), Some(resolve), Some(readback)) = (qs, &self.resolve, &self.readback) {
             encoder.resolve_query_set(qs, 0..self.count as u32, resolve, 0);

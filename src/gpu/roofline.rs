@@ -4,42 +4,11 @@
 //! compare each kernel against the roof that bounds it.
 
 use super::context::GpuContext;
-use super::kernels::{Bind, Dispatch, GpuOptions, KernelFactory};
+use super::kernels::roofline::{COPY, CopyParams, FMA};
+use super::launch::{Bind, Dispatch, Launcher};
 use super::profiler::{FrameTiming, Profiler, TimingMode};
-use super::shader::{Binding, Kernel, UniformParams};
+use super::shader::Precision;
 use crate::error::Result;
-use crate::wgsl;
-
-crate::uniform_params! {
-    /// Mirrors `Params` in `shaders/roofline_copy.wgsl`.
-    pub struct CopyParams {
-        count: u32,
-        _pad0: u32,
-        _pad1: u32,
-        _pad2: u32,
-    }
-}
-
-/// `shaders/roofline_fma.wgsl`.
-pub static FMA: Kernel = Kernel {
-    name: "roofline_fma",
-    parts: &[wgsl!("roofline_fma.wgsl")],
-    bindings: &[Binding::ReadWrite],
-    params: None,
-    subgroups: false,
-};
-
-/// `shaders/roofline_copy.wgsl`.
-pub static COPY: Kernel = Kernel {
-    name: "roofline_copy",
-    parts: &[wgsl!("roofline_copy.wgsl")],
-    bindings: &[Binding::Uniform, Binding::Read, Binding::ReadWrite],
-    params: Some(CopyParams::LAYOUT),
-    subgroups: false,
-};
-
-/// The roofline kernels.
-pub static KERNELS: [&Kernel; 2] = [&FMA, &COPY];
 
 /// Attainable compute and bandwidth of an adapter.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -140,7 +109,7 @@ fn time_floor(ctx: &GpuContext, d: &Dispatch) -> Result<Option<f64>> {
 /// real GPU).
 pub fn measure(ctx: &GpuContext) -> Result<Roofline> {
     let device = &ctx.device;
-    let mut f = KernelFactory::new(ctx, GpuOptions::default())?;
+    let mut f = Launcher::new(ctx, Precision::F32);
     let storage = |size: usize| {
         device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("roofline"),

@@ -1,9 +1,11 @@
-//! WGSL kernels as the engine knows them: their source (compiled into the binary), the
-//! binding slots they declare and the layout of their uniform `Params`. WGSL has no
-//! `#include`, so a kernel's source is its parts concatenated: the shared epilogue (bias +
-//! activation) where it produces activations, a variant prelude where it has one, then the
-//! kernel file itself. The Rust mirror of each kernel (bindings, `Params`) is checked against
-//! the WGSL by reflecting it with naga, in the tests below.
+//! WGSL kernels as the engine knows them: their source, the binding slots they declare and
+//! the layout of their uniform `Params`. WGSL has no `#include`, so a kernel's source is put
+//! together: its shared parts (the storage aliases, the epilogue of bias + activation, a
+//! family's common declarations), its `Params` struct written from the Rust declaration
+//! ([`ParamsLayout::wgsl`], so there is no hand-kept copy), then its own text, which is either
+//! a file under `shaders/` or made at run time by a generator ([`Source`]). Every kernel is
+//! parsed and validated by naga and its bindings reflected against the Rust side in the tests
+//! below, at both precisions, with no GPU.
 
 /// How a kernel uses one binding slot; slot `i` of the list is `@binding(i)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -36,7 +38,7 @@ pub struct Field {
     pub ty: &'static str,
 }
 
-/// The layout of a Rust `Params` struct that mirrors a shader's uniform.
+/// The layout of a Rust `Params` struct that a shader reads as its uniform.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ParamsLayout {
     /// The Rust type's name, for messages.
@@ -45,6 +47,18 @@ pub struct ParamsLayout {
     pub size: usize,
     /// Members in order.
     pub fields: &'static [Field],
+}
+
+impl ParamsLayout {
+    /// The WGSL `struct Params` of this layout, the one declaration of it that kernels see.
+    pub fn wgsl(&self) -> String {
+        let mut s = String::from("struct Params {\n");
+        for f in self.fields {
+            s.push_str(&format!("    {}: {},\n", f.name, f.ty));
+        }
+        s.push_str("}\n");
+        s
+    }
 }
 
 /// A scalar that may appear in a uniform `Params` struct.
@@ -63,14 +77,15 @@ impl ParamScalar for f32 {
     const WGSL: &'static str = "f32";
 }
 
-/// A uniform `Params` struct: its bytes and its layout, for [`crate::gpu::kernels::Bind`].
+/// A uniform `Params` struct: its bytes and its layout, for [`crate::gpu::launch::Bind`].
 pub trait UniformParams: bytemuck::Pod {
     /// The layout the struct has.
     const LAYOUT: ParamsLayout;
 }
 
 /// Declares a `#[repr(C)]` uniform `Params` struct of scalar members, with its
-/// [`ParamsLayout`] derived from the fields, so tests can compare it with the WGSL struct.
+/// [`ParamsLayout`] derived from the fields: the kernels' WGSL `Params` is written from it,
+/// and the tests check that WGSL lays it out as Rust does.
 #[macro_export]
 macro_rules! uniform_params {
     ($(#[$meta:meta])* $vis:vis struct $name:ident { $($(#[$fmeta:meta])* $field:ident : $ty:ty),* $(,)? }) => {
@@ -99,19 +114,60 @@ macro_rules! uniform_params {
     };
 }
 
+/// `(file name, text)` of a file under `shaders/`.
+pub type Part = (&'static str, &'static str);
+
+/// Where a kernel's own text comes from.
+#[derive(Clone, Copy, Debug)]
+pub enum Source {
+    /// A hand-written file under `shaders/`.
+    File(Part),
+    /// A generator, run when the kernel is compiled, dumped or validated: the unrolled
+    /// kernels (see [`Family`]), which are code, not files.
+    Generated(fn() -> String),
+}
+
 /// One WGSL kernel (or kernel variant) of the engine.
 #[derive(Debug)]
 pub struct Kernel {
     /// Unique name: the pipeline cache key and the label in errors.
     pub name: &'static str,
-    /// The files under `shaders/` that make up its source, in order: (name, text).
-    pub parts: &'static [(&'static str, &'static str)],
+    /// The shared files under `shaders/` put before its own text, in order.
+    pub parts: &'static [Part],
+    /// Its own text.
+    pub source: Source,
     /// Its binding slots, `@group(0) @binding(i)` for slot `i`.
     pub bindings: &'static [Binding],
     /// The uniform it reads at its `Uniform` slot, if any.
     pub params: Option<ParamsLayout>,
     /// True when the source uses subgroup operations (the device needs `Features::SUBGROUP`).
     pub subgroups: bool,
+}
+
+/// Kernels are one per name (the pipeline cache's key; a test checks names are unique).
+impl PartialEq for Kernel {
+    fn eq(&self, other: &Self) -> bool {
+        self.name == other.name
+    }
+}
+
+/// A family of generated kernels: its variants, each with its kernel (name, bindings,
+/// `Params`) and its source. The conv px tiles, the Winograd blocks and the depthwise px
+/// rows are families; the plan chooses among a family's variants, the drivers launch them.
+pub trait Family: Sized + Sync + 'static {
+    /// The family's name, for dumps and reports.
+    const NAME: &'static str;
+    /// Every variant, in the order they are declared.
+    fn variants() -> &'static [&'static Self];
+    /// The variant's kernel.
+    fn kernel(&self) -> &'static Kernel;
+    /// The WGSL the variant's generator writes (the kernel's own text).
+    fn source(&self) -> String;
+}
+
+/// Every kernel of family `F`.
+pub fn family_kernels<F: Family>() -> impl Iterator<Item = &'static Kernel> {
+    F::variants().iter().map(|v| v.kernel())
 }
 
 /// `(file name, text)` of a file under `shaders/`.
@@ -159,9 +215,12 @@ impl Precision {
 }
 
 impl Kernel {
-    /// The kernel's own file (the last part), used as its label.
+    /// Its label: its own file, or its name where it is generated.
     pub fn file(&self) -> &'static str {
-        self.parts.last().expect("a kernel has parts").0
+        match self.source {
+            Source::File((file, _)) => file,
+            Source::Generated(_) => self.name,
+        }
     }
 
     /// The complete WGSL source the GPU compiles (f32 storage).
@@ -175,46 +234,46 @@ impl Kernel {
         self.parts.first() == Some(&STORAGE)
     }
 
-    /// The source with storage at `precision` (kernels without [`STORAGE`] are f32 only).
+    /// The source with storage at `precision` (kernels without [`STORAGE`] are f32 only):
+    /// its shared parts, its `Params`, then its own text.
     pub fn source_for(&self, precision: Precision) -> String {
-        self.parts
+        let mut pieces: Vec<String> = self
+            .parts
             .iter()
             .map(|part| match precision {
-                Precision::F16 if *part == STORAGE => STORAGE_F16.1,
-                _ => part.1,
+                Precision::F16 if *part == STORAGE => STORAGE_F16.1.to_string(),
+                _ => part.1.to_string(),
             })
-            .collect::<Vec<_>>()
-            .join("\n")
+            .collect();
+        if let Some(params) = self.params {
+            pieces.push(format!(
+                "// Params: written from the Rust `{}`.\n{}",
+                params.name,
+                params.wgsl()
+            ));
+        }
+        pieces.push(self.own_text());
+        pieces.join("\n")
     }
-}
 
-/// Every kernel of the engine: the ops' and the roofline microbenchmarks'.
-pub fn all() -> Vec<&'static Kernel> {
-    let mut v = crate::ops::kernels();
-    v.extend(super::roofline::KERNELS);
-    v
-}
-
-/// Checks that `shaders/{file}` is what its generator writes (`want`); with `WGDEPTH_BLESS`
-/// set it rewrites the file first. For the tests of the generated kernels.
-#[cfg(test)]
-pub(crate) fn assert_generated(file: &str, want: &str) {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("shaders")
-        .join(file);
-    if std::env::var_os("WGDEPTH_BLESS").is_some() {
-        std::fs::write(&path, want).unwrap();
+    /// Its own text: its file, or what its generator writes.
+    pub fn own_text(&self) -> String {
+        match self.source {
+            Source::File((_, text)) => text.to_string(),
+            Source::Generated(generate) => generate(),
+        }
     }
-    let have = std::fs::read_to_string(&path).unwrap_or_default();
-    assert!(
-        have == want,
-        "shaders/{file} is not what the generator writes: run WGDEPTH_BLESS=1 cargo test --lib generated_shaders"
-    );
+
+    /// True when a generator writes its text.
+    pub fn is_generated(&self) -> bool {
+        matches!(self.source, Source::Generated(_))
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gpu::all_kernels as all;
 
     fn parse(k: &Kernel, src: &str) -> naga::Module {
         naga::front::wgsl::parse_str(src)
@@ -277,9 +336,10 @@ mod tests {
             // storage_f16.wgsl is validated in place of storage.wgsl (below).
             assert!(
                 name == STORAGE_F16.0
-                    || all()
-                        .iter()
-                        .any(|k| k.parts.iter().any(|(n, _)| *n == name)),
+                    || all().iter().any(|k| {
+                        k.parts.iter().any(|(n, _)| *n == name)
+                            || matches!(k.source, Source::File((n, _)) if n == name)
+                    }),
                 "shaders/{name} is part of no Kernel, so it is never validated"
             );
         }
@@ -422,7 +482,7 @@ mod tests {
     /// binding changes kind, is reported.
     #[test]
     fn mirror_check_catches_a_member_the_rust_side_lacks() {
-        let k = &crate::gpu::kernels::resize::KERNEL;
+        let k = &crate::gpu::kernels::resize::SCALAR;
         let src = k
             .source()
             .replacen("scale_x: f32,", "scale_x: f32,\n    extra: u32,", 1);

@@ -1,8 +1,6 @@
 //! Dense 2D convolution over one input or the channel concatenation of two.
 
 use super::{Activation, Operation, Padding, Window, check_weighted};
-use crate::error::Result;
-use crate::gpu::kernels::{self, Dispatch, KernelFactory, NodeIo};
 use crate::reference;
 use crate::tensor::{Shape, Tensor};
 
@@ -90,9 +88,5 @@ impl Operation for Conv2d {
 
     fn run_cpu(&self, inputs: &[&Tensor], out: Shape) -> Tensor {
         reference::conv2d(inputs, self, out)
-    }
-
-    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
-        kernels::conv2d::build(f, io.layer, self, io.inputs, io.output)
     }
 }

@@ -1,8 +1,6 @@
 //! Depthwise convolution: groups = channels, one filter per channel.
 
 use super::{Activation, Operation, Padding, Window, check_weighted, expect_inputs};
-use crate::error::Result;
-use crate::gpu::kernels::{self, Dispatch, KernelFactory, NodeIo};
 use crate::reference;
 use crate::tensor::{Shape, Tensor};
 
@@ -66,9 +64,5 @@ impl Operation for Depthwise {
 
     fn run_cpu(&self, inputs: &[&Tensor], out: Shape) -> Tensor {
         reference::depthwise(inputs[0], self, out)
-    }
-
-    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
-        kernels::depthwise::build(f, io.layer, self, io.inputs[0], io.output)
     }
 }

@@ -3,8 +3,6 @@
 //! they run at the photo's full resolution.
 
 use super::{Operation, expect_inputs};
-use crate::error::Result;
-use crate::gpu::kernels::{self, Dispatch, KernelFactory, NodeIo};
 use crate::models::Larger;
 use crate::reference;
 use crate::tensor::{Shape, Tensor};
@@ -90,10 +88,6 @@ impl Operation for Blur1d {
     fn run_cpu(&self, inputs: &[&Tensor], _out: Shape) -> Tensor {
         reference::blur1d(inputs[0], self)
     }
-
-    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
-        kernels::image::build_blur(f, io, self)
-    }
 }
 
 /// The value a depth map shows near as high: the map itself where larger = nearer, else its
@@ -131,10 +125,6 @@ impl Operation for Range {
 
     fn run_cpu(&self, inputs: &[&Tensor], _out: Shape) -> Tensor {
         reference::range(inputs[0], self)
-    }
-
-    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
-        kernels::image::build_range(f, io, self)
     }
 }
 
@@ -187,10 +177,6 @@ impl Operation for FocusMask {
     fn run_cpu(&self, inputs: &[&Tensor], _out: Shape) -> Tensor {
         reference::focus_mask(inputs[0], inputs[1], self)
     }
-
-    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
-        kernels::image::build_focus_mask(f, io, self)
-    }
 }
 
 /// `out = a * (1 - w) + b * w` per pixel, `a` and `b` of the same shape, `w` 1-channel.
@@ -213,10 +199,6 @@ impl Operation for Blend {
 
     fn run_cpu(&self, inputs: &[&Tensor], _out: Shape) -> Tensor {
         reference::blend(inputs[0], inputs[1], inputs[2])
-    }
-
-    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
-        kernels::image::build_blend(f, io)
     }
 }
 
@@ -249,9 +231,5 @@ impl Operation for Occlude {
 
     fn run_cpu(&self, inputs: &[&Tensor], _out: Shape) -> Tensor {
         reference::occlude(inputs[0], inputs[1], inputs[2], self)
-    }
-
-    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
-        kernels::image::build_occlude(f, io, self)
     }
 }

@@ -1,11 +1,11 @@
-//! The operations networks are built from. Each op is one type in one module here that
-//! implements [`Operation`]: its parameters, its shape rule, its MAC and parameter counts, and
-//! the two ways it runs, its CPU reference (in [`crate::reference`]) and its GPU driver (in
-//! [`crate::gpu::kernels`], over `shaders/<op>.wgsl`). The graph, the executor, the benchmarks
-//! and the reports only ever go through [`Operation`].
+//! The operations networks are built from, as graph-level meaning: each op is one type in one
+//! module here that implements [`Operation`]: its parameters, its shape rule, its MAC and
+//! parameter counts, and its CPU reference (in [`crate::reference`]). Nothing here knows the
+//! GPU: an op's GPU side is `crate::gpu::drivers::GpuOp`, implemented by its driver, and which
+//! kernel runs it is `crate::gpu::plan`'s.
 //!
-//! Adding an op: its module here, its reference, its shader and driver, its tests, and one
-//! line in the `operations!` list below (see the README's "Adding an op").
+//! Adding an op: its module here and one line in the `operations!` list below, its reference,
+//! its kernel, plan rule and driver, and its tests (see `docs/adding-an-op.md`).
 
 mod conv2d;
 mod depthwise;
@@ -26,8 +26,6 @@ pub use transposed_conv::{TransposedConv, transposed_axis};
 use std::fmt::Debug;
 
 use crate::error::{Error, Result};
-use crate::gpu::kernels::{Dispatch, KernelFactory, NodeIo};
-use crate::gpu::shader::Kernel;
 use crate::tensor::{Shape, Tensor};
 
 /// What every op provides. Shapes are checked once, by [`Operation::output_shape`], when a
@@ -58,18 +56,11 @@ pub trait Operation: Debug {
 
     /// The CPU reference: the output of shape `out` for `inputs`.
     fn run_cpu(&self, inputs: &[&Tensor], out: Shape) -> Tensor;
-
-    /// The GPU driver: a dispatch computing the node's output from its inputs (weights
-    /// uploaded here).
-    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch>;
 }
 
-/// Registers the ops: one line each, `Variant(Type) => kernels`, where `kernels` lists the
-/// WGSL kernels its driver may launch (so every one is validated and mirror-checked), then
-/// optionally `+ family`, an iterator over a generated family's kernels (its `VARIANTS`), so
-/// a new generated variant is registered where it is defined.
+/// Registers the ops: one line each, `Variant(Type)`.
 macro_rules! operations {
-    ($($variant:ident($ty:ty) => [$($kernel:expr),* $(,)?] $(+ $family:expr)?),* $(,)?) => {
+    ($($variant:ident($ty:ty)),* $(,)?) => {
         /// One node's operation: a closed set of the registered ops, each delegating to its
         /// [`Operation`] implementation (through `Deref`).
         #[derive(Clone, Debug, PartialEq)]
@@ -96,38 +87,20 @@ macro_rules! operations {
                 }
             }
         )*
-
-        /// Every kernel a registered op may launch.
-        pub fn kernels() -> Vec<&'static Kernel> {
-            let mut v: Vec<&'static Kernel> = vec![$($(&$kernel,)*)*];
-            $($(v.extend($family);)?)*
-            v
-        }
     };
 }
 
-use crate::gpu::kernels as k;
-
 operations! {
-    Conv2d(Conv2d) => [k::conv2d::KERNEL, k::conv2d::KERNEL_SUBGROUP]
-        + k::conv2d_px4::VARIANTS
-            .iter()
-            .map(|v| v.kernel)
-            .chain(k::conv2d_winograd::VARIANTS.iter().map(|v| v.kernel)),
-    Depthwise(Depthwise) => [k::depthwise::KERNEL]
-        + k::depthwise_px4::VARIANTS.iter().map(|v| v.4),
-    Pointwise(Pointwise) => [k::pointwise::KERNEL],
-    Resize(Resize) => [k::resize::KERNEL, k::resize::KERNEL_VEC4],
-    TransposedConv(TransposedConv) => [
-        k::transposed_conv::KERNEL,
-        k::transposed_conv::KERNEL_VEC4,
-        k::transposed_conv::KERNEL_BCAST,
-    ],
-    Blur1d(Blur1d) => [k::image::BLUR],
-    Range(Range) => [k::image::RANGE],
-    FocusMask(FocusMask) => [k::image::FOCUS_MASK],
-    Blend(Blend) => [k::image::BLEND],
-    Occlude(Occlude) => [k::image::OCCLUDE],
+    Conv2d(Conv2d),
+    Depthwise(Depthwise),
+    Pointwise(Pointwise),
+    Resize(Resize),
+    TransposedConv(TransposedConv),
+    Blur1d(Blur1d),
+    Range(Range),
+    FocusMask(FocusMask),
+    Blend(Blend),
+    Occlude(Occlude),
 }
 
 /// The epilogue fused into a producing kernel after the bias add.

@@ -1,8 +1,6 @@
 //! 1x1 convolution, the matrix product `[pixels, cin] x [cin, cout]`.
 
-use super::{Activation, Operation, check_weighted, expect_inputs};
-use crate::error::Result;
-use crate::gpu::kernels::{self, Dispatch, KernelFactory, NodeIo};
+use super::{Activation, Conv2d, Operation, Padding, check_weighted, expect_inputs};
 use crate::reference;
 use crate::tensor::{Shape, Tensor};
 
@@ -19,6 +17,23 @@ pub struct Pointwise {
     pub bias: Vec<f32>,
     /// Fused epilogue.
     pub act: Activation,
+}
+
+impl Pointwise {
+    /// The same conv as a [`Conv2d`] with a 1x1 window (`[cin][cout]` is HWIO there).
+    pub fn as_conv2d(&self) -> Conv2d {
+        Conv2d {
+            kh: 1,
+            kw: 1,
+            stride: 1,
+            padding: Padding::Explicit(0),
+            cin: self.cin,
+            cout: self.cout,
+            weights: self.weights.clone(),
+            bias: self.bias.clone(),
+            act: self.act,
+        }
+    }
 }
 
 impl Operation for Pointwise {
@@ -47,9 +62,5 @@ impl Operation for Pointwise {
 
     fn run_cpu(&self, inputs: &[&Tensor], _out: Shape) -> Tensor {
         reference::pointwise(inputs[0], self)
-    }
-
-    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
-        kernels::pointwise::build(f, io.layer, self, io.inputs[0], io.output)
     }
 }

@@ -2,8 +2,6 @@
 //! fused skip add.
 
 use super::Operation;
-use crate::error::Result;
-use crate::gpu::kernels::{self, Dispatch, KernelFactory, NodeIo};
 use crate::reference;
 use crate::tensor::{Shape, Size, Tensor};
 
@@ -87,11 +85,6 @@ impl Operation for Resize {
 
     fn run_cpu(&self, inputs: &[&Tensor], _out: Shape) -> Tensor {
         reference::resize(inputs[0], self, inputs.get(1).copied())
-    }
-
-    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
-        let skip = io.inputs.get(1).copied();
-        kernels::resize::build(f, io.layer, self, io.inputs[0], skip, io.output)
     }
 }
 

@@ -4,8 +4,6 @@
 //! overlap.
 
 use super::{Activation, Operation, Padding, check_weighted, expect_inputs};
-use crate::error::Result;
-use crate::gpu::kernels::{self, Dispatch, KernelFactory, NodeIo};
 use crate::reference;
 use crate::tensor::{Shape, Tensor};
 
@@ -107,9 +105,5 @@ impl Operation for TransposedConv {
 
     fn run_cpu(&self, inputs: &[&Tensor], out: Shape) -> Tensor {
         reference::transposed_conv(inputs[0], self, out)
-    }
-
-    fn encode_gpu(&self, f: &mut KernelFactory, io: NodeIo) -> Result<Dispatch> {
-        kernels::transposed_conv::build(f, io.layer, self, io.inputs[0], io.output)
     }
 }

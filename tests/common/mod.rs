@@ -6,10 +6,10 @@
 use std::sync::OnceLock;
 
 use wgdepth::Tensor;
+use wgdepth::gpu::ConvWeightLoads;
 use wgdepth::gpu::GpuContext;
 #[cfg(not(target_arch = "wasm32"))]
 use wgdepth::gpu::GpuOptions;
-use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
 #[cfg(not(target_arch = "wasm32"))]
 use wgdepth::graph::Graph;
 use wgdepth::rng::Rng;

@@ -1,17 +1,16 @@
-//! Driver of `shaders/depthwise_conv.wgsl`.
+//! `shaders/depthwise_conv.wgsl`, the generic depthwise conv (any adapter, any channel
+//! count): up to 4 output pixels along x of one channel per invocation.
 
-use super::{Bind, Dispatch, KernelFactory, TensorRef};
-use crate::error::{Error, Result};
-use crate::gpu::shader::{EPILOGUE, Kernel, STORAGE, UniformParams, WEIGHTED_BINDINGS};
-use crate::ops::Depthwise;
+use crate::gpu::shader::{EPILOGUE, Kernel, STORAGE, Source, UniformParams, WEIGHTED_BINDINGS};
 use crate::wgsl;
 
 crate::uniform_params! {
-    /// Mirrors `Params` in `shaders/depthwise_conv.wgsl`.
+    /// The uniform of every depthwise kernel (generic and px).
     pub struct DepthwiseParams {
         in_h: u32,
         in_w: u32,
         c: u32,
+        /// Invocations that compute (the rest of the last workgroup return).
         total: u32,
         out_h: u32,
         out_w: u32,
@@ -21,73 +20,26 @@ crate::uniform_params! {
 }
 
 /// `shaders/depthwise_conv.wgsl`.
-pub static KERNEL: Kernel = Kernel {
+pub static GENERIC: Kernel = Kernel {
     name: "depthwise",
-    parts: &[STORAGE, EPILOGUE, wgsl!("depthwise_conv.wgsl")],
+    parts: &[STORAGE, EPILOGUE],
+    source: Source::File(wgsl!("depthwise_conv.wgsl")),
     bindings: WEIGHTED_BINDINGS,
     params: Some(DepthwiseParams::LAYOUT),
     subgroups: false,
 };
 
 /// Most outputs per invocation (the shader's accumulator array).
-const MAX_PIX: usize = 4;
+pub const MAX_PIX: usize = 4;
 /// Input values one kernel row may span (the shader's segment array).
-const SEGMENT: usize = 16;
+pub const SEGMENT: usize = 16;
 
-/// Builds the dispatch of a depthwise conv: the px vec4 kernels where the factory picks it
-/// (CPU adapters, channels in multiples of 4), else the generic one.
-pub fn build(
-    f: &mut KernelFactory,
-    name: &str,
-    p: &Depthwise,
-    input: TensorRef,
-    out: TensorRef,
-) -> Result<Dispatch> {
-    if p.kw > SEGMENT {
-        return Err(Error::graph(
-            name,
-            format!("depthwise kernel width {} exceeds {SEGMENT}", p.kw),
-        ));
-    }
-    let (kernel, pix, rows, lanes, mut constants) = match f.depthwise_px4(p, out.shape.w) {
-        // Each invocation: pixels x rows of one group of 4 channels.
-        Some((kernel, pixels, rows)) => (kernel, pixels, rows, p.c / 4, vec![]),
-        None => {
-            // Outputs per invocation along x: 4, or fewer where the shared input segment
-            // would not fit the shader's 16 registers (wide kernels at large strides).
-            let pix = (1..=MAX_PIX)
-                .rev()
-                .find(|&n| (n - 1) * p.stride + p.kw <= SEGMENT)
-                .unwrap_or(1);
-            let constants = vec![
-                ("KH", p.kh as f64),
-                ("KW", p.kw as f64),
-                ("STRIDE", p.stride as f64),
-                ("PIX", pix as f64),
-            ];
-            (&KERNEL, pix, 1, p.c, constants)
-        }
-    };
-    let win = p.window(input.shape.h, input.shape.w);
-    let total = out.shape.h.div_ceil(rows) * out.shape.w.div_ceil(pix) * lanes;
-    let params = DepthwiseParams {
-        in_h: input.shape.h as u32,
-        in_w: input.shape.w as u32,
-        c: p.c as u32,
-        total: total as u32,
-        out_h: out.shape.h as u32,
-        out_w: out.shape.w as u32,
-        pad_top: win.pad_top as u32,
-        pad_left: win.pad_left as u32,
-    };
-    constants.extend(p.act.constants());
-    let binds = [
-        Bind::Params(&params),
-        input.bind(),
-        Bind::Data(&p.weights),
-        Bind::Data(&p.bias),
-        out.bind(),
-    ];
-    let workgroups = f.fold(name, total.div_ceil(64))?;
-    Ok(f.launch(name, kernel, &constants, &binds, workgroups))
+/// Outputs per invocation along x for a `kw`-wide kernel at `stride`: 4, or fewer where the
+/// shared input segment would not fit the shader's 16 registers (wide kernels at large
+/// strides).
+pub fn pixels_per_invocation(kw: usize, stride: usize) -> usize {
+    (1..=MAX_PIX)
+        .rev()
+        .find(|&n| (n - 1) * stride + kw <= SEGMENT)
+        .unwrap_or(1)
 }
