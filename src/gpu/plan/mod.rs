@@ -191,8 +191,8 @@ pub enum Plan {
     },
     /// A transposed conv.
     TransposedConv(TransposedPlan),
-    /// An image op of the applications, on its one kernel.
-    Image(&'static Kernel),
+    /// An op that has one kernel (the applications' image ops).
+    Single(&'static Kernel),
 }
 
 impl Plan {
@@ -204,7 +204,7 @@ impl Plan {
             Plan::Resize { vec4: true } => &resize::VEC4,
             Plan::Resize { vec4: false } => &resize::SCALAR,
             Plan::TransposedConv(t) => t.kernel(),
-            Plan::Image(k) => k,
+            Plan::Single(k) => k,
         }
     }
 }
@@ -287,11 +287,11 @@ pub fn plan(op: &Op, layer: &Layer, caps: &Caps, opts: &GpuOptions) -> Plan {
             vec4: resample::resize_vec4(layer, &policy),
         },
         Op::TransposedConv(t) => Plan::TransposedConv(resample::transposed(t, &policy)),
-        Op::Blur1d(_) => Plan::Image(&image::BLUR),
-        Op::Range(_) => Plan::Image(&image::RANGE),
-        Op::FocusMask(_) => Plan::Image(&image::FOCUS_MASK),
-        Op::Blend(_) => Plan::Image(&image::BLEND),
-        Op::Occlude(_) => Plan::Image(&image::OCCLUDE),
+        Op::Blur1d(_) => Plan::Single(&image::BLUR),
+        Op::Range(_) => Plan::Single(&image::RANGE),
+        Op::FocusMask(_) => Plan::Single(&image::FOCUS_MASK),
+        Op::Blend(_) => Plan::Single(&image::BLEND),
+        Op::Occlude(_) => Plan::Single(&image::OCCLUDE),
     }
 }
 
@@ -319,7 +319,7 @@ pub fn summary<'a>(
             Plan::Depthwise(d) => depthwise += matches!(d, DepthwisePlan::Px(_)) as usize,
             Plan::Resize { vec4 } => resizes += vec4 as usize,
             Plan::TransposedConv(t) => transposed += (t != TransposedPlan::Scalar) as usize,
-            Plan::Image(_) => {}
+            Plan::Single(_) => {}
         }
     }
     format!(
