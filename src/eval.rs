@@ -7,10 +7,13 @@
 //! `1 / gt`, `scale-shift` there being the MiDaS-style least-squares alignment) and inverted
 //! after; depth predictions align in depth space (`median` is the Monodepth convention).
 
+use std::path::{Path, PathBuf};
+
 use clap::ValueEnum;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
+use crate::folders::{self, frame_name};
 use crate::models::Larger;
 use crate::ops::{Resize, ResizeMode};
 use crate::reference;
@@ -266,4 +269,135 @@ pub fn evaluate(name: &str, pred: &Tensor, gt: &Tensor, opts: &EvalOptions) -> R
         metrics,
         resized,
     })
+}
+
+/// A prediction file and the ground truth it is evaluated against.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct EvalPair {
+    /// The frame: the prediction's file stem.
+    pub name: String,
+    /// The prediction (or, for `eval --input`, the image the network ran on).
+    pub pred: PathBuf,
+    /// The ground truth.
+    pub gt: PathBuf,
+}
+
+/// The ground truth of frame `name` in the folder `gt_dir`: `<name>.npy`, else `<name>.png`.
+/// `frame` (the prediction or image) is named in the error when there is neither.
+pub fn ground_truth_in(gt_dir: &Path, name: &str, frame: &Path) -> Result<PathBuf> {
+    ["npy", "png"]
+        .iter()
+        .map(|ext| gt_dir.join(format!("{name}.{ext}")))
+        .find(|g| g.exists())
+        .ok_or_else(|| {
+            Error::input(
+                frame,
+                format!(
+                    "has no ground truth {name}.npy or {name}.png in '{}'",
+                    gt_dir.display()
+                ),
+            )
+        })
+}
+
+/// The pairs to evaluate: `pred` and `gt` as given when `pred` is a file; when it is a
+/// folder (then `gt` must be one too), every `.npy` in it, by name, with the ground truth of
+/// its stem. A prediction without ground truth is an error naming it.
+pub fn eval_pairs(pred: &Path, gt: &Path) -> Result<Vec<EvalPair>> {
+    if !pred.is_dir() {
+        return Ok(vec![EvalPair {
+            name: frame_name(pred),
+            pred: pred.to_path_buf(),
+            gt: gt.to_path_buf(),
+        }]);
+    }
+    if !gt.is_dir() {
+        return Err(Error::argument(
+            "--gt",
+            format!(
+                "--pred '{}' is a folder, so --gt must be one too",
+                pred.display()
+            ),
+        ));
+    }
+    folders::files_in(pred, &["npy"], ".npy predictions")?
+        .into_iter()
+        .map(|p| {
+            let name = frame_name(&p);
+            let gt = ground_truth_in(gt, &name, &p)?;
+            Ok(EvalPair { name, pred: p, gt })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn folder(root: &Path, name: &str, files: &[&str]) -> PathBuf {
+        let dir = root.join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in files {
+            std::fs::write(dir.join(f), b"").unwrap();
+        }
+        dir
+    }
+
+    #[test]
+    fn folders_pair_by_stem_preferring_npy_ground_truth() {
+        let root = tempfile::tempdir().unwrap();
+        let pred = folder(
+            root.path(),
+            "pred",
+            &["b.npy", "a.npy", "a.png", "notes.txt"],
+        );
+        let gt = folder(root.path(), "gt", &["a.png", "b.png", "b.npy", "c.npy"]);
+        let pairs = eval_pairs(&pred, &gt).unwrap();
+        let want = |name: &str, g: &str| EvalPair {
+            name: name.to_string(),
+            pred: pred.join(format!("{name}.npy")),
+            gt: gt.join(g),
+        };
+        assert_eq!(pairs, vec![want("a", "a.png"), want("b", "b.npy")]);
+    }
+
+    #[test]
+    fn a_prediction_without_ground_truth_is_named() {
+        let root = tempfile::tempdir().unwrap();
+        let pred = folder(root.path(), "pred", &["a.npy", "lonely.npy"]);
+        let gt = folder(root.path(), "gt", &["a.npy", "lonely.jpg"]);
+        let e = eval_pairs(&pred, &gt).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!(
+                "input '{}' has no ground truth lonely.npy or lonely.png in '{}'",
+                pred.join("lonely.npy").display(),
+                gt.display()
+            )
+        );
+    }
+
+    #[test]
+    fn files_pair_as_given_and_a_folder_needs_a_folder() {
+        let root = tempfile::tempdir().unwrap();
+        let pred = folder(root.path(), "pred", &["x.npy"]);
+        let (file, gt) = (pred.join("x.npy"), root.path().join("gt.png"));
+        assert_eq!(
+            eval_pairs(&file, &gt).unwrap(),
+            vec![EvalPair {
+                name: "x".to_string(),
+                pred: file.clone(),
+                gt: gt.clone(),
+            }]
+        );
+        let e = eval_pairs(&pred, &gt).unwrap_err();
+        assert_eq!(e.exit_code(), 2, "a usage mistake");
+        assert!(
+            e.to_string()
+                .ends_with("is a folder, so --gt must be one too")
+        );
+        let empty = folder(root.path(), "empty", &["x.png"]);
+        let e = eval_pairs(&empty, &pred).unwrap_err().to_string();
+        assert!(e.ends_with("holds no .npy predictions"), "{e}");
+    }
 }

@@ -29,6 +29,7 @@ pub mod choice;
 pub mod colormap;
 pub mod error;
 pub mod eval;
+pub mod folders;
 pub mod fuzzing;
 pub mod gpu;
 pub mod graph;
@@ -42,6 +43,7 @@ pub mod output;
 pub mod reference;
 pub mod rng;
 pub mod scale;
+pub mod stream;
 pub mod synth;
 pub mod tensor;
 #[cfg(target_arch = "wasm32")]
