@@ -176,9 +176,35 @@ pub fn evaluate(name: &str, pred: &Tensor, gt: &Tensor, opts: &EvalOptions) -> R
     } else {
         pred.clone()
     };
-    // Valid pixels: finite ground truth in (min, max], inside the crop, and a prediction
-    // that can be aligned (finite; positive for inverse depth).
-    let valid: Vec<usize> = (0..gt.data.len())
+    let valid = valid_pixels(&pred, gt, opts);
+    if valid.is_empty() {
+        return Err(no_valid_pixels(name, opts));
+    }
+    // The prediction and its target in the space where it is aligned.
+    let target = |g: f32| match opts.larger {
+        Larger::Nearer | Larger::NegatedNearer => 1.0 / g as f64,
+        Larger::Farther => g as f64,
+    };
+    let (p, t): (Vec<f64>, Vec<f64>) = valid
+        .iter()
+        .map(|&i| (pred.data[i] as f64, target(gt.data[i])))
+        .unzip();
+    let (scale, shift) = alignment(opts.align, &p, &t);
+    let g: Vec<f64> = valid.iter().map(|&i| gt.data[i] as f64).collect();
+    Ok(FrameResult {
+        name: name.to_string(),
+        valid_pixels: valid.len(),
+        scale,
+        shift,
+        metrics: metrics(&p, &g, (scale, shift), opts),
+        resized,
+    })
+}
+
+/// The pixels evaluated: finite ground truth in (min, max], inside the crop, and a
+/// prediction that can be aligned (finite; positive for inverse depth).
+fn valid_pixels(pred: &Tensor, gt: &Tensor, opts: &EvalOptions) -> Vec<usize> {
+    (0..gt.data.len())
         .filter(|&i| {
             let g = gt.data[i];
             let p = pred.data[i];
@@ -190,52 +216,52 @@ pub fn evaluate(name: &str, pred: &Tensor, gt: &Tensor, opts: &EvalOptions) -> R
                 && (opts.larger == Larger::Farther || p > 0.0)
                 && in_crop(opts.crop, y, x, gt.h, gt.w)
         })
-        .collect();
-    if valid.is_empty() {
-        return Err(Error::input(
-            name,
-            format!(
-                "has no valid pixels (ground truth in ({}, {}] m{})",
-                opts.min_depth,
-                opts.max_depth,
-                if opts.crop == Crop::None {
-                    ""
-                } else {
-                    " inside the crop"
-                }
-            ),
-        ));
-    }
-    // The prediction and its target in the space where it is aligned.
-    let target = |g: f32| match opts.larger {
-        Larger::Nearer | Larger::NegatedNearer => 1.0 / g as f64,
-        Larger::Farther => g as f64,
-    };
-    let (p, t): (Vec<f64>, Vec<f64>) = valid
-        .iter()
-        .map(|&i| (pred.data[i] as f64, target(gt.data[i])))
-        .unzip();
+        .collect()
+}
+
+fn no_valid_pixels(name: &str, opts: &EvalOptions) -> Error {
+    Error::input(
+        name,
+        format!(
+            "has no valid pixels (ground truth in ({}, {}] m{})",
+            opts.min_depth,
+            opts.max_depth,
+            if opts.crop == Crop::None {
+                ""
+            } else {
+                " inside the crop"
+            }
+        ),
+    )
+}
+
+/// (scale, shift) taking predictions `p` to their targets `t` as `align` says.
+fn alignment(align: Align, p: &[f64], t: &[f64]) -> (f64, f64) {
     let n = p.len() as f64;
-    let (scale, shift) = match opts.align {
+    match align {
         Align::None => (1.0, 0.0),
-        Align::Median => (median(&mut t.clone()) / median(&mut p.clone()), 0.0),
+        Align::Median => (median(&mut t.to_vec()) / median(&mut p.to_vec()), 0.0),
         Align::Scale => {
-            let pt: f64 = p.iter().zip(&t).map(|(a, b)| a * b).sum();
+            let pt: f64 = p.iter().zip(t).map(|(a, b)| a * b).sum();
             let pp: f64 = p.iter().map(|a| a * a).sum();
             (pt / pp, 0.0)
         }
         Align::ScaleShift => {
             let (mp, mt) = (p.iter().sum::<f64>() / n, t.iter().sum::<f64>() / n);
-            let cov: f64 = p.iter().zip(&t).map(|(a, b)| (a - mp) * (b - mt)).sum();
+            let cov: f64 = p.iter().zip(t).map(|(a, b)| (a - mp) * (b - mt)).sum();
             let var: f64 = p.iter().map(|a| (a - mp) * (a - mp)).sum();
             let s = if var > 0.0 { cov / var } else { 0.0 };
             (s, mt - s * mp)
         }
-    };
+    }
+}
+
+/// The metrics of predictions `p` against ground truth `g` (metres) after `(scale, shift)`,
+/// the aligned depths clamped to the valid range.
+fn metrics(p: &[f64], g: &[f64], (scale, shift): (f64, f64), opts: &EvalOptions) -> Metrics {
     let (lo, hi) = (opts.min_depth as f64, opts.max_depth as f64);
     let mut m = Metrics::default();
-    for (&pv, &i) in p.iter().zip(&valid) {
-        let g = gt.data[i] as f64;
+    for (&pv, &g) in p.iter().zip(g) {
         let a = scale * pv + shift;
         let d = match opts.larger {
             Larger::Nearer | Larger::NegatedNearer => 1.0 / a,
@@ -252,7 +278,8 @@ pub fn evaluate(name: &str, pred: &Tensor, gt: &Tensor, opts: &EvalOptions) -> R
         m.delta2 += (ratio < 1.25f64.powi(2)) as u8 as f64;
         m.delta3 += (ratio < 1.25f64.powi(3)) as u8 as f64;
     }
-    let metrics = Metrics {
+    let n = p.len() as f64;
+    Metrics {
         abs_rel: m.abs_rel / n,
         sq_rel: m.sq_rel / n,
         rmse: (m.rmse / n).sqrt(),
@@ -260,15 +287,7 @@ pub fn evaluate(name: &str, pred: &Tensor, gt: &Tensor, opts: &EvalOptions) -> R
         delta1: m.delta1 / n,
         delta2: m.delta2 / n,
         delta3: m.delta3 / n,
-    };
-    Ok(FrameResult {
-        name: name.to_string(),
-        valid_pixels: valid.len(),
-        scale,
-        shift,
-        metrics,
-        resized,
-    })
+    }
 }
 
 /// A prediction file and the ground truth it is evaluated against.
@@ -399,5 +418,20 @@ mod tests {
         let empty = folder(root.path(), "empty", &["x.png"]);
         let e = eval_pairs(&empty, &pred).unwrap_err().to_string();
         assert!(e.ends_with("holds no .npy predictions"), "{e}");
+    }
+
+    #[test]
+    fn alignments_by_hand() {
+        let (p, t) = ([1.0, 2.0, 3.0], [3.0, 5.0, 7.0]);
+        assert_eq!(alignment(Align::None, &p, &t), (1.0, 0.0));
+        assert_eq!(alignment(Align::Median, &p, &t), (2.5, 0.0));
+        // (3 + 10 + 21) / (1 + 4 + 9)
+        assert_eq!(alignment(Align::Scale, &p, &t), (34.0 / 14.0, 0.0));
+        assert_eq!(alignment(Align::ScaleShift, &p, &t), (2.0, 1.0));
+        // All predictions equal: no slope to fit, the shift takes the mean.
+        assert_eq!(
+            alignment(Align::ScaleShift, &[2.0, 2.0], &t[..2]),
+            (0.0, 4.0)
+        );
     }
 }

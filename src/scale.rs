@@ -210,6 +210,10 @@ fn linear(pred: f64, depth: f64, larger: Larger) -> (f64, f64) {
     }
 }
 
+/// A point the model can use: (feature, target) in the space where the model is linear, and
+/// the point's depth.
+type Sample = (f64, f64, f64);
+
 /// Fits `pred` (the network's output, 1 channel, any resolution) to `points` in a photo of
 /// `photo` size.
 pub fn fit_scale(
@@ -219,15 +223,7 @@ pub fn fit_scale(
     larger: Larger,
     opts: &FitOptions,
 ) -> Result<Fit> {
-    if !(opts.inlier > 0.0 && opts.inlier.is_finite()) {
-        return Err(Error::argument(
-            "--inlier",
-            format!(
-                "--inlier {} must be a positive fraction (e.g. 0.1)",
-                opts.inlier
-            ),
-        ));
-    }
+    check_inlier(opts.inlier)?;
     if larger == Larger::NegatedNearer {
         // Fitted as the inverse depth it is the negative of.
         let (sense, disparity) = larger.canonical_map(pred);
@@ -235,6 +231,48 @@ pub fn fit_scale(
         fit.larger = larger;
         return Ok(fit);
     }
+    check_inside(points, photo)?;
+    let samples = samples(pred, photo, points, larger);
+    let usable: Vec<usize> = (0..points.len())
+        .filter(|&i| samples[i].is_some())
+        .collect();
+    check_enough(usable.len(), points.len(), opts.kind)?;
+    let mut fit = Fit {
+        kind: opts.kind,
+        larger,
+        scale: 0.0,
+        shift: 0.0,
+        inliers: vec![false; points.len()],
+        residual: 0.0,
+    };
+    let candidates = candidates(opts.kind, &samples, &usable);
+    let (a, b) = fit.best_candidate(candidates, &samples, opts.inlier)?;
+    fit.set_linear(a, b);
+    let (flags, _) = fit.score(&samples, opts.inlier);
+    let inliers: Vec<(f64, f64)> = samples
+        .iter()
+        .zip(&flags)
+        .filter_map(|(s, &f)| if f { s.map(|(x, y, _)| (x, y)) } else { None })
+        .collect();
+    let (a, b) = least_squares(opts.kind, &inliers).unwrap_or((a, b));
+    if a.is_finite() && b.is_finite() {
+        fit.set_linear(a, b);
+    }
+    (fit.inliers, fit.residual) = fit.score(&samples, opts.inlier);
+    Ok(fit)
+}
+
+fn check_inlier(inlier: f32) -> Result<()> {
+    if inlier > 0.0 && inlier.is_finite() {
+        return Ok(());
+    }
+    Err(Error::argument(
+        "--inlier",
+        format!("--inlier {inlier} must be a positive fraction (e.g. 0.1)"),
+    ))
+}
+
+fn check_inside(points: &[Point], photo: Size) -> Result<()> {
     for p in points {
         if !(0.0..photo.w as f32).contains(&p.x) || !(0.0..photo.h as f32).contains(&p.y) {
             return Err(Error::argument(
@@ -246,9 +284,13 @@ pub fn fit_scale(
             ));
         }
     }
-    // (feature, target, depth) of every point the model can use: an inverse-depth scale
-    // needs a positive prediction.
-    let samples: Vec<Option<(f64, f64, f64)>> = points
+    Ok(())
+}
+
+/// Per point, its [`Sample`] where the model can use it: an inverse-depth scale needs a
+/// positive prediction.
+fn samples(pred: &Tensor, photo: Size, points: &[Point], larger: Larger) -> Vec<Option<Sample>> {
+    points
         .iter()
         .map(|p| {
             let v = sample(pred, photo, p.x, p.y) as f64;
@@ -258,52 +300,116 @@ pub fn fit_scale(
                 (x, y, p.depth as f64)
             })
         })
-        .collect();
-    let usable: Vec<usize> = (0..points.len())
-        .filter(|&i| samples[i].is_some())
-        .collect();
-    let needed = match opts.kind {
+        .collect()
+}
+
+fn check_enough(usable: usize, points: usize, kind: FitKind) -> Result<()> {
+    let needed = match kind {
         FitKind::Scale => 1,
         FitKind::ScaleShift => 2,
     };
-    if usable.len() < needed {
-        return Err(Error::argument(
-            "--points",
-            format!(
-                "{} usable point(s) (of {}); the {} fit needs {needed}",
-                usable.len(),
-                points.len(),
-                match opts.kind {
-                    FitKind::Scale => "scale",
-                    FitKind::ScaleShift => "scale-shift",
-                }
-            ),
-        ));
+    if usable >= needed {
+        return Ok(());
     }
-    let mut fit = Fit {
-        kind: opts.kind,
-        larger,
-        scale: 0.0,
-        shift: 0.0,
-        inliers: vec![false; points.len()],
-        residual: 0.0,
-    };
-    // In the linear space: y = a x + b.
-    let set = |fit: &mut Fit, a: f64, b: f64| {
-        (fit.scale, fit.shift) = match (larger, opts.kind) {
+    Err(Error::argument(
+        "--points",
+        format!(
+            "{usable} usable point(s) (of {points}); the {} fit needs {needed}",
+            match kind {
+                FitKind::Scale => "scale",
+                FitKind::ScaleShift => "scale-shift",
+            }
+        ),
+    ))
+}
+
+/// Samples tried at most for a scale-shift: every pair of points up to this many pairs, else
+/// this many random pairs.
+const MAX_PAIRS: usize = 5000;
+
+/// The RANSAC hypotheses `(a, b)` of `y = a x + b`: one per usable point (scale), or per
+/// pair of usable points with different predictions (scale-shift).
+fn candidates(kind: FitKind, samples: &[Option<Sample>], usable: &[usize]) -> Vec<(f64, f64)> {
+    match kind {
+        FitKind::Scale => usable
+            .iter()
+            .filter_map(|&i| samples[i].map(|(x, y, _)| (y / x, 0.0)))
+            .collect(),
+        FitKind::ScaleShift => point_pairs(usable)
+            .into_iter()
+            .filter_map(|(i, j)| {
+                let ((xi, yi, _), (xj, yj, _)) = (samples[i]?, samples[j]?);
+                let a = (yi - yj) / (xi - xj);
+                (a.is_finite() && xi != xj).then_some((a, yi - a * xi))
+            })
+            .collect(),
+    }
+}
+
+/// Pairs of the `usable` points: all of them where there are at most [`MAX_PAIRS`], else
+/// that many drawn with a fixed seed (so a fit is repeatable).
+fn point_pairs(usable: &[usize]) -> Vec<(usize, usize)> {
+    if usable.len() * (usable.len() - 1) / 2 <= MAX_PAIRS {
+        return usable
+            .iter()
+            .enumerate()
+            .flat_map(|(k, &i)| usable[k + 1..].iter().map(move |&j| (i, j)))
+            .collect();
+    }
+    let mut rng = Rng::new(1);
+    (0..MAX_PAIRS)
+        .map(|_| {
+            let i = usable[rng.range(0, usable.len() - 1)];
+            let j = usable[rng.range(0, usable.len() - 1)];
+            (i, j)
+        })
+        .collect()
+}
+
+/// The least-squares `(a, b)` of `y = a x + b` over `pts`; `None` for a scale-shift of fewer
+/// than two points.
+fn least_squares(kind: FitKind, pts: &[(f64, f64)]) -> Option<(f64, f64)> {
+    let n = pts.len() as f64;
+    match kind {
+        FitKind::Scale => {
+            let (sxy, sxx) = pts
+                .iter()
+                .fold((0.0, 0.0), |(a, b), (x, y)| (a + x * y, b + x * x));
+            Some((sxy / sxx, 0.0))
+        }
+        FitKind::ScaleShift if pts.len() >= 2 => {
+            let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+            let (mx, my) = (sx / n, sy / n);
+            let (sxy, sxx) = pts.iter().fold((0.0, 0.0), |(p, q), (x, y)| {
+                (p + (x - mx) * (y - my), q + (x - mx) * (x - mx))
+            });
+            let a = sxy / sxx;
+            Some((a, my - a * mx))
+        }
+        FitKind::ScaleShift => None,
+    }
+}
+
+impl Fit {
+    /// Sets `s` and `t` from `y = a x + b` in the linear space.
+    fn set_linear(&mut self, a: f64, b: f64) {
+        (self.scale, self.shift) = match (self.larger, self.kind) {
             (Larger::Nearer, FitKind::Scale) => (1.0 / a, 0.0),
             _ => (a, b),
         };
-    };
-    let score = |fit: &Fit| -> (Vec<bool>, f64) {
+    }
+
+    /// Per sample: an inlier (relative depth error under `inlier`)? And the RMS relative
+    /// error over the inliers (infinite without any).
+    fn score(&self, samples: &[Option<Sample>], inlier: f32) -> (Vec<bool>, f64) {
         let mut sq = 0.0;
         let mut k = 0;
         let flags = samples
             .iter()
             .map(|s| match s {
                 Some((x, _, d)) => {
-                    let e = ((fit.depth(*x as f32) as f64 - d) / d).abs();
-                    let inlier = e < opts.inlier as f64;
+                    let e = ((self.depth(*x as f32) as f64 - d) / d).abs();
+                    let inlier = e < inlier as f64;
                     if inlier {
                         sq += e * e;
                         k += 1;
@@ -313,94 +419,69 @@ pub fn fit_scale(
                 None => false,
             })
             .collect();
-        (
-            flags,
-            if k > 0 {
-                (sq / k as f64).sqrt()
-            } else {
-                f64::INFINITY
-            },
-        )
-    };
-    let candidates: Vec<(f64, f64)> = match opts.kind {
-        FitKind::Scale => usable
-            .iter()
-            .filter_map(|&i| samples[i].map(|(x, y, _)| (y / x, 0.0)))
-            .collect(),
-        FitKind::ScaleShift => {
-            let pairs: Vec<(usize, usize)> = if usable.len() * (usable.len() - 1) / 2 <= 5000 {
-                usable
-                    .iter()
-                    .enumerate()
-                    .flat_map(|(k, &i)| usable[k + 1..].iter().map(move |&j| (i, j)))
-                    .collect()
-            } else {
-                let mut rng = Rng::new(1);
-                (0..5000)
-                    .map(|_| {
-                        let i = usable[rng.range(0, usable.len() - 1)];
-                        let j = usable[rng.range(0, usable.len() - 1)];
-                        (i, j)
-                    })
-                    .collect()
-            };
-            pairs
-                .into_iter()
-                .filter_map(|(i, j)| {
-                    let ((xi, yi, _), (xj, yj, _)) = (samples[i]?, samples[j]?);
-                    let a = (yi - yj) / (xi - xj);
-                    (a.is_finite() && xi != xj).then_some((a, yi - a * xi))
-                })
-                .collect()
-        }
-    };
-    let mut best: Option<(usize, f64, f64, f64)> = None;
-    for (a, b) in candidates {
-        set(&mut fit, a, b);
-        let (flags, residual) = score(&fit);
-        let n = flags.iter().filter(|&&f| f).count();
-        if best.is_none_or(|(bn, br, _, _)| n > bn || (n == bn && residual < br)) {
-            best = Some((n, residual, a, b));
-        }
+        let residual = if k > 0 {
+            (sq / k as f64).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        (flags, residual)
     }
-    let Some((_, _, a, b)) = best else {
-        return Err(Error::argument(
-            "--points",
-            "the points' predictions are all equal, so no scale-shift fits them",
-        ));
-    };
-    set(&mut fit, a, b);
-    let (flags, _) = score(&fit);
-    // Least squares on the inliers, in the linear space.
-    let pts: Vec<(f64, f64)> = samples
-        .iter()
-        .zip(&flags)
-        .filter_map(|(s, &f)| if f { s.map(|(x, y, _)| (x, y)) } else { None })
-        .collect();
-    let n = pts.len() as f64;
-    let (a, b) = match opts.kind {
-        FitKind::Scale => {
-            let (sxy, sxx) = pts
-                .iter()
-                .fold((0.0, 0.0), |(a, b), (x, y)| (a + x * y, b + x * x));
-            (sxy / sxx, 0.0)
+
+    /// The candidate with the most inliers, the smaller residual breaking ties (the first
+    /// where both tie).
+    fn best_candidate(
+        &mut self,
+        candidates: Vec<(f64, f64)>,
+        samples: &[Option<Sample>],
+        inlier: f32,
+    ) -> Result<(f64, f64)> {
+        let mut best: Option<(usize, f64, f64, f64)> = None;
+        for (a, b) in candidates {
+            self.set_linear(a, b);
+            let (flags, residual) = self.score(samples, inlier);
+            let n = flags.iter().filter(|&&f| f).count();
+            if best.is_none_or(|(bn, br, _, _)| n > bn || (n == bn && residual < br)) {
+                best = Some((n, residual, a, b));
+            }
         }
-        FitKind::ScaleShift if pts.len() >= 2 => {
-            let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
-            let (mx, my) = (sx / n, sy / n);
-            let (sxy, sxx) = pts.iter().fold((0.0, 0.0), |(p, q), (x, y)| {
-                (p + (x - mx) * (y - my), q + (x - mx) * (x - mx))
-            });
-            let a = sxy / sxx;
-            (a, my - a * mx)
-        }
-        FitKind::ScaleShift => (a, b),
-    };
-    if a.is_finite() && b.is_finite() {
-        set(&mut fit, a, b);
+        best.map(|(_, _, a, b)| (a, b)).ok_or_else(|| {
+            Error::argument(
+                "--points",
+                "the points' predictions are all equal, so no scale-shift fits them",
+            )
+        })
     }
-    let (flags, residual) = score(&fit);
-    fit.inliers = flags;
-    fit.residual = residual;
-    Ok(fit)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn too_few_points_say_how_many_the_fit_needs() {
+        let e = check_enough(1, 3, FitKind::ScaleShift).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "1 usable point(s) (of 3); the scale-shift fit needs 2"
+        );
+        assert!(check_enough(1, 3, FitKind::Scale).is_ok());
+    }
+
+    #[test]
+    fn pairs_are_every_pair_of_usable_points_up_to_the_cap() {
+        assert_eq!(point_pairs(&[0, 2, 5]), vec![(0, 2), (0, 5), (2, 5)]);
+        let many: Vec<usize> = (0..200).collect();
+        let drawn = point_pairs(&many);
+        assert_eq!(drawn.len(), MAX_PAIRS);
+        assert_eq!(drawn, point_pairs(&many), "a fixed seed");
+    }
+
+    #[test]
+    fn least_squares_by_hand() {
+        // y = 2x + 1 through (0, 1), (1, 3), (2, 5); scale only: (3 + 10) / (1 + 4).
+        let pts = [(0.0, 1.0), (1.0, 3.0), (2.0, 5.0)];
+        assert_eq!(least_squares(FitKind::ScaleShift, &pts), Some((2.0, 1.0)));
+        assert_eq!(least_squares(FitKind::Scale, &pts), Some((13.0 / 5.0, 0.0)));
+        assert_eq!(least_squares(FitKind::ScaleShift, &pts[..1]), None);
+    }
 }
