@@ -9,7 +9,6 @@
 
 use std::path::{Path, PathBuf};
 
-use clap::ValueEnum;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
@@ -19,29 +18,33 @@ use crate::ops::{Resize, ResizeMode};
 use crate::reference;
 use crate::tensor::Tensor;
 
-/// How a prediction is brought to the ground truth's scale before the metrics.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Align {
-    /// As it is.
-    None,
-    /// Times median(target) / median(prediction) over the valid pixels.
-    Median,
-    /// Times the least-squares scale.
-    Scale,
-    /// The least-squares scale and shift.
-    ScaleShift,
+crate::named_enum! {
+    /// How a prediction is brought to the ground truth's scale before the metrics.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+    #[serde(rename_all = "kebab-case")]
+    pub enum Align {
+        /// As it is.
+        None = "none",
+        /// Times median(target) / median(prediction) over the valid pixels.
+        Median = "median",
+        /// Times the least-squares scale.
+        Scale = "scale",
+        /// The least-squares scale and shift.
+        ScaleShift = "scale-shift",
+    }
 }
 
-/// Which pixels are evaluated besides the valid ones.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Crop {
-    /// All.
-    None,
-    /// KITTI's Garg/Eigen crop: rows 40.8%..99.2%, columns 3.6%..96.4%.
-    Eigen,
-    /// NYU's Eigen crop: rows 45..471 and columns 41..601 of 480x640, scaled to the size.
-    Nyu,
+crate::named_enum! {
+    /// Which pixels are evaluated besides the valid ones.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Crop {
+        /// All.
+        None = "none",
+        /// KITTI's Garg/Eigen crop: rows 40.8%..99.2%, columns 3.6%..96.4%.
+        Eigen = "eigen",
+        /// NYU's Eigen crop: rows 45..471 and columns 41..601 of 480x640, scaled to the size.
+        Nyu = "nyu",
+    }
 }
 
 /// Evaluation settings.
@@ -433,5 +436,12 @@ mod tests {
             alignment(Align::ScaleShift, &[2.0, 2.0], &t[..2]),
             (0.0, 4.0)
         );
+    }
+
+    #[test]
+    fn choices_keep_their_command_line_names() {
+        assert_eq!(Align::names(), "none, median, scale or scale-shift");
+        assert_eq!(Crop::names(), "none, eigen or nyu");
+        assert_eq!("scale-shift".parse(), Ok(Align::ScaleShift));
     }
 }

@@ -11,8 +11,6 @@
 
 use std::path::Path;
 
-use clap::ValueEnum;
-
 use crate::error::{Error, Result};
 use crate::models::Larger;
 use crate::rng::Rng;
@@ -106,13 +104,15 @@ fn first_content_line(text: &str) -> usize {
         .unwrap_or(0)
 }
 
-/// Which model is fitted.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum FitKind {
-    /// One parameter: `depth = s / pred` (inverse-depth networks) or `depth = s * pred`.
-    Scale,
-    /// Two: `1/depth = s * pred + t` or `depth = s * pred + t`.
-    ScaleShift,
+crate::named_enum! {
+    /// Which model is fitted.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum FitKind {
+        /// One parameter: `depth = s / pred` (inverse-depth networks) or `depth = s * pred`.
+        Scale = "scale",
+        /// Two: `1/depth = s * pred + t` or `depth = s * pred + t`.
+        ScaleShift = "scale-shift",
+    }
 }
 
 /// How to fit.
@@ -313,13 +313,7 @@ fn check_enough(usable: usize, points: usize, kind: FitKind) -> Result<()> {
     }
     Err(Error::argument(
         "--points",
-        format!(
-            "{usable} usable point(s) (of {points}); the {} fit needs {needed}",
-            match kind {
-                FitKind::Scale => "scale",
-                FitKind::ScaleShift => "scale-shift",
-            }
-        ),
+        format!("{usable} usable point(s) (of {points}); the {kind} fit needs {needed}"),
     ))
 }
 
@@ -456,6 +450,12 @@ impl Fit {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fits_are_named_as_the_command_line_spells_them() {
+        assert_eq!(FitKind::names(), "scale or scale-shift");
+        assert_eq!("scale-shift".parse(), Ok(FitKind::ScaleShift));
+    }
 
     #[test]
     fn too_few_points_say_how_many_the_fit_needs() {

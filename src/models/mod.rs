@@ -16,8 +16,6 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use clap::ValueEnum;
-
 use crate::error::{Error, Result};
 use crate::graph::Graph;
 use crate::ops::Activation;
@@ -365,31 +363,27 @@ impl FromStr for Head {
     }
 }
 
-/// The decoder's upsampling, where a network lets it be chosen (FastDepth).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Upsample {
-    /// Nearest x2 (the authors' release).
-    Nearest,
-    /// Bilinear half-pixel x2 (the seed paper's retrained variant).
-    Bilinear,
-}
-
-impl FromStr for Upsample {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        <Upsample as ValueEnum>::from_str(s.trim(), false).map_err(|_| {
-            Error::argument(
-                "--upsample",
-                format!("unknown upsample '{s}': expected nearest or bilinear"),
-            )
-        })
+crate::named_enum! {
+    /// The decoder's upsampling, where a network lets it be chosen (FastDepth).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Upsample {
+        /// Nearest x2 (the authors' release).
+        Nearest = "nearest",
+        /// Bilinear half-pixel x2 (the seed paper's retrained variant).
+        Bilinear = "bilinear",
     }
 }
 
-impl fmt::Display for Upsample {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let v = self.to_possible_value().expect("no skipped variants");
-        f.write_str(v.get_name())
+impl Upsample {
+    /// Parses an `upsample` metadata entry (or a `--upsample` value): an unknown name is an
+    /// error naming `--upsample` and listing [`Upsample::names`].
+    pub fn parse(s: &str) -> Result<Self> {
+        s.parse().map_err(|_: String| {
+            Error::argument(
+                "--upsample",
+                format!("unknown upsample '{s}': expected {}", Upsample::names()),
+            )
+        })
     }
 }
 
@@ -479,7 +473,7 @@ pub fn resolve_config(
     };
     let upsample = match (upsample, weights.meta("upsample")) {
         (Some(u), _) => u,
-        (None, Some(m)) => m.parse().map_err(bad_meta)?,
+        (None, Some(m)) => Upsample::parse(m).map_err(bad_meta)?,
         (None, None) => Upsample::Nearest,
     };
     Ok(ModelConfig {
@@ -650,4 +644,21 @@ fn from_weights(
         weights_path: path,
         arch_source,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Upsample;
+
+    #[test]
+    fn upsample_values_parse_with_an_error_naming_the_flag() {
+        assert_eq!(Upsample::parse(" bilinear"), Ok(Upsample::Bilinear));
+        let e = Upsample::parse("cubic").unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        assert_eq!(
+            e.to_string(),
+            "unknown upsample 'cubic': expected nearest or bilinear"
+        );
+        assert_eq!(Upsample::Nearest.to_string(), "nearest");
+    }
 }

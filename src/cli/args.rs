@@ -1,0 +1,215 @@
+//! The arguments several subcommands share: the model and the GPU options it runs with
+//! ([`ModelArgs`]), the adapter ([`AdapterArgs`]), what a given map's values mean
+//! ([`Sense`]), and the parsers and help texts of choices, each help listing its values from
+//! the type's own names.
+
+use std::fmt::Display;
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+use wgdepth::choice::join_names;
+use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
+use wgdepth::gpu::kernels::conv2d_px4::Tile;
+use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
+use wgdepth::gpu::shader::Precision;
+use wgdepth::gpu::{ConvKernel, GpuContext, GpuOptions, Workload};
+use wgdepth::models::{self, Arch, Head, LoadRequest, Upsample};
+use wgdepth::{Error, Result, Size};
+
+/// `--adapter`.
+#[derive(Args)]
+pub struct AdapterArgs {
+    /// Pick an adapter whose name contains this (e.g. llvmpipe); also WGDEPTH_ADAPTER.
+    #[arg(long)]
+    pub adapter: Option<String>,
+}
+
+impl AdapterArgs {
+    /// The chosen adapter's context.
+    pub fn context(&self) -> Result<GpuContext> {
+        GpuContext::new(self.adapter.as_deref())
+    }
+
+    /// The adapter's context, or none where `cpu` asks for the CPU reference.
+    pub fn context_unless(&self, cpu: bool) -> Result<Option<GpuContext>> {
+        (!cpu).then(|| self.context()).transpose()
+    }
+}
+
+/// The model, its weights and configuration, and how the GPU runs it.
+#[derive(Args)]
+pub struct ModelArgs {
+    #[arg(long, value_parser = parse_arch, help = model_help())]
+    pub model: Option<Arch>,
+    /// A safetensors checkpoint; default: the bundled synthetic weights of the model.
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
+    #[arg(long, help = size_help())]
+    pub size: Option<Size>,
+    /// Final activation: none, relu, sigmoid or sigmoid*SCALE; overrides the file's metadata.
+    #[arg(long, value_parser = parse_head)]
+    pub head: Option<Head>,
+    #[arg(long, value_parser = parse_choice::<Upsample>, help = with_values(
+        "FastDepth decoder upsampling, overriding metadata (nearest: the authors' release; \
+         bilinear: half-pixel, the seed paper's retrained variant)",
+        Upsample::names(),
+    ))]
+    pub upsample: Option<Upsample>,
+    #[command(flatten)]
+    pub device: AdapterArgs,
+    #[arg(long, value_parser = parse_choice::<ConvWeightLoads>, help = with_values(
+        "Force how conv2d loads weights (default: per adapter)",
+        ConvWeightLoads::names(),
+    ))]
+    pub conv_weights: Option<ConvWeightLoads>,
+    #[arg(long, value_parser = parse_choice::<PointwiseVariant>, help = with_values(
+        "Force the 1x1 conv kernel (default: per adapter and layer)",
+        PointwiseVariant::names(),
+    ))]
+    pub pointwise: Option<PointwiseVariant>,
+    #[arg(long, value_parser = parse_choice::<ConvKernel>, help = with_values(
+        "Force the kernels of 3x3 and direct 1x1 convs, depthwise convs and resizes where they \
+         fit (default: px4 on CPU adapters, generic elsewhere; px4 convs broadcast their \
+         weights with 8-lane subgroups and run as their plain twins without them)",
+        ConvKernel::names(),
+    ))]
+    pub conv_kernel: Option<ConvKernel>,
+    #[arg(long, help = conv_tile_help())]
+    pub conv_tile: Option<Tile>,
+    /// Run the 3x3 stride-1 px convs that fit it as Winograd F(4x4,3x3) everywhere (on) or
+    /// nowhere (off). Default: per layer where it measured faster (maps of 24x40 and up on
+    /// CPU adapters with 8-lane subgroups) for commands that run many frames (bench, stream,
+    /// soak, profile, folders); off for one image, as its kernels take seconds to compile.
+    /// Values: on, off.
+    #[arg(long, value_parser = parse_on_off)]
+    pub winograd: Option<bool>,
+    /// Force the px depthwise pixels per invocation (8 or 16; default: per layer).
+    #[arg(long, value_parser = parse_depthwise_pixels)]
+    pub depthwise_pixels: Option<usize>,
+    #[arg(long, value_parser = parse_choice::<Precision>, default_value_t = Precision::F32,
+        help = with_values(
+            "How the GPU stores activations, weights and biases (f16: half the memory, \
+             arithmetic still f32; needs the adapter's SHADER_F16; network ops only)",
+            Precision::names(),
+        ))]
+    pub precision: Precision,
+}
+
+impl ModelArgs {
+    /// The options for one image: the library's [`Workload::OneImage`] hint.
+    pub fn gpu_options_one_frame(&self) -> GpuOptions {
+        GpuOptions {
+            workload: Workload::OneImage,
+            ..self.gpu_options()
+        }
+    }
+
+    /// The options for frame after frame, with the kernels the flags force.
+    pub fn gpu_options(&self) -> GpuOptions {
+        GpuOptions {
+            pointwise: self.pointwise,
+            conv_weights: self.conv_weights,
+            conv_kernel: self.conv_kernel,
+            conv_tile: self.conv_tile,
+            winograd: self.winograd,
+            depthwise_pixels: self.depthwise_pixels,
+            precision: self.precision,
+            workload: Workload::Frames,
+        }
+    }
+
+    /// What to load.
+    pub fn request(&self) -> LoadRequest {
+        LoadRequest {
+            arch: self.model,
+            weights: self.weights.clone(),
+            size: self.size,
+            head: self.head,
+            upsample: self.upsample,
+        }
+    }
+}
+
+/// `--sense`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Sense {
+    /// Larger = nearer (inverse depth, disparity).
+    Inverse,
+    /// Larger = farther (depth).
+    Depth,
+}
+
+impl Sense {
+    /// The library's name for it.
+    pub fn larger(self) -> models::Larger {
+        match self {
+            Sense::Inverse => models::Larger::Nearer,
+            Sense::Depth => models::Larger::Farther,
+        }
+    }
+}
+
+/// `text` and then the values a choice takes, so no help lists them by hand. Like clap's
+/// help from doc comments, `text` has no final full stop.
+pub fn with_values(text: &str, values: impl Display) -> String {
+    format!("{text}. Values: {values}")
+}
+
+fn model_help() -> String {
+    format!(
+        "Network: {}; default: detected from --weights, or {} with bundled weights",
+        models::names(),
+        models::DEFAULT_ARCH
+    )
+}
+
+fn size_help() -> String {
+    let rules: Vec<String> = Arch::ALL
+        .iter()
+        .map(|a| {
+            format!(
+                "{a}: multiples of {}, default {}",
+                a.size_multiple(),
+                a.default_size()
+            )
+        })
+        .collect();
+    format!("Network input size WIDTHxHEIGHT ({})", rules.join("; "))
+}
+
+fn conv_tile_help() -> String {
+    format!(
+        "Force the px conv tile, pixels x output channels per invocation, wherever it has a \
+         kernel for the layer ({}; default: per layer)",
+        join_names(Tile::ALL.iter().map(Tile::to_string))
+    )
+}
+
+pub fn parse_arch(s: &str) -> std::result::Result<Arch, String> {
+    s.parse().map_err(|e: Error| e.to_string())
+}
+
+fn parse_head(s: &str) -> std::result::Result<Head, String> {
+    s.parse().map_err(|e: Error| e.to_string())
+}
+
+/// A [`wgdepth::named_enum!`] choice by name.
+pub fn parse_choice<T: std::str::FromStr<Err = String>>(s: &str) -> std::result::Result<T, String> {
+    s.parse()
+}
+
+fn parse_depthwise_pixels(s: &str) -> std::result::Result<usize, String> {
+    match s {
+        "8" => Ok(8),
+        "16" => Ok(16),
+        _ => Err("expected 8 or 16".to_string()),
+    }
+}
+
+fn parse_on_off(s: &str) -> std::result::Result<bool, String> {
+    match s {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        _ => Err("expected on or off".to_string()),
+    }
+}

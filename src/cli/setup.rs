@@ -1,0 +1,120 @@
+//! Getting set up: `info` (the adapters there are and the one wgdepth would use), `import`
+//! (a trained network into a checked safetensors checkpoint) and `synth-weights` (the
+//! deterministic synthetic weights that ship in weights/).
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use wgdepth::gpu::context;
+use wgdepth::models::{self, Arch};
+use wgdepth::output::write_atomically;
+use wgdepth::weights::{self, StoreDtype};
+use wgdepth::{Error, Result, synth};
+
+use super::args::{AdapterArgs, parse_arch};
+
+#[derive(Args)]
+pub struct ImportArgs {
+    /// The .tflite file or TF.js model.json.
+    pub input: PathBuf,
+    /// The safetensors file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Args)]
+pub struct SynthWeightsArgs {
+    /// Which network's weights (default: every network).
+    #[arg(long, value_parser = parse_arch)]
+    pub model: Option<Arch>,
+    /// Output directory.
+    #[arg(long, default_value = "weights")]
+    pub out_dir: PathBuf,
+    /// Random seed.
+    #[arg(long, default_value_t = synth::DEFAULT_SEED)]
+    pub seed: u64,
+}
+
+/// `info`: the adapter report.
+pub fn info(args: &AdapterArgs) -> Result<()> {
+    context::info_report(args.adapter.as_deref()).map(|s| print!("{s}"))
+}
+
+/// `import`: converts, builds the network from the result to check it, then writes it.
+pub fn import(args: &ImportArgs) -> Result<()> {
+    let (input, out) = (&args.input, &args.out);
+    let Some(importer) = wgdepth::import::importer_for(input) else {
+        return Err(Error::argument(
+            "input",
+            format!(
+                "'{}' is not a file wgdepth imports: expected a .tflite file or a TF.js model.json",
+                input.display()
+            ),
+        ));
+    };
+    let imported = importer(input)?;
+    // Build the network at its default size, so the file is checked against everything the
+    // graph reads before anything is written.
+    let file = weights::WeightFile::from_tensors(
+        &input.display().to_string(),
+        imported.tensors.clone(),
+        imported.metadata.clone(),
+    );
+    let (arch, _) = models::detect_arch(&file, None)?;
+    let config = models::resolve_config(&file, arch, None, None, None)?;
+    arch.build(&file, &config)?;
+    let bytes = weights::to_bytes(&imported.tensors, &imported.metadata, StoreDtype::F32)?;
+    write_atomically(out, &bytes)?;
+    let n: usize = imported.tensors.values().map(|(_, v)| v.len()).sum();
+    println!(
+        "wrote {}: {arch} from {} ({} tensors, {n} values, f32)",
+        out.display(),
+        input.display(),
+        imported.tensors.len()
+    );
+    Ok(())
+}
+
+/// `synth-weights`: one file per network asked for.
+pub fn synth_weights(args: &SynthWeightsArgs) -> Result<()> {
+    let (out_dir, seed) = (&args.out_dir, args.seed);
+    std::fs::create_dir_all(out_dir).map_err(|e| Error::output(out_dir, e))?;
+    // Without --model: every network that ships synthetic weights, so the shipped files can
+    // be remade exactly.
+    let archs: Vec<Arch> = args.model.map_or_else(
+        || {
+            Arch::ALL
+                .into_iter()
+                .filter(|a| a.def().synthetic_weights.is_some())
+                .collect()
+        },
+        |a| vec![a],
+    );
+    for arch in archs {
+        let (tensors, meta) = arch.synthetic_weights(seed);
+        let bytes = weights::to_bytes(&tensors, &meta, StoreDtype::F16)?;
+        let path = out_dir.join(synthetic_file_name(arch));
+        write_atomically(&path, &bytes)?;
+        let n: usize = tensors.values().map(|(_, v)| v.len()).sum();
+        println!(
+            "wrote {} ({} tensors, {n} values, f16, seed {seed})",
+            path.display(),
+            tensors.len()
+        );
+    }
+    Ok(())
+}
+
+/// The file name `arch`'s synthetic weights ship under.
+fn synthetic_file_name(arch: Arch) -> String {
+    arch.def().synthetic_weights.map_or_else(
+        || format!("{}_synthetic.safetensors", arch.name()),
+        |p| {
+            Path::new(p)
+                .file_name()
+                .expect("file name")
+                .to_string_lossy()
+                .into_owned()
+        },
+    )
+}
