@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::error::Result;
-use crate::import::{Imported, tfjs, tflite};
+use crate::import::Imported;
 use crate::models;
 use crate::ops::{Resize, ResizeMode};
 use crate::scale::{self, FitKind, FitOptions};
@@ -44,7 +44,7 @@ fn build_imported(imported: Imported) -> Result<()> {
 
 /// A `.tflite` file: imported by structure, then built (as `wgdepth import` checks it).
 pub fn tflite(bytes: &[u8]) -> Result<()> {
-    build_imported(tflite::import_bytes(bytes, LABEL, LABEL)?)
+    build_imported(models::import_tflite_bytes(bytes, LABEL, LABEL)?)
 }
 
 /// A TF.js `model.json` followed by a NUL byte and the bytes that every shard name reads (no
@@ -58,7 +58,12 @@ pub fn tfjs(bytes: &[u8]) -> Result<()> {
         Some(s) => Ok((PathBuf::from(name), s.to_vec())),
         None => Err(std::io::Error::from(std::io::ErrorKind::NotFound)),
     };
-    build_imported(tfjs::import_from(json, LABEL, LABEL, &mut read_shard)?)
+    build_imported(models::import_tfjs_from(
+        json,
+        LABEL,
+        LABEL,
+        &mut read_shard,
+    )?)
 }
 
 /// A `.npy` file: read, then checked as a network input of its own size would be.

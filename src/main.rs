@@ -1458,7 +1458,7 @@ fn display_path(p: &Path) -> String {
 }
 
 fn import(input: &Path, out: &Path) -> Result<()> {
-    let Some(importer) = wgdepth::import::importer_for(input) else {
+    let Some(importer) = models::importer_for(input) else {
         return Err(Error::argument(
             "input",
             format!(

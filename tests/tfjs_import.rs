@@ -223,7 +223,7 @@ fn float32_round_trip_is_bit_exact() {
     let dir = tempfile::tempdir().unwrap();
     let (map, w) = float32_model(dir.path());
     assert_eq!(w.shards.len(), 2, "7.9 MB of weights in 4 MB shards");
-    let imported = import::tfjs::import(&w.json).unwrap();
+    let imported = models::import_tfjs(&w.json).unwrap();
     assert_bits_eq(&imported.tensors, &map);
 
     let json_bytes = std::fs::read(&w.json).unwrap();
@@ -280,7 +280,7 @@ fn check_quantized(store: Store, shard_size: usize) {
     let (map, weights) = synthetic_weights();
     let w = write_model(dir.path(), &weights, store, shard_size);
     assert!(w.shards.len() > 2, "tensors must straddle shard boundaries");
-    let imported = import::tfjs::import(&w.json).unwrap();
+    let imported = models::import_tfjs(&w.json).unwrap();
     // The writer's dequantization is `q as f32 * scale + min`, as the importer's must be.
     let want: TensorMap = w
         .expected
@@ -316,7 +316,7 @@ fn float16_matches_rounded_originals() {
         let dir = tempfile::tempdir().unwrap();
         let (map, weights) = synthetic_weights();
         let w = write_model(dir.path(), &weights, store, 333_333);
-        let imported = import::tfjs::import(&w.json).unwrap();
+        let imported = models::import_tfjs(&w.json).unwrap();
         let want: TensorMap = map
             .iter()
             .map(|(name, (shape, v))| {
@@ -380,7 +380,7 @@ fn authors_manifest_imports() {
     let json = dir.path().join("model.json");
     std::fs::write(&json, &json_bytes).unwrap();
 
-    let imported = import::tfjs::import(&json).unwrap();
+    let imported = models::import_tfjs(&json).unwrap();
     assert_bits_eq(&imported.tensors, &map);
     assert_eq!(
         imported.metadata["source_sha256"],
@@ -406,7 +406,7 @@ fn missing_shard_is_named() {
     let dir = tempfile::tempdir().unwrap();
     let (_, w) = float32_model(dir.path());
     std::fs::remove_file(&w.shards[1]).unwrap();
-    let (e, msg) = error_line(import::tfjs::import(&w.json));
+    let (e, msg) = error_line(models::import_tfjs(&w.json));
     assert!(matches!(e, Error::WeightsCorrupt { .. }), "{e:?}");
     assert!(msg.contains("model.json"), "{msg}");
     assert!(msg.contains("group1-shard2of2.bin"), "{msg}");
@@ -419,7 +419,7 @@ fn short_shard_says_expected_and_found() {
     let (_, w) = float32_model(dir.path());
     let last = std::fs::read(&w.shards[1]).unwrap();
     std::fs::write(&w.shards[1], &last[..last.len() - 10]).unwrap();
-    let (e, msg) = error_line(import::tfjs::import(&w.json));
+    let (e, msg) = error_line(models::import_tfjs(&w.json));
     assert!(matches!(e, Error::WeightsCorrupt { .. }), "{e:?}");
     assert!(msg.contains("group1-shard2of2.bin"), "{msg}");
     let (found, expected) = (last.len() - 10, last.len());
@@ -434,7 +434,7 @@ fn short_shard_says_expected_and_found() {
     let (_, weights) = synthetic_weights();
     let w3 = write_model(&d3, &weights, Store::F32, 3_000_000);
     std::fs::write(&w3.shards[0], vec![0u8; 2_999_000]).unwrap();
-    let (_, msg) = error_line(import::tfjs::import(&w3.json));
+    let (_, msg) = error_line(models::import_tfjs(&w3.json));
     assert!(msg.contains("group1-shard1of3.bin"), "{msg}");
     assert!(
         msg.contains("holds 2999000 bytes, expected 3000000 bytes"),
@@ -447,7 +447,7 @@ fn short_shard_says_expected_and_found() {
     let want = long.len();
     long.extend([0u8; 8]);
     std::fs::write(&w.shards[1], &long).unwrap();
-    let (_, msg) = error_line(import::tfjs::import(&w.json));
+    let (_, msg) = error_line(models::import_tfjs(&w.json));
     assert!(msg.contains("group1-shard2of2.bin"), "{msg}");
     assert!(
         msg.contains(&format!("holds {} bytes, expected {want} bytes", want + 8)),
@@ -467,7 +467,7 @@ fn invalid_json_is_one_line_naming_the_file() {
         b"[1, 2]",
     ] {
         std::fs::write(&w.json, bad).unwrap();
-        let (e, msg) = error_line(import::tfjs::import(&w.json));
+        let (e, msg) = error_line(models::import_tfjs(&w.json));
         assert!(
             matches!(
                 e,
@@ -480,7 +480,7 @@ fn invalid_json_is_one_line_naming_the_file() {
         );
         assert!(msg.contains(&w.json.display().to_string()), "{msg}");
     }
-    let (e, msg) = error_line(import::tfjs::import(&dir.path().join("absent.json")));
+    let (e, msg) = error_line(models::import_tfjs(&dir.path().join("absent.json")));
     assert!(matches!(e, Error::WeightsUnreadable { .. }), "{e:?}");
     assert!(msg.contains("absent.json"), "{msg}");
 }
@@ -503,7 +503,7 @@ fn wrong_shape_names_tensor_and_shapes() {
         b.shape = vec![16];
         b.data = Data::F32(vec![0.5; 16]);
     });
-    let (e, msg) = error_line(import::tfjs::import(&w.json));
+    let (e, msg) = error_line(models::import_tfjs(&w.json));
     assert!(matches!(e, Error::TensorShape { .. }), "{e:?}");
     assert!(msg.contains("model.json"), "{msg}");
     assert!(msg.contains("'encoder/conv2a/biases'"), "{msg}");
@@ -515,7 +515,7 @@ fn missing_tensor_is_named() {
     let dir = tempfile::tempdir().unwrap();
     let gone = "decoder/L2/upsampler/bilinear_upsampling_by_convolution/weights";
     let w = edited(dir.path(), |ws| ws.retain(|w| w.name != gone));
-    let (e, msg) = error_line(import::tfjs::import(&w.json));
+    let (e, msg) = error_line(models::import_tfjs(&w.json));
     assert!(matches!(e, Error::MissingTensor { .. }), "{e:?}");
     assert!(msg.contains("model.json") && msg.contains(gone), "{msg}");
 }
@@ -530,7 +530,7 @@ fn needed_tensor_of_unsupported_dtype_is_named() {
             .unwrap();
         b.data = Data::I32(vec![1]);
     });
-    let (e, msg) = error_line(import::tfjs::import(&w.json));
+    let (e, msg) = error_line(models::import_tfjs(&w.json));
     assert!(matches!(e, Error::WeightsCorrupt { .. }), "{e:?}");
     assert!(msg.contains("model.json"), "{msg}");
     assert!(
@@ -609,7 +609,7 @@ fn malformed_manifest_entries_are_errors() {
         let mut m = original.clone();
         edit(&mut m);
         std::fs::write(&w.json, serde_json::to_vec(&m).unwrap()).unwrap();
-        let (e, msg) = error_line(import::tfjs::import(&w.json));
+        let (e, msg) = error_line(models::import_tfjs(&w.json));
         assert!(matches!(e, Error::WeightsCorrupt { .. }), "{what}: {e:?}");
         assert!(
             msg.contains("model.json") || msg.contains(".bin"),

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use common::{assert_close, tmp, wgdepth};
 use wgdepth::gpu::GpuGraph;
-use wgdepth::import::{self, tflite};
+use wgdepth::import::tflite;
 use wgdepth::models::{self, LoadRequest, fastdepth, pydnet_kitti, pydnet_v1};
 use wgdepth::weights::{self, StoreDtype, WeightFile};
 use wgdepth::{Error, Size, Tensor, npy};
@@ -577,7 +577,7 @@ fn imported_tensors_are_exactly_dequantized() {
         let q = (x / scale).round();
         assert!((-127.0..=127.0).contains(&q) && (q * scale - x).abs() <= 1e-6 * scale.max(1.0));
     }
-    let imported = import::tflite::import(&weights_file("optimized_pydnet++.tflite")).unwrap();
+    let imported = models::import_tflite(&weights_file("optimized_pydnet++.tflite")).unwrap();
     let (shape, conv1a) = &imported.tensors["encoder/conv1a/weights"];
     assert_eq!(shape, &vec![3, 3, 3, 16]);
     let Some(tflite::Constant::Floats(raw)) = &find("PSD/encoder/conv1a/weights").constant else {
@@ -632,7 +632,7 @@ fn tflite_files_claiming_huge_or_overflowing_tensors_fail_fast() {
         ("overflow_shape.tflite", "has a shape whose size overflows"),
     ] {
         let t = std::time::Instant::now();
-        let e = import::tflite::import(&data(&format!("tflite/{file}"))).unwrap_err();
+        let e = models::import_tflite(&data(&format!("tflite/{file}"))).unwrap_err();
         assert!(one_line(&e).contains(needle), "{file}: {e}");
         assert!(t.elapsed() < std::time::Duration::from_secs(1), "{file}");
     }

@@ -1,6 +1,7 @@
-//! TF.js graph models: a `model.json` whose `weightsManifest` lists groups of weights, each
+//! A TF.js graph model: a `model.json` whose `weightsManifest` lists groups of weights, each
 //! group stored as the concatenation of its `.bin` shards, the group's weights back to back
-//! in manifest order. This is how the PyDNet authors published their mobile network.
+//! in manifest order (how the PyDNet authors published their mobile network). The reader
+//! fills the tensor list its caller gives ([`Wanted`]); it does not know which network that is.
 //!
 //! Everything in `model.json` is untrusted: shapes, dtypes and shard names are checked and
 //! every size is computed with checked arithmetic and compared with the bytes actually read
@@ -9,7 +10,7 @@
 //!
 //! Stored encodings read: `float32`, `float16`, and the converter's weight quantization
 //! (`uint8`/`uint16` affine, dequantized as `q * scale + min` in f32, or `float16`). Weights
-//! the network does not need (graph models also carry int32 shape constants) are skipped
+//! the network does not need (a graph model also carries int32 shape constants) are skipped
 //! whatever their type, as long as their size is known.
 
 use std::collections::{HashMap, HashSet};
@@ -20,10 +21,21 @@ use sha2::Digest;
 
 use super::Imported;
 use crate::error::{Error, Result};
-use crate::models::pydnet;
-use crate::weights::TensorMap;
+use crate::weights::{TensorMap, read_file};
 
 const FORMAT: &str = "TF.js";
+
+/// What an import fills: the tensors one network reads from the manifest, and that network
+/// (named in errors and in the `arch` metadata).
+#[derive(Clone, Copy, Debug)]
+pub struct Wanted<'a> {
+    /// The network as errors name it ("PyDNet").
+    pub network: &'a str,
+    /// Its `arch` metadata.
+    pub arch: &'a str,
+    /// Every (name, shape) it reads, in the names and layouts the manifest stores them in.
+    pub tensors: &'a [(String, Vec<usize>)],
+}
 
 /// The parts of `model.json` the importer reads; the topology is left alone, since the
 /// network is built from its own definition and only the weights are taken from the file.
@@ -88,7 +100,7 @@ struct Layout {
     shape: Vec<usize>,
     count: usize,
     encoding: Encoding,
-    /// Whether PyDNet reads it (and so it must decode to f32).
+    /// Whether the network reads it (and so it must decode to f32).
     needed: bool,
 }
 
@@ -98,20 +110,21 @@ struct Shards {
     bytes: Vec<u8>,
 }
 
-/// Imports a TF.js graph model of PyDNet mobile v2: the tensors the network reads, in the
-/// names and HWIO layouts the manifest stores them in, with `arch`, `source`,
-/// `source_sha256` (of `model.json`) and `shards_sha256` (of all shards, in order) metadata.
-pub fn import(path: &Path) -> Result<Imported> {
-    let label = path.display().to_string();
-    let json_bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
-        file: label.clone(),
-        reason: e.to_string(),
-    })?;
+fn corrupt(label: &str, problem: String) -> Error {
+    Error::WeightsCorrupt {
+        file: label.to_string(),
+        format: FORMAT,
+        problem,
+    }
+}
+
+/// Imports the TF.js graph model at `path`, its shards read from the files next to it: the
+/// tensors of `wanted`, in the names and layouts the manifest stores them in, with `arch`,
+/// `source`, `source_sha256` (of `model.json`) and `shards_sha256` (of all shards, in order)
+/// metadata.
+pub fn import(path: &Path, wanted: &Wanted) -> Result<Imported> {
+    let json_bytes = read_file(path)?;
     let dir = path.parent().unwrap_or(Path::new(""));
-    let source = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| label.clone());
     let mut read_shard = |name: &str| {
         let file = dir.join(name);
         match std::fs::read(&file) {
@@ -122,7 +135,9 @@ pub fn import(path: &Path) -> Result<Imported> {
             )),
         }
     };
-    import_from(&json_bytes, &label, &source, &mut read_shard)
+    let label = path.display().to_string();
+    let source = super::source_name(path);
+    import_from(&json_bytes, &label, &source, wanted, &mut read_shard)
 }
 
 /// Reads a shard by its manifest name: the path it stands for (named in errors) and its bytes.
@@ -135,131 +150,161 @@ pub fn import_from(
     json_bytes: &[u8],
     label: &str,
     source: &str,
+    wanted: &Wanted,
     read_shard: &mut ShardReader,
 ) -> Result<Imported> {
-    let label = label.to_string();
-    let corrupt = |problem: String| Error::WeightsCorrupt {
-        file: label.clone(),
-        format: FORMAT,
-        problem,
-    };
-    let model: ModelJson = serde_json::from_slice(json_bytes)
-        .map_err(|e| corrupt(format!("invalid JSON: {}", one_line(&e.to_string()))))?;
-    let groups = model
-        .weights_manifest
-        .ok_or_else(|| corrupt("it has no weightsManifest (not a TF.js model.json?)".into()))?;
-
-    let specs = pydnet::tensor_specs();
-    let spec_shapes: HashMap<&str, &[usize]> = specs
-        .iter()
-        .map(|(name, shape)| (name.as_str(), shape.as_slice()))
-        .collect();
-
+    let groups = manifest(json_bytes, label)?;
     // Everything the manifest alone can get wrong is reported before any shard is read.
-    let mut layouts: Vec<Vec<Layout>> = Vec::with_capacity(groups.len());
-    let mut seen: HashSet<&str> = HashSet::new();
-    for group in &groups {
-        let mut group_layouts = Vec::with_capacity(group.weights.len());
-        for entry in &group.weights {
-            let want = spec_shapes.get(entry.name.as_str()).copied();
-            let needed = want.is_some();
-            if let Some(want) = want {
-                if !seen.insert(entry.name.as_str()) {
-                    return Err(corrupt(format!(
-                        "tensor '{}' is listed twice in weightsManifest",
-                        entry.name
-                    )));
-                }
-                if entry.shape != want {
-                    return Err(Error::TensorShape {
-                        file: label.clone(),
-                        tensor: entry.name.clone(),
-                        found: entry.shape.clone(),
-                        expected: join_dims(want),
-                    });
-                }
-            }
-            let count = entry
-                .shape
-                .iter()
-                .try_fold(1usize, |n, &d| n.checked_mul(d))
-                .ok_or_else(|| {
-                    corrupt(format!(
-                        "tensor '{}' has shape {:?}, too many values to address",
-                        one_line(&entry.name),
-                        entry.shape
-                    ))
-                })?;
-            let encoding = encoding(entry, needed)
-                .map_err(|p| corrupt(format!("tensor '{}' {p}", one_line(&entry.name))))?;
-            group_layouts.push(Layout {
-                name: entry.name.clone(),
-                shape: entry.shape.clone(),
-                count,
-                encoding,
-                needed,
-            });
-        }
-        layouts.push(group_layouts);
-    }
-    if let Some((name, _)) = specs.iter().find(|(name, _)| !seen.contains(name.as_str())) {
-        return Err(Error::MissingTensor {
-            file: label.clone(),
-            tensor: name.clone(),
-        });
-    }
-
+    let layouts = plan(&groups, label, wanted)?;
     let mut shard_hash = sha2::Sha256::new();
-    let mut tensors = TensorMap::new();
-    for (g, (group, group_layouts)) in groups.iter().zip(&layouts).enumerate() {
-        let shards = read_shards(read_shard, &label, g, &group.paths, &mut shard_hash)?;
-        let offsets = locate(&label, g, group_layouts, &shards)?;
-        for (layout, &offset) in group_layouts.iter().zip(&offsets) {
-            if layout.needed {
-                let values = decode(layout, &shards.bytes, offset).ok_or_else(|| {
-                    // `locate` checked every span against the bytes; reaching this means the
-                    // two disagree, which is still reported rather than trusted.
-                    corrupt(format!(
-                        "tensor '{}' does not fit in the shards of weights group {}",
-                        layout.name,
-                        g + 1
-                    ))
-                })?;
-                tensors.insert(layout.name.clone(), (layout.shape.clone(), values));
-            }
-        }
-    }
-
+    let tensors = read_tensors(&groups, &layouts, label, read_shard, &mut shard_hash)?;
     let metadata = HashMap::from([
-        ("arch".to_string(), pydnet::ARCH.name().to_string()),
+        ("arch".to_string(), wanted.arch.to_string()),
         ("source".to_string(), source.to_string()),
         ("source_sha256".to_string(), super::sha256_hex(json_bytes)),
         (
             "shards_sha256".to_string(),
-            shard_hash
-                .finalize()
-                .iter()
-                .map(|b| format!("{b:02x}"))
-                .collect(),
+            super::hex(&shard_hash.finalize()),
         ),
     ]);
     Ok(Imported { tensors, metadata })
 }
 
+/// The `weightsManifest` of `model.json`.
+fn manifest(json_bytes: &[u8], label: &str) -> Result<Vec<Group>> {
+    let model: ModelJson = serde_json::from_slice(json_bytes)
+        .map_err(|e| corrupt(label, format!("invalid JSON: {}", one_line(&e.to_string()))))?;
+    model.weights_manifest.ok_or_else(|| {
+        corrupt(
+            label,
+            "it has no weightsManifest (not a TF.js model.json?)".into(),
+        )
+    })
+}
+
+/// The layout of every weight of every group, after checking the manifest against `wanted`:
+/// each wanted tensor listed once, in its shape.
+fn plan(groups: &[Group], label: &str, wanted: &Wanted) -> Result<Vec<Vec<Layout>>> {
+    let shapes: HashMap<&str, &[usize]> = wanted
+        .tensors
+        .iter()
+        .map(|(name, shape)| (name.as_str(), shape.as_slice()))
+        .collect();
+    let mut seen: HashSet<&str> = HashSet::new();
+    let mut layouts: Vec<Vec<Layout>> = Vec::with_capacity(groups.len());
+    for group in groups {
+        let mut group_layouts = Vec::with_capacity(group.weights.len());
+        for entry in &group.weights {
+            let want = shapes.get(entry.name.as_str()).copied();
+            if want.is_some() && !seen.insert(entry.name.as_str()) {
+                return Err(corrupt(
+                    label,
+                    format!("tensor '{}' is listed twice in weightsManifest", entry.name),
+                ));
+            }
+            group_layouts.push(layout(entry, want, label, wanted.network)?);
+        }
+        layouts.push(group_layouts);
+    }
+    if let Some((name, _)) = wanted
+        .tensors
+        .iter()
+        .find(|(n, _)| !seen.contains(n.as_str()))
+    {
+        return Err(Error::MissingTensor {
+            file: label.to_string(),
+            tensor: name.clone(),
+        });
+    }
+    Ok(layouts)
+}
+
+/// The layout of `entry`, which `network` reads in shape `want` when that is given.
+fn layout(entry: &Entry, want: Option<&[usize]>, label: &str, network: &str) -> Result<Layout> {
+    if let Some(want) = want.filter(|&want| entry.shape != want) {
+        return Err(Error::TensorShape {
+            file: label.to_string(),
+            tensor: entry.name.clone(),
+            found: entry.shape.clone(),
+            expected: join_dims(want),
+        });
+    }
+    let count = entry
+        .shape
+        .iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d))
+        .ok_or_else(|| {
+            corrupt(
+                label,
+                format!(
+                    "tensor '{}' has shape {:?}, too many values to address",
+                    one_line(&entry.name),
+                    entry.shape
+                ),
+            )
+        })?;
+    let reader = want.map(|_| network);
+    let encoding = encoding(entry, reader)
+        .map_err(|p| corrupt(label, format!("tensor '{}' {p}", one_line(&entry.name))))?;
+    Ok(Layout {
+        name: entry.name.clone(),
+        shape: entry.shape.clone(),
+        count,
+        encoding,
+        needed: reader.is_some(),
+    })
+}
+
+/// The wanted tensors of every group, its shards read through `read_shard` (and added to
+/// `hash`) and checked against `layouts`.
+fn read_tensors(
+    groups: &[Group],
+    layouts: &[Vec<Layout>],
+    label: &str,
+    read_shard: &mut ShardReader,
+    hash: &mut sha2::Sha256,
+) -> Result<TensorMap> {
+    let mut tensors = TensorMap::new();
+    for (g, (group, group_layouts)) in groups.iter().zip(layouts).enumerate() {
+        let shards = read_shards(read_shard, label, g, &group.paths, hash)?;
+        let offsets = locate(label, g, group_layouts, &shards)?;
+        for (layout, &offset) in group_layouts.iter().zip(&offsets) {
+            if !layout.needed {
+                continue;
+            }
+            let values = decode(layout, &shards.bytes, offset).ok_or_else(|| {
+                // `locate` checked every span against the bytes; reaching this means the
+                // two disagree, which is still reported rather than trusted.
+                corrupt(
+                    label,
+                    format!(
+                        "tensor '{}' does not fit in the shards of weights group {}",
+                        layout.name,
+                        g + 1
+                    ),
+                )
+            })?;
+            tensors.insert(layout.name.clone(), (layout.shape.clone(), values));
+        }
+    }
+    Ok(tensors)
+}
+
 /// How `entry` is stored, or why it cannot be read (as a predicate on the tensor). A weight
-/// the network reads must stand for float32 values; one it skips needs only a known size.
-fn encoding(entry: &Entry, needed: bool) -> std::result::Result<Encoding, String> {
+/// a network reads (`reader`, named in errors) must stand for float32 values; one no network
+/// reads needs only a known size.
+fn encoding(entry: &Entry, reader: Option<&str>) -> std::result::Result<Encoding, String> {
     let Some(q) = &entry.quantization else {
         return match entry.dtype.as_str() {
             "float32" => Ok(Encoding::F32),
             "float16" => Ok(Encoding::F16),
-            other => unread(other, needed),
+            other => unread(other, reader),
         };
     };
     let logical = q.original_dtype.as_deref().unwrap_or(&entry.dtype);
-    if needed && logical != "float32" {
+    if let Some(network) = reader.filter(|_| logical != "float32") {
         return Err(format!(
-            "stands for {} values; PyDNet reads float32 weights",
+            "stands for {} values; {network} reads float32 weights",
             quoted(logical)
         ));
     }
@@ -275,7 +320,7 @@ fn encoding(entry: &Entry, needed: bool) -> std::result::Result<Encoding, String
         }
         other => return Err(format!("has unknown quantization dtype {}", quoted(other))),
     };
-    if !needed {
+    if reader.is_none() {
         return Ok(Encoding::Other { bytes });
     }
     let (Some(min), Some(scale)) = (q.min, q.scale) else {
@@ -295,11 +340,11 @@ fn encoding(entry: &Entry, needed: bool) -> std::result::Result<Encoding, String
 }
 
 /// The encoding of an unquantized weight of a type other than float32/float16: skippable
-/// when the network does not read it and its size is known.
-fn unread(dtype: &str, needed: bool) -> std::result::Result<Encoding, String> {
-    if needed {
+/// when no network reads it (`reader`) and its size is known.
+fn unread(dtype: &str, reader: Option<&str>) -> std::result::Result<Encoding, String> {
+    if let Some(network) = reader {
         return Err(format!(
-            "has dtype {}; PyDNet reads float32 weights (stored as float32, float16, or \
+            "has dtype {}; {network} reads float32 weights (stored as float32, float16, or \
              uint8/uint16 quantized)",
             quoted(dtype)
         ));
@@ -340,19 +385,19 @@ fn read_shards(
         // Shard names are relative to model.json, as URLs are in a browser; an absolute one
         // would silently read some other file.
         if name.is_empty() || Path::new(name).is_absolute() {
-            return Err(Error::WeightsCorrupt {
-                file: label.to_string(),
-                format: FORMAT,
-                problem: format!(
+            return Err(corrupt(
+                label,
+                format!(
                     "{where_} is named {}; shard names must be relative to model.json",
                     quoted(name)
                 ),
-            });
+            ));
         }
-        let (file, data) = read_shard(name).map_err(|e| Error::WeightsCorrupt {
-            file: label.to_string(),
-            format: FORMAT,
-            problem: format!("{where_}, '{}', cannot be read: {e}", one_line(name)),
+        let (file, data) = read_shard(name).map_err(|e| {
+            corrupt(
+                label,
+                format!("{where_}, '{}', cannot be read: {e}", one_line(name)),
+            )
         })?;
         hash.update(&data);
         bytes.extend_from_slice(&data);
@@ -382,17 +427,16 @@ fn locate(label: &str, g: usize, layouts: &[Layout], shards: &Shards) -> Result<
                 None => return Err(size_mismatch(label, g, shards, Err(&layout.name))),
             },
         };
-        end = span
-            .and_then(|s| end.checked_add(s))
-            .ok_or_else(|| Error::WeightsCorrupt {
-                file: label.to_string(),
-                format: FORMAT,
-                problem: format!(
+        end = span.and_then(|s| end.checked_add(s)).ok_or_else(|| {
+            corrupt(
+                label,
+                format!(
                     "weights group {} is larger than memory can address (at tensor '{}')",
                     g + 1,
                     one_line(&layout.name)
                 ),
-            })?;
+            )
+        })?;
     }
     if end != have {
         return Err(size_mismatch(label, g, shards, Ok(end)));
@@ -427,16 +471,15 @@ fn size_mismatch(
     need: std::result::Result<usize, &str>,
 ) -> Error {
     let have = shards.bytes.len();
-    let Some(((last_file, last_len), earlier)) = shards.files.split_last() else {
-        return Error::WeightsCorrupt {
-            file: label.to_string(),
-            format: FORMAT,
-            problem: format!(
+    let Some((i, file, found, expected)) = cut_short(shards, need) else {
+        return corrupt(
+            label,
+            format!(
                 "weights group {} lists no shards but its weights take {}",
                 g + 1,
                 need.map_or("some bytes".to_string(), |n| format!("{n} bytes"))
             ),
-        };
+        );
     };
     let n = shards.files.len();
     let total = match need {
@@ -445,25 +488,6 @@ fn size_mismatch(
             "more than {have} bytes (the data ends inside tensor '{}')",
             one_line(tensor)
         ),
-    };
-    let short = need.map_or(true, |need| need > have);
-    let full = earlier.iter().map(|(_, len)| *len).max().unwrap_or(0);
-    let cut = earlier
-        .iter()
-        .enumerate()
-        .find(|(_, (_, len))| *len < full)
-        .filter(|_| short);
-    let (i, file, found, expected) = match cut {
-        Some((i, (file, len))) => (i, file, *len, format!("{full} bytes like the others")),
-        None => {
-            let before = have - last_len;
-            let expected = match need {
-                Ok(need) if need >= before => format!("{} bytes", need - before),
-                Ok(_) => "no bytes: the weights end in an earlier shard".to_string(),
-                Err(_) => format!("more than {last_len} bytes"),
-            };
-            (n - 1, last_file, *last_len, expected)
-        }
     };
     Error::WeightsCorrupt {
         file: one_line(&file.display().to_string()),
@@ -475,6 +499,33 @@ fn size_mismatch(
             g + 1,
         ),
     }
+}
+
+/// The shard [`size_mismatch`] blames, `None` when there are none: its index, file, size
+/// and what it should have held.
+fn cut_short<'s>(
+    shards: &'s Shards,
+    need: std::result::Result<usize, &str>,
+) -> Option<(usize, &'s PathBuf, usize, String)> {
+    let ((last_file, last_len), earlier) = shards.files.split_last()?;
+    let have = shards.bytes.len();
+    let short = need.map_or(true, |need| need > have);
+    let full = earlier.iter().map(|(_, len)| *len).max().unwrap_or(0);
+    let cut = earlier
+        .iter()
+        .enumerate()
+        .find(|(_, (_, len))| *len < full)
+        .filter(|_| short);
+    if let Some((i, (file, len))) = cut {
+        return Some((i, file, *len, format!("{full} bytes like the others")));
+    }
+    let before = have - last_len;
+    let expected = match need {
+        Ok(need) if need >= before => format!("{} bytes", need - before),
+        Ok(_) => "no bytes: the weights end in an earlier shard".to_string(),
+        Err(_) => format!("more than {last_len} bytes"),
+    };
+    Some((earlier.len(), last_file, *last_len, expected))
 }
 
 /// The f32 values of `layout` at `offset`, or `None` when its bytes are not all there.

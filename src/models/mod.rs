@@ -2,15 +2,21 @@
 //! sizes, head, output sense, bundled weights, how to recognise its checkpoints, and one
 //! builder that reads its weights through [`Vars`] (so the same builder yields its graph and
 //! its tensor list). [`Arch::ALL`] registers them; nothing outside this module asks which
-//! network it is holding.
+//! network it is holding. A weights file of any format becomes a checkpoint of one of them
+//! here too ([`load_weights`]): `import` reads formats, and which network a file holds is
+//! decided in this module.
 //!
 //! Adding a network: its module here and one entry in [`Arch::ALL`] (see the README's
 //! "Adding a network").
 
 pub mod fastdepth;
+mod files;
 pub mod pydnet;
 pub mod pydnet_kitti;
 pub mod pydnet_v1;
+
+pub use files::{Importer, from_tflite, import_tfjs, import_tflite, importer_for, load_weights};
+pub(crate) use files::{import_tfjs_from, import_tflite_bytes};
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -538,45 +544,6 @@ pub fn synthetic_weights_path(arch: Arch) -> Option<PathBuf> {
         .map(|p| Path::new(env!("CARGO_MANIFEST_DIR")).join(p))
 }
 
-/// Recognises the network a TFLite graph holds and maps it onto that network's tensors.
-/// When none fits, the error is the mismatch of the network whose mapping got furthest
-/// (the one it looked most like), which names the op or tensor at fault.
-pub fn from_tflite(graph: &crate::import::tflite::Graph) -> Result<(Arch, TensorMap)> {
-    let mut mismatch = None;
-    for arch in Arch::ALL {
-        let Some(map) = arch.def().from_tflite else {
-            continue;
-        };
-        match map(graph) {
-            Ok(t) => return Ok((arch, t)),
-            Err(e) if recognised(&e) => {
-                mismatch.get_or_insert(e);
-            }
-            Err(_) => {}
-        }
-    }
-    let names: Vec<&str> = Arch::ALL
-        .iter()
-        .filter(|a| a.def().from_tflite.is_some())
-        .map(|a| a.name())
-        .collect();
-    Err(mismatch.unwrap_or_else(|| {
-        Error::checkpoint(
-            &graph.label,
-            format!(
-                "holds none of the networks wgdepth reads from TFLite ({})",
-                names.join(", ")
-            ),
-        )
-    }))
-}
-
-/// True when a mapping error got past recognising the network (so it names a real
-/// mismatch rather than "this is another network").
-fn recognised(e: &Error) -> bool {
-    !matches!(e, Error::Checkpoint { problem, .. } if problem.starts_with("not "))
-}
-
 /// Loads weights, decides the architecture and configuration, and builds the graph. All
 /// checks of the file against the graph happen here, before any GPU work.
 pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
@@ -594,7 +561,7 @@ pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
             (p, Some(arch))
         }
     };
-    let weights = crate::import::load_weights(&path)?;
+    let weights = load_weights(&path)?;
     from_weights(weights, path, default_arch, req)
 }
 
@@ -603,21 +570,8 @@ pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
 /// names it in errors. `req.arch`, when given, is checked against what the file holds as
 /// `--model` is; `req.weights` is not read.
 pub fn load_bytes(bytes: &[u8], name: &str, req: &LoadRequest) -> Result<LoadedModel> {
-    let path = PathBuf::from(name);
-    let weights = match path.extension().and_then(|e| e.to_str()) {
-        Some(e) if e.eq_ignore_ascii_case("tflite") => {
-            let imported = crate::import::tflite::import_bytes(bytes, name, name)?;
-            WeightFile::from_tensors(name, imported.tensors, imported.metadata)
-        }
-        Some(e) if e.eq_ignore_ascii_case("safetensors") => WeightFile::from_bytes(bytes, name)?,
-        _ => {
-            return Err(Error::argument(
-                "weights",
-                format!("'{name}' must be a .tflite or .safetensors file to load from memory"),
-            ));
-        }
-    };
-    from_weights(weights, path, None, req)
+    let weights = files::weights_from_bytes(bytes, name)?;
+    from_weights(weights, PathBuf::from(name), None, req)
 }
 
 /// The rest of [`load`]: the architecture, the configuration and the graph.

@@ -17,6 +17,15 @@ use safetensors::{Dtype, SafeTensors};
 
 use crate::error::{Error, Result};
 
+/// The bytes of the weights file at `path`, in any format; one that cannot be read is an
+/// error naming it.
+pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
+        file: path.display().to_string(),
+        reason: e.to_string(),
+    })
+}
+
 enum Stored {
     F32(Vec<f32>),
     Unsupported(Dtype),
@@ -32,12 +41,7 @@ pub struct WeightFile {
 impl WeightFile {
     /// Reads and parses `path`.
     pub fn load(path: &Path) -> Result<Self> {
-        let label = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
-            file: label.clone(),
-            reason: e.to_string(),
-        })?;
-        Self::from_bytes(&bytes, &label)
+        Self::from_bytes(&read_file(path)?, &path.display().to_string())
     }
 
     /// Parses an in-memory safetensors image; `label` names it in errors.

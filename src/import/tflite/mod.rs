@@ -19,11 +19,8 @@ pub mod layers;
 )]
 mod schema_generated;
 
-use std::path::Path;
-
 use schema_generated::tflite as fb;
 
-use super::Imported;
 use crate::error::{Error, Result};
 
 /// A constant tensor's values.
@@ -175,25 +172,7 @@ fn index(label: &str, what: &str, i: i32, len: usize) -> Result<usize> {
 impl Graph {
     /// Verifies and reads a `.tflite` image; `label` names it in errors.
     pub fn parse(bytes: &[u8], label: &str) -> Result<Self> {
-        // The identifier check asserts (panics) on fewer than 8 bytes.
-        if bytes.len() < 8 || !fb::model_buffer_has_identifier(bytes) {
-            return Err(corrupt(
-                label,
-                "it lacks the 'TFL3' identifier (not a TensorFlow Lite model, or truncated)",
-            ));
-        }
-        let model = fb::root_as_model(bytes).map_err(|e| {
-            // The verifier's message spans lines (the error, then the path to it).
-            let text: Vec<String> = e
-                .to_string()
-                .lines()
-                .map(|l| l.trim().to_string())
-                .collect();
-            corrupt(
-                label,
-                format!("the flatbuffer does not verify: {}", text.join(" ")),
-            )
-        })?;
+        let model = verified(bytes, label)?;
         let subgraphs = model.subgraphs().unwrap_or_default();
         if subgraphs.len() != 1 {
             return Err(corrupt(
@@ -211,43 +190,13 @@ impl Graph {
             .collect::<Result<Vec<_>>>()?;
         let n = tensors.len();
         let codes = model.operator_codes().unwrap_or_default();
-        let mut ops = Vec::new();
-        for (i, op) in sg.operators().unwrap_or_default().iter().enumerate() {
-            let c = op.opcode_index() as usize;
-            if c >= codes.len() {
-                return Err(corrupt(label, format!("operator {i} has no operator code")));
-            }
-            let code = codes.get(c);
-            // Files from TF 1.x hold the op in the deprecated 8-bit field only.
-            let builtin = fb::BuiltinOperator(
-                code.builtin_code()
-                    .0
-                    .max(code.deprecated_builtin_code() as i32),
-            );
-            let kind = builtin
-                .variant_name()
-                .map_or_else(|| format!("operator code {}", builtin.0), str::to_string);
-            let what = format!("operator {i} ({kind})");
-            let inputs = op
-                .inputs()
-                .unwrap_or_default()
-                .iter()
-                .map(|t| (t >= 0).then(|| index(label, &what, t, n)).transpose())
-                .collect::<Result<Vec<_>>>()?;
-            let outputs = op
-                .outputs()
-                .unwrap_or_default()
-                .iter()
-                .map(|t| index(label, &what, t, n))
-                .collect::<Result<Vec<_>>>()?;
-            ops.push(OpInfo {
-                index: i,
-                kind,
-                inputs,
-                outputs,
-                options: read_options(&op),
-            });
-        }
+        let ops = sg
+            .operators()
+            .unwrap_or_default()
+            .iter()
+            .enumerate()
+            .map(|(i, op)| read_op(i, &op, &codes, label, n))
+            .collect::<Result<Vec<_>>>()?;
         let ids = |v: Option<flatbuffers::Vector<i32>>, what: &str| {
             v.unwrap_or_default()
                 .iter()
@@ -269,15 +218,91 @@ impl Graph {
     }
 }
 
+/// The model of a `.tflite` image, once the flatbuffer verifies.
+fn verified<'b>(bytes: &'b [u8], label: &str) -> Result<fb::Model<'b>> {
+    // The identifier check asserts (panics) on fewer than 8 bytes.
+    if bytes.len() < 8 || !fb::model_buffer_has_identifier(bytes) {
+        return Err(corrupt(
+            label,
+            "it lacks the 'TFL3' identifier (not a TensorFlow Lite model, or truncated)",
+        ));
+    }
+    fb::root_as_model(bytes).map_err(|e| {
+        // The verifier's message spans lines (the error, then the path to it).
+        let text: Vec<String> = e
+            .to_string()
+            .lines()
+            .map(|l| l.trim().to_string())
+            .collect();
+        corrupt(
+            label,
+            format!("the flatbuffer does not verify: {}", text.join(" ")),
+        )
+    })
+}
+
+/// Operator `i`, whose tensors must be among the `n` of the graph.
+fn read_op(
+    i: usize,
+    op: &fb::Operator,
+    codes: &flatbuffers::Vector<flatbuffers::ForwardsUOffset<fb::OperatorCode>>,
+    label: &str,
+    n: usize,
+) -> Result<OpInfo> {
+    let c = op.opcode_index() as usize;
+    if c >= codes.len() {
+        return Err(corrupt(label, format!("operator {i} has no operator code")));
+    }
+    let code = codes.get(c);
+    // Files from TF 1.x hold the op in the deprecated 8-bit field only.
+    let builtin = fb::BuiltinOperator(
+        code.builtin_code()
+            .0
+            .max(code.deprecated_builtin_code() as i32),
+    );
+    let kind = builtin
+        .variant_name()
+        .map_or_else(|| format!("operator code {}", builtin.0), str::to_string);
+    let what = format!("operator {i} ({kind})");
+    let inputs = op
+        .inputs()
+        .unwrap_or_default()
+        .iter()
+        .map(|t| (t >= 0).then(|| index(label, &what, t, n)).transpose())
+        .collect::<Result<Vec<_>>>()?;
+    let outputs = op
+        .outputs()
+        .unwrap_or_default()
+        .iter()
+        .map(|t| index(label, &what, t, n))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(OpInfo {
+        index: i,
+        kind,
+        inputs,
+        outputs,
+        options: read_options(op),
+    })
+}
+
 fn read_options(op: &fb::Operator) -> OpOptions {
+    conv_options(op)
+        .or_else(|| resize_options(op))
+        .or_else(|| elementwise_options(op))
+        .or_else(|| slice_options(op))
+        .unwrap_or(OpOptions::Other)
+}
+
+/// The options of CONV_2D, DEPTHWISE_CONV_2D and TRANSPOSE_CONV.
+fn conv_options(op: &fb::Operator) -> Option<OpOptions> {
     let conv = |stride: (i32, i32), dilation: (i32, i32), padding: fb::Padding, act, mult: i32| {
-        OpOptions::Conv {
+        Some(OpOptions::Conv {
             stride: (stride.0.max(0) as usize, stride.1.max(0) as usize),
             dilation: (dilation.0.max(0) as usize, dilation.1.max(0) as usize),
             same: padding == fb::Padding::SAME,
             act: Fused::of(act),
             multiplier: mult.max(0) as usize,
-        }
+        })
     };
     if let Some(o) = op.builtin_options_as_conv_2_doptions() {
         return conv(
@@ -297,56 +322,63 @@ fn read_options(op: &fb::Operator) -> OpOptions {
             o.depth_multiplier(),
         );
     }
-    if let Some(o) = op.builtin_options_as_transpose_conv_options() {
-        return conv(
-            (o.stride_h(), o.stride_w()),
-            (1, 1),
-            o.padding(),
-            o.fused_activation_function(),
-            1,
-        );
-    }
+    let o = op.builtin_options_as_transpose_conv_options()?;
+    conv(
+        (o.stride_h(), o.stride_w()),
+        (1, 1),
+        o.padding(),
+        o.fused_activation_function(),
+        1,
+    )
+}
+
+/// The options of RESIZE_BILINEAR and RESIZE_NEAREST_NEIGHBOR.
+fn resize_options(op: &fb::Operator) -> Option<OpOptions> {
     if let Some(o) = op.builtin_options_as_resize_bilinear_options() {
-        return OpOptions::Resize {
+        return Some(OpOptions::Resize {
             align_corners: o.align_corners(),
             half_pixel_centers: o.half_pixel_centers(),
-        };
+        });
     }
-    if let Some(o) = op.builtin_options_as_resize_nearest_neighbor_options() {
-        return OpOptions::Resize {
-            align_corners: o.align_corners(),
-            half_pixel_centers: o.half_pixel_centers(),
-        };
-    }
+    let o = op.builtin_options_as_resize_nearest_neighbor_options()?;
+    Some(OpOptions::Resize {
+        align_corners: o.align_corners(),
+        half_pixel_centers: o.half_pixel_centers(),
+    })
+}
+
+/// The options of CONCATENATION, ADD, MUL and LEAKY_RELU.
+fn elementwise_options(op: &fb::Operator) -> Option<OpOptions> {
     if let Some(o) = op.builtin_options_as_concatenation_options() {
-        return OpOptions::Concat {
+        return Some(OpOptions::Concat {
             axis: o.axis(),
             act: Fused::of(o.fused_activation_function()),
-        };
+        });
     }
-    if let Some(o) = op.builtin_options_as_add_options() {
-        return OpOptions::Elementwise {
-            act: Fused::of(o.fused_activation_function()),
-        };
+    let act = op
+        .builtin_options_as_add_options()
+        .map(|o| o.fused_activation_function())
+        .or_else(|| {
+            op.builtin_options_as_mul_options()
+                .map(|o| o.fused_activation_function())
+        });
+    if let Some(act) = act {
+        return Some(OpOptions::Elementwise {
+            act: Fused::of(act),
+        });
     }
-    if let Some(o) = op.builtin_options_as_mul_options() {
-        return OpOptions::Elementwise {
-            act: Fused::of(o.fused_activation_function()),
-        };
-    }
-    if let Some(o) = op.builtin_options_as_leaky_relu_options() {
-        return OpOptions::LeakyRelu { alpha: o.alpha() };
-    }
-    if let Some(o) = op.builtin_options_as_strided_slice_options() {
-        return OpOptions::StridedSlice {
-            begin_mask: o.begin_mask(),
-            end_mask: o.end_mask(),
-            other_masks: o.ellipsis_mask() != 0
-                || o.new_axis_mask() != 0
-                || o.shrink_axis_mask() != 0,
-        };
-    }
-    OpOptions::Other
+    let o = op.builtin_options_as_leaky_relu_options()?;
+    Some(OpOptions::LeakyRelu { alpha: o.alpha() })
+}
+
+/// The options of STRIDED_SLICE.
+fn slice_options(op: &fb::Operator) -> Option<OpOptions> {
+    let o = op.builtin_options_as_strided_slice_options()?;
+    Some(OpOptions::StridedSlice {
+        begin_mask: o.begin_mask(),
+        end_mask: o.end_mask(),
+        other_masks: o.ellipsis_mask() != 0 || o.new_axis_mask() != 0 || o.shrink_axis_mask() != 0,
+    })
 }
 
 fn read_tensor(
@@ -416,24 +448,6 @@ fn dequantize(
             n.saturating_mul(width)
         ));
     }
-    let ints = |bytes: &[u8]| -> Vec<i64> {
-        match dtype {
-            "INT32" => bytes
-                .chunks_exact(4)
-                .map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as i64)
-                .collect(),
-            "INT16" => bytes
-                .chunks_exact(2)
-                .map(|b| i16::from_le_bytes([b[0], b[1]]) as i64)
-                .collect(),
-            "INT8" => bytes.iter().map(|&b| b as i8 as i64).collect(),
-            "UINT8" => bytes.iter().map(|&b| b as i64).collect(),
-            _ => bytes
-                .chunks_exact(8)
-                .map(|b| i64::from_le_bytes(b.try_into().expect("8 bytes")))
-                .collect(),
-        }
-    };
     match dtype {
         "FLOAT32" => Ok(Constant::Floats(
             bytes
@@ -447,84 +461,84 @@ fn dequantize(
                 .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32())
                 .collect(),
         )),
-        _ => {
-            let q = ints(bytes);
-            let Some(quant) = t.quantization() else {
-                return Ok(Constant::Ints(q));
-            };
-            let scales: Vec<f32> = quant
-                .scale()
-                .map(|v| v.iter().collect())
-                .unwrap_or_default();
-            if scales.is_empty() {
-                return Ok(Constant::Ints(q));
-            }
-            let zeros: Vec<i64> = quant
-                .zero_point()
-                .map(|v| v.iter().collect())
-                .unwrap_or_default();
-            let dim = quant.quantized_dimension();
-            let channels = if scales.len() == 1 {
-                1
-            } else {
-                let d = usize::try_from(dim)
-                    .ok()
-                    .filter(|&d| d < shape.len())
-                    .ok_or(format!("is quantized along dimension {dim} of {shape:?}"))?;
-                shape[d]
-            };
-            if scales.len() != channels || !(zeros.is_empty() || zeros.len() == channels) {
-                return Err(format!(
-                    "has {} scales and {} zero points for {channels} channels",
-                    scales.len(),
-                    zeros.len()
-                ));
-            }
-            // Channel of flat index i along dimension `dim`: (i / inner) % channels.
-            let inner: usize = if channels == 1 {
-                1
-            } else {
-                shape[dim as usize + 1..].iter().product()
-            };
-            Ok(Constant::Floats(
-                q.iter()
-                    .enumerate()
-                    .map(|(i, &v)| {
-                        let c = (i / inner.max(1)) % channels;
-                        let zp = zeros.get(c).copied().unwrap_or(0);
-                        (v - zp) as f32 * scales[c]
-                    })
-                    .collect(),
-            ))
-        }
+        _ => scaled(t.quantization(), shape, ints(dtype, bytes)),
     }
 }
 
-/// Imports a `.tflite` file: the network it holds is recognised by its structure (each
-/// network that reads TFLite tries its mapping) and its weights converted.
-pub fn import(path: &Path) -> Result<Imported> {
-    let label = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
-        file: label.clone(),
-        reason: e.to_string(),
-    })?;
-    let source = path
-        .file_name()
-        .map_or(label.clone(), |n| n.to_string_lossy().into_owned());
-    import_bytes(&bytes, &label, &source)
+/// The integers of an integer tensor's data (of the size its `dtype` needs).
+fn ints(dtype: &str, bytes: &[u8]) -> Vec<i64> {
+    match dtype {
+        "INT32" => bytes
+            .chunks_exact(4)
+            .map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as i64)
+            .collect(),
+        "INT16" => bytes
+            .chunks_exact(2)
+            .map(|b| i16::from_le_bytes([b[0], b[1]]) as i64)
+            .collect(),
+        "INT8" => bytes.iter().map(|&b| b as i8 as i64).collect(),
+        "UINT8" => bytes.iter().map(|&b| b as i64).collect(),
+        _ => bytes
+            .chunks_exact(8)
+            .map(|b| i64::from_le_bytes(b.try_into().expect("8 bytes")))
+            .collect(),
+    }
 }
 
-/// [`import`] of a file's bytes already in memory: `label` names it in errors, `source` goes
-/// in the metadata.
-pub fn import_bytes(bytes: &[u8], label: &str, source: &str) -> Result<Imported> {
-    let graph = Graph::parse(bytes, label)?;
-    let (arch, tensors) = crate::models::from_tflite(&graph)?;
-    let metadata = std::collections::HashMap::from([
-        ("arch".to_string(), arch.to_string()),
-        ("source".to_string(), source.to_string()),
-        ("source_sha256".to_string(), super::sha256_hex(bytes)),
-    ]);
-    Ok(Imported { tensors, metadata })
+/// Integers `q` of a tensor of `shape` dequantized by `quant`, per tensor or per channel;
+/// without scales they are plain integers.
+fn scaled(
+    quant: Option<fb::QuantizationParameters>,
+    shape: &[usize],
+    q: Vec<i64>,
+) -> std::result::Result<Constant, String> {
+    let Some(quant) = quant else {
+        return Ok(Constant::Ints(q));
+    };
+    let scales: Vec<f32> = quant
+        .scale()
+        .map(|v| v.iter().collect())
+        .unwrap_or_default();
+    if scales.is_empty() {
+        return Ok(Constant::Ints(q));
+    }
+    let zeros: Vec<i64> = quant
+        .zero_point()
+        .map(|v| v.iter().collect())
+        .unwrap_or_default();
+    let dim = quant.quantized_dimension();
+    let channels = if scales.len() == 1 {
+        1
+    } else {
+        let d = usize::try_from(dim)
+            .ok()
+            .filter(|&d| d < shape.len())
+            .ok_or(format!("is quantized along dimension {dim} of {shape:?}"))?;
+        shape[d]
+    };
+    if scales.len() != channels || !(zeros.is_empty() || zeros.len() == channels) {
+        return Err(format!(
+            "has {} scales and {} zero points for {channels} channels",
+            scales.len(),
+            zeros.len()
+        ));
+    }
+    // Channel of flat index i along dimension `dim`: (i / inner) % channels.
+    let inner: usize = if channels == 1 {
+        1
+    } else {
+        shape[dim as usize + 1..].iter().product()
+    };
+    Ok(Constant::Floats(
+        q.iter()
+            .enumerate()
+            .map(|(i, &v)| {
+                let c = (i / inner.max(1)) % channels;
+                let zp = zeros.get(c).copied().unwrap_or(0);
+                (v - zp) as f32 * scales[c]
+            })
+            .collect(),
+    ))
 }
 
 /// A walk over a TFLite graph that matches it, op by op along its data flow, to the graph a
