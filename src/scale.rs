@@ -40,52 +40,18 @@ pub fn read_points(path: &Path) -> Result<Vec<Point>> {
 
 /// [`read_points`] of text already in memory; `path` names it in errors.
 pub fn parse_points(text: &str, path: &Path) -> Result<Vec<Point>> {
+    let header = first_content_line(text);
     let mut points = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = raw.trim();
         if line.is_empty() || line.starts_with('#') {
             continue;
         }
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let nums: Option<Vec<f32>> = fields.iter().map(|f| f.parse().ok()).collect();
-        match (nums, fields.len()) {
-            (Some(v), 3) => {
-                let p = Point {
-                    x: v[0],
-                    y: v[1],
-                    depth: v[2],
-                    line: i + 1,
-                };
-                if !(p.depth.is_finite() && p.depth > 0.0) {
-                    return Err(Error::input(
-                        path,
-                        format!(
-                            "line {}: depth {} is not a positive number of metres",
-                            i + 1,
-                            fields[2]
-                        ),
-                    ));
-                }
-                if !(p.x.is_finite() && p.y.is_finite()) {
-                    return Err(Error::input(
-                        path,
-                        format!("line {}: the coordinates are not numbers", i + 1),
-                    ));
-                }
-                points.push(p);
-            }
+        match point(line, i + 1).map_err(|m| Error::input(path, m))? {
+            Some(p) => points.push(p),
             // A header: a first line of words.
-            (None, _) if points.is_empty() && i == first_content_line(text) => {}
-            _ => {
-                return Err(Error::input(
-                    path,
-                    format!(
-                        "line {}: expected x,y,depth_m (three numbers), found '{}'",
-                        i + 1,
-                        line.chars().take(60).collect::<String>()
-                    ),
-                ));
-            }
+            None if points.is_empty() && i == header => {}
+            None => return Err(Error::input(path, malformed(line, i + 1))),
         }
     }
     if points.is_empty() {
@@ -95,6 +61,46 @@ pub fn parse_points(text: &str, path: &Path) -> Result<Vec<Point>> {
         ));
     }
     Ok(points)
+}
+
+/// The point of line `n` (1-based), `None` where its fields are not all numbers, or why it
+/// is no point.
+fn point(line: &str, n: usize) -> std::result::Result<Option<Point>, String> {
+    let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+    let Some(v) = fields
+        .iter()
+        .map(|f| f.parse().ok())
+        .collect::<Option<Vec<f32>>>()
+    else {
+        return Ok(None);
+    };
+    if v.len() != 3 {
+        return Err(malformed(line, n));
+    }
+    let p = Point {
+        x: v[0],
+        y: v[1],
+        depth: v[2],
+        line: n,
+    };
+    if !(p.depth.is_finite() && p.depth > 0.0) {
+        return Err(format!(
+            "line {n}: depth {} is not a positive number of metres",
+            fields[2]
+        ));
+    }
+    if !(p.x.is_finite() && p.y.is_finite()) {
+        return Err(format!("line {n}: the coordinates are not numbers"));
+    }
+    Ok(Some(p))
+}
+
+/// The error for line `n`, which is not a point.
+fn malformed(line: &str, n: usize) -> String {
+    format!(
+        "line {n}: expected x,y,depth_m (three numbers), found '{}'",
+        line.chars().take(60).collect::<String>()
+    )
 }
 
 fn first_content_line(text: &str) -> usize {
@@ -235,6 +241,35 @@ pub fn fit_scale(
         fit.larger = larger;
         return Ok(fit);
     }
+    check_in_photo(points, photo)?;
+    let fitter = Fitter {
+        kind: opts.kind,
+        larger,
+        inlier: opts.inlier as f64,
+        samples: samples(pred, photo, points, larger),
+    };
+    let usable: Vec<usize> = (0..points.len())
+        .filter(|&i| fitter.samples[i].is_some())
+        .collect();
+    check_enough(usable.len(), points.len(), opts.kind)?;
+    let Some((a, b)) = fitter.best(fitter.candidates(&usable)) else {
+        return Err(Error::argument(
+            "--points",
+            "the points' predictions are all equal, so no scale-shift fits them",
+        ));
+    };
+    let (flags, _) = fitter.score(&fitter.fit(a, b));
+    let (a, b) = match fitter.refit(&flags, (a, b)) {
+        (ra, rb) if ra.is_finite() && rb.is_finite() => (ra, rb),
+        _ => (a, b),
+    };
+    let mut fit = fitter.fit(a, b);
+    (fit.inliers, fit.residual) = fitter.score(&fit);
+    Ok(fit)
+}
+
+/// Fails naming the first of `points` outside a photo of size `photo`.
+fn check_in_photo(points: &[Point], photo: Size) -> Result<()> {
     for p in points {
         if !(0.0..photo.w as f32).contains(&p.x) || !(0.0..photo.h as f32).contains(&p.y) {
             return Err(Error::argument(
@@ -246,9 +281,18 @@ pub fn fit_scale(
             ));
         }
     }
-    // (feature, target, depth) of every point the model can use: an inverse-depth scale
-    // needs a positive prediction.
-    let samples: Vec<Option<(f64, f64, f64)>> = points
+    Ok(())
+}
+
+/// (feature, target, depth) of every point the model can use: an inverse-depth scale needs a
+/// positive prediction.
+fn samples(
+    pred: &Tensor,
+    photo: Size,
+    points: &[Point],
+    larger: Larger,
+) -> Vec<Option<(f64, f64, f64)>> {
+    points
         .iter()
         .map(|p| {
             let v = sample(pred, photo, p.x, p.y) as f64;
@@ -258,52 +302,64 @@ pub fn fit_scale(
                 (x, y, p.depth as f64)
             })
         })
-        .collect();
-    let usable: Vec<usize> = (0..points.len())
-        .filter(|&i| samples[i].is_some())
-        .collect();
-    let needed = match opts.kind {
-        FitKind::Scale => 1,
-        FitKind::ScaleShift => 2,
+        .collect()
+}
+
+/// Fails unless `usable` of the `total` points are enough for a minimal sample of `kind`.
+fn check_enough(usable: usize, total: usize, kind: FitKind) -> Result<()> {
+    let (needed, name) = match kind {
+        FitKind::Scale => (1, "scale"),
+        FitKind::ScaleShift => (2, "scale-shift"),
     };
-    if usable.len() < needed {
+    if usable < needed {
         return Err(Error::argument(
             "--points",
-            format!(
-                "{} usable point(s) (of {}); the {} fit needs {needed}",
-                usable.len(),
-                points.len(),
-                match opts.kind {
-                    FitKind::Scale => "scale",
-                    FitKind::ScaleShift => "scale-shift",
-                }
-            ),
+            format!("{usable} usable point(s) (of {total}); the {name} fit needs {needed}"),
         ));
     }
-    let mut fit = Fit {
-        kind: opts.kind,
-        larger,
-        scale: 0.0,
-        shift: 0.0,
-        inliers: vec![false; points.len()],
-        residual: 0.0,
-    };
-    // In the linear space: y = a x + b.
-    let set = |fit: &mut Fit, a: f64, b: f64| {
-        (fit.scale, fit.shift) = match (larger, opts.kind) {
+    Ok(())
+}
+
+/// A model and the points it is fitted to. In the linear space (see [`linear`]) each model
+/// is `y = a x + b`.
+struct Fitter {
+    kind: FitKind,
+    larger: Larger,
+    /// Inlier threshold, relative to each point's depth.
+    inlier: f64,
+    /// (feature, target, depth) of each point, `None` where the model cannot use it.
+    samples: Vec<Option<(f64, f64, f64)>>,
+}
+
+impl Fitter {
+    /// The fit of `y = a x + b` (its inliers and residual not yet scored).
+    fn fit(&self, a: f64, b: f64) -> Fit {
+        let (scale, shift) = match (self.larger, self.kind) {
             (Larger::Nearer, FitKind::Scale) => (1.0 / a, 0.0),
             _ => (a, b),
         };
-    };
-    let score = |fit: &Fit| -> (Vec<bool>, f64) {
+        Fit {
+            kind: self.kind,
+            larger: self.larger,
+            scale,
+            shift,
+            inliers: Vec::new(),
+            residual: 0.0,
+        }
+    }
+
+    /// Per point, whether `fit` makes it an inlier; and the RMS relative depth error over
+    /// the inliers (infinite without any).
+    fn score(&self, fit: &Fit) -> (Vec<bool>, f64) {
         let mut sq = 0.0;
         let mut k = 0;
-        let flags = samples
+        let flags = self
+            .samples
             .iter()
             .map(|s| match s {
                 Some((x, _, d)) => {
                     let e = ((fit.depth(*x as f32) as f64 - d) / d).abs();
-                    let inlier = e < opts.inlier as f64;
+                    let inlier = e < self.inlier;
                     if inlier {
                         sq += e * e;
                         k += 1;
@@ -313,94 +369,93 @@ pub fn fit_scale(
                 None => false,
             })
             .collect();
-        (
-            flags,
-            if k > 0 {
-                (sq / k as f64).sqrt()
-            } else {
-                f64::INFINITY
-            },
-        )
-    };
-    let candidates: Vec<(f64, f64)> = match opts.kind {
-        FitKind::Scale => usable
-            .iter()
-            .filter_map(|&i| samples[i].map(|(x, y, _)| (y / x, 0.0)))
-            .collect(),
-        FitKind::ScaleShift => {
-            let pairs: Vec<(usize, usize)> = if usable.len() * (usable.len() - 1) / 2 <= 5000 {
-                usable
-                    .iter()
-                    .enumerate()
-                    .flat_map(|(k, &i)| usable[k + 1..].iter().map(move |&j| (i, j)))
-                    .collect()
-            } else {
-                let mut rng = Rng::new(1);
-                (0..5000)
-                    .map(|_| {
-                        let i = usable[rng.range(0, usable.len() - 1)];
-                        let j = usable[rng.range(0, usable.len() - 1)];
-                        (i, j)
-                    })
-                    .collect()
-            };
-            pairs
+        let residual = if k > 0 {
+            (sq / k as f64).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        (flags, residual)
+    }
+
+    /// (a, b) of every minimal sample of the `usable` points: each point for a scale, pairs
+    /// of points for a scale-shift.
+    fn candidates(&self, usable: &[usize]) -> Vec<(f64, f64)> {
+        match self.kind {
+            FitKind::Scale => usable
+                .iter()
+                .filter_map(|&i| self.samples[i].map(|(x, y, _)| (y / x, 0.0)))
+                .collect(),
+            FitKind::ScaleShift => pairs(usable)
                 .into_iter()
                 .filter_map(|(i, j)| {
-                    let ((xi, yi, _), (xj, yj, _)) = (samples[i]?, samples[j]?);
+                    let ((xi, yi, _), (xj, yj, _)) = (self.samples[i]?, self.samples[j]?);
                     let a = (yi - yj) / (xi - xj);
                     (a.is_finite() && xi != xj).then_some((a, yi - a * xi))
                 })
-                .collect()
-        }
-    };
-    let mut best: Option<(usize, f64, f64, f64)> = None;
-    for (a, b) in candidates {
-        set(&mut fit, a, b);
-        let (flags, residual) = score(&fit);
-        let n = flags.iter().filter(|&&f| f).count();
-        if best.is_none_or(|(bn, br, _, _)| n > bn || (n == bn && residual < br)) {
-            best = Some((n, residual, a, b));
+                .collect(),
         }
     }
-    let Some((_, _, a, b)) = best else {
-        return Err(Error::argument(
-            "--points",
-            "the points' predictions are all equal, so no scale-shift fits them",
-        ));
-    };
-    set(&mut fit, a, b);
-    let (flags, _) = score(&fit);
-    // Least squares on the inliers, in the linear space.
-    let pts: Vec<(f64, f64)> = samples
-        .iter()
-        .zip(&flags)
-        .filter_map(|(s, &f)| if f { s.map(|(x, y, _)| (x, y)) } else { None })
-        .collect();
-    let n = pts.len() as f64;
-    let (a, b) = match opts.kind {
-        FitKind::Scale => {
-            let (sxy, sxx) = pts
-                .iter()
-                .fold((0.0, 0.0), |(a, b), (x, y)| (a + x * y, b + x * x));
-            (sxy / sxx, 0.0)
+
+    /// The candidate with the most inliers, the smaller residual among equals.
+    fn best(&self, candidates: Vec<(f64, f64)>) -> Option<(f64, f64)> {
+        let mut best: Option<(usize, f64, f64, f64)> = None;
+        for (a, b) in candidates {
+            let (flags, residual) = self.score(&self.fit(a, b));
+            let n = flags.iter().filter(|&&f| f).count();
+            if best.is_none_or(|(bn, br, _, _)| n > bn || (n == bn && residual < br)) {
+                best = Some((n, residual, a, b));
+            }
         }
-        FitKind::ScaleShift if pts.len() >= 2 => {
-            let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
-            let (mx, my) = (sx / n, sy / n);
-            let (sxy, sxx) = pts.iter().fold((0.0, 0.0), |(p, q), (x, y)| {
-                (p + (x - mx) * (y - my), q + (x - mx) * (x - mx))
-            });
-            let a = sxy / sxx;
-            (a, my - a * mx)
-        }
-        FitKind::ScaleShift => (a, b),
-    };
-    if a.is_finite() && b.is_finite() {
-        set(&mut fit, a, b);
+        best.map(|(_, _, a, b)| (a, b))
     }
-    let (flags, residual) = score(&fit);
-    fit.inliers = flags;
-    fit.residual = residual;
-    Ok(fit)
+
+    /// Least squares over the points `flags` marks, in the linear space; a scale-shift of
+    /// fewer than two keeps `(a, b)`.
+    fn refit(&self, flags: &[bool], (a, b): (f64, f64)) -> (f64, f64) {
+        let pts: Vec<(f64, f64)> = self
+            .samples
+            .iter()
+            .zip(flags)
+            .filter_map(|(s, &f)| if f { s.map(|(x, y, _)| (x, y)) } else { None })
+            .collect();
+        let n = pts.len() as f64;
+        match self.kind {
+            FitKind::Scale => {
+                let (sxy, sxx) = pts
+                    .iter()
+                    .fold((0.0, 0.0), |(a, b), (x, y)| (a + x * y, b + x * x));
+                (sxy / sxx, 0.0)
+            }
+            FitKind::ScaleShift if pts.len() >= 2 => {
+                let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+                let (mx, my) = (sx / n, sy / n);
+                let (sxy, sxx) = pts.iter().fold((0.0, 0.0), |(p, q), (x, y)| {
+                    (p + (x - mx) * (y - my), q + (x - mx) * (x - mx))
+                });
+                let a = sxy / sxx;
+                (a, my - a * mx)
+            }
+            FitKind::ScaleShift => (a, b),
+        }
+    }
+}
+
+/// Pairs of the `usable` points: all of them up to 5000, else 5000 drawn at random (with a
+/// fixed seed, so a fit is repeatable).
+fn pairs(usable: &[usize]) -> Vec<(usize, usize)> {
+    if usable.len() * (usable.len() - 1) / 2 <= 5000 {
+        return usable
+            .iter()
+            .enumerate()
+            .flat_map(|(k, &i)| usable[k + 1..].iter().map(move |&j| (i, j)))
+            .collect();
+    }
+    let mut rng = Rng::new(1);
+    (0..5000)
+        .map(|_| {
+            let i = usable[rng.range(0, usable.len() - 1)];
+            let j = usable[rng.range(0, usable.len() - 1)];
+            (i, j)
+        })
+        .collect()
 }

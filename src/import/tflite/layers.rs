@@ -8,7 +8,7 @@
 
 use std::collections::HashMap;
 
-use super::{Fused, OpOptions, Walk};
+use super::{Fused, OpInfo, OpOptions, Walk};
 use crate::error::{Error, Result};
 use crate::ops::ResizeMode;
 use crate::weights::TensorMap;
@@ -102,16 +102,8 @@ pub enum Layer {
     /// CONV_2D or DEPTHWISE_CONV_2D over a padded value, with PyTorch-layout weights (OIHW;
     /// depthwise `[c, 1, kh, kw]`).
     Conv {
-        /// DEPTHWISE_CONV_2D.
-        depthwise: bool,
-        /// Square kernel size.
-        k: usize,
-        /// Stride (both axes).
-        stride: usize,
-        /// The padding of the value it reads.
-        pad: Pad,
-        /// Fused activation.
-        act: Fused,
+        /// Its kind, kernel, stride (both axes), padding and activation.
+        spec: ConvSpec,
         /// Shape and values.
         weights: Weights,
         /// Bias.
@@ -185,367 +177,462 @@ pub fn lower(w: &mut Walk, network: &str) -> Result<Lowered> {
             )));
         }
     };
-    let mut slots: Vec<Option<Slot>> = vec![None; g.tensors.len()];
-    slots[input] = Some(Slot::Activation(
-        Value {
-            id: INPUT,
-            pad: Pad::default(),
-        },
-        Layout::Nchw,
-    ));
+    let mut state = State {
+        slots: vec![None; g.tensors.len()],
+        layers: Vec::new(),
+        next: INPUT + 1,
+    };
+    state.slots[input] = Some(Slot::unpadded(INPUT, Layout::Nchw));
     w.mark(input);
-    let mut next = INPUT + 1;
-    let mut layers = Vec::new();
     for op in &g.ops {
         w.take(op.index);
-        let at = |slot: usize| -> Result<(usize, Option<Slot>)> {
-            let t = w.input(op, slot)?;
-            Ok((t, slots[t]))
-        };
-        let value_of = |slot: usize| -> Result<(Value, Layout)> {
-            match at(slot)? {
-                (_, Some(Slot::Activation(v, l))) => Ok((v, l)),
-                (t, _) => Err(w.error(format!(
-                    "operator {} ({}) reads '{}', which is not an activation of the network",
-                    op.index,
-                    op.kind,
-                    w.name(t)
-                ))),
-            }
-        };
-        let unpadded = |slot: usize| -> Result<(Value, Layout)> {
-            let (v, l) = value_of(slot)?;
-            if !v.pad.is_zero() {
-                return Err(w.error(format!(
-                    "operator {} ({}) reads a padded value; only convolutions read padding",
-                    op.index, op.kind
-                )));
-            }
-            Ok((v, l))
-        };
-        let bad = |what: String| w.error(format!("operator {} ({}) {what}", op.index, op.kind));
         let out = w.output(op)?;
-        let mut fresh = || {
-            next += 1;
-            next - 1
+        let Some(&(_, rule)) = RULES.iter().find(|(kind, _)| *kind == op.kind) else {
+            return Err(w.error(format!(
+                "unexpected operator {} ({}) for {network}",
+                op.index, op.kind
+            )));
         };
-        // A new value, unpadded, that a layer wrote.
-        let written = |id: usize, layout: Layout| {
-            Slot::Activation(
-                Value {
-                    id,
-                    pad: Pad::default(),
-                },
-                layout,
-            )
-        };
-        let result = match op.kind.as_str() {
-            // Identities here: float graphs of quantized ones, and an ONNX Split into one part
-            // (whose inputs are the axis, then the value).
-            "QUANTIZE" | "DEQUANTIZE" | "SPLIT" => {
-                let (v, l) = value_of(if op.kind == "SPLIT" { 1 } else { 0 })?;
-                Slot::Activation(v, l)
-            }
-            "TRANSPOSE" => {
-                let (v, layout) = value_of(0)?;
-                let perm = w.ints(w.input(op, 1)?)?;
-                match (layout, perm.as_slice()) {
-                    (Layout::Nchw, [0, 2, 3, 1]) => Slot::Activation(v, Layout::Nhwc),
-                    (Layout::Nhwc, [0, 3, 1, 2]) => Slot::Activation(v, Layout::Nchw),
-                    _ => return Err(bad(format!("permutes {layout:?} by {perm:?}"))),
-                }
-            }
-            "RESHAPE" => {
-                // Only [1,H,W,1] -> [1,1,H,W]: a layout change since C = 1.
-                let (v, layout) = unpadded(0)?;
-                let from = &g.tensor(w.input(op, 0)?).shape;
-                let to = &g.tensor(out).shape;
-                match (layout, from.as_slice(), to.as_slice()) {
-                    (Layout::Nhwc, [1, h, wd, 1], [1, 1, h2, w2]) if (h, wd) == (h2, w2) => {
-                        Slot::Activation(v, Layout::Nchw)
-                    }
-                    _ => {
-                        return Err(bad(format!(
-                            "from {from:?} to {to:?} is not a layout change"
-                        )));
-                    }
-                }
-            }
-            "PAD" | "PADV2" => {
-                let (v, layout) = value_of(0)?;
-                let p = w.ints(w.input(op, 1)?)?;
-                if op.kind == "PADV2" {
-                    let (_, fill) = w.floats(w.input(op, 2)?)?;
-                    if fill != [0.0] {
-                        return Err(bad(format!("pads with {fill:?}; expected zeros")));
-                    }
-                }
-                // [[n], [c], [h], [w]] before/after pairs in NCHW, [[n], [h], [w], [c]] in NHWC.
-                let (hy, wx) = match layout {
-                    Layout::Nchw => (4, 6),
-                    Layout::Nhwc => (2, 4),
-                };
-                let others_zero = p.len() == 8
-                    && p.iter().enumerate().all(|(i, &q)| {
-                        q >= 0 && (q == 0 || i == hy || i == hy + 1 || i == wx || i == wx + 1)
-                    });
-                if !others_zero || !v.pad.is_zero() {
-                    return Err(bad(format!(
-                        "pads {p:?}; expected non-negative padding of H and W only"
-                    )));
-                }
-                let pad = Pad {
-                    top: p[hy] as usize,
-                    bottom: p[hy + 1] as usize,
-                    left: p[wx] as usize,
-                    right: p[wx + 1] as usize,
-                };
-                Slot::Activation(Value { id: v.id, pad }, layout)
-            }
-            "CONV_2D" | "DEPTHWISE_CONV_2D" => {
-                let depthwise = op.kind == "DEPTHWISE_CONV_2D";
-                let (v, layout) = value_of(0)?;
-                let OpOptions::Conv {
-                    stride: (sy, sx),
-                    dilation: (1, 1),
-                    same: false,
-                    act,
-                    multiplier: 1,
-                } = op.options
-                else {
-                    return Err(bad(format!(
-                        "has options {:?}; expected a VALID undilated conv",
-                        op.options
-                    )));
-                };
-                if layout != Layout::Nhwc || sy != sx {
-                    return Err(bad(format!(
-                        "reads {layout:?} or has strides {sy} and {sx}"
-                    )));
-                }
-                let wt = w.input(op, 1)?;
-                let (shape, raw) = w.floats(wt)?;
-                let (k, weights) = pytorch_layout(depthwise, &shape, &raw).ok_or_else(|| {
-                    w.error(format!(
-                        "tensor '{}' has shape {shape:?}, which is no square {} kernel",
-                        w.name(wt),
-                        op.kind
-                    ))
-                })?;
-                let c = weights.0[0];
-                let bt = w.input(op, 2)?;
-                let bias = w.weights(bt, &[c])?;
-                let output = fresh();
-                layers.push(Layer::Conv {
-                    depthwise,
-                    k,
-                    stride: sy,
-                    pad: v.pad,
-                    act,
-                    weights,
-                    bias,
-                    tensors: (wt, bt),
-                    input: v.id,
-                    output,
-                    source: (w.name(wt).to_string(), shape),
-                });
-                written(output, Layout::Nhwc)
-            }
-            "LEAKY_RELU" => {
-                let (v, layout) = unpadded(0)?;
-                let OpOptions::LeakyRelu { alpha } = op.options else {
-                    return Err(bad("has no alpha".into()));
-                };
-                let output = fresh();
-                layers.push(Layer::Leaky {
-                    alpha,
-                    input: v.id,
-                    output,
-                });
-                written(output, layout)
-            }
-            "SHAPE" => {
-                let (v, layout) = unpadded(0)?;
-                Slot::Shape(ShapeExpr::Shape { id: v.id, layout })
-            }
-            "STRIDED_SLICE" => {
-                let (_, slot) = at(0)?;
-                let begin = w.ints(w.input(op, 1)?)?;
-                let end = w.ints(w.input(op, 2)?)?;
-                let strides = w.ints(w.input(op, 3)?)?;
-                let OpOptions::StridedSlice {
-                    begin_mask,
-                    end_mask,
-                    other_masks: false,
-                } = op.options
-                else {
-                    return Err(bad("has ellipsis, new-axis or shrink masks".into()));
-                };
-                let from_begin = begin_mask & 1 == 0;
-                let to_end = end_mask & 1 == 1;
-                // [first, last) of the 4 dims; "to the end" only reaches H and W in NCHW.
-                let spatial = |first: i64, last: i64| {
-                    from_begin
-                        && begin == [first]
-                        && strides == [1]
-                        && if to_end { last == 4 } else { end == [last] }
-                };
-                match slot {
-                    Some(Slot::Shape(ShapeExpr::Shape { id, layout }))
-                        if match layout {
-                            Layout::Nchw => spatial(2, 4),
-                            Layout::Nhwc => spatial(1, 3),
-                        } =>
-                    {
-                        Slot::Shape(ShapeExpr::Spatial {
-                            id,
-                            times: 1.0,
-                            float: false,
-                        })
-                    }
-                    _ => {
-                        return Err(bad(format!(
-                            "slices {begin:?}..{end:?} by {strides:?}; expected the [H, W] of a shape"
-                        )));
-                    }
-                }
-            }
-            "CAST" => match at(0)? {
-                (_, Some(Slot::Shape(ShapeExpr::Spatial { id, times, .. }))) => {
-                    let float = match g.tensor(out).dtype.as_str() {
-                        "FLOAT32" => true,
-                        "INT32" | "INT64" => false,
-                        other => return Err(bad(format!("casts a shape to {other}"))),
-                    };
-                    Slot::Shape(ShapeExpr::Spatial { id, times, float })
-                }
-                _ => return Err(bad("casts something other than a shape".into())),
-            },
-            "MUL" => {
-                let (_, slot) = at(0)?;
-                let (_, factor) = w.floats(w.input(op, 1)?)?;
-                match (slot, factor.as_slice()) {
-                    (
-                        Some(Slot::Shape(ShapeExpr::Spatial {
-                            id,
-                            times,
-                            float: true,
-                        })),
-                        &[fy, fx],
-                    ) if fy == fx
-                        && op.options == (OpOptions::Elementwise { act: Fused::None }) =>
-                    {
-                        Slot::Shape(ShapeExpr::Spatial {
-                            id,
-                            times: times * fy,
-                            float: true,
-                        })
-                    }
-                    _ => return Err(bad("is not a scaling of a float [H, W]".into())),
-                }
-            }
-            "RESIZE_NEAREST_NEIGHBOR" | "RESIZE_BILINEAR" => {
-                let (v, layout) = unpadded(0)?;
-                let (size_t, size) = at(1)?;
-                let doubles = match size {
-                    Some(Slot::Shape(ShapeExpr::Spatial {
-                        id,
-                        times,
-                        float: false,
-                    })) => id == v.id && times == 2.0,
-                    _ => {
-                        let from = &g.tensor(w.input(op, 0)?).shape;
-                        let size = w.ints(size_t)?;
-                        from.len() == 4 && size == [2 * from[1] as i64, 2 * from[2] as i64]
-                    }
-                };
-                let OpOptions::Resize {
-                    align_corners,
-                    half_pixel_centers,
-                } = op.options
-                else {
-                    return Err(bad("has no resize options".into()));
-                };
-                let mode = match (op.kind.as_str(), align_corners, half_pixel_centers) {
-                    // For an exact x2 both of these read source pixel floor(i / 2).
-                    ("RESIZE_NEAREST_NEIGHBOR", false, _) => ResizeMode::Nearest,
-                    ("RESIZE_BILINEAR", true, false) => ResizeMode::AlignCorners,
-                    ("RESIZE_BILINEAR", false, true) => ResizeMode::HalfPixel,
-                    ("RESIZE_BILINEAR", false, false) => ResizeMode::TfLegacy,
-                    _ => {
-                        return Err(bad(format!(
-                            "has align_corners {align_corners} and half_pixel_centers {half_pixel_centers}"
-                        )));
-                    }
-                };
-                if layout != Layout::Nhwc || !doubles {
-                    return Err(bad("is not a x2 upsampling".into()));
-                }
-                let output = fresh();
-                layers.push(Layer::Upsample {
-                    mode,
-                    input: v.id,
-                    output,
-                });
-                written(output, Layout::Nhwc)
-            }
-            "ADD" => {
-                let ((a, la), (b, lb)) = (unpadded(0)?, unpadded(1)?);
-                if la != lb || op.options != (OpOptions::Elementwise { act: Fused::None }) {
-                    return Err(bad("is not a plain skip add".into()));
-                }
-                let output = fresh();
-                layers.push(Layer::Add {
-                    a: a.id,
-                    b: b.id,
-                    output,
-                });
-                written(output, la)
-            }
-            "CONCATENATION" => {
-                let mut inputs = Vec::new();
-                let mut layouts = Vec::new();
-                for slot in 0..op.inputs.len() {
-                    let (v, l) = unpadded(slot)?;
-                    inputs.push(v.id);
-                    layouts.push(l);
-                }
-                let joined = match layouts.as_slice() {
-                    [first, rest @ ..] if !rest.is_empty() && rest.iter().all(|l| l == first) => {
-                        Some(*first)
-                    }
-                    _ => None,
-                };
-                let channels = match joined {
-                    Some(Layout::Nchw) => [1, -3],
-                    _ => [3, -1],
-                };
-                let axis_ok = matches!(op.options, OpOptions::Concat { axis, act: Fused::None } if channels.contains(&axis));
-                let Some(layout) = joined.filter(|_| axis_ok) else {
-                    return Err(bad("does not join values along channels".into()));
-                };
-                let output = fresh();
-                layers.push(Layer::Concat { inputs, output });
-                written(output, layout)
-            }
-            other => {
-                return Err(w.error(format!(
-                    "unexpected operator {} ({other}) for {network}",
-                    op.index
-                )));
-            }
-        };
-        slots[out] = Some(result);
+        let w = &*w;
+        let slot = rule(&mut Step {
+            w,
+            op,
+            out,
+            state: &mut state,
+        })?;
+        state.slots[out] = Some(slot);
     }
     let output = match g.outputs.as_slice() {
-        [o] => match slots[*o] {
+        [o] => match state.slots[*o] {
             Some(Slot::Activation(v, _)) if v.pad.is_zero() => Some(v.id),
             _ => None,
         },
         _ => None,
     };
     let output = output.ok_or_else(|| w.error("the graph's output is not the network's"))?;
-    Ok(Lowered { layers, output })
+    Ok(Lowered {
+        layers: state.layers,
+        output,
+    })
+}
+
+/// What lowering has made so far.
+struct State {
+    /// What each tensor of the graph holds, once an op has written it.
+    slots: Vec<Option<Slot>>,
+    /// The layers, in file order.
+    layers: Vec<Layer>,
+    /// The id of the next value a layer writes.
+    next: usize,
+}
+
+/// One op being lowered, with what lowering has made before it.
+struct Step<'s, 'g> {
+    w: &'s Walk<'g>,
+    op: &'g OpInfo,
+    /// Its output tensor.
+    out: usize,
+    state: &'s mut State,
+}
+
+/// Lowers one op of a kind: what its output tensor holds.
+type Rule = fn(&mut Step) -> Result<Slot>;
+
+/// How each op kind is lowered; any other kind is not the network's.
+const RULES: [(&str, Rule); 18] = [
+    // Plumbing, folded away.
+    ("QUANTIZE", identity),
+    ("DEQUANTIZE", identity),
+    ("SPLIT", identity),
+    ("TRANSPOSE", transpose),
+    ("RESHAPE", reshape),
+    // Padding, attached to the value for the conv that reads it.
+    ("PAD", pad),
+    ("PADV2", pad),
+    // A resize size the graph computes from a value's shape.
+    ("SHAPE", shape_of),
+    ("STRIDED_SLICE", slice_shape),
+    ("CAST", cast_shape),
+    ("MUL", scale_shape),
+    // The layers.
+    ("CONV_2D", conv),
+    ("DEPTHWISE_CONV_2D", conv),
+    ("LEAKY_RELU", leaky),
+    ("RESIZE_NEAREST_NEIGHBOR", upsample),
+    ("RESIZE_BILINEAR", upsample),
+    ("ADD", add),
+    ("CONCATENATION", concat),
+];
+
+impl Slot {
+    /// Value `id`, without padding, in `layout`.
+    fn unpadded(id: usize, layout: Layout) -> Self {
+        Slot::Activation(
+            Value {
+                id,
+                pad: Pad::default(),
+            },
+            layout,
+        )
+    }
+}
+
+impl Step<'_, '_> {
+    /// The tensor of input `slot` and what it holds.
+    fn at(&self, slot: usize) -> Result<(usize, Option<Slot>)> {
+        let t = self.w.input(self.op, slot)?;
+        Ok((t, self.state.slots[t]))
+    }
+
+    /// The value input `slot` holds, and its layout.
+    fn value(&self, slot: usize) -> Result<(Value, Layout)> {
+        match self.at(slot)? {
+            (_, Some(Slot::Activation(v, l))) => Ok((v, l)),
+            (t, _) => Err(self.bad(format!(
+                "reads '{}', which is not an activation of the network",
+                self.w.name(t)
+            ))),
+        }
+    }
+
+    /// [`Step::value`] of an input that must not be padded.
+    fn unpadded(&self, slot: usize) -> Result<(Value, Layout)> {
+        let (v, l) = self.value(slot)?;
+        if !v.pad.is_zero() {
+            return Err(self.bad("reads a padded value; only convolutions read padding"));
+        }
+        Ok((v, l))
+    }
+
+    /// The integer constant of input `slot`.
+    fn ints(&self, slot: usize) -> Result<Vec<i64>> {
+        self.w.ints(self.w.input(self.op, slot)?)
+    }
+
+    /// The float constant of input `slot`.
+    fn floats(&self, slot: usize) -> Result<Vec<f32>> {
+        Ok(self.w.floats(self.w.input(self.op, slot)?)?.1)
+    }
+
+    /// An error about the op.
+    fn bad(&self, what: impl std::fmt::Display) -> Error {
+        self.w.error(format!(
+            "operator {} ({}) {what}",
+            self.op.index, self.op.kind
+        ))
+    }
+
+    /// Adds the layer `make` gives for the id of the value it writes; returns that value,
+    /// unpadded in `layout`.
+    fn emit(&mut self, layout: Layout, make: impl FnOnce(usize) -> Layer) -> Slot {
+        let id = self.state.next;
+        self.state.next += 1;
+        self.state.layers.push(make(id));
+        Slot::unpadded(id, layout)
+    }
+}
+
+/// QUANTIZE and DEQUANTIZE (in float graphs of quantized ones) and an ONNX Split into one
+/// part (whose inputs are the axis, then the value): identities.
+fn identity(s: &mut Step) -> Result<Slot> {
+    let (v, l) = s.value(if s.op.kind == "SPLIT" { 1 } else { 0 })?;
+    Ok(Slot::Activation(v, l))
+}
+
+/// TRANSPOSE between NCHW and NHWC.
+fn transpose(s: &mut Step) -> Result<Slot> {
+    let (v, layout) = s.value(0)?;
+    let perm = s.ints(1)?;
+    match (layout, perm.as_slice()) {
+        (Layout::Nchw, [0, 2, 3, 1]) => Ok(Slot::Activation(v, Layout::Nhwc)),
+        (Layout::Nhwc, [0, 3, 1, 2]) => Ok(Slot::Activation(v, Layout::Nchw)),
+        _ => Err(s.bad(format!("permutes {layout:?} by {perm:?}"))),
+    }
+}
+
+/// RESHAPE, only [1,H,W,1] -> [1,1,H,W]: a layout change since C = 1.
+fn reshape(s: &mut Step) -> Result<Slot> {
+    let (v, layout) = s.unpadded(0)?;
+    let g = s.w.graph();
+    let from = &g.tensor(s.w.input(s.op, 0)?).shape;
+    let to = &g.tensor(s.out).shape;
+    match (layout, from.as_slice(), to.as_slice()) {
+        (Layout::Nhwc, [1, h, wd, 1], [1, 1, h2, w2]) if (h, wd) == (h2, w2) => {
+            Ok(Slot::Activation(v, Layout::Nchw))
+        }
+        _ => Err(s.bad(format!("from {from:?} to {to:?} is not a layout change"))),
+    }
+}
+
+/// PAD, or PADV2 with zeros, of H and W.
+fn pad(s: &mut Step) -> Result<Slot> {
+    let (v, layout) = s.value(0)?;
+    let p = s.ints(1)?;
+    if s.op.kind == "PADV2" {
+        let fill = s.floats(2)?;
+        if fill != [0.0] {
+            return Err(s.bad(format!("pads with {fill:?}; expected zeros")));
+        }
+    }
+    match spatial_pad(&p, layout) {
+        Some(pad) if v.pad.is_zero() => Ok(Slot::Activation(Value { id: v.id, pad }, layout)),
+        _ => Err(s.bad(format!(
+            "pads {p:?}; expected non-negative padding of H and W only"
+        ))),
+    }
+}
+
+/// The padding that TFLite paddings `p` of a 4D value add to H and W, or `None` unless they
+/// pad only those, by amounts that are not negative.
+fn spatial_pad(p: &[i64], layout: Layout) -> Option<Pad> {
+    // [[n], [c], [h], [w]] before/after pairs in NCHW, [[n], [h], [w], [c]] in NHWC.
+    let (hy, wx) = match layout {
+        Layout::Nchw => (4, 6),
+        Layout::Nhwc => (2, 4),
+    };
+    let others_zero = p.len() == 8
+        && p.iter()
+            .enumerate()
+            .all(|(i, &q)| q >= 0 && (q == 0 || i == hy || i == hy + 1 || i == wx || i == wx + 1));
+    others_zero.then(|| Pad {
+        top: p[hy] as usize,
+        bottom: p[hy + 1] as usize,
+        left: p[wx] as usize,
+        right: p[wx + 1] as usize,
+    })
+}
+
+/// SHAPE of a value.
+fn shape_of(s: &mut Step) -> Result<Slot> {
+    let (v, layout) = s.unpadded(0)?;
+    Ok(Slot::Shape(ShapeExpr::Shape { id: v.id, layout }))
+}
+
+/// STRIDED_SLICE of a shape to its [H, W].
+fn slice_shape(s: &mut Step) -> Result<Slot> {
+    let (_, slot) = s.at(0)?;
+    let (begin, end, strides) = (s.ints(1)?, s.ints(2)?, s.ints(3)?);
+    let OpOptions::StridedSlice {
+        begin_mask,
+        end_mask,
+        other_masks: false,
+    } = s.op.options
+    else {
+        return Err(s.bad("has ellipsis, new-axis or shrink masks"));
+    };
+    let from_begin = begin_mask & 1 == 0;
+    let to_end = end_mask & 1 == 1;
+    // [first, last) of the 4 dims; "to the end" only reaches H and W in NCHW.
+    let spatial = |first: i64, last: i64| {
+        from_begin
+            && begin == [first]
+            && strides == [1]
+            && if to_end { last == 4 } else { end == [last] }
+    };
+    match slot {
+        Some(Slot::Shape(ShapeExpr::Shape { id, layout }))
+            if match layout {
+                Layout::Nchw => spatial(2, 4),
+                Layout::Nhwc => spatial(1, 3),
+            } =>
+        {
+            Ok(Slot::Shape(ShapeExpr::Spatial {
+                id,
+                times: 1.0,
+                float: false,
+            }))
+        }
+        _ => Err(s.bad(format!(
+            "slices {begin:?}..{end:?} by {strides:?}; expected the [H, W] of a shape"
+        ))),
+    }
+}
+
+/// CAST of an [H, W] to floats or integers.
+fn cast_shape(s: &mut Step) -> Result<Slot> {
+    let (_, Some(Slot::Shape(ShapeExpr::Spatial { id, times, .. }))) = s.at(0)? else {
+        return Err(s.bad("casts something other than a shape"));
+    };
+    let float = match s.w.graph().tensor(s.out).dtype.as_str() {
+        "FLOAT32" => true,
+        "INT32" | "INT64" => false,
+        other => return Err(s.bad(format!("casts a shape to {other}"))),
+    };
+    Ok(Slot::Shape(ShapeExpr::Spatial { id, times, float }))
+}
+
+/// MUL of a float [H, W] by one factor for both.
+fn scale_shape(s: &mut Step) -> Result<Slot> {
+    let (_, slot) = s.at(0)?;
+    let factor = s.floats(1)?;
+    let plain = s.op.options == (OpOptions::Elementwise { act: Fused::None });
+    match (slot, factor.as_slice()) {
+        (
+            Some(Slot::Shape(ShapeExpr::Spatial {
+                id,
+                times,
+                float: true,
+            })),
+            &[fy, fx],
+        ) if fy == fx && plain => Ok(Slot::Shape(ShapeExpr::Spatial {
+            id,
+            times: times * fy,
+            float: true,
+        })),
+        _ => Err(s.bad("is not a scaling of a float [H, W]")),
+    }
+}
+
+/// CONV_2D or DEPTHWISE_CONV_2D: VALID and undilated over an NHWC value (padded by the PAD
+/// before it), its weights turned to PyTorch's layout.
+fn conv(s: &mut Step) -> Result<Slot> {
+    let depthwise = s.op.kind == "DEPTHWISE_CONV_2D";
+    let (v, layout) = s.value(0)?;
+    let OpOptions::Conv {
+        stride: (sy, sx),
+        dilation: (1, 1),
+        same: false,
+        act,
+        multiplier: 1,
+    } = s.op.options
+    else {
+        return Err(s.bad(format!(
+            "has options {:?}; expected a VALID undilated conv",
+            s.op.options
+        )));
+    };
+    if layout != Layout::Nhwc || sy != sx {
+        return Err(s.bad(format!("reads {layout:?} or has strides {sy} and {sx}")));
+    }
+    let w = s.w;
+    let wt = w.input(s.op, 1)?;
+    let (shape, raw) = w.floats(wt)?;
+    let (k, weights) = pytorch_layout(depthwise, &shape, &raw).ok_or_else(|| {
+        w.error(format!(
+            "tensor '{}' has shape {shape:?}, which is no square {} kernel",
+            w.name(wt),
+            s.op.kind
+        ))
+    })?;
+    let bt = w.input(s.op, 2)?;
+    let bias = w.weights(bt, &[weights.0[0]])?;
+    let source = (w.name(wt).to_string(), shape);
+    let spec = ConvSpec {
+        depthwise,
+        k,
+        stride: sy,
+        pad: v.pad,
+        act,
+    };
+    Ok(s.emit(Layout::Nhwc, move |output| Layer::Conv {
+        spec,
+        weights,
+        bias,
+        tensors: (wt, bt),
+        input: v.id,
+        output,
+        source,
+    }))
+}
+
+/// LEAKY_RELU.
+fn leaky(s: &mut Step) -> Result<Slot> {
+    let (v, layout) = s.unpadded(0)?;
+    let OpOptions::LeakyRelu { alpha } = s.op.options else {
+        return Err(s.bad("has no alpha"));
+    };
+    Ok(s.emit(layout, |output| Layer::Leaky {
+        alpha,
+        input: v.id,
+        output,
+    }))
+}
+
+/// RESIZE_NEAREST_NEIGHBOR or RESIZE_BILINEAR of an NHWC value to twice its size.
+fn upsample(s: &mut Step) -> Result<Slot> {
+    let (v, layout) = s.unpadded(0)?;
+    let doubles = doubles(s, v)?;
+    let OpOptions::Resize {
+        align_corners,
+        half_pixel_centers,
+    } = s.op.options
+    else {
+        return Err(s.bad("has no resize options"));
+    };
+    let mode = match (s.op.kind.as_str(), align_corners, half_pixel_centers) {
+        // For an exact x2 both of these read source pixel floor(i / 2).
+        ("RESIZE_NEAREST_NEIGHBOR", false, _) => ResizeMode::Nearest,
+        ("RESIZE_BILINEAR", true, false) => ResizeMode::AlignCorners,
+        ("RESIZE_BILINEAR", false, true) => ResizeMode::HalfPixel,
+        ("RESIZE_BILINEAR", false, false) => ResizeMode::TfLegacy,
+        _ => {
+            return Err(s.bad(format!(
+                "has align_corners {align_corners} and half_pixel_centers {half_pixel_centers}"
+            )));
+        }
+    };
+    if layout != Layout::Nhwc || !doubles {
+        return Err(s.bad("is not a x2 upsampling"));
+    }
+    Ok(s.emit(Layout::Nhwc, |output| Layer::Upsample {
+        mode,
+        input: v.id,
+        output,
+    }))
+}
+
+/// Whether the size a resize of `v` reads is twice `v`'s [H, W]: computed from its shape,
+/// or a constant.
+fn doubles(s: &Step, v: Value) -> Result<bool> {
+    let (size_t, size) = s.at(1)?;
+    if let Some(Slot::Shape(ShapeExpr::Spatial {
+        id,
+        times,
+        float: false,
+    })) = size
+    {
+        return Ok(id == v.id && times == 2.0);
+    }
+    let from = &s.w.graph().tensor(s.w.input(s.op, 0)?).shape;
+    let size = s.w.ints(size_t)?;
+    Ok(from.len() == 4 && size == [2 * from[1] as i64, 2 * from[2] as i64])
+}
+
+/// ADD of two values in the same layout.
+fn add(s: &mut Step) -> Result<Slot> {
+    let ((a, la), (b, lb)) = (s.unpadded(0)?, s.unpadded(1)?);
+    if la != lb || s.op.options != (OpOptions::Elementwise { act: Fused::None }) {
+        return Err(s.bad("is not a plain skip add"));
+    }
+    Ok(s.emit(la, |output| Layer::Add {
+        a: a.id,
+        b: b.id,
+        output,
+    }))
+}
+
+/// CONCATENATION of values of one layout along channels.
+fn concat(s: &mut Step) -> Result<Slot> {
+    let mut inputs = Vec::new();
+    let mut layouts = Vec::new();
+    for slot in 0..s.op.inputs.len() {
+        let (v, l) = s.unpadded(slot)?;
+        inputs.push(v.id);
+        layouts.push(l);
+    }
+    let joined = match layouts.as_slice() {
+        [first, rest @ ..] if !rest.is_empty() && rest.iter().all(|l| l == first) => Some(*first),
+        _ => None,
+    };
+    let channels = match joined {
+        Some(Layout::Nchw) => [1, -3],
+        _ => [3, -1],
+    };
+    let axis_ok = matches!(s.op.options, OpOptions::Concat { axis, act: Fused::None } if channels.contains(&axis));
+    let Some(layout) = joined.filter(|_| axis_ok) else {
+        return Err(s.bad("does not join values along channels"));
+    };
+    Ok(s.emit(layout, |output| Layer::Concat { inputs, output }))
 }
 
 /// A tensor's shape and values.
@@ -607,6 +694,18 @@ impl ConvSpec {
     }
 }
 
+impl std::fmt::Display for ConvSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let kind = if self.depthwise { "depthwise" } else { "dense" };
+        let k = self.k;
+        write!(
+            f,
+            "a {kind} {k}x{k} conv, stride {}, padding {}, {:?}",
+            self.stride, self.pad, self.act
+        )
+    }
+}
+
 /// The layers of a graph, consumed in order as a network is matched against them; what is
 /// matched becomes the network's tensors, named by the network.
 pub struct Layers {
@@ -644,109 +743,129 @@ impl Layers {
     pub fn conv(&mut self, name: &str, spec: ConvSpec, x: usize) -> Result<usize> {
         match self.layers.next() {
             Some(Layer::Conv {
-                depthwise,
-                k,
-                stride,
-                pad,
-                act,
+                spec: found,
                 weights,
                 bias,
                 tensors,
                 input,
                 output,
                 source,
-            }) if (ConvSpec {
-                depthwise,
-                k,
-                stride,
-                pad,
-                act,
-            }) == spec
-                && input == x =>
-            {
-                // OIHW: dense convs read [1] channels; depthwise ones as many as they have.
-                let cin = weights.0[if depthwise { 0 } else { 1 }];
-                let have = self.channels.get(&x).copied().unwrap_or(cin);
-                if cin != have {
-                    let expected = if depthwise {
-                        format!("1, {k}, {k}, {have}")
-                    } else {
-                        format!("_, {k}, {k}, {have}")
-                    };
-                    return Err(Error::TensorShape {
-                        file: self.label.clone(),
-                        tensor: source.0,
-                        found: source.1,
-                        expected,
-                    });
-                }
+            }) if found == spec && input == x => {
+                self.check_channels(x, spec, &weights.0, &source)?;
                 self.channels.insert(output, weights.0[0]);
-                match self.sources.get(name) {
-                    Some(&first) if first != tensors => {
-                        return Err(self.error(format!(
-                            "conv {name} is applied more than once, but its weights '{}' here are not the ones it had first",
-                            source.0
-                        )));
-                    }
-                    Some(_) => {}
-                    None => {
-                        self.sources.insert(name.to_string(), tensors);
-                        self.map
-                            .insert(format!("{name}.bias"), (vec![bias.len()], bias));
-                        self.map.insert(format!("{name}.weight"), weights);
-                    }
-                }
+                self.record(name, tensors, &source.0, weights, bias)?;
                 Ok(output)
             }
             other => {
-                let kind = if spec.depthwise { "depthwise" } else { "dense" };
                 let found = describe(other.as_ref());
-                let k = spec.k;
                 Err(self.error(format!(
-                    "layer {name}: expected a {kind} {k}x{k} conv, stride {}, padding {}, {:?}, reading the layer before; found {found}",
-                    spec.stride, spec.pad, spec.act
+                    "layer {name}: expected {spec}, reading the layer before; found {found}"
                 )))
+            }
+        }
+    }
+
+    /// Checks that a conv of `spec` with (OIHW) weights of `shape` reads as many channels
+    /// as value `x` has; `source` is its weight tensor in the file.
+    fn check_channels(
+        &self,
+        x: usize,
+        spec: ConvSpec,
+        shape: &[usize],
+        source: &(String, Vec<usize>),
+    ) -> Result<()> {
+        // OIHW: dense convs read [1] channels; depthwise ones as many as they have.
+        let cin = shape[if spec.depthwise { 0 } else { 1 }];
+        let have = self.channels.get(&x).copied().unwrap_or(cin);
+        if cin == have {
+            return Ok(());
+        }
+        let k = spec.k;
+        let expected = if spec.depthwise {
+            format!("1, {k}, {k}, {have}")
+        } else {
+            format!("_, {k}, {k}, {have}")
+        };
+        Err(Error::TensorShape {
+            file: self.label.clone(),
+            tensor: source.0.clone(),
+            found: source.1.clone(),
+            expected,
+        })
+    }
+
+    /// Records conv `name`'s tensors, the file's `tensors` (weights named `file_name`), the
+    /// first time the name is taken; a later take must be of the same tensors.
+    fn record(
+        &mut self,
+        name: &str,
+        tensors: (usize, usize),
+        file_name: &str,
+        weights: Weights,
+        bias: Vec<f32>,
+    ) -> Result<()> {
+        match self.sources.get(name) {
+            Some(&first) if first != tensors => Err(self.error(format!(
+                "conv {name} is applied more than once, but its weights '{file_name}' here are not the ones it had first"
+            ))),
+            Some(_) => Ok(()),
+            None => {
+                self.sources.insert(name.to_string(), tensors);
+                self.map
+                    .insert(format!("{name}.bias"), (vec![bias.len()], bias));
+                self.map.insert(format!("{name}.weight"), weights);
+                Ok(())
             }
         }
     }
 
     /// Takes the next layer as a LeakyReLU of slope `alpha` on `x` (the output of `after`).
     pub fn leaky(&mut self, after: &str, alpha: f32, x: usize) -> Result<usize> {
-        match self.layers.next() {
-            Some(Layer::Leaky {
-                alpha: a,
-                input,
-                output,
-            }) if input == x && (a - alpha).abs() < 1e-6 => {
-                self.same_channels(x, output);
-                Ok(output)
-            }
-            other => {
-                let found = describe(other.as_ref());
-                Err(self.error(format!(
-                    "after {after}: expected a LeakyReLU({alpha}) of it, found {found}"
-                )))
-            }
-        }
+        self.channelwise(
+            x,
+            |layer| match *layer {
+                Layer::Leaky {
+                    alpha: a,
+                    input,
+                    output,
+                } if input == x && (a - alpha).abs() < 1e-6 => Some(output),
+                _ => None,
+            },
+            || format!("after {after}: expected a LeakyReLU({alpha}) of it"),
+        )
     }
 
     /// Takes the next layer as the x2 upsampling of `x` in `mode`.
     pub fn upsample(&mut self, after: &str, mode: ResizeMode, x: usize) -> Result<usize> {
-        match self.layers.next() {
-            Some(Layer::Upsample {
-                mode: m,
-                input,
-                output,
-            }) if input == x && m == mode => {
+        self.channelwise(
+            x,
+            |layer| match *layer {
+                Layer::Upsample {
+                    mode: m,
+                    input,
+                    output,
+                } if input == x && m == mode => Some(output),
+                _ => None,
+            },
+            || format!("after {after}: expected a x2 {mode:?} upsampling of it"),
+        )
+    }
+
+    /// Takes the next layer, which keeps the channels of `x`, where `take` gives its output;
+    /// else fails with what was `expected` and what was found.
+    fn channelwise(
+        &mut self,
+        x: usize,
+        take: impl FnOnce(&Layer) -> Option<usize>,
+        expected: impl FnOnce() -> String,
+    ) -> Result<usize> {
+        let next = self.layers.next();
+        match next.as_ref().and_then(take) {
+            Some(output) => {
                 self.same_channels(x, output);
                 Ok(output)
             }
-            other => {
-                let found = describe(other.as_ref());
-                Err(self.error(format!(
-                    "after {after}: expected a x2 {mode:?} upsampling of it, found {found}"
-                )))
-            }
+            None => Err(self.error(format!("{}, found {}", expected(), describe(next.as_ref())))),
         }
     }
 
@@ -819,19 +938,7 @@ impl Layers {
 pub fn describe(layer: Option<&Layer>) -> String {
     match layer {
         None => "the end of the graph".into(),
-        Some(Layer::Conv {
-            depthwise,
-            k,
-            stride,
-            pad,
-            act,
-            weights,
-            ..
-        }) => format!(
-            "a {} {k}x{k} conv, stride {stride}, padding {pad}, {act:?}, weights {:?}",
-            if *depthwise { "depthwise" } else { "dense" },
-            weights.0
-        ),
+        Some(Layer::Conv { spec, weights, .. }) => format!("{spec}, weights {:?}", weights.0),
         Some(Layer::Leaky { alpha, .. }) => format!("a LeakyReLU({alpha})"),
         Some(Layer::Upsample { mode, .. }) => format!("a x2 {mode:?} upsampling"),
         Some(Layer::Add { .. }) => "an add".into(),
