@@ -3,7 +3,7 @@
 //! compared on exactly the same graph.
 
 use crate::error::{Error, Result};
-use crate::ops::{Activation, Conv2d, Depthwise, Op, Padding, Pointwise, Resize, ResizeMode};
+use crate::ops::{Activation, Conv2d, Op, Padding, Pointwise, Resize, ResizeMode};
 use crate::tensor::{Shape, Size, Tensor};
 
 /// Checks `inputs` against `shapes`, in order: their count, then each shape.
@@ -95,7 +95,8 @@ impl Graph {
     }
 
     /// Adds a node computing `op` over `inputs`, after checking them against the op's shape
-    /// rule; the node's output becomes the graph's output.
+    /// rule; the node's output becomes the graph's output. Ops with no helper below (a
+    /// depthwise or transposed conv, whose parameters are all the op's own) are added so.
     pub fn add(&mut self, name: &str, op: impl Into<Op>, inputs: &[TensorId]) -> Result<TensorId> {
         let op = op.into();
         let shapes: Vec<Shape> = inputs.iter().map(|&t| self.shape(t)).collect();
@@ -140,32 +141,6 @@ impl Graph {
             act,
         };
         self.add(name, op, inputs)
-    }
-
-    /// Adds a depthwise conv. `weights` are `[kh][kw][c]`.
-    #[allow(clippy::too_many_arguments)]
-    pub fn depthwise(
-        &mut self,
-        name: &str,
-        input: TensorId,
-        (kh, kw): (usize, usize),
-        stride: usize,
-        padding: Padding,
-        weights: Vec<f32>,
-        bias: Vec<f32>,
-        act: Activation,
-    ) -> Result<TensorId> {
-        let op = Depthwise {
-            kh,
-            kw,
-            stride,
-            padding,
-            c: self.shape(input).c,
-            weights,
-            bias,
-            act,
-        };
-        self.add(name, op, &[input])
     }
 
     /// Adds a 1x1 conv. `weights` are `[cin][cout]`.

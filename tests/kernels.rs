@@ -9,7 +9,7 @@ use wgdepth::gpu::GpuOptions;
 use wgdepth::gpu::kernels::conv2d::ConvWeightLoads;
 use wgdepth::gpu::kernels::pointwise::PointwiseVariant;
 use wgdepth::graph::Graph;
-use wgdepth::ops::{Activation, Padding, ResizeMode};
+use wgdepth::ops::{Activation, Depthwise, Padding, ResizeMode};
 use wgdepth::rng::Rng;
 use wgdepth::{Shape, Size};
 
@@ -177,17 +177,17 @@ fn depthwise_case(
     act: Activation,
 ) -> (Graph, wgdepth::Tensor) {
     let mut g = Graph::new(Shape { h, w, c });
-    g.depthwise(
-        "dw",
-        Graph::INPUT,
-        (k, k),
-        s,
-        Padding::Explicit(p),
-        rng.vec(k * k * c, 0.5),
-        rng.vec(c, 0.5),
+    let op = Depthwise {
+        kh: k,
+        kw: k,
+        stride: s,
+        padding: Padding::Explicit(p),
+        c,
+        weights: rng.vec(k * k * c, 0.5),
+        bias: rng.vec(c, 0.5),
         act,
-    )
-    .unwrap();
+    };
+    g.add("dw", op, &[Graph::INPUT]).unwrap();
     let x = random_tensor(rng, h, w, c);
     (g, x)
 }
@@ -346,18 +346,17 @@ fn resize_with_fused_skip_add_matches_reference() {
                     None,
                 )
                 .unwrap();
-            let skip = g
-                .depthwise(
-                    "skip",
-                    big,
-                    (3, 3),
-                    1,
-                    Padding::Explicit(1),
-                    rng.vec(9 * c, 0.5),
-                    rng.vec(c, 0.1),
-                    Activation::None,
-                )
-                .unwrap();
+            let op = Depthwise {
+                kh: 3,
+                kw: 3,
+                stride: 1,
+                padding: Padding::Explicit(1),
+                c,
+                weights: rng.vec(9 * c, 0.5),
+                bias: rng.vec(c, 0.1),
+                act: Activation::None,
+            };
+            let skip = g.add("skip", op, &[big]).unwrap();
             g.resize(
                 "up_add",
                 Graph::INPUT,

@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::graph::{Graph, TensorId};
 use crate::import::tflite::layers::{self, ConvSpec, Layers, Pad};
 use crate::import::tflite::{self, Fused, Walk};
-use crate::ops::{Activation, Padding, ResizeMode};
+use crate::ops::{Activation, Depthwise, Padding, ResizeMode};
 use crate::rng::Rng;
 use crate::synth::uniform_bound;
 use crate::tensor::Size;
@@ -131,8 +131,17 @@ fn depthwise(
         }
     }
     let (wts, bias) = conv_bias((conv, bn), hwc, c)?;
-    let pad = Padding::Explicit(k / 2);
-    g.depthwise(conv.prefix(), x, (k, k), stride, pad, wts, bias, act)
+    let op = Depthwise {
+        kh: k,
+        kw: k,
+        stride,
+        padding: Padding::Explicit(k / 2),
+        c,
+        weights: wts,
+        bias,
+        act,
+    };
+    g.add(conv.prefix(), op, &[x])
 }
 
 /// Pointwise `conv.weight` ([cout,cin,1,1], cin = the input's channels, `cout` in the

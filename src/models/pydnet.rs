@@ -38,13 +38,21 @@ pub(super) const LRELU: Activation = Activation::LeakyRelu(0.2);
 
 /// Encoder channels of levels 1..6 in the authors' network.
 pub(super) const ENCODER: [usize; 6] = [16, 32, 64, 96, 128, 192];
-/// Estimator layers of every level and their output channels.
-const ESTIMATOR: [(&str, usize); 4] = [
-    ("disp-3", 96),
-    ("disp-4", 64),
-    ("disp-5", 32),
-    ("disp-6", 8),
+/// Estimator layers of every level, their output channels and activations.
+const ESTIMATOR: [EstimatorLayer; 4] = [
+    ("disp-3", 96, LRELU),
+    ("disp-4", 64, LRELU),
+    ("disp-5", 32, LRELU),
+    ("disp-6", 8, LRELU),
 ];
+
+/// The decoder of this network.
+const DECODER: Decoder = Decoder {
+    estimator: estimator_scope,
+    layers: ESTIMATOR,
+    upsample,
+    head: GET_DISP,
+};
 
 /// Scope of level `k`'s estimator layers.
 pub fn estimator_scope(k: usize, layer: &str) -> String {
@@ -62,7 +70,7 @@ pub const GET_DISP: &str = "decoder/L1/estimator/get_disp";
 /// Adds `<scope>/weights` (HWIO) and `<scope>/biases` as a SAME conv over the concat of
 /// `inputs`; cin must match the inputs, cout is read off the weights (`cout` in the
 /// authors' network).
-pub(super) fn conv(
+fn conv(
     g: &mut Graph,
     v: &Vars,
     inputs: &[TensorId],
@@ -91,7 +99,7 @@ pub(super) fn conv(
 /// Adds the one-channel 3x3 conv at `scope` over the finest decoder features `d`, then the
 /// legacy resize to the output `size` (the head of v1 and v2); a checkpoint whose head has
 /// more than one output channel is an error naming the tensor.
-pub(super) fn head(
+fn head(
     g: &mut Graph,
     v: &Vars,
     scope: &str,
@@ -112,7 +120,7 @@ pub(super) fn head(
 }
 
 /// The six-level encoder (shared by v1 and v2): the input and each level's output.
-pub(super) fn encoder(g: &mut Graph, v: &Vars) -> Result<Vec<TensorId>> {
+fn encoder(g: &mut Graph, v: &Vars) -> Result<Vec<TensorId>> {
     let mut features = vec![Graph::INPUT];
     let mut x = Graph::INPUT;
     let enc = v.pp("encoder");
@@ -124,35 +132,58 @@ pub(super) fn encoder(g: &mut Graph, v: &Vars) -> Result<Vec<TensorId>> {
     Ok(features)
 }
 
-/// Builds PyDNet for `config` from `v`.
-fn build(v: &Vars, config: &ModelConfig) -> Result<Graph> {
+/// One estimator layer of a decoder level: its name, output channels and activation.
+pub(super) type EstimatorLayer = (&'static str, usize, Activation);
+
+/// The coarse-to-fine decoder of a PyDNet (v1 or v2): how its layers are named, and how a
+/// level's estimate is upsampled for the next.
+pub(super) struct Decoder {
+    /// Scope of level `k`'s estimator layer.
+    pub estimator: fn(usize, &str) -> String,
+    /// The estimator layers of every level, in order.
+    pub layers: [EstimatorLayer; 4],
+    /// Adds level `k`'s upsampler over its estimate, reading its weights from the network's
+    /// root `Vars`; returns the doubled features.
+    pub upsample: fn(&mut Graph, &Vars, usize, TensorId) -> Result<TensorId>,
+    /// Scope of the head on level 1.
+    pub head: &'static str,
+}
+
+/// Builds a PyDNet of `decoder` for `config` from `v`: the shared encoder, then level by
+/// level from the coarsest, each estimating from `concat([feature k, up_{k+1}])`.
+pub(super) fn build_with(v: &Vars, config: &ModelConfig, decoder: &Decoder) -> Result<Graph> {
     let size = config.size;
     let mut g = Graph::new(size.with_channels(3));
     let features = encoder(&mut g, v)?;
     let mut up: Option<TensorId> = None;
     for k in (1..=6).rev() {
         let mut e: Vec<TensorId> = [features[k]].into_iter().chain(up).collect();
-        for (layer, c) in ESTIMATOR {
-            e = vec![conv(
-                &mut g,
-                &v.pp(estimator_scope(k, layer)),
-                &e,
-                (3, 1, c),
-                LRELU,
-            )?];
+        for (layer, c, act) in decoder.layers {
+            let scope = v.pp((decoder.estimator)(k, layer));
+            e = vec![conv(&mut g, &scope, &e, (3, 1, c), act)?];
         }
         let d = e[0];
         if k > 1 {
-            let scope = v.pp(upsampler_scope(k));
-            let doubled = g.shape(d).size().doubled();
-            let resize = format!("{}/resize", scope.prefix());
-            let r = g.resize(&resize, d, ResizeMode::TfLegacy, doubled, None)?;
-            up = Some(conv(&mut g, &scope, &[r], (2, 1, 8), LRELU)?);
+            up = Some((decoder.upsample)(&mut g, v, k, d)?);
         } else {
-            head(&mut g, v, GET_DISP, d, config.head.activation(), size)?;
+            head(&mut g, v, decoder.head, d, config.head.activation(), size)?;
         }
     }
     Ok(g)
+}
+
+/// Builds PyDNet for `config` from `v`.
+fn build(v: &Vars, config: &ModelConfig) -> Result<Graph> {
+    build_with(v, config, &DECODER)
+}
+
+/// Level `k`'s upsampler over `d`: a legacy bilinear x2 resize, then a 2x2 conv.
+fn upsample(g: &mut Graph, v: &Vars, k: usize, d: TensorId) -> Result<TensorId> {
+    let scope = v.pp(upsampler_scope(k));
+    let doubled = g.shape(d).size().doubled();
+    let resize = format!("{}/resize", scope.prefix());
+    let r = g.resize(&resize, d, ResizeMode::TfLegacy, doubled, None)?;
+    conv(g, &scope, &[r], (2, 1, 8), LRELU)
 }
 
 /// Conv weights uniform with He variance for LeakyReLU(0.2), `2 / ((1 + alpha^2) fan_in)`;

@@ -6,7 +6,7 @@
 //! farther), not metres. TensorFlow names; HWIO conv weights, `[out, kh, kw, in]` for the
 //! transposed convs (`weights_transposed`, as the authors name and store them).
 
-use super::pydnet::{ENCODER, LRELU, conv, encoder, head};
+use super::pydnet::{Decoder, ENCODER, EstimatorLayer, LRELU, build_with};
 use super::{Arch, Head, Larger, ModelConfig, ModelDef};
 use crate::error::Result;
 use crate::graph::{Graph, TensorId};
@@ -39,13 +39,21 @@ const MODEL: ModelDef = ModelDef {
     from_tflite: Some(from_tflite),
 };
 
-/// Estimator layers of every level, their output channels, and whether a LeakyReLU follows.
-const ESTIMATOR: [(&str, usize, bool); 4] = [
-    ("disp-3", 96, true),
-    ("disp-4", 64, true),
-    ("disp-5", 32, true),
-    ("disp-6", 8, false),
+/// Estimator layers of every level, their output channels and activations.
+const ESTIMATOR: [EstimatorLayer; 4] = [
+    ("disp-3", 96, LRELU),
+    ("disp-4", 64, LRELU),
+    ("disp-5", 32, LRELU),
+    ("disp-6", 8, Activation::None),
 ];
+
+/// The decoder of this network.
+const DECODER: Decoder = Decoder {
+    estimator,
+    layers: ESTIMATOR,
+    upsample,
+    head: HEAD,
+};
 
 /// Scope of level `k`'s estimator layer.
 fn estimator(k: usize, layer: &str) -> String {
@@ -60,22 +68,15 @@ fn upsampler(k: usize) -> String {
 /// Scope of level 1's head (`weights` [3,3,8,1], `biases`).
 const HEAD: &str = "decoder/L1/estimator";
 
-/// The transposed-conv upsampler in scope `v` over `d`, then LeakyReLU.
-fn upsample(g: &mut Graph, v: &Vars, d: TensorId) -> Result<TensorId> {
+/// Level `k`'s transposed-conv upsampler over `d`, then LeakyReLU.
+fn upsample(g: &mut Graph, v: &Vars, k: usize, d: TensorId) -> Result<TensorId> {
+    let v = &v.pp(upsampler(k));
     let cin = g.shape(d).c;
     let dims = [Dim::Any(8), Dim::Is(2), Dim::Is(2), Dim::Is(cin)];
     let (shape, raw) = v.get("weights_transposed", &dims)?;
     let cout = shape[0];
     let (_, bias) = v.get("biases", &[Dim::Is(cout)])?;
-    // [out][kh][kw][in] -> [kh][kw][in][out]
-    let mut weights = vec![0.0; raw.len()];
-    for o in 0..cout {
-        for t in 0..4 {
-            for i in 0..cin {
-                weights[(t * cin + i) * cout + o] = raw[(o * 4 + t) * cin + i];
-            }
-        }
-    }
+    let weights = ohwi_to_hwio(&raw, cout, 4, cin);
     let op = TransposedConv {
         kh: 2,
         kw: 2,
@@ -90,32 +91,22 @@ fn upsample(g: &mut Graph, v: &Vars, d: TensorId) -> Result<TensorId> {
     g.add(v.prefix(), op, &[d])
 }
 
-/// Builds PyDNet v1 for `config` from `v`.
-fn build(v: &Vars, config: &ModelConfig) -> Result<Graph> {
-    let size = config.size;
-    let mut g = Graph::new(size.with_channels(3));
-    let features = encoder(&mut g, v)?;
-    let mut up: Option<TensorId> = None;
-    for k in (1..=6).rev() {
-        let mut e: Vec<TensorId> = [features[k]].into_iter().chain(up).collect();
-        for (layer, c, leaky) in ESTIMATOR {
-            let act = if leaky { LRELU } else { Activation::None };
-            e = vec![conv(
-                &mut g,
-                &v.pp(estimator(k, layer)),
-                &e,
-                (3, 1, c),
-                act,
-            )?];
-        }
-        let d = e[0];
-        if k > 1 {
-            up = Some(upsample(&mut g, &v.pp(upsampler(k)), d)?);
-        } else {
-            head(&mut g, v, HEAD, d, config.head.activation(), size)?;
+/// `[out][taps][in]` weights (OHWI, `taps` = kh * kw) as `[taps][in][out]` (HWIO).
+fn ohwi_to_hwio(raw: &[f32], cout: usize, taps: usize, cin: usize) -> Vec<f32> {
+    let mut hwio = vec![0.0; raw.len()];
+    for o in 0..cout {
+        for t in 0..taps {
+            for i in 0..cin {
+                hwio[(t * cin + i) * cout + o] = raw[(o * taps + t) * cin + i];
+            }
         }
     }
-    Ok(g)
+    hwio
+}
+
+/// Builds PyDNet v1 for `config` from `v`.
+fn build(v: &Vars, config: &ModelConfig) -> Result<Graph> {
+    build_with(v, config, &DECODER)
 }
 
 /// He variance for LeakyReLU(0.2) over each layer's fan-in; biases small.
@@ -154,14 +145,7 @@ fn take_conv(
     }
     let ohwi = w.weights(w.input(op, 1)?, &[cout, 3, 3, cin])?;
     let bias = w.weights(w.input(op, 2)?, &[cout])?;
-    let mut hwio = vec![0.0; ohwi.len()];
-    for o in 0..cout {
-        for t in 0..9 {
-            for i in 0..cin {
-                hwio[(t * cin + i) * cout + o] = ohwi[(o * 9 + t) * cin + i];
-            }
-        }
-    }
+    let hwio = ohwi_to_hwio(&ohwi, cout, 9, cin);
     let y = w.output(op)?;
     let y = if leaky { take_leaky(w, y)? } else { y };
     Ok((y, hwio, bias))
@@ -263,61 +247,93 @@ fn from_tflite(g: &tflite::Graph) -> Result<TensorMap> {
     }
     w.mark(input);
     let mut map = TensorMap::new();
-    let mut put = |scope: &str, suffix: &str, shape: Vec<usize>, v: Vec<f32>| {
-        map.insert(format!("{scope}/{suffix}"), (shape, v));
-    };
+    let features = take_encoder(&mut w, input, &mut map)?;
+    let mut up: Option<usize> = None;
+    for k in (1..=6).rev() {
+        up = take_level(&mut w, (k, features[k]), up, size, &mut map)?;
+    }
+    w.finish()?;
+    Ok(map)
+}
+
+/// Adds tensor `<scope>/<suffix>`.
+fn put(map: &mut TensorMap, scope: &str, suffix: &str, shape: Vec<usize>, v: Vec<f32>) {
+    map.insert(format!("{scope}/{suffix}"), (shape, v));
+}
+
+/// Takes the encoder over `input`; returns the input and each level's output.
+fn take_encoder(w: &mut Walk, input: usize, map: &mut TensorMap) -> Result<Vec<usize>> {
     let (mut x, mut c) = (input, 3);
     let mut features = vec![input];
     for (k, &co) in (1..=6).zip(&ENCODER) {
         for (part, stride) in [("a", 2), ("b", 1)] {
-            let (y, wt, b) = take_conv(&mut w, x, (c, co, stride), true)?;
+            let (y, wt, b) = take_conv(w, x, (c, co, stride), true)?;
             let scope = format!("encoder/conv{k}{part}");
-            put(&scope, "weights", vec![3, 3, c, co], wt);
-            put(&scope, "biases", vec![co], b);
+            put(map, &scope, "weights", vec![3, 3, c, co], wt);
+            put(map, &scope, "biases", vec![co], b);
             (x, c) = (y, co);
         }
         features.push(x);
     }
-    let mut up: Option<usize> = None;
-    for k in (1..=6).rev() {
-        let mut e = features[k];
-        let mut cin = ENCODER[k - 1];
-        if let Some(u) = up {
-            let cat = w.consumer(e, "CONCATENATION", 0)?;
-            let axis_ok = matches!(cat.options, OpOptions::Concat { axis: 3 | -1, .. });
-            if cat.inputs != [Some(e), Some(u)] || !axis_ok {
-                return Err(w.error(format!(
-                    "operator {} (CONCATENATION) does not join '{}' and '{}' along channels",
-                    cat.index,
-                    w.name(e),
-                    w.name(u)
-                )));
-            }
-            e = w.output(cat)?;
-            cin += 8;
-        }
-        for (layer, co, leaky) in ESTIMATOR {
-            let (y, wt, b) = take_conv(&mut w, e, (cin, co, 1), leaky)?;
-            let scope = estimator(k, layer);
-            put(&scope, "weights", vec![3, 3, cin, co], wt);
-            put(&scope, "biases", vec![co], b);
-            (e, cin) = (y, co);
-        }
-        if k > 1 {
-            let (u, wt, b) = take_upsampler(&mut w, e)?;
-            put(&upsampler(k), "weights_transposed", vec![8, 2, 2, 8], wt);
-            put(&upsampler(k), "biases", vec![8], b);
-            up = Some(u);
-        }
-        // Levels 2 and 3 export side outputs too; they are checked, not imported.
-        if k <= 3 {
-            let (wt, b) = take_head(&mut w, e, size)?;
-            if k == 1 {
-                put(HEAD, "weights", vec![3, 3, 8, 1], wt);
-                put(HEAD, "biases", vec![1], b);
-            }
+    Ok(features)
+}
+
+/// Takes decoder level `k` over its encoder `features` and the upsampled level below it,
+/// `up`; returns its own upsampled output (`None` on level 1). `input` is the graph's size.
+fn take_level(
+    w: &mut Walk,
+    (k, features): (usize, usize),
+    up: Option<usize>,
+    input: Size,
+    map: &mut TensorMap,
+) -> Result<Option<usize>> {
+    let (mut e, mut cin) = (features, ENCODER[k - 1]);
+    if let Some(u) = up {
+        e = take_concat(w, e, u)?;
+        cin += 8;
+    }
+    for (layer, co, act) in ESTIMATOR {
+        let (y, wt, b) = take_conv(w, e, (cin, co, 1), act == LRELU)?;
+        let scope = estimator(k, layer);
+        put(map, &scope, "weights", vec![3, 3, cin, co], wt);
+        put(map, &scope, "biases", vec![co], b);
+        (e, cin) = (y, co);
+    }
+    let mut next = None;
+    if k > 1 {
+        let (u, wt, b) = take_upsampler(w, e)?;
+        put(
+            map,
+            &upsampler(k),
+            "weights_transposed",
+            vec![8, 2, 2, 8],
+            wt,
+        );
+        put(map, &upsampler(k), "biases", vec![8], b);
+        next = Some(u);
+    }
+    // Levels 2 and 3 export side outputs too; they are checked, not imported.
+    if k <= 3 {
+        let (wt, b) = take_head(w, e, input)?;
+        if k == 1 {
+            put(map, HEAD, "weights", vec![3, 3, 8, 1], wt);
+            put(map, HEAD, "biases", vec![1], b);
         }
     }
-    w.finish()?;
-    Ok(map)
+    Ok(next)
+}
+
+/// Takes the channel concat of features `e` and the upsampled level `u`; returns it.
+fn take_concat(w: &mut Walk, e: usize, u: usize) -> Result<usize> {
+    let cat = w.consumer(e, "CONCATENATION", 0)?;
+    let axis_ok = matches!(cat.options, OpOptions::Concat { axis: 3 | -1, .. });
+    if cat.inputs != [Some(e), Some(u)] || !axis_ok {
+        return Err(w.error(format!(
+            "operator {} (CONCATENATION) does not join '{}' and '{}' along channels",
+            cat.index,
+            w.name(e),
+            w.name(u)
+        )));
+    }
+    w.output(cat)
 }
