@@ -64,7 +64,7 @@ pub fn info(args: &AdapterArgs) -> Result<()> {
 /// `import`: converts, builds the network from the result to check it, then writes it.
 pub fn import(args: &ImportArgs) -> Result<()> {
     let (input, out) = (&args.input, &args.out);
-    let Some(importer) = wgdepth::import::importer_for(input) else {
+    let Some(importer) = models::importer_for(input) else {
         return Err(Error::argument(
             "input",
             format!(
