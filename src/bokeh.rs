@@ -11,8 +11,8 @@
 
 use crate::error::{Error, Result};
 use crate::graph::{Graph, TensorId};
-use crate::models::Larger;
 use crate::ops::{Axis, Blend, Blur1d, FocusMask, Range, ResizeMode, gaussian_kernel};
+use crate::sense::Larger;
 use crate::tensor::Size;
 
 /// What shapes the effect.

@@ -13,9 +13,9 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::folders::{self, frame_name};
-use crate::models::Larger;
+use crate::ops::reference;
 use crate::ops::{Resize, ResizeMode};
-use crate::reference;
+use crate::sense::Larger;
 use crate::tensor::Tensor;
 
 crate::named_enum! {

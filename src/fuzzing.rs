@@ -81,7 +81,7 @@ pub fn npy(bytes: &[u8]) -> Result<()> {
 pub fn image(bytes: &[u8]) -> Result<()> {
     let photo = crate::image_io::photo_from_bytes(bytes, Path::new("fuzz-input.png"))?;
     let out = Size::new(64, 32);
-    crate::reference::resize(
+    crate::ops::reference::resize(
         &photo,
         &Resize {
             mode: ResizeMode::HalfPixel,

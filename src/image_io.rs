@@ -4,11 +4,11 @@ use std::path::Path;
 
 use crate::colormap;
 use crate::error::{Error, Result};
-use crate::models::Larger;
 use crate::npy;
+use crate::ops::reference;
 use crate::ops::{Resize, ResizeMode};
 use crate::output::write_atomically;
-use crate::reference;
+use crate::sense::Larger;
 use crate::tensor::Size;
 use crate::tensor::Tensor;
 

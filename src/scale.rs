@@ -12,8 +12,8 @@
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::models::Larger;
 use crate::rng::Rng;
+use crate::sense::Larger;
 use crate::tensor::{Size, Tensor};
 
 /// A point of known depth, in the photo's pixel coordinates.

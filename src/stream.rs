@@ -5,8 +5,8 @@ use std::io::{ErrorKind, Read};
 
 use crate::colormap;
 use crate::error::{Error, Result};
-use crate::models::Larger;
 use crate::ops::near_high;
+use crate::sense::Larger;
 use crate::tensor::{Size, Tensor};
 
 crate::named_enum! {

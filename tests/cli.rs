@@ -11,8 +11,8 @@ use std::process::Command;
 
 use wgdepth::models::fastdepth::{self, Channels};
 use wgdepth::models::pydnet;
+use wgdepth::npy;
 use wgdepth::weights::{self, StoreDtype};
-use wgdepth::{npy, synth};
 
 /// `--cpu` when this machine has no GPU outside CI (where [`common::gpu`] fails instead).
 fn device_args() -> Vec<&'static str> {
@@ -283,7 +283,7 @@ fn bad_inputs_fail_with_one_line() {
 fn bad_checkpoints_fail_with_one_line() {
     let out = tmp("never2.png");
     let photo = "data/images/nyu_indoor.png";
-    let (t, m) = synth::for_arch(pydnet::ARCH, 11);
+    let (t, m) = pydnet::ARCH.synthetic_weights(11);
     let good = weights::to_bytes(&t, &m, StoreDtype::F16).unwrap();
 
     assert_fails(

@@ -148,7 +148,7 @@ fn write_model(dir: &Path, weights: &[Weight], store: Store, shard_size: usize) 
 /// The synthetic PyDNet weights, in an order neither sorted nor the builder's, with an
 /// int32 shape constant and a float32 constant PyDNet does not read among them.
 fn synthetic_weights() -> (TensorMap, Vec<Weight>) {
-    let (map, _) = wgdepth::synth::for_arch(pydnet::ARCH, 7);
+    let (map, _) = pydnet::ARCH.synthetic_weights(7);
     let mut weights: Vec<Weight> = pydnet::tensor_specs()
         .iter()
         .rev()
@@ -244,7 +244,7 @@ fn float32_round_trip_is_bit_exact() {
 fn float32_model_runs_like_its_safetensors() {
     let dir = tempfile::tempdir().unwrap();
     let (map, w) = float32_model(dir.path());
-    let (_, meta) = wgdepth::synth::for_arch(pydnet::ARCH, 7);
+    let (_, meta) = pydnet::ARCH.synthetic_weights(7);
     let st = dir.path().join("same.safetensors");
     std::fs::write(
         &st,
@@ -335,7 +335,7 @@ fn authors_manifest_imports() {
     let json_bytes = std::fs::read(&src).unwrap();
     let model: Value = serde_json::from_slice(&json_bytes).unwrap();
     let group = &model["weightsManifest"][0];
-    let (map, _) = wgdepth::synth::for_arch(pydnet::ARCH, 7);
+    let (map, _) = pydnet::ARCH.synthetic_weights(7);
     let mut bytes = Vec::new();
     let mut floats = 0;
     for entry in group["weights"].as_array().unwrap() {

@@ -56,7 +56,7 @@ fn bundled_weights_are_exactly_what_synth_weights_writes() {
         let Some(path) = models::synthetic_weights_path(arch) else {
             continue;
         };
-        let (t, m) = synth::for_arch(arch, synth::DEFAULT_SEED);
+        let (t, m) = arch.synthetic_weights(synth::DEFAULT_SEED);
         let fresh_bytes = weights::to_bytes(&t, &m, StoreDtype::F16).unwrap();
         let shipped_bytes = std::fs::read(&path).unwrap();
         let fresh = safetensors::SafeTensors::deserialize(&fresh_bytes).unwrap();
@@ -134,7 +134,7 @@ fn fastdepth_reference_has_the_spec_parameter_count() {
 
 #[test]
 fn f32_f16_and_bf16_checkpoints_load() {
-    let (t, m) = synth::for_arch(pydnet::ARCH, 5);
+    let (t, m) = pydnet::ARCH.synthetic_weights(5);
     let name = "encoder/conv2b/weights";
     let exact = &t[name].1;
     for dtype in [StoreDtype::F32, StoreDtype::F16, StoreDtype::BF16] {
@@ -214,7 +214,7 @@ fn batch_norm_folding_equals_conv_then_batch_norm() {
 #[test]
 fn architecture_is_detected_from_metadata_then_tensor_names() {
     for arch in Arch::ALL {
-        let (t, m) = synth::for_arch(arch, 1);
+        let (t, m) = arch.synthetic_weights(1);
         assert_eq!(
             models::detect_arch(&file(&t, &m, StoreDtype::F16), None).unwrap(),
             (arch, "metadata")
@@ -224,7 +224,7 @@ fn architecture_is_detected_from_metadata_then_tensor_names() {
             (arch, "tensor names")
         );
     }
-    let (t, _) = synth::for_arch(pydnet::ARCH, 1);
+    let (t, _) = pydnet::ARCH.synthetic_weights(1);
     let meta = HashMap::from([("arch".to_string(), "resnet".to_string())]);
     let e = models::detect_arch(&file(&t, &meta, StoreDtype::F16), None).unwrap_err();
     assert!(e.to_string().contains("metadata arch 'resnet'"), "{e}");
@@ -232,7 +232,7 @@ fn architecture_is_detected_from_metadata_then_tensor_names() {
 
 #[test]
 fn head_comes_from_flag_then_metadata_then_default() {
-    let (t, mut m) = synth::for_arch(pydnet::ARCH, 1);
+    let (t, mut m) = pydnet::ARCH.synthetic_weights(1);
     m.insert("head".into(), "sigmoid*0.3".into());
     let w = file(&t, &m, StoreDtype::F16);
     assert_eq!(
@@ -259,7 +259,7 @@ fn head_comes_from_flag_then_metadata_then_default() {
 
 #[test]
 fn pydnet_missing_tensor_wrong_shape_and_dtype_are_named() {
-    let (mut t, m) = synth::for_arch(pydnet::ARCH, 2);
+    let (mut t, m) = pydnet::ARCH.synthetic_weights(2);
     t.remove("decoder/L3/estimator/build_estimator/disp-4/biases");
     let e = build_err(&file(&t, &m, StoreDtype::F32), pydnet::ARCH);
     assert!(
@@ -267,7 +267,7 @@ fn pydnet_missing_tensor_wrong_shape_and_dtype_are_named() {
         "{e}"
     );
 
-    let (mut t, m) = synth::for_arch(pydnet::ARCH, 2);
+    let (mut t, m) = pydnet::ARCH.synthetic_weights(2);
     t.insert(
         "encoder/conv3a/weights".into(),
         (vec![3, 3, 31, 64], vec![0.0; 9 * 31 * 64]),
@@ -279,7 +279,7 @@ fn pydnet_missing_tensor_wrong_shape_and_dtype_are_named() {
     );
 
     // An int64 tensor where a float one belongs (written by hand: our writer only does floats).
-    let (mut t, m) = synth::for_arch(pydnet::ARCH, 2);
+    let (mut t, m) = pydnet::ARCH.synthetic_weights(2);
     t.remove("encoder/conv1a/biases");
     let mut bytes = weights::to_bytes(&t, &m, StoreDtype::F32).unwrap();
     bytes = add_i64_tensor(&bytes, "encoder/conv1a/biases", 16);
@@ -305,7 +305,7 @@ fn add_i64_tensor(bytes: &[u8], name: &str, n: usize) -> Vec<u8> {
 
 #[test]
 fn truncated_and_corrupt_files_are_one_line_errors() {
-    let (t, m) = synth::for_arch(pydnet::ARCH, 3);
+    let (t, m) = pydnet::ARCH.synthetic_weights(3);
     let bytes = weights::to_bytes(&t, &m, StoreDtype::F16).unwrap();
     for (what, data, needle) in [
         ("truncated", bytes[..bytes.len() / 2].to_vec(), "truncated"),

@@ -1,7 +1,7 @@
 //! Dense 2D convolution over one input or the channel concatenation of two.
 
+use super::reference;
 use super::{Activation, Operation, Padding, Window, check_weighted};
-use crate::reference;
 use crate::tensor::{Shape, Tensor};
 
 /// A dense 2D convolution; with two inputs it reads their channel concat (first input first).

@@ -1,7 +1,7 @@
 //! Depthwise convolution: groups = channels, one filter per channel.
 
+use super::reference;
 use super::{Activation, Operation, Padding, Window, check_weighted, expect_inputs};
-use crate::reference;
 use crate::tensor::{Shape, Tensor};
 
 /// A depthwise convolution (channel `c` of the output sees only channel `c` of the input).

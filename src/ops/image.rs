@@ -2,9 +2,9 @@
 //! a depth map, the focus mask drawn from it, and a per-pixel blend. Unlike the network ops
 //! they run at the photo's full resolution.
 
+use super::reference;
 use super::{Operation, expect_inputs};
-use crate::models::Larger;
-use crate::reference;
+use crate::sense::Larger;
 use crate::tensor::{Shape, Tensor};
 
 /// The axis a [`Blur1d`] pass runs along.

@@ -1,6 +1,6 @@
 //! The operations networks are built from, as graph-level meaning: each op is one type in one
 //! module here that implements [`Operation`]: its parameters, its shape rule, its MAC and
-//! parameter counts, and its CPU reference (in [`crate::reference`]). Nothing here knows the
+//! parameter counts, and its CPU reference (in [`reference`]). Nothing here knows the
 //! GPU: an op's GPU side is `crate::gpu::drivers::GpuOp`, implemented by its driver, and which
 //! kernel runs it is `crate::gpu::plan`'s.
 //!
@@ -11,6 +11,7 @@ mod conv2d;
 mod depthwise;
 mod image;
 mod pointwise;
+pub mod reference;
 mod resize;
 mod transposed_conv;
 

@@ -1,7 +1,7 @@
 //! 1x1 convolution, the matrix product `[pixels, cin] x [cin, cout]`.
 
+use super::reference;
 use super::{Activation, Conv2d, Operation, Padding, check_weighted, expect_inputs};
-use crate::reference;
 use crate::tensor::{Shape, Tensor};
 
 /// A 1x1 convolution.

@@ -2,7 +2,7 @@
 //! fused skip add.
 
 use super::Operation;
-use crate::reference;
+use super::reference;
 use crate::tensor::{Shape, Size, Tensor};
 
 /// How [`Resize`] maps output coordinates to input coordinates.

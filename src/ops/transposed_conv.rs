@@ -3,8 +3,8 @@
 //! apart. With `kernel == stride` (PyDNet v1's 2x2 stride-2 upsamplers) windows do not
 //! overlap.
 
+use super::reference;
 use super::{Activation, Operation, Padding, check_weighted, expect_inputs};
-use crate::reference;
 use crate::tensor::{Shape, Tensor};
 
 /// A transposed convolution with fused bias and activation.

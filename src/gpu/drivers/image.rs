@@ -10,8 +10,8 @@ use crate::gpu::kernels::image::{
 use crate::gpu::launch::{Bind, Dispatch, Launcher, NodeIo};
 use crate::gpu::plan::Plan;
 use crate::gpu::shader::Kernel;
-use crate::models::Larger;
 use crate::ops::{Axis, Blend, Blur1d, FocusMask, Occlude, Range};
+use crate::sense::Larger;
 
 /// The `SENSE` constant of the range and focus-mask shaders: how a map shows near as high.
 fn sense(larger: Larger) -> (&'static str, f64) {
