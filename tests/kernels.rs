@@ -514,6 +514,68 @@ fn conv_case(
     g
 }
 
+// (k, h, w, c_first, c_second, cout, stride, padding): widths that are not multiples of
+// the tiles' pixels, odd and even sizes at stride 2, a concat, couts that are not
+// multiples of the blocks (tails), 4 input channels; and shapes that pick every tile
+// (see plan::px_variant and px_fit): 3x3 on widths that 16, 10, 8 or 4 pixels fit best
+// (5x32 at stride 2 for more than 16 outputs that fill its blocks well),
+// 5 to 8 outputs for 8x8, up to 4 for 32x4 (and 8x8 where 32x4 has no variant), 2x2
+// stride 1 SAME (0 before, 1 after) for the PyDNets' upsampler convs, 1x1 (8x32 above 16
+// outputs, else >= 40 wide for 8x16) for FastDepth's pointwise convs.
+const PX_CASES: [(usize, usize, usize, usize, usize, usize, usize, Padding); 44] = [
+    (3, 8, 8, 16, 0, 16, 1, Padding::Same),
+    (3, 7, 9, 8, 0, 20, 1, Padding::Same),
+    (3, 9, 7, 4, 0, 32, 2, Padding::Same),
+    (3, 10, 10, 12, 0, 48, 2, Padding::Same),
+    (3, 6, 5, 8, 8, 17, 1, Padding::Same),
+    (3, 5, 11, 16, 4, 33, 2, Padding::Same),
+    (3, 11, 13, 4, 0, 24, 2, Padding::Explicit(1)),
+    (3, 3, 3, 8, 0, 16, 1, Padding::Explicit(1)),
+    (3, 1, 6, 4, 0, 16, 1, Padding::Same),
+    (3, 7, 10, 32, 0, 8, 1, Padding::Same),
+    (3, 9, 11, 4, 0, 6, 2, Padding::Same),
+    (3, 9, 6, 8, 0, 1, 1, Padding::Same),
+    (3, 3, 70, 8, 4, 2, 1, Padding::Same),
+    (3, 6, 7, 4, 4, 3, 2, Padding::Explicit(1)),
+    (3, 3, 45, 8, 4, 20, 1, Padding::Same),
+    (3, 4, 83, 8, 0, 24, 2, Padding::Same),
+    (3, 3, 80, 4, 0, 17, 2, Padding::Explicit(1)),
+    // 16x16: 47 wide, 5 rows (15 cells), a concat and a cout tail.
+    (3, 5, 47, 8, 4, 20, 1, Padding::Same),
+    (3, 8, 32, 4, 0, 16, 1, Padding::Explicit(1)),
+    // 10x16: 10 and 19 wide at stride 1, outputs 8x10 at stride 2 from odd and even sizes.
+    (3, 6, 10, 8, 8, 24, 1, Padding::Same),
+    (3, 9, 19, 4, 0, 36, 1, Padding::Explicit(1)),
+    (3, 15, 19, 8, 4, 20, 2, Padding::Same),
+    (3, 16, 20, 8, 0, 36, 2, Padding::Explicit(1)),
+    // 5x32 at stride 2: outputs 7x11 from odd sizes, 6x10 from even ones over a concat
+    // with a tail of 28 in the second block.
+    (3, 13, 21, 8, 0, 64, 2, Padding::Same),
+    (3, 12, 20, 8, 4, 60, 2, Padding::Explicit(1)),
+    (2, 12, 20, 8, 0, 8, 1, Padding::Same),
+    (2, 7, 9, 4, 0, 16, 1, Padding::Same),
+    (2, 5, 6, 8, 4, 20, 1, Padding::Same),
+    (2, 3, 41, 8, 0, 16, 1, Padding::Same),
+    (1, 2, 47, 12, 4, 24, 1, Padding::Same),
+    (1, 5, 7, 8, 0, 20, 1, Padding::Same),
+    (1, 5, 9, 8, 4, 5, 1, Padding::Same),
+    (1, 4, 37, 8, 0, 1, 1, Padding::Same),
+    // 1x1 with vec4 stores (outputs a multiple of 4) and without; 8x32 for more than
+    // 16 outputs (a tail of 12 in the second block, a concat), 8x16 and 4x16 for 9-16.
+    (1, 6, 9, 4, 4, 8, 1, Padding::Same),
+    (1, 3, 41, 8, 4, 16, 1, Padding::Same),
+    (1, 5, 7, 8, 0, 12, 1, Padding::Same),
+    (1, 4, 11, 8, 4, 44, 1, Padding::Same),
+    (1, 3, 45, 8, 0, 18, 1, Padding::Same),
+    (1, 7, 6, 4, 0, 13, 1, Padding::Same),
+    // Inputs of 3 (the networks' images) and 5 channels, read one float a load.
+    (3, 9, 17, 3, 0, 16, 2, Padding::Same),
+    (3, 5, 83, 3, 0, 24, 2, Padding::Same),
+    (3, 8, 10, 3, 0, 8, 2, Padding::Same),
+    (3, 6, 9, 3, 0, 2, 2, Padding::Explicit(1)),
+    (3, 6, 11, 5, 0, 20, 2, Padding::Same),
+];
+
 #[test]
 fn conv2d_px4_matches_reference() {
     use wgdepth::gpu::{ConvKernel, GpuGraph};
@@ -529,68 +591,7 @@ fn conv2d_px4_matches_reference() {
         &[ConvKernel::Px4Plain]
     };
     let mut rng = Rng::new(9);
-    // (k, h, w, c_first, c_second, cout, stride, padding): widths that are not multiples of
-    // the tiles' pixels, odd and even sizes at stride 2, a concat, couts that are not
-    // multiples of the blocks (tails), 4 input channels; and shapes that pick every tile
-    // (see conv2d_px4::choose and fit): 3x3 on widths that 16, 10, 8 or 4 pixels fit best
-    // (5x32 at stride 2 for more than 16 outputs that fill its blocks well),
-    // 5 to 8 outputs for 8x8, up to 4 for 32x4 (and 8x8 where 32x4 has no variant), 2x2
-    // stride 1 SAME (0 before, 1 after) for the PyDNets' upsampler convs, 1x1 (8x32 above 16
-    // outputs, else >= 40 wide for 8x16) for FastDepth's pointwise convs.
-    let cases = [
-        (3, 8, 8, 16, 0, 16, 1, Padding::Same),
-        (3, 7, 9, 8, 0, 20, 1, Padding::Same),
-        (3, 9, 7, 4, 0, 32, 2, Padding::Same),
-        (3, 10, 10, 12, 0, 48, 2, Padding::Same),
-        (3, 6, 5, 8, 8, 17, 1, Padding::Same),
-        (3, 5, 11, 16, 4, 33, 2, Padding::Same),
-        (3, 11, 13, 4, 0, 24, 2, Padding::Explicit(1)),
-        (3, 3, 3, 8, 0, 16, 1, Padding::Explicit(1)),
-        (3, 1, 6, 4, 0, 16, 1, Padding::Same),
-        (3, 7, 10, 32, 0, 8, 1, Padding::Same),
-        (3, 9, 11, 4, 0, 6, 2, Padding::Same),
-        (3, 9, 6, 8, 0, 1, 1, Padding::Same),
-        (3, 3, 70, 8, 4, 2, 1, Padding::Same),
-        (3, 6, 7, 4, 4, 3, 2, Padding::Explicit(1)),
-        (3, 3, 45, 8, 4, 20, 1, Padding::Same),
-        (3, 4, 83, 8, 0, 24, 2, Padding::Same),
-        (3, 3, 80, 4, 0, 17, 2, Padding::Explicit(1)),
-        // 16x16: 47 wide, 5 rows (15 cells), a concat and a cout tail.
-        (3, 5, 47, 8, 4, 20, 1, Padding::Same),
-        (3, 8, 32, 4, 0, 16, 1, Padding::Explicit(1)),
-        // 10x16: 10 and 19 wide at stride 1, outputs 8x10 at stride 2 from odd and even sizes.
-        (3, 6, 10, 8, 8, 24, 1, Padding::Same),
-        (3, 9, 19, 4, 0, 36, 1, Padding::Explicit(1)),
-        (3, 15, 19, 8, 4, 20, 2, Padding::Same),
-        (3, 16, 20, 8, 0, 36, 2, Padding::Explicit(1)),
-        // 5x32 at stride 2: outputs 7x11 from odd sizes, 6x10 from even ones over a concat
-        // with a tail of 28 in the second block.
-        (3, 13, 21, 8, 0, 64, 2, Padding::Same),
-        (3, 12, 20, 8, 4, 60, 2, Padding::Explicit(1)),
-        (2, 12, 20, 8, 0, 8, 1, Padding::Same),
-        (2, 7, 9, 4, 0, 16, 1, Padding::Same),
-        (2, 5, 6, 8, 4, 20, 1, Padding::Same),
-        (2, 3, 41, 8, 0, 16, 1, Padding::Same),
-        (1, 2, 47, 12, 4, 24, 1, Padding::Same),
-        (1, 5, 7, 8, 0, 20, 1, Padding::Same),
-        (1, 5, 9, 8, 4, 5, 1, Padding::Same),
-        (1, 4, 37, 8, 0, 1, 1, Padding::Same),
-        // 1x1 with vec4 stores (outputs a multiple of 4) and without; 8x32 for more than
-        // 16 outputs (a tail of 12 in the second block, a concat), 8x16 and 4x16 for 9-16.
-        (1, 6, 9, 4, 4, 8, 1, Padding::Same),
-        (1, 3, 41, 8, 4, 16, 1, Padding::Same),
-        (1, 5, 7, 8, 0, 12, 1, Padding::Same),
-        (1, 4, 11, 8, 4, 44, 1, Padding::Same),
-        (1, 3, 45, 8, 0, 18, 1, Padding::Same),
-        (1, 7, 6, 4, 0, 13, 1, Padding::Same),
-        // Inputs of 3 (the networks' images) and 5 channels, read one float a load.
-        (3, 9, 17, 3, 0, 16, 2, Padding::Same),
-        (3, 5, 83, 3, 0, 24, 2, Padding::Same),
-        (3, 8, 10, 3, 0, 8, 2, Padding::Same),
-        (3, 6, 9, 3, 0, 2, 2, Padding::Explicit(1)),
-        (3, 6, 11, 5, 0, 20, 2, Padding::Same),
-    ];
-    let cases: Vec<_> = cases
+    let cases: Vec<_> = PX_CASES
         .iter()
         .map(|&(k, h, w, ca, cb, cout, s, pad)| (k, (h, w, ca, cb, cout, s, pad)))
         .collect();
