@@ -522,7 +522,10 @@ fn conv_case(
 // 5 to 8 outputs for 8x8, up to 4 for 32x4 (and 8x8 where 32x4 has no variant), 2x2
 // stride 1 SAME (0 before, 1 after) for the PyDNets' upsampler convs, 1x1 (8x32 above 16
 // outputs, else >= 40 wide for 8x16) for FastDepth's pointwise convs.
-const PX_CASES: [(usize, usize, usize, usize, usize, usize, usize, Padding); 44] = [
+/// A px conv case: (k, h, w, c_first, c_second, cout, stride, padding).
+type PxCase = (usize, usize, usize, usize, usize, usize, usize, Padding);
+
+const PX_CASES: [PxCase; 44] = [
     (3, 8, 8, 16, 0, 16, 1, Padding::Same),
     (3, 7, 9, 8, 0, 20, 1, Padding::Same),
     (3, 9, 7, 4, 0, 32, 2, Padding::Same),
