@@ -4,7 +4,8 @@
 
 /// Declares a fieldless enum whose variants each carry a name (`Variant = "name"`), with
 /// `ALL` (declaration order), `name()`, `names()` ("a, b or c", for help and errors),
-/// `FromStr` (exact names; the error lists them) and `Display` (the name). Derives are the
+/// `FromStr` (exact names; the error lists them) and `Display` (the name). It derives
+/// `Clone, Copy, Debug, PartialEq, Eq`; further derives (`Default`, `Hash`, ...) are the
 /// caller's, written on the enum as usual.
 #[macro_export]
 macro_rules! named_enum {
@@ -15,6 +16,7 @@ macro_rules! named_enum {
         }
     ) => {
         $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
         $vis enum $name {
             $($(#[$vmeta])* $variant),+
         }
@@ -73,7 +75,6 @@ pub fn join_names<S: AsRef<str>>(names: impl IntoIterator<Item = S>) -> String {
 mod tests {
     crate::named_enum! {
         /// A test enum.
-        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
         enum Fruit {
             /// An apple.
             Apple = "apple",

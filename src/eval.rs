@@ -20,7 +20,7 @@ use crate::tensor::Tensor;
 
 crate::named_enum! {
     /// How a prediction is brought to the ground truth's scale before the metrics.
-    #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+    #[derive(Serialize)]
     #[serde(rename_all = "kebab-case")]
     pub enum Align {
         /// As it is.
@@ -36,7 +36,6 @@ crate::named_enum! {
 
 crate::named_enum! {
     /// Which pixels are evaluated besides the valid ones.
-    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
     pub enum Crop {
         /// All.
         None = "none",

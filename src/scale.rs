@@ -106,7 +106,6 @@ fn first_content_line(text: &str) -> usize {
 
 crate::named_enum! {
     /// Which model is fitted.
-    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
     pub enum FitKind {
         /// One parameter: `depth = s / pred` (inverse-depth networks) or `depth = s * pred`.
         Scale = "scale",

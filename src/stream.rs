@@ -11,7 +11,6 @@ use crate::tensor::{Size, Tensor};
 
 crate::named_enum! {
     /// What each depth frame holds.
-    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
     pub enum FrameEncoding {
         /// f32 per pixel, little-endian, the network's own values.
         RawF32 = "raw-f32",

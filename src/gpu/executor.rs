@@ -453,24 +453,8 @@ impl GpuGraph {
 
     /// [`GpuGraph::read_output`] without blocking.
     pub async fn read_output_async(&self) -> Result<Tensor> {
-        let s = self.output_shape;
-        let data = match self.precision {
-            Precision::F32 => {
-                super::read_buffer_async(&self.device, &self.readback, s.len(), "the output", None)
-                    .await?
-            }
-            Precision::F16 => from_f16(
-                &super::read_buffer_async(
-                    &self.device,
-                    &self.readback,
-                    s.len(),
-                    "the output",
-                    None,
-                )
-                .await?,
-            ),
-        };
-        Ok(Tensor::new(s.h, s.w, s.c, data))
+        let (shape, precision) = (self.output_shape, self.precision);
+        read_output(&self.device, &self.readback, shape, precision, None).await
     }
 
     /// A profiler sized for this graph, in `mode` (default: the best the device offers).
@@ -628,21 +612,10 @@ impl<T> Pipeline<'_, T> {
         let Some((slot, index, tag)) = self.in_flight.pop_front() else {
             return Ok(None);
         };
-        let s = self.gpu.output_shape;
-        let (device, buffer) = (&self.gpu.device, &self.readbacks[slot]);
-        let data = match self.gpu.precision {
-            Precision::F32 => {
-                super::read_buffer_after(device, buffer, s.len(), "the output", Some(index))?
-            }
-            Precision::F16 => from_f16(&super::read_buffer_after(
-                device,
-                buffer,
-                s.len(),
-                "the output",
-                Some(index),
-            )?),
-        };
-        Ok(Some((tag, Tensor::new(s.h, s.w, s.c, data))))
+        let g = self.gpu;
+        let buffer = &self.readbacks[slot];
+        let out = read_output(&g.device, buffer, g.output_shape, g.precision, Some(index));
+        Ok(Some((tag, pollster::block_on(out)?)))
     }
 }
 
@@ -650,6 +623,25 @@ impl<T> Pipeline<'_, T> {
 /// multiples of 4 bytes).
 fn output_bytes(shape: Shape, precision: Precision) -> u64 {
     (shape.len() * precision.bytes()).next_multiple_of(4) as u64
+}
+
+/// The output of `shape` stored at `precision` in the mapped-readable `buffer`, after
+/// submission `index` (or all submitted work).
+async fn read_output(
+    device: &wgpu::Device,
+    buffer: &wgpu::Buffer,
+    shape: Shape,
+    precision: Precision,
+    index: Option<wgpu::SubmissionIndex>,
+) -> Result<Tensor> {
+    let n = shape.len();
+    let data = match precision {
+        Precision::F32 => super::read_buffer_async(device, buffer, n, "the output", index).await?,
+        Precision::F16 => {
+            from_f16(&super::read_buffer_async(device, buffer, n, "the output", index).await?)
+        }
+    };
+    Ok(Tensor::new(shape.h, shape.w, shape.c, data))
 }
 
 /// f16 bit patterns as f32 values.

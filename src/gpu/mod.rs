@@ -44,31 +44,11 @@ pub fn wait_idle(device: &wgpu::Device) -> Result<()> {
 }
 
 /// Maps a `MAP_READ` buffer after the submitted work that fills it, and copies out its first
-/// `len` elements. `what` names the buffer in errors.
-pub fn read_buffer<T: bytemuck::Pod>(
-    device: &wgpu::Device,
-    buffer: &wgpu::Buffer,
-    len: usize,
-    what: &str,
-) -> Result<Vec<T>> {
-    read_buffer_after(device, buffer, len, what, None)
-}
-
-/// As [`read_buffer`], waiting only for submission `index` (and those before it), so later
-/// submissions keep running: how frames stay in flight.
-pub fn read_buffer_after<T: bytemuck::Pod>(
-    device: &wgpu::Device,
-    buffer: &wgpu::Buffer,
-    len: usize,
-    what: &str,
-    index: Option<wgpu::SubmissionIndex>,
-) -> Result<Vec<T>> {
-    pollster::block_on(read_buffer_async(device, buffer, len, what, index))
-}
-
-/// [`read_buffer_after`] without blocking, for the browser, where the mapping completes only
-/// once control returns to its event loop (native: the poll waits and the mapping is done
-/// when awaited).
+/// `len` elements. `what` names the buffer in errors. With `index`, it waits only for that
+/// submission (and those before it), so later submissions keep running: how frames stay in
+/// flight; with `None`, for all of them. Async for the browser, where the mapping completes
+/// only once control returns to its event loop; native callers block on it (the poll waits,
+/// and the mapping is done when awaited).
 pub async fn read_buffer_async<T: bytemuck::Pod>(
     device: &wgpu::Device,
     buffer: &wgpu::Buffer,

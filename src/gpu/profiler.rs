@@ -173,7 +173,13 @@ impl Profiler {
             return Ok(None);
         };
         let n = self.dispatches;
-        let ticks: Vec<u64> = super::read_buffer(device, readback, self.count, "the timestamps")?;
+        let ticks: Vec<u64> = pollster::block_on(super::read_buffer_async(
+            device,
+            readback,
+            self.count,
+            "the timestamps",
+            None,
+        ))?;
         let ns = |a: u64, b: u64| b.saturating_sub(a) as f64 * self.period_ns;
         let timing = match self.mode {
             TimingMode::InsidePass => FrameTiming {

@@ -18,14 +18,23 @@ pub enum Binding {
     ReadWrite,
 }
 
+impl Binding {
+    /// The slots of a kernel that reads `n` buffers: its uniform, the `n` read-only buffers,
+    /// then its output.
+    pub const fn reads(n: usize) -> &'static [Binding] {
+        use Binding::{Read as R, ReadWrite as W, Uniform as U};
+        match n {
+            1 => &[U, R, W],
+            2 => &[U, R, R, W],
+            3 => &[U, R, R, R, W],
+            4 => &[U, R, R, R, R, W],
+            _ => panic!("no kernel reads more than 4 buffers"),
+        }
+    }
+}
+
 /// The slots of a weighted single-input kernel: params, input, weights, biases, output.
-pub const WEIGHTED_BINDINGS: &[Binding] = &[
-    Binding::Uniform,
-    Binding::Read,
-    Binding::Read,
-    Binding::Read,
-    Binding::ReadWrite,
-];
+pub const WEIGHTED_BINDINGS: &[Binding] = Binding::reads(3);
 
 /// One member of a uniform `Params` struct, as the Rust side lays it out.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -165,10 +174,62 @@ pub trait Family: Sized + Sync + 'static {
     fn source(&self) -> String;
 }
 
+/// Implements [`Family`] for a family's variant type `$variant` (which has a `kernel` field):
+/// its name, its list of variants and its generator; and equality by kernel.
+macro_rules! family {
+    ($variant:ty, $name:literal, $all:expr, $source:path) => {
+        /// Variants are one per kernel.
+        impl PartialEq for $variant {
+            fn eq(&self, other: &Self) -> bool {
+                self.kernel == other.kernel
+            }
+        }
+
+        impl $crate::gpu::shader::Family for $variant {
+            const NAME: &'static str = $name;
+
+            fn variants() -> &'static [&'static Self] {
+                $all
+            }
+
+            fn kernel(&self) -> &'static Kernel {
+                self.kernel
+            }
+
+            fn source(&self) -> String {
+                $source(self)
+            }
+        }
+    };
+}
+pub(crate) use family;
+
 /// Every kernel of family `F`.
 pub fn family_kernels<F: Family>() -> impl Iterator<Item = &'static Kernel> {
     F::variants().iter().map(|v| v.kernel())
 }
+
+/// Declares a hand-written kernel in one line: `pub static ID = "name": [shared parts] +
+/// "file.wgsl", BINDINGS, ParamsType;` (`NoParams` for a kernel without a uniform; `,
+/// subgroups` at the end for one that uses subgroup operations).
+macro_rules! hand_written {
+    (@params NoParams) => { None };
+    (@params $params:ident) => { Some(<$params as $crate::gpu::shader::UniformParams>::LAYOUT) };
+    (@subgroups subgroups) => { true };
+    (@subgroups) => { false };
+    ($(#[$doc:meta])* $vis:vis static $id:ident = $name:literal: [$($part:expr),*] + $file:literal, $bindings:expr, $params:ident $(, $sg:ident)?;) => {
+        $(#[$doc])*
+        $vis static $id: $crate::gpu::shader::Kernel = $crate::gpu::shader::Kernel {
+            name: $name,
+            parts: &[$($part),*],
+            source: $crate::gpu::shader::Source::File($crate::wgsl!($file)),
+            bindings: $bindings,
+            params: $crate::gpu::shader::hand_written!(@params $params),
+            subgroups: $crate::gpu::shader::hand_written!(@subgroups $($sg)?),
+        };
+    };
+}
+pub(crate) use hand_written;
 
 /// `(file name, text)` of a file under `shaders/`.
 #[macro_export]
@@ -193,7 +254,7 @@ pub const STORAGE_F16: (&str, &str) = wgsl!("storage_f16.wgsl");
 
 crate::named_enum! {
     /// How activations, weights and biases are stored on the GPU. Kernels always compute in f32.
-    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+    #[derive(Default, Hash)]
     pub enum Precision {
         /// 32-bit floats: the reference's numbers to float tolerance.
         #[default]

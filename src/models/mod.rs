@@ -329,7 +329,6 @@ impl FromStr for Head {
 
 crate::named_enum! {
     /// The decoder's upsampling, where a network lets it be chosen (FastDepth).
-    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
     pub enum Upsample {
         /// Nearest x2 (the authors' release).
         Nearest = "nearest",

@@ -165,7 +165,7 @@ pub enum Padding {
 }
 
 impl Padding {
-    /// Output size and padding before the first pixel along one axis, per `spec/networks.md`.
+    /// Output size and padding before the first pixel along one axis, per `docs/networks.md`.
     pub fn resolve(self, input: usize, k: usize, stride: usize) -> Result<(usize, usize)> {
         self.resolve_axis(input, k, stride)
             .map_err(|m| Error::graph("convolution", m))
@@ -177,11 +177,7 @@ impl Padding {
         k: usize,
         stride: usize,
     ) -> std::result::Result<(usize, usize), String> {
-        if input == 0 || k == 0 || stride == 0 {
-            return Err(format!(
-                "convolution over size {input} with kernel {k} and stride {stride} is empty"
-            ));
-        }
+        check_window("convolution", input, k, stride)?;
         match self {
             Padding::Same => {
                 let out = input.div_ceil(stride);
@@ -231,6 +227,22 @@ impl Window {
             pad_left,
         })
     }
+}
+
+/// Fails where a window of `k` at `stride` over `input` (along one axis) is empty, naming
+/// the op (`what`).
+pub(crate) fn check_window(
+    what: &str,
+    input: usize,
+    k: usize,
+    stride: usize,
+) -> std::result::Result<(), String> {
+    if input == 0 || k == 0 || stride == 0 {
+        return Err(format!(
+            "{what} over size {input} with kernel {k} and stride {stride} is empty"
+        ));
+    }
+    Ok(())
 }
 
 /// Checks that `inputs` has `n` tensors, for an op's shape rule.

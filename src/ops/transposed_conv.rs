@@ -39,11 +39,7 @@ pub fn transposed_axis(
     k: usize,
     stride: usize,
 ) -> std::result::Result<(usize, usize), String> {
-    if input == 0 || k == 0 || stride == 0 {
-        return Err(format!(
-            "transposed convolution over size {input} with kernel {k} and stride {stride} is empty"
-        ));
-    }
+    super::check_window("transposed convolution", input, k, stride)?;
     let full = (input - 1) * stride + k;
     match padding {
         Padding::Same => {

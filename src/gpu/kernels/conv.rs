@@ -2,7 +2,7 @@
 //! 16 output channels per invocation, with its two weight-loading preludes; and the `Params`
 //! and bindings every conv kernel shares (the px tiles and Winograd read them too).
 
-use crate::gpu::shader::{Binding, EPILOGUE, Kernel, STORAGE, Source, UniformParams};
+use crate::gpu::shader::{Binding, EPILOGUE, Kernel, STORAGE, Source, UniformParams, hand_written};
 use crate::wgsl;
 
 crate::uniform_params! {
@@ -29,34 +29,30 @@ crate::uniform_params! {
 }
 
 /// The conv kernels' bindings: params, both inputs, weights, biases, the output.
-pub const CONV_BINDINGS: &[Binding] = &[
-    Binding::Uniform,
-    Binding::Read,
-    Binding::Read,
-    Binding::Read,
-    Binding::Read,
-    Binding::ReadWrite,
-];
+pub const CONV_BINDINGS: &[Binding] = Binding::reads(4);
 
-/// `shaders/conv2d.wgsl` with per-invocation weight loads.
-pub static GENERIC: Kernel = Kernel {
-    name: "conv2d",
-    parts: &[STORAGE, EPILOGUE, wgsl!("conv2d_weights.wgsl")],
-    source: Source::File(wgsl!("conv2d.wgsl")),
-    bindings: CONV_BINDINGS,
-    params: Some(Conv2dParams::LAYOUT),
-    subgroups: false,
-};
+hand_written! {
+    /// `shaders/conv2d.wgsl` with per-invocation weight loads.
+    pub static GENERIC = "conv2d": [STORAGE, EPILOGUE, wgsl!("conv2d_weights.wgsl")] + "conv2d.wgsl", CONV_BINDINGS, Conv2dParams;
+}
 
-/// `shaders/conv2d.wgsl` with subgroup-cooperative weight loads (needs subgroups).
-pub static GENERIC_SUBGROUP: Kernel = Kernel {
-    name: "conv2d_subgroup",
-    parts: &[STORAGE, EPILOGUE, wgsl!("conv2d_weights_subgroup.wgsl")],
-    source: Source::File(wgsl!("conv2d.wgsl")),
-    bindings: CONV_BINDINGS,
-    params: Some(Conv2dParams::LAYOUT),
-    subgroups: true,
-};
+hand_written! {
+    /// `shaders/conv2d.wgsl` with subgroup-cooperative weight loads (needs subgroups).
+    pub static GENERIC_SUBGROUP = "conv2d_subgroup": [STORAGE, EPILOGUE, wgsl!("conv2d_weights_subgroup.wgsl")] + "conv2d.wgsl", CONV_BINDINGS, Conv2dParams, subgroups;
+}
+
+/// A generated conv kernel (a px tile or Winograd block) of `name`, written by `body`: the
+/// storage and epilogue parts, [`CONV_BINDINGS`] and [`Conv2dParams`].
+pub(super) const fn generated(name: &'static str, body: fn() -> String, subgroups: bool) -> Kernel {
+    Kernel {
+        name,
+        parts: &[STORAGE, EPILOGUE],
+        source: Source::Generated(body),
+        bindings: CONV_BINDINGS,
+        params: Some(Conv2dParams::LAYOUT),
+        subgroups,
+    }
+}
 
 /// Invocations per workgroup of `conv2d.wgsl`.
 pub const WORKGROUP: usize = 64;

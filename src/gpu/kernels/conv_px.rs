@@ -23,9 +23,9 @@
 //! body is unrolled by the generator here ([`source`]); `wgdepth shaders --dump DIR` writes
 //! what it makes. Which variant runs a layer is the plan's (`gpu::plan::conv`).
 
-use super::conv::{CONV_BINDINGS, Conv2dParams};
+use super::conv;
 use super::emit::Wgsl;
-use crate::gpu::shader::{EPILOGUE, Family, Kernel, STORAGE, Source, UniformParams};
+use crate::gpu::shader::Kernel;
 
 /// The subgroup size the kernels are generated for.
 pub const LANES: u32 = 8;
@@ -154,14 +154,7 @@ macro_rules! px_kernels {
                 vec4_out: $v4,
                 scalar_in: $sc,
                 subgroups: $sg,
-                kernel: &Kernel {
-                    name: $name,
-                    parts: &[STORAGE, EPILOGUE],
-                    source: Source::Generated(|| source(&$id)),
-                    bindings: CONV_BINDINGS,
-                    params: Some(Conv2dParams::LAYOUT),
-                    subgroups: $sg,
-                },
+                kernel: &conv::generated($name, || source(&$id), $sg),
             };
         )*
         /// Every variant.
@@ -215,28 +208,7 @@ px_kernels! {
     PX8C32_K1S1_VEC4_PLAIN: "conv2d_px8c32_k1s1_vec4_plain", PX8C32, 1, 1, true, false, false;
 }
 
-/// Variants are one per kernel.
-impl PartialEq for Variant {
-    fn eq(&self, other: &Self) -> bool {
-        self.kernel == other.kernel
-    }
-}
-
-impl Family for Variant {
-    const NAME: &'static str = "px conv tiles";
-
-    fn variants() -> &'static [&'static Self] {
-        VARIANTS
-    }
-
-    fn kernel(&self) -> &'static Kernel {
-        self.kernel
-    }
-
-    fn source(&self) -> String {
-        source(self)
-    }
-}
+crate::gpu::shader::family!(Variant, "px conv tiles", VARIANTS, source);
 
 impl Variant {
     /// Jobs (workgroups of one subgroup) for `cout` outputs over an `out_h x out_w` map: one
@@ -356,20 +328,13 @@ impl<'a> Generator<'a> {
              // then compiled out (an empty loop still cost 19% of a 16-channel layer on llvmpipe).\n\
              override CONCAT: bool = true;\n",
         );
-        w.line("@group(0) @binding(0) var<uniform> p: Params;");
-        let in_st = self.in_st;
-        w.line(&format!(
-            "@group(0) @binding(1) var<storage, read> in0: array<{in_st}>;"
-        ));
-        w.line(&format!(
-            "@group(0) @binding(2) var<storage, read> in1: array<{in_st}>;"
-        ));
-        w.line("@group(0) @binding(3) var<storage, read> wts: array<st4>;");
-        w.line("@group(0) @binding(4) var<storage, read> bias: array<st4>;");
-        w.line(&format!(
-            "@group(0) @binding(5) var<storage, read_write> dst: array<{}>;\n",
-            if self.v.vec4_out { "st4" } else { "st" }
-        ));
+        let reads = [
+            ("in0", self.in_st),
+            ("in1", self.in_st),
+            ("wts", "st4"),
+            ("bias", "st4"),
+        ];
+        w.bindings(&reads, ("dst", if self.v.vec4_out { "st4" } else { "st" }));
         let accs: Vec<String> = (0..pixels)
             .flat_map(|px| (0..self.quads).map(move |j| format!("a{px}_{j}")))
             .collect();
@@ -564,21 +529,20 @@ impl<'a> Generator<'a> {
             "        let tap0 = (block * {}u + ky * {k}u) * tap_stride;",
             k * k
         ));
-        w.line(&format!(
-            "        for (var g = 0u; g < p.c0 / {cg}u; g++) {{"
-        ));
-        w.line(&format!(
-            "            taps_in0(lane, row, y_ok, ix0, g, tap0 + g * {wvecs}u);"
-        ));
-        w.line("        }");
+        // `group`: the channel group's index among both inputs' (the weights' order).
+        let groups = |w: &mut Wgsl, indent: &str, input: &str, c: &str, group: &str| {
+            w.line(&format!(
+                "{indent}for (var g = 0u; g < {c} / {cg}u; g++) {{"
+            ));
+            w.line(&format!(
+                "{indent}    taps_{input}(lane, row, y_ok, ix0, g, tap0 + {group} * {wvecs}u);"
+            ));
+            w.line(&format!("{indent}}}"));
+        };
+        groups(w, "        ", "in0", "p.c0", "g");
         w.line("        if (CONCAT) {");
-        w.line(&format!(
-            "            for (var g = 0u; g < p.c1 / {cg}u; g++) {{"
-        ));
-        w.line(&format!(
-            "                taps_in1(lane, row, y_ok, ix0, g, tap0 + (p.c0 / {cg}u + g) * {wvecs}u);"
-        ));
-        w.line("            }");
+        let second = format!("(p.c0 / {cg}u + g)");
+        groups(w, "            ", "in1", "p.c1", &second);
         w.line("        }");
         w.line("    }");
     }

@@ -1,8 +1,7 @@
 //! `shaders/depthwise_conv.wgsl`, the generic depthwise conv (any adapter, any channel
 //! count): up to 4 output pixels along x of one channel per invocation.
 
-use crate::gpu::shader::{EPILOGUE, Kernel, STORAGE, Source, UniformParams, WEIGHTED_BINDINGS};
-use crate::wgsl;
+use crate::gpu::shader::{EPILOGUE, STORAGE, WEIGHTED_BINDINGS, hand_written};
 
 crate::uniform_params! {
     /// The uniform of every depthwise kernel (generic and px).
@@ -19,15 +18,10 @@ crate::uniform_params! {
     }
 }
 
-/// `shaders/depthwise_conv.wgsl`.
-pub static GENERIC: Kernel = Kernel {
-    name: "depthwise",
-    parts: &[STORAGE, EPILOGUE],
-    source: Source::File(wgsl!("depthwise_conv.wgsl")),
-    bindings: WEIGHTED_BINDINGS,
-    params: Some(DepthwiseParams::LAYOUT),
-    subgroups: false,
-};
+hand_written! {
+    /// `shaders/depthwise_conv.wgsl`.
+    pub static GENERIC = "depthwise": [STORAGE, EPILOGUE] + "depthwise_conv.wgsl", WEIGHTED_BINDINGS, DepthwiseParams;
+}
 
 /// Most outputs per invocation (the shader's accumulator array).
 pub const MAX_PIX: usize = 4;

@@ -1,8 +1,7 @@
 //! The image kernels of the applications (depth-aware blur, AR occlusion):
 //! `shaders/blur.wgsl`, `range.wgsl`, `focus_mask.wgsl`, `blend.wgsl`, `occlude.wgsl`.
 
-use crate::gpu::shader::{Binding, Kernel, Source, UniformParams};
-use crate::wgsl;
+use crate::gpu::shader::{Binding, hand_written};
 
 crate::uniform_params! {
     /// The uniform of `shaders/blur.wgsl`.
@@ -62,69 +61,27 @@ crate::uniform_params! {
     }
 }
 
-/// Params, two inputs, the output.
-const TWO_INPUTS: &[Binding] = &[
-    Binding::Uniform,
-    Binding::Read,
-    Binding::Read,
-    Binding::ReadWrite,
-];
+hand_written! {
+    /// `shaders/blur.wgsl`: one separable Gaussian pass (its input and taps).
+    pub static BLUR = "blur": [] + "blur.wgsl", Binding::reads(2), BlurParams;
+}
 
-/// Params, three inputs, the output.
-const THREE_INPUTS: &[Binding] = &[
-    Binding::Uniform,
-    Binding::Read,
-    Binding::Read,
-    Binding::Read,
-    Binding::ReadWrite,
-];
+hand_written! {
+    /// `shaders/range.wgsl`: a map's range, in one workgroup.
+    pub static RANGE = "range": [] + "range.wgsl", Binding::reads(1), RangeParams;
+}
 
-/// `shaders/blur.wgsl`: one separable Gaussian pass (its input and taps).
-pub static BLUR: Kernel = Kernel {
-    name: "blur",
-    parts: &[],
-    source: Source::File(wgsl!("blur.wgsl")),
-    bindings: TWO_INPUTS,
-    params: Some(BlurParams::LAYOUT),
-    subgroups: false,
-};
+hand_written! {
+    /// `shaders/focus_mask.wgsl`: how far each pixel is from the focal plane (map and range).
+    pub static FOCUS_MASK = "focus_mask": [] + "focus_mask.wgsl", Binding::reads(2), FocusMaskParams;
+}
 
-/// `shaders/range.wgsl`: a map's range, in one workgroup.
-pub static RANGE: Kernel = Kernel {
-    name: "range",
-    parts: &[],
-    source: Source::File(wgsl!("range.wgsl")),
-    bindings: &[Binding::Uniform, Binding::Read, Binding::ReadWrite],
-    params: Some(RangeParams::LAYOUT),
-    subgroups: false,
-};
+hand_written! {
+    /// `shaders/blend.wgsl`: sharp and blurred photos mixed by the mask.
+    pub static BLEND = "blend": [] + "blend.wgsl", Binding::reads(3), BlendParams;
+}
 
-/// `shaders/focus_mask.wgsl`: how far each pixel is from the focal plane (map and range).
-pub static FOCUS_MASK: Kernel = Kernel {
-    name: "focus_mask",
-    parts: &[],
-    source: Source::File(wgsl!("focus_mask.wgsl")),
-    bindings: TWO_INPUTS,
-    params: Some(FocusMaskParams::LAYOUT),
-    subgroups: false,
-};
-
-/// `shaders/blend.wgsl`: sharp and blurred photos mixed by the mask.
-pub static BLEND: Kernel = Kernel {
-    name: "blend",
-    parts: &[],
-    source: Source::File(wgsl!("blend.wgsl")),
-    bindings: THREE_INPUTS,
-    params: Some(BlendParams::LAYOUT),
-    subgroups: false,
-};
-
-/// `shaders/occlude.wgsl`: a sprite composited behind nearer pixels.
-pub static OCCLUDE: Kernel = Kernel {
-    name: "occlude",
-    parts: &[],
-    source: Source::File(wgsl!("occlude.wgsl")),
-    bindings: THREE_INPUTS,
-    params: Some(OccludeParams::LAYOUT),
-    subgroups: false,
-};
+hand_written! {
+    /// `shaders/occlude.wgsl`: a sprite composited behind nearer pixels.
+    pub static OCCLUDE = "occlude": [] + "occlude.wgsl", Binding::reads(3), OccludeParams;
+}

@@ -1,7 +1,7 @@
 //! `shaders/resize.wgsl` and its vec4 twin: every resize mode (TF legacy, half-pixel,
 //! nearest, align-corners), with an optional fused skip add.
 
-use crate::gpu::shader::{Binding, Kernel, STORAGE, Source, UniformParams};
+use crate::gpu::shader::{Binding, STORAGE, hand_written};
 use crate::wgsl;
 
 crate::uniform_params! {
@@ -22,31 +22,13 @@ crate::uniform_params! {
 /// kernels share.
 const COMMON: (&str, &str) = wgsl!("resize_common.wgsl");
 
-/// Params, input, skip, output.
-const BINDINGS: &[Binding] = &[
-    Binding::Uniform,
-    Binding::Read,
-    Binding::Read,
-    Binding::ReadWrite,
-];
+hand_written! {
+    /// `shaders/resize.wgsl`: one output element per invocation.
+    pub static SCALAR = "resize": [STORAGE, COMMON] + "resize.wgsl", Binding::reads(2), ResizeParams;
+}
 
-/// `shaders/resize.wgsl`: one output element per invocation.
-pub static SCALAR: Kernel = Kernel {
-    name: "resize",
-    parts: &[STORAGE, COMMON],
-    source: Source::File(wgsl!("resize.wgsl")),
-    bindings: BINDINGS,
-    params: Some(ResizeParams::LAYOUT),
-    subgroups: false,
-};
-
-/// `shaders/resize_vec4.wgsl`: the same for channels in multiples of 4, vec4 loads (CPU
-/// adapters).
-pub static VEC4: Kernel = Kernel {
-    name: "resize_vec4",
-    parts: &[STORAGE, COMMON],
-    source: Source::File(wgsl!("resize_vec4.wgsl")),
-    bindings: BINDINGS,
-    params: Some(ResizeParams::LAYOUT),
-    subgroups: false,
-};
+hand_written! {
+    /// `shaders/resize_vec4.wgsl`: the same for channels in multiples of 4, vec4 loads (CPU
+    /// adapters).
+    pub static VEC4 = "resize_vec4": [STORAGE, COMMON] + "resize_vec4.wgsl", Binding::reads(2), ResizeParams;
+}

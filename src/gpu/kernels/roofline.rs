@@ -1,8 +1,7 @@
 //! The roofline microbenchmarks' kernels: FMA throughput (`shaders/roofline_fma.wgsl`) and
 //! streaming bandwidth (`shaders/roofline_copy.wgsl`), measured by [`crate::gpu::roofline`].
 
-use crate::gpu::shader::{Binding, Kernel, Source, UniformParams};
-use crate::wgsl;
+use crate::gpu::shader::{Binding, Kernel, hand_written};
 
 crate::uniform_params! {
     /// The uniform of `shaders/roofline_copy.wgsl`.
@@ -14,25 +13,15 @@ crate::uniform_params! {
     }
 }
 
-/// `shaders/roofline_fma.wgsl`.
-pub static FMA: Kernel = Kernel {
-    name: "roofline_fma",
-    parts: &[],
-    source: Source::File(wgsl!("roofline_fma.wgsl")),
-    bindings: &[Binding::ReadWrite],
-    params: None,
-    subgroups: false,
-};
+hand_written! {
+    /// `shaders/roofline_fma.wgsl`.
+    pub static FMA = "roofline_fma": [] + "roofline_fma.wgsl", &[Binding::ReadWrite], NoParams;
+}
 
-/// `shaders/roofline_copy.wgsl`.
-pub static COPY: Kernel = Kernel {
-    name: "roofline_copy",
-    parts: &[],
-    source: Source::File(wgsl!("roofline_copy.wgsl")),
-    bindings: &[Binding::Uniform, Binding::Read, Binding::ReadWrite],
-    params: Some(CopyParams::LAYOUT),
-    subgroups: false,
-};
+hand_written! {
+    /// `shaders/roofline_copy.wgsl`.
+    pub static COPY = "roofline_copy": [] + "roofline_copy.wgsl", Binding::reads(1), CopyParams;
+}
 
 /// The roofline kernels.
 pub static KERNELS: [&Kernel; 2] = [&FMA, &COPY];

@@ -1,7 +1,7 @@
 //! `shaders/transposed_conv.wgsl`, its vec4 twin and the subgroup-broadcast kernel for
 //! kernels that equal their stride (PyDNet's 2x2 stride-2 upsamplers).
 
-use crate::gpu::shader::{EPILOGUE, Kernel, STORAGE, Source, UniformParams, WEIGHTED_BINDINGS};
+use crate::gpu::shader::{EPILOGUE, STORAGE, WEIGHTED_BINDINGS, hand_written};
 use crate::wgsl;
 
 crate::uniform_params! {
@@ -25,38 +25,23 @@ crate::uniform_params! {
 /// The constants and the tap test the three kernels share.
 const COMMON: (&str, &str) = wgsl!("transposed_conv_common.wgsl");
 
-/// `shaders/transposed_conv.wgsl`: one output element per invocation.
-pub static SCALAR: Kernel = Kernel {
-    name: "transposed_conv",
-    parts: &[STORAGE, EPILOGUE, COMMON],
-    source: Source::File(wgsl!("transposed_conv.wgsl")),
-    bindings: WEIGHTED_BINDINGS,
-    params: Some(TransposedConvParams::LAYOUT),
-    subgroups: false,
-};
+hand_written! {
+    /// `shaders/transposed_conv.wgsl`: one output element per invocation.
+    pub static SCALAR = "transposed_conv": [STORAGE, EPILOGUE, COMMON] + "transposed_conv.wgsl", WEIGHTED_BINDINGS, TransposedConvParams;
+}
 
-/// `shaders/transposed_conv_vec4.wgsl`: the same for channels in multiples of 4, vec4 loads
-/// (CPU adapters).
-pub static VEC4: Kernel = Kernel {
-    name: "transposed_conv_vec4",
-    parts: &[STORAGE, EPILOGUE, COMMON],
-    source: Source::File(wgsl!("transposed_conv_vec4.wgsl")),
-    bindings: WEIGHTED_BINDINGS,
-    params: Some(TransposedConvParams::LAYOUT),
-    subgroups: false,
-};
+hand_written! {
+    /// `shaders/transposed_conv_vec4.wgsl`: the same for channels in multiples of 4, vec4 loads
+    /// (CPU adapters).
+    pub static VEC4 = "transposed_conv_vec4": [STORAGE, EPILOGUE, COMMON] + "transposed_conv_vec4.wgsl", WEIGHTED_BINDINGS, TransposedConvParams;
+}
 
-/// `shaders/transposed_conv_bcast.wgsl`: kernels equal to their stride (no overlap), input
-/// channels in multiples of 8, outputs in multiples of 4, weights broadcast by 8-lane
-/// subgroups; one invocation per input pixel, tap and 4 output channels.
-pub static BROADCAST: Kernel = Kernel {
-    name: "transposed_conv_bcast",
-    parts: &[STORAGE, EPILOGUE, COMMON],
-    source: Source::File(wgsl!("transposed_conv_bcast.wgsl")),
-    bindings: WEIGHTED_BINDINGS,
-    params: Some(TransposedConvParams::LAYOUT),
-    subgroups: true,
-};
+hand_written! {
+    /// `shaders/transposed_conv_bcast.wgsl`: kernels equal to their stride (no overlap), input
+    /// channels in multiples of 8, outputs in multiples of 4, weights broadcast by 8-lane
+    /// subgroups; one invocation per input pixel, tap and 4 output channels.
+    pub static BROADCAST = "transposed_conv_bcast": [STORAGE, EPILOGUE, COMMON] + "transposed_conv_bcast.wgsl", WEIGHTED_BINDINGS, TransposedConvParams, subgroups;
+}
 
 /// Invocations the broadcast kernel runs for `cout` outputs of a `kh x kw` kernel over
 /// `pixels` input pixels: `[output vec4][tap][input pixel]`, the pixels padded to whole

@@ -23,9 +23,9 @@
 //! the second input cost 10-16% on the concat layers and, as a pipeline of its own for them,
 //! 1.8 s of load). When it runs is the plan's (`gpu::plan::conv`).
 
-use super::conv::{CONV_BINDINGS, Conv2dParams};
+use super::conv;
 use super::emit::Wgsl;
-use crate::gpu::shader::{EPILOGUE, Family, Kernel, STORAGE, Source, UniformParams};
+use crate::gpu::shader::Kernel;
 
 /// The subgroup size the kernels are generated for (they broadcast the weights).
 pub const LANES: usize = 8;
@@ -83,14 +83,7 @@ macro_rules! winograd_kernels {
                 tiles: $tiles,
                 block: $block,
                 rate: $rate,
-                kernel: &Kernel {
-                    name: $name,
-                    parts: &[STORAGE, EPILOGUE],
-                    source: Source::Generated(|| source(&$id)),
-                    bindings: CONV_BINDINGS,
-                    params: Some(Conv2dParams::LAYOUT),
-                    subgroups: true,
-                },
+                kernel: &conv::generated($name, || source(&$id), true),
             };
         )*
         $(#[$doc])*
@@ -116,28 +109,7 @@ winograd_kernels! {
     T4C8: "conv2d_winograd_t4c8", 4 tiles, 8 channels, rate 1.4;
 }
 
-/// Variants are one per kernel.
-impl PartialEq for Variant {
-    fn eq(&self, other: &Self) -> bool {
-        self.kernel == other.kernel
-    }
-}
-
-impl Family for Variant {
-    const NAME: &'static str = "Winograd F(4x4,3x3) blocks";
-
-    fn variants() -> &'static [&'static Self] {
-        VARIANTS
-    }
-
-    fn kernel(&self) -> &'static Kernel {
-        self.kernel
-    }
-
-    fn source(&self) -> String {
-        source(self)
-    }
-}
+crate::gpu::shader::family!(Variant, "Winograd F(4x4,3x3) blocks", VARIANTS, source);
 
 impl Variant {
     /// Jobs (workgroups of one subgroup) for `cout` outputs over an `out_h x out_w` map: one
@@ -227,16 +199,17 @@ fn declarations(w: &mut Wgsl, v: &Variant) {
          // broadcast.\n",
         v.kernel.name
     ));
-    w.line("@group(0) @binding(0) var<uniform> p: Params;");
-    w.line("@group(0) @binding(1) var<storage, read> in0: array<st4>;");
     w.line(
-        "// Unused: a concat's second input is read through in0, which the executor binds over\n\
-         // both (they lie side by side, the second at p.in1_offset).",
+        "// in1 is unused: a concat's second input is read through in0, which the executor binds\n\
+         // over both (they lie side by side, the second at p.in1_offset).",
     );
-    w.line("@group(0) @binding(2) var<storage, read> in1: array<st4>;");
-    w.line("@group(0) @binding(3) var<storage, read> wts: array<st4>;");
-    w.line("@group(0) @binding(4) var<storage, read> bias: array<st4>;");
-    w.line("@group(0) @binding(5) var<storage, read_write> dst: array<st4>;\n");
+    let reads = [
+        ("in0", "st4"),
+        ("in1", "st4"),
+        ("wts", "st4"),
+        ("bias", "st4"),
+    ];
+    w.bindings(&reads, ("dst", "st4"));
     for t in 0..tiles {
         for pos in 0..N * N {
             for j in 0..block / 4 {

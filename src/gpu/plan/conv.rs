@@ -304,48 +304,25 @@ mod tests {
     /// outputs too), 8x8 for 1 to 8 outputs at stride 1, 8x32 for wide 1x1 layers.
     #[test]
     fn choose_picks_plain_twins_without_subgroups() {
-        let pick = |p: ConvDims, (c0, c1), h, w| {
-            px_variant(p, (c0, c1), Size { w, h }, None, false)
-                .unwrap()
-                .kernel
-                .name
-        };
-        let s1 = conv(3, 1, 64);
-        assert_eq!(pick(s1, (16, 0), 192, 320), "conv2d_px8c16_k3s1_plain");
-        assert_eq!(pick(s1, (16, 8), 192, 320), "conv2d_px8c16_k3s1_plain");
-        assert_eq!(pick(s1, (16, 0), 6, 10), "conv2d_px4c16_k3s1_plain");
-        assert_eq!(
-            pick(conv(3, 2, 32), (16, 0), 96, 160),
-            "conv2d_px4c16_k3s2_plain"
-        );
-        assert_eq!(
-            pick(conv(3, 2, 8), (16, 0), 96, 160),
-            "conv2d_px4c16_k3s2_plain"
-        );
-        assert_eq!(
-            pick(conv(3, 2, 16), (3, 0), 96, 160),
-            "conv2d_px4c16_k3s2_c1_plain"
-        );
-        assert_eq!(
-            pick(conv(3, 1, 8), (16, 0), 96, 160),
-            "conv2d_px8c8_k3s1_plain"
-        );
-        assert_eq!(
-            pick(conv(3, 1, 1), (16, 0), 96, 160),
-            "conv2d_px8c8_k3s1_plain"
-        );
-        assert_eq!(
-            pick(conv(2, 1, 8), (8, 0), 96, 160),
-            "conv2d_px8c8_k2s1_plain"
-        );
-        assert_eq!(
-            pick(conv(1, 1, 1), (16, 0), 112, 112),
-            "conv2d_px8c8_k1s1_plain"
-        );
-        assert_eq!(
-            pick(conv(1, 1, 56), (16, 0), 7, 7),
-            "conv2d_px8c32_k1s1_vec4_plain"
-        );
+        // (conv, input channels, output map, variant)
+        #[rustfmt::skip]
+        let cases = [
+            (conv(3, 1, 64), (16, 0), (192, 320), "conv2d_px8c16_k3s1_plain"),
+            (conv(3, 1, 64), (16, 8), (192, 320), "conv2d_px8c16_k3s1_plain"),
+            (conv(3, 1, 64), (16, 0), (6, 10), "conv2d_px4c16_k3s1_plain"),
+            (conv(3, 2, 32), (16, 0), (96, 160), "conv2d_px4c16_k3s2_plain"),
+            (conv(3, 2, 8), (16, 0), (96, 160), "conv2d_px4c16_k3s2_plain"),
+            (conv(3, 2, 16), (3, 0), (96, 160), "conv2d_px4c16_k3s2_c1_plain"),
+            (conv(3, 1, 8), (16, 0), (96, 160), "conv2d_px8c8_k3s1_plain"),
+            (conv(3, 1, 1), (16, 0), (96, 160), "conv2d_px8c8_k3s1_plain"),
+            (conv(2, 1, 8), (8, 0), (96, 160), "conv2d_px8c8_k2s1_plain"),
+            (conv(1, 1, 1), (16, 0), (112, 112), "conv2d_px8c8_k1s1_plain"),
+            (conv(1, 1, 56), (16, 0), (7, 7), "conv2d_px8c32_k1s1_vec4_plain"),
+        ];
+        for (d, channels, (h, w), want) in cases {
+            let got = px_variant(d, channels, Size { w, h }, None, false).unwrap();
+            assert_eq!(got.kernel.name, want, "{d:?} over {channels:?}, {h}x{w}");
+        }
         for v in conv_px::VARIANTS.iter().filter(|v| !v.subgroups) {
             let cols = (v.tile.pixels - 1) * v.stride + v.k;
             assert!(cols <= 10, "{} reads {cols} columns a row", v.kernel.name);
@@ -359,47 +336,38 @@ mod tests {
     /// outputs (a multiple of 4), else the width rule; scalar loads for 3 input channels.
     #[test]
     fn choose_picks_the_tile_that_fits_the_map() {
-        let pick = |p: ConvDims, cin: usize, h, w| {
-            px_variant(p, (cin, 0), Size { w, h }, None, true)
-                .unwrap()
-                .kernel
-                .name
-        };
-        let concat = |p: ConvDims, h, w| {
-            px_variant(p, (16, 8), Size { w, h }, None, true)
-                .unwrap()
-                .kernel
-                .name
-        };
-        let s1 = conv(3, 1, 64);
-        assert_eq!(pick(s1, 16, 192, 320), "conv2d_px10c16_k3s1_vec4");
-        assert_eq!(concat(s1, 192, 320), "conv2d_px16c16_k3s1_vec4");
-        assert_eq!(pick(s1, 16, 48, 64), "conv2d_px16c16_k3s1_vec4");
-        assert_eq!(pick(s1, 16, 24, 40), "conv2d_px10c16_k3s1_vec4");
-        assert_eq!(concat(s1, 24, 40), "conv2d_px10c16_k3s1_vec4");
-        assert_eq!(pick(s1, 16, 6, 10), "conv2d_px10c16_k3s1_vec4");
-        assert_eq!(pick(s1, 16, 8, 8), "conv2d_px8c16_k3s1");
-        assert_eq!(pick(s1, 16, 8, 4), "conv2d_px4c16_k3s1");
-        let s2 = conv(3, 2, 32);
-        assert_eq!(pick(s2, 16, 96, 160), "conv2d_px5c32_k3s2_vec4");
-        assert_eq!(pick(s2, 16, 6, 10), "conv2d_px5c32_k3s2_vec4");
-        assert_eq!(pick(s2, 16, 8, 24), "conv2d_px5c32_k3s2_vec4");
-        // Blocks of 32 waste too much of 16 or 48 outputs; 33 has no vec4 store.
-        assert_eq!(
-            pick(conv(3, 2, 16), 16, 96, 160),
-            "conv2d_px10c16_k3s2_vec4"
-        );
-        assert_eq!(pick(conv(3, 2, 48), 16, 6, 10), "conv2d_px10c16_k3s2_vec4");
-        assert_eq!(pick(conv(3, 2, 16), 16, 8, 24), "conv2d_px8c16_k3s2");
-        assert_eq!(pick(conv(3, 2, 33), 16, 96, 160), "conv2d_px8c16_k3s2");
-        assert_eq!(pick(s2, 3, 192, 320), "conv2d_px8c16_k3s2_c1");
-        assert_eq!(pick(conv(3, 1, 8), 16, 192, 320), "conv2d_px8c8_k3s1");
-        assert_eq!(pick(conv(3, 1, 1), 16, 192, 320), "conv2d_px32c4_k3s1");
-        assert_eq!(pick(conv(1, 1, 32), 16, 56, 56), "conv2d_px8c32_k1s1_vec4");
-        assert_eq!(pick(conv(1, 1, 56), 16, 7, 7), "conv2d_px8c32_k1s1_vec4");
-        assert_eq!(pick(conv(1, 1, 16), 16, 56, 56), "conv2d_px8c16_k1s1_vec4");
-        assert_eq!(pick(conv(1, 1, 16), 16, 28, 28), "conv2d_px4c16_k1s1_vec4");
-        assert_eq!(pick(conv(1, 1, 18), 16, 56, 56), "conv2d_px8c16_k1s1");
+        // (conv, input channels (a concat where the second is not 0), output map, variant).
+        // At stride 2, blocks of 32 waste too much of 16 or 48 outputs; 33 has no vec4 store.
+        #[rustfmt::skip]
+        let cases = [
+            (conv(3, 1, 64), (16, 0), (192, 320), "conv2d_px10c16_k3s1_vec4"),
+            (conv(3, 1, 64), (16, 8), (192, 320), "conv2d_px16c16_k3s1_vec4"),
+            (conv(3, 1, 64), (16, 0), (48, 64), "conv2d_px16c16_k3s1_vec4"),
+            (conv(3, 1, 64), (16, 0), (24, 40), "conv2d_px10c16_k3s1_vec4"),
+            (conv(3, 1, 64), (16, 8), (24, 40), "conv2d_px10c16_k3s1_vec4"),
+            (conv(3, 1, 64), (16, 0), (6, 10), "conv2d_px10c16_k3s1_vec4"),
+            (conv(3, 1, 64), (16, 0), (8, 8), "conv2d_px8c16_k3s1"),
+            (conv(3, 1, 64), (16, 0), (8, 4), "conv2d_px4c16_k3s1"),
+            (conv(3, 2, 32), (16, 0), (96, 160), "conv2d_px5c32_k3s2_vec4"),
+            (conv(3, 2, 32), (16, 0), (6, 10), "conv2d_px5c32_k3s2_vec4"),
+            (conv(3, 2, 32), (16, 0), (8, 24), "conv2d_px5c32_k3s2_vec4"),
+            (conv(3, 2, 16), (16, 0), (96, 160), "conv2d_px10c16_k3s2_vec4"),
+            (conv(3, 2, 48), (16, 0), (6, 10), "conv2d_px10c16_k3s2_vec4"),
+            (conv(3, 2, 16), (16, 0), (8, 24), "conv2d_px8c16_k3s2"),
+            (conv(3, 2, 33), (16, 0), (96, 160), "conv2d_px8c16_k3s2"),
+            (conv(3, 2, 32), (3, 0), (192, 320), "conv2d_px8c16_k3s2_c1"),
+            (conv(3, 1, 8), (16, 0), (192, 320), "conv2d_px8c8_k3s1"),
+            (conv(3, 1, 1), (16, 0), (192, 320), "conv2d_px32c4_k3s1"),
+            (conv(1, 1, 32), (16, 0), (56, 56), "conv2d_px8c32_k1s1_vec4"),
+            (conv(1, 1, 56), (16, 0), (7, 7), "conv2d_px8c32_k1s1_vec4"),
+            (conv(1, 1, 16), (16, 0), (56, 56), "conv2d_px8c16_k1s1_vec4"),
+            (conv(1, 1, 16), (16, 0), (28, 28), "conv2d_px4c16_k1s1_vec4"),
+            (conv(1, 1, 18), (16, 0), (56, 56), "conv2d_px8c16_k1s1"),
+        ];
+        for (d, channels, (h, w), want) in cases {
+            let got = px_variant(d, channels, Size { w, h }, None, true).unwrap();
+            assert_eq!(got.kernel.name, want, "{d:?} over {channels:?}, {h}x{w}");
+        }
         // A forced tile without a variant for the layer falls back.
         let forced = px_variant(
             conv(1, 1, 32),

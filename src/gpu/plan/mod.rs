@@ -40,7 +40,6 @@ pub struct Caps {
 
 crate::named_enum! {
     /// How conv2d.wgsl loads its weights.
-    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
     pub enum ConvWeightLoads {
         /// `conv2d_weights.wgsl`: every invocation loads what it uses (GPUs broadcast these
         /// same-address loads from cache).
@@ -71,7 +70,6 @@ impl ConvWeightLoads {
 
 crate::named_enum! {
     /// Which kernel runs a 1x1 conv.
-    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
     pub enum PointwiseVariant {
         /// `shaders/pointwise_conv.wgsl`: shared-memory tiled matrix product (GPUs).
         Tiled = "tiled",
@@ -97,7 +95,6 @@ impl PointwiseVariant {
 crate::named_enum! {
     /// Which family of kernels runs a 3x3 conv (and a 1x1 conv on the direct path), a
     /// depthwise conv, a resize and a transposed conv.
-    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
     pub enum ConvKernel {
         /// `conv2d.wgsl`, one pixel and up to 16 channels per invocation; `depthwise_conv.wgsl`,
         /// `resize.wgsl` and `transposed_conv.wgsl`, one element per invocation (any adapter).
@@ -117,7 +114,7 @@ crate::named_enum! {
 
 crate::named_enum! {
     /// What a graph is loaded for: a hint for the kernel choices, not a forcing knob.
-    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+    #[derive(Default)]
     pub enum Workload {
         /// Frame after frame (bench, stream, folders): the kernels fastest per frame.
         #[default]
