@@ -198,7 +198,7 @@ impl Graph {
         }
     }
 
-    /// Multiply-accumulates of one node, counted as `spec/networks.md` does (convs only).
+    /// Multiply-accumulates of one node, counted as `docs/networks.md` does (convs only).
     pub fn node_macs(&self, node: &Node) -> u64 {
         node.macs(self)
     }

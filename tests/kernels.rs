@@ -640,7 +640,7 @@ fn conv2d_px4_matches_reference() {
 
 /// Winograd F(4x4,3x3) rounds differently from a direct sum: its transforms scale terms by
 /// up to 5 x 5 on the way in and 8 x 8 on the way out, so its error is a few times the direct
-/// kernel's (see the README for the networks'); bounded relative to the layer's largest output.
+/// kernel's (`tests/trained.rs` bounds the networks'); bounded relative to the layer's largest output.
 const WINO_RTOL: f32 = 1e-4;
 const WINO_ATOL_OF_MAX: f32 = 2e-5;
 

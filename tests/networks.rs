@@ -152,7 +152,7 @@ fn pruned_fastdepth_checkpoints_load_and_match() {
 
 #[test]
 fn macs_match_the_spec() {
-    // spec/networks.md: PyDNet 9.24 GMAC at 640x384; FastDepth 0.737 GMAC at 224x224 and
+    // docs/networks.md: PyDNet 9.24 GMAC at 640x384; FastDepth 0.737 GMAC at 224x224 and
     // 3.608 GMAC at 640x384, less 3/4 of its 32 -> 1 head at full size (h * w * 32 MACs),
     // which wgdepth runs before the last nearest upsample: 0.0012 and 0.0059 GMAC.
     let gmac = |arch, (w, h)| {

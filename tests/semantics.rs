@@ -1,5 +1,5 @@
 //! Tiny cases whose expected values are worked out by hand from the formulas in
-//! `spec/networks.md`, run through both the CPU reference and the GPU kernels. They pin the
+//! `docs/networks.md`, run through both the CPU reference and the GPU kernels. They pin the
 //! semantics where ports break: TF SAME padding and TF legacy resize.
 
 mod common;

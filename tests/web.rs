@@ -1,6 +1,6 @@
 //! The browser build in a real browser: `cargo test --target wasm32-unknown-unknown --test web`
 //! with wasm-bindgen-test-runner driving headless Chromium (WebGPU on SwiftShader; see
-//! `.ci/browser-tests`). Every network on the page's WebGPU device against the native CPU
+//! `.ci/test`). Every network on the page's WebGPU device against the native CPU
 //! reference of the same graph (`tests/data/web/`, kept true by `tests/web_references.rs`),
 //! and the trained PyDNet on a bundled photo against the native GPU output.
 

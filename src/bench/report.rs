@@ -1,5 +1,5 @@
 //! What `wgdepth bench` reports: per-kernel facts and times, the text table and the `--json`
-//! document (schema in the README).
+//! document (schema in `docs/performance.md`).
 
 use std::fmt::Write;
 
@@ -172,7 +172,7 @@ struct KernelJson<'a> {
     shader: &'a str,
 }
 
-/// The `--json` document (schema in the README).
+/// The `--json` document (schema in `docs/performance.md`).
 #[derive(Serialize)]
 struct ReportJson<'a> {
     adapter: &'a str,
@@ -353,7 +353,7 @@ impl BenchReport {
         s
     }
 
-    /// The `--json` document (schema in the README), pretty-printed.
+    /// The `--json` document (schema in `docs/performance.md`), pretty-printed.
     pub fn to_json(&self) -> String {
         let kernels = self
             .kernels

@@ -42,12 +42,14 @@ impl AdapterArgs {
 pub struct ModelArgs {
     #[arg(long, value_parser = parse_arch, help = model_help())]
     pub model: Option<Arch>,
-    /// A safetensors checkpoint; default: the bundled synthetic weights of the model.
+    /// A safetensors checkpoint, a .tflite file or a TF.js model.json; default: the model's
+    /// bundled weights (trained where it has them).
     #[arg(long)]
     pub weights: Option<PathBuf>,
     #[arg(long, help = size_help())]
     pub size: Option<Size>,
-    /// Final activation: none, relu, sigmoid or sigmoid*SCALE; overrides the file's metadata.
+    /// Final activation: none, relu, leaky-relu, sigmoid or sigmoid*SCALE; overrides the
+    /// file's metadata.
     #[arg(long, value_parser = parse_head)]
     pub head: Option<Head>,
     #[arg(long, value_parser = parse_choice::<Upsample>, help = with_values(

@@ -25,7 +25,7 @@ pub struct BenchArgs {
     /// Untimed runs before timing.
     #[arg(long, default_value_t = 3)]
     pub warmup: usize,
-    /// Also write the report as JSON (schema in the README).
+    /// Also write the report as JSON (schema in docs/performance.md).
     #[arg(long)]
     pub json: Option<PathBuf>,
     /// Skip the roofline microbenchmarks (no roof fractions in the table).

@@ -1,4 +1,4 @@
-//! FastDepth (MobileNetSkipAdd, depthwise NNConv5 decoder) as `spec/networks.md` gives it.
+//! FastDepth (MobileNetSkipAdd, depthwise NNConv5 decoder) as `docs/networks.md` gives it.
 //! PyTorch weights (OIHW) are transposed to the engine's HWIO/`[cin][cout]` layouts and every
 //! batch norm is folded into the conv before it, once, at load. Channel counts come from the
 //! weight shapes, so the authors' pruned release loads unchanged.

@@ -6,8 +6,8 @@
 //! here too ([`load_weights`]): `import` reads formats, and which network a file holds is
 //! decided in this module.
 //!
-//! Adding a network: its module here and one entry in [`Arch::ALL`] (see the README's
-//! "Adding a network").
+//! Adding a network: its module here and one entry in [`Arch::ALL`] (see
+//! `docs/adding-a-network.md`).
 
 pub mod fastdepth;
 mod files;
@@ -457,7 +457,7 @@ pub fn build_graph(weights: &WeightFile, config: &ModelConfig) -> Result<Graph> 
 pub struct LoadRequest {
     /// `--model`.
     pub arch: Option<Arch>,
-    /// `--weights`; `None` uses the bundled synthetic weights.
+    /// `--weights`; `None` uses the bundled weights (trained where there are any).
     pub weights: Option<PathBuf>,
     /// `--size`.
     pub size: Option<Size>,

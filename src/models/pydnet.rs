@@ -1,4 +1,4 @@
-//! PyDNet mobile v2, as `spec/networks.md` gives it: a six-level stride-2 encoder and a
+//! PyDNet mobile v2, as `docs/networks.md` gives it: a six-level stride-2 encoder and a
 //! coarse-to-fine decoder whose levels read `concat([feature k, up_{k+1}])`. TensorFlow
 //! names and layouts (HWIO weights, SAME padding, legacy bilinear resize).
 

@@ -39,7 +39,7 @@ pub trait Operation: Debug {
     fn output_shape(&self, inputs: &[Shape]) -> std::result::Result<Shape, String>;
 
     /// Multiply-accumulates to produce an output of shape `out`, counted as
-    /// `spec/networks.md` does (convolutions only).
+    /// `docs/networks.md` does (convolutions only).
     fn macs(&self, _out: Shape) -> u64 {
         0
     }

@@ -1,4 +1,4 @@
-"""Times the authors' runtime on the bundled TFLite files, for the README's bench table:
+"""Times the authors' runtime on the bundled TFLite files, for the bench table of docs/performance.md:
 median of N invocations after 3 warm-ups, per thread count, with and without the XNNPACK
 delegate. Run in the same sitting as `wgdepth bench` (numbers on a shared machine drift).
 
