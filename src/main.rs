@@ -1,15 +1,21 @@
 //! The `wgdepth` command line: parses the arguments and hands each subcommand to its module
 //! under `cli/`; a failure becomes one `error:` line and the error's exit code.
 
+// The command line is native only (clap is not built for wasm32, where the library is used
+// from the page: web/), but `cargo test --target wasm32-unknown-unknown` builds this binary.
+
+#[cfg(not(target_arch = "wasm32"))]
 mod cli;
 
+#[cfg(not(target_arch = "wasm32"))]
+use clap::{Parser, Subcommand};
+#[cfg(not(target_arch = "wasm32"))]
+use cli::args::AdapterArgs;
+#[cfg(not(target_arch = "wasm32"))]
+use cli::{bench, eval, photo, run, setup, stream};
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
-
-use cli::args::AdapterArgs;
-use cli::{bench, eval, photo, run, setup, stream};
-
+#[cfg(not(target_arch = "wasm32"))]
 #[derive(Parser)]
 #[command(
     name = "wgdepth",
@@ -21,6 +27,7 @@ struct Cli {
     command: Command,
 }
 
+#[cfg(not(target_arch = "wasm32"))]
 #[derive(Subcommand)]
 enum Command {
     /// List GPU adapters, the one wgdepth would use, and its relevant features and limits.
@@ -58,6 +65,7 @@ enum Command {
 }
 
 /// Parses the command line; usage mistakes become one line on stderr and exit code 2.
+#[cfg(not(target_arch = "wasm32"))]
 fn parse_cli() -> Result<Cli, ExitCode> {
     Cli::try_parse().map_err(|e| {
         use clap::error::ErrorKind;
@@ -82,6 +90,7 @@ fn parse_cli() -> Result<Cli, ExitCode> {
     })
 }
 
+#[cfg(not(target_arch = "wasm32"))]
 fn dispatch(command: &Command) -> wgdepth::Result<()> {
     match command {
         Command::Info(args) => setup::info(args),
@@ -101,6 +110,13 @@ fn dispatch(command: &Command) -> wgdepth::Result<()> {
     }
 }
 
+/// There is no command line in the browser build.
+#[cfg(target_arch = "wasm32")]
+fn main() -> ExitCode {
+    ExitCode::FAILURE
+}
+
+#[cfg(not(target_arch = "wasm32"))]
 fn main() -> ExitCode {
     // Mesa's Vulkan drivers print "error: XDG_RUNTIME_DIR is invalid or not set" on every
     // device open without it, which reads like a failure; give them the temp directory.
