@@ -197,78 +197,28 @@ fn assert_lists(text: &str, name: &str, flag: &str, values: &[String]) {
     );
 }
 
+/// The names of `all`, as the command line spells them.
+fn names<T: std::fmt::Display>(all: &[T]) -> Vec<String> {
+    all.iter().map(T::to_string).collect()
+}
+
 #[test]
 fn readme_lists_each_choice_as_the_code_declares_it() {
     use wgdepth::gpu::kernels::{conv_px::Tile, depthwise_px};
     use wgdepth::gpu::{ConvKernel, ConvWeightLoads, PointwiseVariant, Precision};
     let readme = read("README.md");
-    let names = |v: Vec<String>| v;
     let lists = [
-        (
-            "--conv-tile",
-            names(Tile::ALL.iter().map(Tile::to_string).collect()),
-        ),
-        (
-            "--conv-kernel",
-            ConvKernel::ALL.iter().map(|k| k.to_string()).collect(),
-        ),
-        (
-            "--conv-weights",
-            ConvWeightLoads::ALL.iter().map(|k| k.to_string()).collect(),
-        ),
-        (
-            "--pointwise",
-            PointwiseVariant::ALL
-                .iter()
-                .map(|k| k.to_string())
-                .collect(),
-        ),
-        (
-            "--precision",
-            Precision::ALL.iter().map(|k| k.to_string()).collect(),
-        ),
-        (
-            "--depthwise-pixels",
-            depthwise_px::pixel_counts()
-                .iter()
-                .map(|p| p.to_string())
-                .collect(),
-        ),
-        (
-            "--upsample",
-            wgdepth::models::Upsample::ALL
-                .iter()
-                .map(|k| k.to_string())
-                .collect(),
-        ),
-        (
-            "--crop",
-            wgdepth::eval::Crop::ALL
-                .iter()
-                .map(|k| k.to_string())
-                .collect(),
-        ),
-        (
-            "--align",
-            wgdepth::eval::Align::ALL
-                .iter()
-                .map(|k| k.to_string())
-                .collect(),
-        ),
-        (
-            "--fit",
-            wgdepth::scale::FitKind::ALL
-                .iter()
-                .map(|k| k.to_string())
-                .collect(),
-        ),
-        (
-            "--model",
-            wgdepth::models::Arch::ALL
-                .iter()
-                .map(|a| a.name().to_string())
-                .collect(),
-        ),
+        ("--conv-tile", names(Tile::ALL)),
+        ("--conv-kernel", names(ConvKernel::ALL)),
+        ("--conv-weights", names(ConvWeightLoads::ALL)),
+        ("--pointwise", names(PointwiseVariant::ALL)),
+        ("--precision", names(Precision::ALL)),
+        ("--depthwise-pixels", names(&depthwise_px::pixel_counts())),
+        ("--upsample", names(wgdepth::models::Upsample::ALL)),
+        ("--crop", names(wgdepth::eval::Crop::ALL)),
+        ("--align", names(wgdepth::eval::Align::ALL)),
+        ("--fit", names(wgdepth::scale::FitKind::ALL)),
+        ("--model", names(&wgdepth::models::Arch::ALL)),
     ];
     for (flag, values) in &lists {
         assert_lists(&readme, "README.md", flag, values);
@@ -289,6 +239,9 @@ fn design_notes_have_a_row_for_each_tile_and_no_other() {
         .filter_map(|l| l.split(' ').next())
         .filter(|t| t.contains('x') && t.chars().next().is_some_and(|c| c.is_ascii_digit()))
         .collect();
-    let tiles: Vec<String> = Tile::ALL.iter().map(Tile::to_string).collect();
-    assert_eq!(rows, tiles, "docs/design.md's tile table against Tile::ALL");
+    assert_eq!(
+        rows,
+        names(Tile::ALL),
+        "docs/design.md's tile table against Tile::ALL"
+    );
 }
