@@ -36,46 +36,26 @@ pub struct GpuGraph {
     precision: Precision,
 }
 
-/// Plans every node of `graph` whose tensors `acts` holds; fails where a plan's kernel cannot
-/// store at the requested precision.
-fn plan_nodes(
-    ctx: &GpuContext,
-    graph: &Graph,
-    acts: &Activations,
-    launcher: &Launcher,
+/// The plan of `node` over `layer`; fails where its kernel cannot store at
+/// the requested precision.
+fn plan_node(
+    node: &crate::graph::Node,
+    layer: &Layer,
+    caps: &plan::Caps,
     options: &GpuOptions,
-) -> Result<Vec<(&'static str, Plan)>> {
-    let caps = ctx.caps();
-    plan::check(&caps, options)?;
-    graph
-        .nodes
-        .iter()
-        .map(|node| {
-            let shapes: Vec<Shape> = node.inputs.iter().map(|&t| graph.shape(t)).collect();
-            let refs: Vec<TensorRef> = node
-                .inputs
-                .iter()
-                .map(|&t| acts.tensor(t, graph.shape(t)))
-                .collect();
-            let layer = Layer {
-                inputs: &shapes,
-                output: graph.shape(node.output),
-                adjacent: launcher.one_binding(&refs).is_some(),
-            };
-            let p = plan::plan(&node.op, &layer, &caps, options);
-            if options.precision == Precision::F16 && !p.kernel().has_precisions() {
-                return Err(Error::argument(
-                    "--precision",
-                    format!(
-                        "--precision f16 covers the network ops; {} runs {}, which stores f32 only",
-                        node.name,
-                        p.kernel().name
-                    ),
-                ));
-            }
-            Ok((node.op.label(), p))
-        })
-        .collect()
+) -> Result<Plan> {
+    let p = plan::plan(&node.op, layer, caps, options);
+    if options.precision == Precision::F16 && !p.kernel().has_precisions() {
+        return Err(Error::argument(
+            "--precision",
+            format!(
+                "--precision f16 covers the network ops; {} runs {}, which stores f32 only",
+                node.name,
+                p.kernel().name
+            ),
+        ));
+    }
+    Ok(p)
 }
 
 /// Where a tensor lives: a buffer slot of [`plan_buffers`] and an element offset in it.
@@ -335,20 +315,29 @@ impl GpuGraph {
         let device = &ctx.device;
         let acts = Activations::new(ctx, graph, options.precision);
         let mut launcher = Launcher::new(ctx, options.precision);
-        let plans = plan_nodes(ctx, graph, &acts, &launcher, &options)?;
+        let caps = ctx.caps();
+        plan::check(&caps, &options)?;
+        let mut plans = Vec::with_capacity(graph.nodes.len());
         let dispatches = graph
             .nodes
             .iter()
-            .zip(&plans)
-            .map(|(node, (_, plan))| {
+            .map(|node| {
                 let tref = |t: TensorId| acts.tensor(t, graph.shape(t));
                 let inputs: Vec<TensorRef> = node.inputs.iter().map(|&t| tref(t)).collect();
+                let shapes: Vec<Shape> = inputs.iter().map(|t| t.shape).collect();
+                let layer = Layer {
+                    inputs: &shapes,
+                    output: graph.shape(node.output),
+                    adjacent: launcher.one_binding(&inputs).is_some(),
+                };
+                let plan = plan_node(node, &layer, &caps, &options)?;
+                plans.push((node.op.label(), plan));
                 let io = NodeIo {
                     layer: &node.name,
                     inputs: &inputs,
                     output: tref(node.output),
                 };
-                node.op.launch(plan, &mut launcher, io)
+                node.op.launch(&plan, &mut launcher, io)
             })
             .collect::<Result<Vec<_>>>()?;
         let precision = options.precision;
@@ -373,7 +362,7 @@ impl GpuGraph {
             output_shape,
             pipelines: launcher.pipeline_count(),
             activation_bytes: acts.bytes,
-            variants: plan::summary(plans.iter().copied(), &ctx.caps(), &options),
+            variants: plan::summary(plans.iter().copied(), &caps, &options),
             plans,
             frame: std::sync::Mutex::new(()),
             health: ctx.health.clone(),
