@@ -254,3 +254,25 @@ fn roofline_measures_both_roofs_and_the_dispatch_floor() {
         (t, f) => panic!("timestamps {t} but dispatch floor {f:?}"),
     }
 }
+
+/// `wgdepth shaders --compile`'s timing: every kernel asked for is created and dispatched, and
+/// each time is a real duration.
+#[test]
+fn compile_times_time_each_kernel_apart() {
+    let Some(ctx) = common::gpu() else { return };
+    use wgdepth::gpu::kernels::{conv, resize};
+    let kernels = [&conv::GENERIC, &resize::SCALAR];
+    let mut seen = Vec::new();
+    let times =
+        wgdepth::gpu::compile::compile_times(ctx, &kernels, |t| seen.push(t.kernel)).unwrap();
+    assert_eq!(seen, ["conv2d", "resize"]);
+    for t in &times {
+        assert!(t.create_ms > 0.0 && t.first_dispatch_ms >= 0.0, "{t:?}");
+        assert!(t.lines > 20, "{t:?}: the complete source");
+    }
+    let table = wgdepth::gpu::compile::table(&times);
+    assert!(
+        table.lines().last().unwrap().starts_with("total"),
+        "{table}"
+    );
+}

@@ -40,12 +40,28 @@ pub struct SynthWeightsArgs {
 pub struct ShadersArgs {
     /// Write every kernel's complete WGSL here (NAME.wgsl, and NAME.f16.wgsl for kernels
     /// that also store f16), as the GPU compiles it.
-    #[arg(long, value_name = "DIR")]
+    #[arg(long, value_name = "DIR", conflicts_with = "compile")]
     pub dump: Option<PathBuf>,
+    /// Compile every kernel once on the adapter and print how long its pipeline creation
+    /// and its first dispatch took (MESA_SHADER_CACHE_DISABLE=true for a cold cache).
+    #[arg(long)]
+    pub compile: bool,
+    #[command(flatten)]
+    pub adapter: AdapterArgs,
 }
 
-/// `shaders`: the kernel table, or the kernels written to a folder.
+/// `shaders`: the kernel table, the kernels written to a folder, or their compile times.
 pub fn shaders(args: &ShadersArgs) -> Result<()> {
+    if args.compile {
+        let ctx = args.adapter.context()?;
+        eprintln!("compiling every kernel on {}...", ctx.describe());
+        let kernels = wgdepth::gpu::all_kernels();
+        let times = wgdepth::gpu::compile::compile_times(&ctx, &kernels, |t| {
+            eprintln!("  {} {:.0} ms", t.kernel, t.create_ms + t.first_dispatch_ms)
+        })?;
+        print!("{}", wgdepth::gpu::compile::table(&times));
+        return Ok(());
+    }
     match &args.dump {
         None => print!("{}", wgdepth::gpu::dump::table()),
         Some(dir) => {

@@ -4,6 +4,7 @@
 //! executor that turns a [`crate::graph::Graph`] into one command buffer ([`executor`]).
 //! Dependencies run one way: `shader` <- `kernels` <- `plan` <- `drivers` <- `executor`.
 
+pub mod compile;
 pub mod context;
 pub mod drivers;
 pub mod dump;
