@@ -99,7 +99,16 @@ fn bench_json_has_the_documented_schema_and_every_dispatch() {
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
         for key in [
-            "adapter", "model", "size", "gmac", "load_ms", "first_ms", "e2e_ms", "gpu_ms", "fps",
+            "adapter",
+            "model",
+            "size",
+            "gmac",
+            "load_ms",
+            "first_ms",
+            "first_compile_ms",
+            "e2e_ms",
+            "gpu_ms",
+            "fps",
             "kernels",
         ] {
             assert!(v.get(key).is_some(), "{arch}: key {key} missing");

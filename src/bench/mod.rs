@@ -153,7 +153,8 @@ pub fn run(
     // Said before the first frame, which can take long without a word otherwise.
     progress(&format!(
         "loaded in {load_ms:.0} ms; first inference (drivers compile kernels they have not \
-         cached on first use: llvmpipe with an empty shader cache takes about 45 s for PyDNet)"
+         cached on first use: llvmpipe with an empty shader cache takes about a minute for the \
+         PyDNets, 50 s of it Winograd's kernel)"
     ));
     let t = Instant::now();
     gpu.run(&input)?;

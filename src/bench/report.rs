@@ -181,6 +181,7 @@ struct ReportJson<'a> {
     gmac: f64,
     load_ms: f64,
     first_ms: f64,
+    first_compile_ms: f64,
     e2e_ms: Latency,
     e2e_profiled_ms: Latency,
     gpu_ms: GpuTime,
@@ -198,6 +199,13 @@ struct ReportJson<'a> {
 }
 
 impl BenchReport {
+    /// How much longer the first run took than the median one, ms: on drivers that compile
+    /// a shader at its first dispatch (llvmpipe), about what compiling the uncached kernels
+    /// cost; elsewhere the compile is in the load.
+    pub fn first_compile_ms(&self) -> f64 {
+        (self.first_ms - median(&self.e2e_ms)).max(0.0)
+    }
+
     /// Median GPU frame time, ms (NaN without timestamps).
     pub fn gpu_median_ms(&self) -> f64 {
         median(&self.gpu_ms)
@@ -244,7 +252,15 @@ impl BenchReport {
                 self.activation_bytes as f64 / (1 << 20) as f64
             ),
         );
-        line("first run", format!("{:.1} ms", self.first_ms));
+        line(
+            "first run",
+            format!(
+                "{:.1} ms, of which about {:.1} ms compiling kernels at their first dispatch \
+                 (the first run less the median; llvmpipe compiles there)",
+                self.first_ms,
+                self.first_compile_ms()
+            ),
+        );
         line(
             "end-to-end",
             format!(
@@ -382,6 +398,7 @@ impl BenchReport {
             gmac: self.gmac,
             load_ms: self.load_ms,
             first_ms: self.first_ms,
+            first_compile_ms: self.first_compile_ms(),
             e2e_ms: Latency::of(&self.e2e_ms, true),
             e2e_profiled_ms: Latency::of(&self.e2e_profiled_ms, false),
             gpu_ms: GpuTime {
