@@ -229,39 +229,51 @@ impl BenchReport {
 
     fn summary_text(&self) -> String {
         let mut s = String::new();
-        let gpu_ms = self.gpu_median_ms();
-        let mut line = |label: &str, text: String| writeln!(s, "{label:<12} {text}").unwrap();
-        line("adapter", self.adapter.clone());
-        line(
-            "model",
-            format!(
-                "{} at {}: {:.3} GMAC, {} dispatches, {} pipelines",
-                self.model,
-                self.size,
-                self.gmac,
-                self.kernels.len(),
-                self.pipelines
+        for (label, text) in self.setup_lines().into_iter().chain(self.timing_lines()) {
+            writeln!(s, "{label:<12} {text}").unwrap();
+        }
+        s
+    }
+
+    /// The adapter, the model, its kernels, the load and the first run.
+    fn setup_lines(&self) -> Vec<(&'static str, String)> {
+        vec![
+            ("adapter", self.adapter.clone()),
+            (
+                "model",
+                format!(
+                    "{} at {}: {:.3} GMAC, {} dispatches, {} pipelines",
+                    self.model,
+                    self.size,
+                    self.gmac,
+                    self.kernels.len(),
+                    self.pipelines
+                ),
             ),
-        );
-        line("kernels", self.variants.clone());
-        line(
-            "load",
-            format!(
-                "{:.1} ms (weights, graph, buffers, pipelines); {:.1} MiB of activation buffers",
-                self.load_ms,
-                self.activation_bytes as f64 / (1 << 20) as f64
+            ("kernels", self.variants.clone()),
+            (
+                "load",
+                format!(
+                    "{:.1} ms (weights, graph, buffers, pipelines); {:.1} MiB of activation buffers",
+                    self.load_ms,
+                    self.activation_bytes as f64 / (1 << 20) as f64
+                ),
             ),
-        );
-        line(
-            "first run",
-            format!(
-                "{:.1} ms, of which about {:.1} ms compiling kernels at their first dispatch \
-                 (the first run less the median; llvmpipe compiles there)",
-                self.first_ms,
-                self.first_compile_ms()
+            (
+                "first run",
+                format!(
+                    "{:.1} ms, of which about {:.1} ms compiling kernels at their first dispatch \
+                     (the first run less the median; llvmpipe compiles there)",
+                    self.first_ms,
+                    self.first_compile_ms()
+                ),
             ),
-        );
-        line(
+        ]
+    }
+
+    /// Latency with profiling off and on, the CPU reference, the GPU time and the roofline.
+    fn timing_lines(&self) -> Vec<(&'static str, String)> {
+        let mut lines = vec![(
             "end-to-end",
             format!(
                 "median {:.2} ms, p90 {:.2} ms over {} runs ({:.1} FPS), upload to readback",
@@ -270,9 +282,9 @@ impl BenchReport {
                 self.e2e_ms.len(),
                 self.fps()
             ),
-        );
+        )];
         let overhead = median(&self.e2e_profiled_ms) / median(&self.e2e_ms) - 1.0;
-        line(
+        lines.push((
             "profiling",
             format!(
                 "on: median {:.2} ms, p90 {:.2} ms ({:+.1}% vs off); {}",
@@ -281,10 +293,10 @@ impl BenchReport {
                 overhead * 100.0,
                 self.timing.describe()
             ),
-        );
+        ));
         if !self.cpu_ms.is_empty() {
             let (cpu, gpu) = (median(&self.cpu_ms), median(&self.cpu_paired_gpu_ms));
-            line(
+            lines.push((
                 "CPU ref",
                 format!(
                     "median {cpu:.2} ms over {} runs, interleaved with GPU runs of median {gpu:.2} ms: the GPU path {:.2}x {}",
@@ -292,21 +304,27 @@ impl BenchReport {
                     if gpu <= cpu { cpu / gpu } else { gpu / cpu },
                     if gpu <= cpu { "faster" } else { "slower" }
                 ),
-            );
+            ));
         }
+        lines.extend(self.gpu_lines());
+        lines
+    }
+
+    /// The GPU time and the roofline, where the adapter has timestamps.
+    fn gpu_lines(&self) -> Vec<(&'static str, String)> {
         if self.gpu_ms.is_empty() {
-            line("GPU time", "unavailable (no timestamp queries)".into());
-            return s;
+            return vec![("GPU time", "unavailable (no timestamp queries)".into())];
         }
-        line(
+        let gpu_ms = self.gpu_median_ms();
+        let mut lines = vec![(
             "GPU time",
             format!(
                 "median {gpu_ms:.2} ms per frame, {:.2} GFLOP/s achieved",
                 2.0 * self.gmac / (gpu_ms / 1e3)
             ),
-        );
+        )];
         if let Some(r) = &self.roofline {
-            line(
+            lines.push((
                 "roofline",
                 format!(
                     "{:.1} GFLOP/s FMA, {:.1} GB/s copy (ridge at {:.2} FLOP/byte){}",
@@ -316,9 +334,9 @@ impl BenchReport {
                     r.dispatch_us
                         .map_or(String::new(), |us| format!(", empty dispatch {us:.0} us"))
                 ),
-            );
+            ));
         }
-        s
+        lines
     }
 
     fn kernel_table(&self) -> String {
