@@ -644,6 +644,13 @@ fn conv2d_px4_matches_reference() {
 const WINO_RTOL: f32 = 1e-4;
 const WINO_ATOL_OF_MAX: f32 = 2e-5;
 
+/// The activations the Winograd cases take turns at: the PyDNets' (LeakyReLU 0.2) and none.
+/// Each activation is an override constant, so each is a pipeline of its own, and creating
+/// `conv2d_winograd_t4c32`'s takes 4 s even with Mesa's shader cache warm (46 s more for its
+/// first dispatch where the cache lacks it); the activations themselves are one shared
+/// function (`epilogue.wgsl`), which the other kernels' cases run at all six.
+const WINO_ACTS: [Activation; 2] = [Activation::LeakyRelu(0.2), Activation::None];
+
 #[test]
 fn conv2d_winograd_matches_reference() {
     use wgdepth::gpu::{ConvKernel, GpuGraph};
@@ -674,7 +681,7 @@ fn conv2d_winograd_matches_reference() {
     ];
     let mut ran = std::collections::BTreeSet::new();
     for (i, &(h, w, ca, cb, cout, pad)) in cases.iter().enumerate() {
-        let act = ACTS[i % ACTS.len()];
+        let act = WINO_ACTS[i % WINO_ACTS.len()];
         let g = conv_case(&mut rng, (h, w, ca, cb), (3, cout, 1, pad), act);
         let x = random_tensor(&mut rng, h, w, ca);
         let opts = GpuOptions {

@@ -222,7 +222,9 @@ fn fastdepth_with_the_tiled_pointwise_kernel_matches_cpu() {
 #[test]
 fn whole_networks_with_per_invocation_weight_loads_match_cpu() {
     // On lavapipe convs default to subgroup weight loads; GPUs use per-invocation loads. Run
-    // both networks with the GPU path too, so it is covered wherever the tests run.
+    // both networks with the GPU path too, so it is covered wherever the tests run. PyDNet at
+    // 192x128: on lavapipe, where every storage load is a loop over the lanes, these loads
+    // take 32 s a frame at 640x384 (tests/checksums.rs pins their bits at 320x192).
     use wgdepth::gpu::ConvWeightLoads;
     use wgdepth::gpu::GpuOptions;
     let opts = GpuOptions {
@@ -230,7 +232,7 @@ fn whole_networks_with_per_invocation_weight_loads_match_cpu() {
         ..Default::default()
     };
     for (arch, size, image) in [
-        (pydnet::ARCH, Size::new(320, 192), "castle.png"),
+        (pydnet::ARCH, Size::new(192, 128), "castle.png"),
         (fastdepth::ARCH, Size::new(224, 224), "nyu_indoor.png"),
     ] {
         let req = LoadRequest {
@@ -260,7 +262,9 @@ fn f16_storage_matches_cpu_within_f16_rounding_on_both_kernel_families() {
     // maximum per element (a worst case over tens of layers of rounding), and relative RMS
     // under 5e-3; measured on lavapipe, both families alike: PyDNet 7.0e-4, synthetic
     // FastDepth 2.2e-3 (its random weights keep no activation small), pydnet-v1 5.5e-4.
-    use wgdepth::gpu::{ConvKernel, GpuGraph, GpuOptions, Precision};
+    // Without Winograd (the one-image plan), whose f16 kernels tests/trained.rs runs on the
+    // trained networks: each is a compile of tens of seconds on llvmpipe.
+    use wgdepth::gpu::{ConvKernel, GpuGraph, GpuOptions, Precision, Workload};
     let Some(ctx) = common::gpu_with_f16() else {
         return;
     };
@@ -296,6 +300,7 @@ fn f16_storage_matches_cpu_within_f16_rounding_on_both_kernel_families() {
             let opts = GpuOptions {
                 precision: Precision::F16,
                 conv_kernel: Some(family),
+                workload: Workload::OneImage,
                 ..Default::default()
             };
             let got = GpuGraph::with_options(ctx, &model.graph, opts)

@@ -46,6 +46,15 @@ pub struct ShadersArgs {
     /// and its first dispatch took (MESA_SHADER_CACHE_DISABLE=true for a cold cache).
     #[arg(long)]
     pub compile: bool,
+    /// With --compile: only the kernels whose names contain one of these (comma-separated),
+    /// e.g. `winograd,depthwise_px16`.
+    #[arg(
+        long,
+        value_name = "NAMES",
+        requires = "compile",
+        value_delimiter = ','
+    )]
+    pub only: Vec<String>,
     #[command(flatten)]
     pub adapter: AdapterArgs,
 }
@@ -55,7 +64,21 @@ pub fn shaders(args: &ShadersArgs) -> Result<()> {
     if args.compile {
         let ctx = args.adapter.context()?;
         eprintln!("compiling every kernel on {}...", ctx.describe());
-        let kernels = wgdepth::gpu::all_kernels();
+        let kernels: Vec<_> = wgdepth::gpu::all_kernels()
+            .into_iter()
+            .filter(|k| {
+                args.only.is_empty() || args.only.iter().any(|o| k.name.contains(o.as_str()))
+            })
+            .collect();
+        if kernels.is_empty() {
+            return Err(Error::argument(
+                "only",
+                format!(
+                    "no kernel's name contains any of {:?} (`wgdepth shaders` lists them)",
+                    args.only
+                ),
+            ));
+        }
         let times = wgdepth::gpu::compile::compile_times(&ctx, &kernels, |t| {
             eprintln!("  {} {:.0} ms", t.kernel, t.create_ms + t.first_dispatch_ms)
         })?;

@@ -88,7 +88,7 @@ fn time_one(
             Binding::ReadWrite => Bind::Buffer(output),
         })
         .collect();
-    let mut launcher = Launcher::new(ctx, Precision::F32);
+    let mut launcher = Launcher::isolated(ctx, Precision::F32);
     let start = Instant::now();
     let dispatch = launcher.launch(kernel.name, kernel, &[], &binds, [1, 1, 1]);
     let create_ms = start.elapsed().as_secs_f64() * 1e3;

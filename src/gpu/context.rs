@@ -1,5 +1,8 @@
 //! Choosing an adapter and opening a device on it, on real GPUs and on lavapipe alike.
 
+use std::sync::{Arc, Mutex};
+
+use super::pipelines::PipelineCache;
 use crate::error::{Error, Result};
 
 /// Environment variable naming an adapter by substring, like `--adapter`.
@@ -19,6 +22,8 @@ pub struct GpuContext {
     pub limits: wgpu::Limits,
     /// Errors that escaped every scope, and the device's loss.
     pub health: super::errors::DeviceHealth,
+    /// The device's pipelines, shared by every graph made on it.
+    pub(super) pipelines: Arc<Mutex<PipelineCache>>,
 }
 
 fn instance() -> wgpu::Instance {
@@ -104,6 +109,7 @@ impl GpuContext {
             .map_err(|e| Error::Gpu(format!("cannot open a device on '{}': {e}", info.name)))?;
         let health = super::errors::DeviceHealth::watch(&device);
         Ok(GpuContext {
+            pipelines: PipelineCache::shared(&device),
             device,
             queue,
             info,

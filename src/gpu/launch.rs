@@ -3,10 +3,13 @@
 //! compute pass records. Drivers describe a launch (kernel, constants, binds, workgroups);
 //! everything wgpu-shaped about it is here.
 
+use std::collections::HashSet;
+use std::sync::{Arc, Mutex};
+
 use wgpu::util::DeviceExt;
 
 use super::context::GpuContext;
-use super::pipelines::PipelineCache;
+use super::pipelines::{PipelineCache, PipelineKey};
 use super::shader::{Binding, Kernel, Precision, UniformParams};
 use crate::error::{Error, Result};
 use crate::tensor::Shape;
@@ -127,7 +130,9 @@ type Bound = (wgpu::Buffer, Option<(u64, u64)>);
 /// and the storage precision.
 pub struct Launcher {
     device: wgpu::Device,
-    cache: PipelineCache,
+    cache: Arc<Mutex<PipelineCache>>,
+    /// The pipelines this launcher's launches use (the cache is the device's).
+    used: HashSet<PipelineKey>,
     absent: wgpu::Buffer,
     max_workgroups: u32,
     /// The adapter's largest storage binding, bytes.
@@ -136,8 +141,23 @@ pub struct Launcher {
 }
 
 impl Launcher {
-    /// A launcher on `ctx` storing floats at `precision`.
+    /// A launcher on `ctx` storing floats at `precision`, sharing the device's pipelines.
     pub fn new(ctx: &GpuContext, precision: Precision) -> Self {
+        Self::with_cache(ctx, precision, ctx.pipelines.clone())
+    }
+
+    /// A launcher with a pipeline cache of its own, so that every pipeline it launches is
+    /// made afresh (for timing compiles).
+    pub fn isolated(ctx: &GpuContext, precision: Precision) -> Self {
+        let cache = PipelineCache::shared(&ctx.device);
+        Self::with_cache(ctx, precision, cache)
+    }
+
+    fn with_cache(
+        ctx: &GpuContext,
+        precision: Precision,
+        cache: Arc<Mutex<PipelineCache>>,
+    ) -> Self {
         let absent = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("absent input"),
             size: 16,
@@ -146,7 +166,8 @@ impl Launcher {
         });
         Launcher {
             device: ctx.device.clone(),
-            cache: PipelineCache::new(&ctx.device),
+            cache,
+            used: HashSet::new(),
             absent,
             max_workgroups: ctx.limits.max_compute_workgroups_per_dimension,
             max_binding: ctx.limits.max_storage_buffer_binding_size,
@@ -163,9 +184,9 @@ impl Launcher {
         (b.offset + b.size - a.offset <= self.max_binding).then_some(vec4s)
     }
 
-    /// Number of distinct pipelines created so far.
+    /// Number of distinct pipelines launched so far.
     pub fn pipeline_count(&self) -> usize {
-        self.cache.len()
+        self.used.len()
     }
 
     /// Builds one launch of `kernel` specialised with `constants`, binding slot `i` to
@@ -191,7 +212,13 @@ impl Launcher {
             .zip(kernel.bindings)
             .map(|(b, slot)| self.bound(layer, kernel, b, *slot))
             .collect();
-        let (pipeline, layout) = self.cache.get(kernel, constants, self.precision);
+        self.used
+            .insert(PipelineCache::key(kernel, constants, self.precision));
+        let (pipeline, layout) = self.cache.lock().unwrap_or_else(|e| e.into_inner()).get(
+            kernel,
+            constants,
+            self.precision,
+        );
         let entries: Vec<_> = buffers
             .iter()
             .enumerate()

@@ -1,17 +1,22 @@
 //! Compiled pipelines, keyed by kernel and override constants, so layers with the same
-//! specialisation share one pipeline (all made when a model loads); and the bind group
-//! layouts, keyed by binding list.
+//! specialisation share one pipeline; and the bind group layouts, keyed by binding list.
+//! One cache per device ([`super::GpuContext`] holds it), so every graph made on a device
+//! shares its pipelines: on llvmpipe each pipeline compiles on its first dispatch and its
+//! creation alone parses and lowers the WGSL (4 s for the largest Winograd kernel, Mesa's
+//! shader cache warm or not), which a second graph on the same device no longer pays.
 
 use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 
 use super::shader::{Binding, Kernel, Precision};
 
-type PipelineKey = (&'static str, Vec<(String, u64)>);
+/// A kernel, its storage precision and its override constants.
+pub(super) type PipelineKey = (&'static str, Precision, Vec<(String, u64)>);
 
 /// The pipelines, shader modules and layouts made so far on one device.
 pub(super) struct PipelineCache {
     device: wgpu::Device,
-    modules: HashMap<&'static str, wgpu::ShaderModule>,
+    modules: HashMap<(&'static str, Precision), wgpu::ShaderModule>,
     layouts: HashMap<Vec<Binding>, (wgpu::BindGroupLayout, wgpu::PipelineLayout)>,
     pipelines: HashMap<PipelineKey, wgpu::ComputePipeline>,
 }
@@ -24,11 +29,6 @@ impl PipelineCache {
             layouts: HashMap::new(),
             pipelines: HashMap::new(),
         }
-    }
-
-    /// Number of distinct pipelines.
-    pub fn len(&self) -> usize {
-        self.pipelines.len()
     }
 
     fn layout(&mut self, bindings: &[Binding]) -> (wgpu::BindGroupLayout, wgpu::PipelineLayout) {
@@ -55,6 +55,26 @@ impl PipelineCache {
             .clone()
     }
 
+    /// A new cache for `device`, to share between launchers.
+    // On the web wgpu's types are neither Send nor Sync, and there is one thread.
+    #[cfg_attr(target_arch = "wasm32", allow(clippy::arc_with_non_send_sync))]
+    pub fn shared(device: &wgpu::Device) -> Arc<Mutex<Self>> {
+        Arc::new(Mutex::new(Self::new(device)))
+    }
+
+    /// The key of `kernel` at `precision` specialised with `constants`.
+    pub fn key(
+        kernel: &'static Kernel,
+        constants: &[(&str, f64)],
+        precision: Precision,
+    ) -> PipelineKey {
+        let constants = constants
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_bits()))
+            .collect();
+        (kernel.name, precision, constants)
+    }
+
     /// The pipeline for `kernel` specialised with `constants`, and its bind group layout.
     pub fn get(
         &mut self,
@@ -63,24 +83,21 @@ impl PipelineCache {
         precision: Precision,
     ) -> (wgpu::ComputePipeline, wgpu::BindGroupLayout) {
         let (bgl, pl) = self.layout(kernel.bindings);
-        let key: PipelineKey = (
-            kernel.name,
-            constants
-                .iter()
-                .map(|(k, v)| (k.to_string(), v.to_bits()))
-                .collect(),
-        );
+        let key = Self::key(kernel, constants, precision);
         if let Some(p) = self.pipelines.get(&key) {
             return (p.clone(), bgl);
         }
         let device = &self.device;
-        // A generated kernel is generated here, once per process and kernel.
-        let module = self.modules.entry(kernel.name).or_insert_with(|| {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(kernel.file()),
-                source: wgpu::ShaderSource::Wgsl(kernel.source_for(precision).into()),
-            })
-        });
+        // A generated kernel is generated here, once per device, kernel and precision.
+        let module = self
+            .modules
+            .entry((kernel.name, precision))
+            .or_insert_with(|| {
+                device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some(kernel.file()),
+                    source: wgpu::ShaderSource::Wgsl(kernel.source_for(precision).into()),
+                })
+            });
         let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(kernel.file()),
             layout: Some(&pl),

@@ -79,7 +79,13 @@ pub(super) fn plan(d: ConvDims, layer: &Layer, policy: &Policy, opts: &GpuOption
         };
     };
     let out = layer.output.size();
-    let direct = px_variant(d, channels, out, opts.conv_tile, subgroups).expect("px_fits checked");
+    let tile = match opts.workload {
+        Workload::OneImage => opts
+            .conv_tile
+            .or_else(|| one_image_tile(d, channels, out, subgroups)),
+        Workload::Frames => opts.conv_tile,
+    };
+    let direct = px_variant(d, channels, out, tile, subgroups).expect("px_fits checked");
     if subgroups && wants_winograd(layer, opts) {
         let fit = px_fit(direct.tile, d.stride, channels.1 > 0, out, d.cout);
         let forced = opts.winograd == Some(true);
@@ -96,6 +102,41 @@ pub(super) fn plan(d: ConvDims, layer: &Layer, policy: &Policy, opts: &GpuOption
 fn wants_winograd(layer: &Layer, opts: &GpuOptions) -> bool {
     let default = opts.conv_tile.is_none() && opts.workload == Workload::Frames;
     opts.winograd.unwrap_or(default) && (layer.inputs.len() == 1 || layer.adjacent)
+}
+
+/// The tile of a 3x3 layer planned for one image: fewer kernels than the frame rules pick, as
+/// on llvmpipe each px kernel compiles for 0.6-2 s at its first dispatch, more than the frame
+/// rules' tile saves in one frame: 8x8 for up to 8 outputs (not also 32x4 for up to 4), and
+/// for more the best fit of 10x16, 8x16 and 4x16 (not also 16x16 and 5x32). pydnet-v1
+/// 640x448 runs 4 px kernels instead of 6. `None` (the frame rules) for other layers.
+fn one_image_tile(
+    d: ConvDims,
+    (c0, c1): (usize, usize),
+    out: Size,
+    subgroups: bool,
+) -> Option<Tile> {
+    if d.kw != 3 || d.kh != 3 {
+        return None;
+    }
+    if d.cout <= 8 {
+        return Some(PX8C8);
+    }
+    let scalar_in = !(c0.is_multiple_of(4) && c1.is_multiple_of(4));
+    let exists = |t: Tile| {
+        conv_px::VARIANTS.iter().any(|v| {
+            (v.tile, v.k, v.stride, v.scalar_in, v.subgroups)
+                == (t, d.kw, d.stride, scalar_in, subgroups)
+        })
+    };
+    [PX10C16, PX8C16, PX4C16]
+        .into_iter()
+        .filter(|&t| exists(t))
+        .map(|t| (t, px_fit(t, d.stride, c1 > 0, out, d.cout)))
+        .fold(None, |best: Option<(Tile, f64)>, c| match best {
+            Some(b) if b.1 >= c.1 => Some(b),
+            _ => Some(c),
+        })
+        .map(|(t, _)| t)
 }
 
 /// The plan of a 1x1 conv: the tiled matrix product, or the conv kernels (direct).
@@ -411,6 +452,75 @@ mod tests {
         // Forced, the variant runs even where the direct kernel fits better.
         let forced = winograd_variant(conv(3, 1, 64), (16, 0), Size { w: 10, h: 6 }, 1.0, true);
         assert_eq!(forced.map(|v| v.tiles), Some(4));
+    }
+
+    /// For one image the 3x3 layers take fewer tiles: 8x8 up to 8 outputs (not 32x4), 10x16,
+    /// 8x16 or 4x16 above (not 16x16 or 5x32), the 3-channel input's 8x16 as before; a
+    /// forced tile still wins, and other kernel sizes keep the frame rules.
+    #[test]
+    fn one_image_plans_take_fewer_tiles() {
+        let caps = super::super::tests::lavapipe();
+        #[rustfmt::skip]
+        let cases = [
+            // (conv, input channels, output map, frames, one image)
+            (conv(3, 1, 1), (16, 0), (192, 320), "conv2d_px32c4_k3s1", "conv2d_px8c8_k3s1"),
+            (conv(3, 1, 64), (16, 8), (192, 320), "conv2d_px16c16_k3s1_vec4", "conv2d_px10c16_k3s1_vec4"),
+            (conv(3, 2, 64), (16, 0), (24, 40), "conv2d_px5c32_k3s2_vec4", "conv2d_px10c16_k3s2_vec4"),
+            (conv(3, 2, 16), (3, 0), (96, 160), "conv2d_px8c16_k3s2_c1", "conv2d_px8c16_k3s2_c1"),
+            (conv(3, 1, 16), (16, 0), (6, 10), "conv2d_px10c16_k3s1_vec4", "conv2d_px10c16_k3s1_vec4"),
+            (conv(1, 1, 32), (16, 0), (56, 56), "conv2d_px8c32_k1s1_vec4", "conv2d_px8c32_k1s1_vec4"),
+        ];
+        for (d, (c0, c1), (h, w), frames, one) in cases {
+            let shapes = [
+                crate::Shape {
+                    h: 2 * h,
+                    w: 2 * w,
+                    c: c0,
+                },
+                crate::Shape {
+                    h: 2 * h,
+                    w: 2 * w,
+                    c: c1,
+                },
+            ];
+            let layer = Layer {
+                inputs: &shapes[..1 + (c1 > 0) as usize],
+                output: crate::Shape { h, w, c: d.cout },
+                adjacent: false,
+            };
+            for (workload, want) in [(Workload::Frames, frames), (Workload::OneImage, one)] {
+                let opts = GpuOptions {
+                    workload,
+                    winograd: Some(false),
+                    ..Default::default()
+                };
+                let policy = Policy::new(&caps, &opts).unwrap();
+                let got = plan(d, &layer, &policy, &opts).kernel().name;
+                assert_eq!(got, want, "{d:?} over {c0}+{c1} to {h}x{w}, {workload:?}");
+            }
+        }
+        let forced = GpuOptions {
+            workload: Workload::OneImage,
+            conv_tile: Some(PX16C16),
+            ..Default::default()
+        };
+        let shapes = [crate::Shape {
+            h: 192,
+            w: 320,
+            c: 16,
+        }];
+        let layer = Layer {
+            inputs: &shapes,
+            output: crate::Shape {
+                h: 192,
+                w: 320,
+                c: 64,
+            },
+            adjacent: false,
+        };
+        let policy = Policy::new(&caps, &forced).unwrap();
+        let got = plan(conv(3, 1, 64), &layer, &policy, &forced).kernel().name;
+        assert_eq!(got, "conv2d_px16c16_k3s1_vec4");
     }
 
     /// The whole rule on lavapipe: Winograd for a big 3x3 layer by default, not for one

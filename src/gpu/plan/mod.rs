@@ -122,7 +122,8 @@ crate::named_enum! {
         /// One image: no Winograd unless forced, as its large kernel takes longer to compile
         /// on llvmpipe (PyDNet 640x384: load 0.7 -> 3.2 s, about 35 s more where Mesa's shader
         /// cache lacks it) than it saves in a frame (377-395 -> 222-250 ms): `run` on one
-        /// pydnet-v1 image totals 1.31-1.37 s without, 3.82-3.83 s with (cache warm).
+        /// pydnet-v1 image totals 1.31-1.37 s without, 3.82-3.83 s with (cache warm). And
+        /// fewer px tiles for the 3x3 layers, each a kernel to compile (see `one_image_tile`).
         OneImage = "one-image",
     }
 }
