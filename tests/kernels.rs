@@ -47,6 +47,15 @@ const ACTS: [Activation; 6] = [
     Activation::ScaledSigmoid(0.3),
 ];
 
+/// The activation of case `i` of a generated family (the px convs, the px depthwise): each of
+/// [`ACTS`] once, then LeakyReLU(0.2), which changes every negative output. Each activation is
+/// an override constant, so each (variant, activation) pair the cases reach is a pipeline and,
+/// with Mesa's cache empty, a compile of 0.3-3.5 s on llvmpipe; the activations are one shared
+/// function (`epilogue.wgsl`), which the generic kernels' cases run at all six.
+fn generated_case_act(i: usize) -> Activation {
+    ACTS.get(i).copied().unwrap_or(Activation::LeakyRelu(0.2))
+}
+
 #[test]
 fn conv2d_matches_reference() {
     let mut rng = Rng::new(1);
@@ -600,7 +609,7 @@ fn conv2d_px4_matches_reference() {
         .collect();
     let mut ran = std::collections::BTreeSet::new();
     for (i, &(k, (h, w, ca, cb, cout, stride, pad))) in cases.iter().enumerate() {
-        let act = ACTS[i % ACTS.len()];
+        let act = generated_case_act(i);
         let g = conv_case(&mut rng, (h, w, ca, cb), (k, cout, stride, pad), act);
         let x = random_tensor(&mut rng, h, w, ca);
         for &family in families {
@@ -644,12 +653,13 @@ fn conv2d_px4_matches_reference() {
 const WINO_RTOL: f32 = 1e-4;
 const WINO_ATOL_OF_MAX: f32 = 2e-5;
 
-/// The activations the Winograd cases take turns at: the PyDNets' (LeakyReLU 0.2) and none.
-/// Each activation is an override constant, so each is a pipeline of its own, and creating
+/// The activation of the Winograd cases: the PyDNets' (LeakyReLU 0.2, which changes every
+/// negative output), so the networks' tests reuse their pipelines. Each activation is an
+/// override constant, so each is a pipeline of its own, and creating
 /// `conv2d_winograd_t4c32`'s takes 4 s even with Mesa's shader cache warm (46 s more for its
 /// first dispatch where the cache lacks it); the activations themselves are one shared
-/// function (`epilogue.wgsl`), which the other kernels' cases run at all six.
-const WINO_ACTS: [Activation; 2] = [Activation::LeakyRelu(0.2), Activation::None];
+/// function (`epilogue.wgsl`), which the generic kernels' cases run at all six.
+const WINO_ACT: Activation = Activation::LeakyRelu(0.2);
 
 #[test]
 fn conv2d_winograd_matches_reference() {
@@ -681,7 +691,7 @@ fn conv2d_winograd_matches_reference() {
     ];
     let mut ran = std::collections::BTreeSet::new();
     for (i, &(h, w, ca, cb, cout, pad)) in cases.iter().enumerate() {
-        let act = WINO_ACTS[i % WINO_ACTS.len()];
+        let act = WINO_ACT;
         let g = conv_case(&mut rng, (h, w, ca, cb), (3, cout, 1, pad), act);
         let x = random_tensor(&mut rng, h, w, ca);
         let opts = GpuOptions {
@@ -752,7 +762,7 @@ fn depthwise_px4_matches_reference_on_both_kernels() {
     ];
     let mut ran = std::collections::BTreeSet::new();
     for (i, &(h, w, c, k, s, p)) in cases.iter().enumerate() {
-        let act = ACTS[i % ACTS.len()];
+        let act = generated_case_act(i);
         let (g, x) = depthwise_case(&mut rng, (h, w, c, k, s, p), act);
         for kernel in [ConvKernel::Px4, ConvKernel::Generic] {
             let opts = GpuOptions {
