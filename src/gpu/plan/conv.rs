@@ -79,13 +79,8 @@ pub(super) fn plan(d: ConvDims, layer: &Layer, policy: &Policy, opts: &GpuOption
         };
     };
     let out = layer.output.size();
-    let tile = match opts.workload {
-        Workload::OneImage => opts
-            .conv_tile
-            .or_else(|| one_image_tile(d, channels, out, subgroups)),
-        Workload::Frames => opts.conv_tile,
-    };
-    let direct = px_variant(d, channels, out, tile, subgroups).expect("px_fits checked");
+    let direct = px_variant(d, channels, out, opts.conv_tile, subgroups, opts.workload)
+        .expect("px_fits checked");
     if subgroups && wants_winograd(layer, opts) {
         let fit = px_fit(direct.tile, d.stride, channels.1 > 0, out, d.cout);
         let forced = opts.winograd == Some(true);
@@ -102,41 +97,6 @@ pub(super) fn plan(d: ConvDims, layer: &Layer, policy: &Policy, opts: &GpuOption
 fn wants_winograd(layer: &Layer, opts: &GpuOptions) -> bool {
     let default = opts.conv_tile.is_none() && opts.workload == Workload::Frames;
     opts.winograd.unwrap_or(default) && (layer.inputs.len() == 1 || layer.adjacent)
-}
-
-/// The tile of a 3x3 layer planned for one image: fewer kernels than the frame rules pick, as
-/// on llvmpipe each px kernel compiles for 0.6-2 s at its first dispatch, more than the frame
-/// rules' tile saves in one frame: 8x8 for up to 8 outputs (not also 32x4 for up to 4), and
-/// for more the best fit of 10x16, 8x16 and 4x16 (not also 16x16 and 5x32). pydnet-v1
-/// 640x448 runs 4 px kernels instead of 6. `None` (the frame rules) for other layers.
-fn one_image_tile(
-    d: ConvDims,
-    (c0, c1): (usize, usize),
-    out: Size,
-    subgroups: bool,
-) -> Option<Tile> {
-    if d.kw != 3 || d.kh != 3 {
-        return None;
-    }
-    if d.cout <= 8 {
-        return Some(PX8C8);
-    }
-    let scalar_in = !(c0.is_multiple_of(4) && c1.is_multiple_of(4));
-    let exists = |t: Tile| {
-        conv_px::VARIANTS.iter().any(|v| {
-            (v.tile, v.k, v.stride, v.scalar_in, v.subgroups)
-                == (t, d.kw, d.stride, scalar_in, subgroups)
-        })
-    };
-    [PX10C16, PX8C16, PX4C16]
-        .into_iter()
-        .filter(|&t| exists(t))
-        .map(|t| (t, px_fit(t, d.stride, c1 > 0, out, d.cout)))
-        .fold(None, |best: Option<(Tile, f64)>, c| match best {
-            Some(b) if b.1 >= c.1 => Some(b),
-            _ => Some(c),
-        })
-        .map(|(t, _)| t)
 }
 
 /// The plan of a 1x1 conv: the tiled matrix product, or the conv kernels (direct).
@@ -169,7 +129,8 @@ pub(super) fn plan_pointwise(
 fn px_fits(d: ConvDims, channels: (usize, usize), subgroups: bool) -> bool {
     // Any map size will do: every (kernel size, stride, input loads) of a family has the 4x16
     // fallback tile (a test of the catalogue), so a layer that fits at one size fits at all.
-    d.kh == d.kw && px_variant(d, channels, Size { w: 1, h: 1 }, None, subgroups).is_some()
+    let one = Size { w: 1, h: 1 };
+    d.kh == d.kw && px_variant(d, channels, one, None, subgroups, Workload::Frames).is_some()
 }
 
 /// The px variant of the family (`subgroups` or plain) for the conv `d` over inputs of `c0`
@@ -180,12 +141,15 @@ fn px_fits(d: ConvDims, channels: (usize, usize), subgroups: bool) -> bool {
 /// 2), for 1x1 layers of more than 16 [`PX8C32`], for the others 8 pixels on maps at least 40
 /// wide; vec4 stores where the outputs are a multiple of 4, scalar input loads where the
 /// inputs are not; a tile the family lacks falls back to 8x8 (up to 8 outputs), then 4x16.
+/// For `workload` [`Workload::OneImage`] the 3x3 layers choose among fewer tiles
+/// (`preferred_tile`).
 pub fn px_variant(
     d: ConvDims,
     (c0, c1): (usize, usize),
     out: Size,
     forced: Option<Tile>,
     subgroups: bool,
+    workload: Workload,
 ) -> Option<&'static conv_px::Variant> {
     let scalar_in = !(c0.is_multiple_of(4) && c1.is_multiple_of(4));
     let vec4 = d.cout.is_multiple_of(4);
@@ -200,7 +164,8 @@ pub fn px_variant(
             .or_else(|| variant(tile, false))
             .is_some()
     };
-    let preferred = forced.unwrap_or_else(|| preferred_tile(d, c1 > 0, out, vec4, &exists));
+    let preferred =
+        forced.unwrap_or_else(|| preferred_tile(d, c1 > 0, out, (vec4, workload), &exists));
     let fallback = if d.cout <= 8 { PX8C8 } else { PX4C16 };
     [
         (preferred, vec4),
@@ -213,20 +178,31 @@ pub fn px_variant(
 }
 
 /// The tile the rules prefer for `d` (see [`px_variant`]), among those that `exists`.
+///
+/// For one image the 3x3 layers take fewer tiles, as on llvmpipe each px kernel compiles for
+/// 0.6-2 s at its first dispatch, more than the frame rules' extra tiles save in one frame:
+/// 8x8 for up to 8 outputs (not also 32x4 for up to 4), and for more the best fit of 10x16,
+/// 8x16 and 4x16 (not also 16x16 and 5x32). pydnet-v1 640x448 runs 4 px kernels instead of 6.
 fn preferred_tile(
     d: ConvDims,
     concat: bool,
     out: Size,
-    vec4: bool,
+    (vec4, workload): (bool, Workload),
     exists: &dyn Fn(Tile) -> bool,
 ) -> Tile {
-    if d.cout <= 4 {
+    let three = d.kw == 3;
+    if d.cout <= 4 && (workload == Workload::Frames || !three) {
         PX32C4
     } else if d.cout <= 8 {
         PX8C8
-    } else if d.kw == 3 {
-        [PX16C16, PX10C16, PX5C32, PX8C16, PX4C16]
-            .into_iter()
+    } else if three {
+        let tiles: &[Tile] = match workload {
+            Workload::Frames => &[PX16C16, PX10C16, PX5C32, PX8C16, PX4C16],
+            Workload::OneImage => &[PX10C16, PX8C16, PX4C16],
+        };
+        tiles
+            .iter()
+            .copied()
             .filter(|&t| exists(t))
             .map(|t| (t, px_fit(t, d.stride, concat, out, d.cout)))
             // The first of equals: the wider tile.
@@ -361,7 +337,8 @@ mod tests {
             (conv(1, 1, 56), (16, 0), (7, 7), "conv2d_px8c32_k1s1_vec4_plain"),
         ];
         for (d, channels, (h, w), want) in cases {
-            let got = px_variant(d, channels, Size { w, h }, None, false).unwrap();
+            let got =
+                px_variant(d, channels, Size { w, h }, None, false, Workload::Frames).unwrap();
             assert_eq!(got.kernel.name, want, "{d:?} over {channels:?}, {h}x{w}");
         }
         for v in conv_px::VARIANTS.iter().filter(|v| !v.subgroups) {
@@ -406,7 +383,7 @@ mod tests {
             (conv(1, 1, 18), (16, 0), (56, 56), "conv2d_px8c16_k1s1"),
         ];
         for (d, channels, (h, w), want) in cases {
-            let got = px_variant(d, channels, Size { w, h }, None, true).unwrap();
+            let got = px_variant(d, channels, Size { w, h }, None, true, Workload::Frames).unwrap();
             assert_eq!(got.kernel.name, want, "{d:?} over {channels:?}, {h}x{w}");
         }
         // A forced tile without a variant for the layer falls back.
@@ -416,6 +393,7 @@ mod tests {
             Size { w: 56, h: 56 },
             Some(PX16C16),
             true,
+            Workload::Frames,
         );
         assert_eq!(forced.unwrap().kernel.name, "conv2d_px4c16_k1s1");
     }

@@ -123,7 +123,7 @@ crate::named_enum! {
         /// on llvmpipe (PyDNet 640x384: load 0.7 -> 3.2 s, about 35 s more where Mesa's shader
         /// cache lacks it) than it saves in a frame (377-395 -> 222-250 ms): `run` on one
         /// pydnet-v1 image totals 1.31-1.37 s without, 3.82-3.83 s with (cache warm). And
-        /// fewer px tiles for the 3x3 layers, each a kernel to compile (see `one_image_tile`).
+        /// fewer px tiles for the 3x3 layers, each a kernel to compile (see `conv::preferred_tile`).
         OneImage = "one-image",
     }
 }
