@@ -62,8 +62,6 @@ pub struct ShadersArgs {
 /// `shaders`: the kernel table, the kernels written to a folder, or their compile times.
 pub fn shaders(args: &ShadersArgs) -> Result<()> {
     if args.compile {
-        let ctx = args.adapter.context()?;
-        eprintln!("compiling every kernel on {}...", ctx.describe());
         let kernels: Vec<_> = wgdepth::gpu::all_kernels()
             .into_iter()
             .filter(|k| {
@@ -79,6 +77,12 @@ pub fn shaders(args: &ShadersArgs) -> Result<()> {
                 ),
             ));
         }
+        let ctx = args.adapter.context()?;
+        eprintln!(
+            "compiling {} kernels on {}...",
+            kernels.len(),
+            ctx.describe()
+        );
         let times = wgdepth::gpu::compile::compile_times(&ctx, &kernels, |t| {
             eprintln!("  {} {:.0} ms", t.kernel, t.create_ms + t.first_dispatch_ms)
         })?;
