@@ -66,6 +66,14 @@ pub fn tfjs(bytes: &[u8]) -> Result<()> {
     )?)
 }
 
+/// An `.onnx` file (no external data): verified, then lowered at 33x17 (where its input size
+/// is free) as `wgdepth exec` would, without running it.
+pub fn onnx(bytes: &[u8]) -> Result<()> {
+    use crate::import::onnx::{OnnxModel, lower};
+    let model = OnnxModel::parse(bytes, LABEL, None)?;
+    lower::lower(&model, Some(crate::tensor::Size { w: 33, h: 17 })).map(|_| ())
+}
+
 /// A `.npy` file: read, then checked as a network input of its own size would be.
 pub fn npy(bytes: &[u8]) -> Result<()> {
     let path = Path::new("fuzz-input.npy");

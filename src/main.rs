@@ -12,7 +12,7 @@ use clap::{Parser, Subcommand};
 #[cfg(not(target_arch = "wasm32"))]
 use cli::args::AdapterArgs;
 #[cfg(not(target_arch = "wasm32"))]
-use cli::{bench, eval, photo, run, setup, stream};
+use cli::{bench, eval, exec, photo, run, setup, stream};
 use std::process::ExitCode;
 
 #[cfg(not(target_arch = "wasm32"))]
@@ -30,8 +30,12 @@ struct Cli {
 #[cfg(not(target_arch = "wasm32"))]
 #[derive(Subcommand)]
 enum Command {
-    /// List GPU adapters, the one wgdepth would use, and its relevant features and limits.
-    Info(AdapterArgs),
+    /// List GPU adapters, the one wgdepth would use, and its relevant features and limits;
+    /// with a MODEL (.onnx), its inputs, outputs, ops, what wgdepth cannot run, and its MACs.
+    Info(exec::InfoArgs),
+    /// Run any importable ONNX graph on .npy inputs in its own layout (NCHW) and write its
+    /// output as .npy.
+    Exec(exec::ExecArgs),
     /// Run a network on one image or array and write the depth map.
     Run(run::RunArgs),
     /// Blur the far side of a photo by its depth, as the seed paper's bokeh filter, on the GPU
@@ -93,7 +97,11 @@ fn parse_cli() -> Result<Cli, ExitCode> {
 #[cfg(not(target_arch = "wasm32"))]
 fn dispatch(command: &Command) -> wgdepth::Result<()> {
     match command {
-        Command::Info(args) => setup::info(args),
+        Command::Info(args) => match &args.model {
+            Some(model) => exec::info(args, model),
+            None => setup::info(&args.adapter),
+        },
+        Command::Exec(args) => exec::exec(args),
         Command::Run(args) => run::run(args),
         Command::Bokeh(args) => photo::bokeh(args),
         Command::Scale(args) => photo::scale(args),

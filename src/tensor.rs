@@ -20,6 +20,29 @@ pub struct Tensor {
 }
 
 impl Tensor {
+    /// A `c`-channel `h x w` tensor from values in NCHW order of batch 1 (ONNX's layout).
+    pub fn from_nchw(c: usize, h: usize, w: usize, v: &[f32]) -> Tensor {
+        let mut data = vec![0.0; c * h * w];
+        for ch in 0..c {
+            for p in 0..h * w {
+                data[p * c + ch] = v[ch * h * w + p];
+            }
+        }
+        Tensor::new(h, w, c, data)
+    }
+
+    /// The values in NCHW order of batch 1.
+    pub fn to_nchw(&self) -> Vec<f32> {
+        let (hw, c) = (self.h * self.w, self.c);
+        let mut out = vec![0.0; self.data.len()];
+        for ch in 0..c {
+            for p in 0..hw {
+                out[ch * hw + p] = self.data[p * c + ch];
+            }
+        }
+        out
+    }
+
     /// Wraps `data`; panics if its length is not `h * w * c` (a programming error).
     pub fn new(h: usize, w: usize, c: usize, data: Vec<f32>) -> Self {
         assert_eq!(
@@ -150,5 +173,19 @@ impl FromStr for Size {
             w.trim().parse().map_err(|_| bad())?,
             h.trim().parse().map_err(|_| bad())?,
         ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Tensor;
+
+    /// Channel planes (NCHW) `[a0 a1 | b0 b1]` are pixels (HWC) `[a0 b0, a1 b1]`, and back.
+    #[test]
+    fn nchw_round_trips_hand_worked() {
+        let t = Tensor::from_nchw(2, 1, 2, &[1.0, 2.0, 10.0, 20.0]);
+        assert_eq!((t.h, t.w, t.c), (1, 2, 2));
+        assert_eq!(t.data, vec![1.0, 10.0, 2.0, 20.0]);
+        assert_eq!(t.to_nchw(), vec![1.0, 2.0, 10.0, 20.0]);
     }
 }

@@ -9,9 +9,10 @@ use std::time::{Duration, Instant};
 
 type Harness = fn(&[u8]) -> wgdepth::error::Result<()>;
 
-const TARGETS: [(&str, Harness); 6] = [
+const TARGETS: [(&str, Harness); 7] = [
     ("safetensors", wgdepth::fuzzing::checkpoint),
     ("tflite", wgdepth::fuzzing::tflite),
+    ("onnx", wgdepth::fuzzing::onnx),
     ("tfjs", wgdepth::fuzzing::tfjs),
     ("npy", wgdepth::fuzzing::npy),
     ("image", wgdepth::fuzzing::image),

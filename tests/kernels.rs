@@ -38,20 +38,25 @@ fn cpu_adapters_with_fixed_subgroups_choose_subgroup_weight_loads() {
     }
 }
 
-const ACTS: [Activation; 6] = [
+const ACTS: [Activation; 11] = [
     Activation::None,
     Activation::Relu,
     Activation::Relu6,
     Activation::LeakyRelu(0.2),
     Activation::Sigmoid,
     Activation::ScaledSigmoid(0.3),
+    Activation::Elu(1.0),
+    Activation::Tanh,
+    Activation::HardSwish,
+    Activation::HardSigmoid(1.0 / 6.0),
+    Activation::Softplus,
 ];
 
 /// The activation of case `i` of a generated family (the px convs, the px depthwise): each of
 /// [`ACTS`] once, then LeakyReLU(0.2), which changes every negative output. Each activation is
 /// an override constant, so each (variant, activation) pair the cases reach is a pipeline and,
 /// with Mesa's cache empty, a compile of 0.3-3.5 s on llvmpipe; the activations are one shared
-/// function (`epilogue.wgsl`), which the generic kernels' cases run at all six.
+/// function (`epilogue.wgsl`), which the generic kernels' cases run at every one.
 fn generated_case_act(i: usize) -> Activation {
     ACTS.get(i).copied().unwrap_or(Activation::LeakyRelu(0.2))
 }
@@ -658,7 +663,7 @@ const WINO_ATOL_OF_MAX: f32 = 2e-5;
 /// override constant, so each is a pipeline of its own, and creating
 /// `conv2d_winograd_t4c32`'s takes 4 s even with Mesa's shader cache warm (46 s more for its
 /// first dispatch where the cache lacks it); the activations themselves are one shared
-/// function (`epilogue.wgsl`), which the generic kernels' cases run at all six.
+/// function (`epilogue.wgsl`), which the generic kernels' cases run at every one.
 const WINO_ACT: Activation = Activation::LeakyRelu(0.2);
 
 #[test]
@@ -784,5 +789,100 @@ fn depthwise_px4_matches_reference_on_both_kernels() {
             "no case ran {} ({px} pixels x {rows} rows, k{k} s{s}); ran {ran:?}",
             kernel.name
         );
+    }
+}
+
+#[test]
+fn pool_matches_reference() {
+    use wgdepth::ops::{Pool, PoolKind};
+    let mut rng = Rng::new(26);
+    // (h, w, c, kernel, stride, dilation, pads [t, l, b, r], ceil, count_include_pad): odd and
+    // even sizes, stride 2 on both, 1 channel and channels not divisible by 4, asymmetric pads,
+    // a dilated window, ceil mode with a last window in the padding, a window over everything.
+    let cases = [
+        (7, 9, 3, (3, 3), (2, 2), (1, 1), [1, 1, 1, 1], false, false),
+        (8, 8, 1, (2, 2), (2, 2), (1, 1), [0, 0, 0, 0], false, false),
+        (9, 6, 5, (3, 2), (2, 1), (1, 1), [0, 1, 2, 0], true, false),
+        (6, 7, 4, (3, 3), (3, 3), (1, 1), [1, 1, 1, 1], true, true),
+        (
+            10,
+            11,
+            2,
+            (2, 3),
+            (1, 2),
+            (2, 2),
+            [0, 0, 0, 0],
+            false,
+            false,
+        ),
+        (
+            5,
+            13,
+            6,
+            (5, 13),
+            (1, 1),
+            (1, 1),
+            [0, 0, 0, 0],
+            false,
+            false,
+        ),
+    ];
+    for (i, &(h, w, c, kernel, stride, dilation, pads, ceil, count_include_pad)) in
+        cases.iter().enumerate()
+    {
+        for kind in [PoolKind::Max, PoolKind::Average] {
+            let mut g = Graph::new(Shape { h, w, c });
+            let op = Pool {
+                kind,
+                kernel,
+                stride,
+                dilation,
+                pads,
+                ceil,
+                count_include_pad,
+            };
+            g.add("pool", op, &[Graph::INPUT]).unwrap();
+            let x = random_tensor(&mut rng, h, w, c);
+            gpu_matches_cpu(
+                &format!("pool case {i} {kind:?} {h}x{w}x{c}"),
+                &g,
+                &x,
+                RTOL,
+                ATOL,
+            );
+        }
+    }
+}
+
+#[test]
+fn pad_matches_reference() {
+    use wgdepth::ops::{Pad, PadMode};
+    let mut rng = Rng::new(27);
+    // (h, w, c, [top, left, bottom, right]): odd and even sizes, one side only, 1 channel,
+    // channels not divisible by 4, pads up to one less than the side (reflect's limit).
+    let cases = [
+        (5, 7, 3, [1, 1, 1, 1]),
+        (4, 4, 1, [3, 0, 0, 3]),
+        (6, 3, 5, [0, 2, 5, 1]),
+        (2, 9, 4, [1, 8, 0, 0]),
+    ];
+    for (i, &(h, w, c, pads)) in cases.iter().enumerate() {
+        for mode in [
+            PadMode::Constant(0.0),
+            PadMode::Constant(-1.5),
+            PadMode::Reflect,
+            PadMode::Edge,
+        ] {
+            let mut g = Graph::new(Shape { h, w, c });
+            g.add("pad", Pad { mode, pads }, &[Graph::INPUT]).unwrap();
+            let x = random_tensor(&mut rng, h, w, c);
+            gpu_matches_cpu(
+                &format!("pad case {i} {mode:?} {h}x{w}x{c} {pads:?}"),
+                &g,
+                &x,
+                RTOL,
+                ATOL,
+            );
+        }
     }
 }

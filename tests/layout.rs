@@ -31,7 +31,8 @@ fn files_under(dir: &Path, out: &mut BTreeSet<String>) {
 
 /// The files the README's "Source layout" block names: a line whose first word ends in `/`
 /// opens that folder (under `src/`), a line whose first word is a file returns to `src/`
-/// itself, and every word ending in `.rs`, `.fbs` or `.mjs` is a file of the folder open.
+/// itself, and every word ending in `.rs`, `.fbs`, `.mjs` or `.proto` is a file of the folder
+/// open.
 fn files_in_readme_layout() -> BTreeSet<String> {
     let readme = read("README.md");
     let section = readme
@@ -56,7 +57,10 @@ fn files_in_readme_layout() -> BTreeSet<String> {
             };
         }
         for word in line.split(|c: char| c.is_whitespace() || ",();:".contains(c)) {
-            if [".rs", ".fbs", ".mjs"].iter().any(|e| word.ends_with(e)) {
+            if [".rs", ".fbs", ".mjs", ".proto"]
+                .iter()
+                .any(|e| word.ends_with(e))
+            {
                 files.insert(format!("{dir}{word}"));
             }
         }

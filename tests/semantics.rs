@@ -424,3 +424,94 @@ fn transposed_conv_same_crops_the_odd_overlap_after() {
         &Tensor::new(2, 4, 1, vec![1.0, 10.0, 102.0, 20.0, 0.0, 0.0, 0.0, 0.0]),
     );
 }
+
+/// Hand-worked 3x3 pooling, stride 2, pad 1 over a 4x4 ramp (values 4y + x + 1): output (0, 0)
+/// sees rows and columns 0..1 of the input (1, 2, 5, 6: max 6, mean 14 / 4 of the four taps
+/// inside, 14 / 9 with count_include_pad), (1, 1) rows and columns 1..3 (6..16 less the first
+/// column: max 16, mean 99 / 9 either way). Ceil mode keeps a last window that starts inside the
+/// input and drops one that would start in the end padding.
+#[test]
+fn pooling_pads_ceil_mode_and_the_average_divisor() {
+    use wgdepth::ops::{Pool, PoolKind, pool_axis};
+    let pool = |kind, count_include_pad| Pool {
+        kind,
+        kernel: (3, 3),
+        stride: (2, 2),
+        dilation: (1, 1),
+        pads: [1, 1, 1, 1],
+        ceil: false,
+        count_include_pad,
+    };
+    let x = ramp(4, 4);
+    for (kind, cip, want) in [
+        (PoolKind::Max, false, vec![6.0, 8.0, 14.0, 16.0]),
+        (PoolKind::Average, false, vec![3.5, 5.0, 9.5, 11.0]),
+        (
+            PoolKind::Average,
+            true,
+            vec![14.0 / 9.0, 30.0 / 9.0, 57.0 / 9.0, 11.0],
+        ),
+    ] {
+        let mut g = Graph::new(Shape { h: 4, w: 4, c: 1 });
+        g.add("pool", pool(kind, cip), &[Graph::INPUT]).unwrap();
+        check(
+            &format!("{kind:?} count_include_pad={cip}"),
+            &g,
+            &x,
+            &Tensor::new(2, 2, 1, want),
+        );
+    }
+    // (in, (k, stride, dilation), (before, after), ceil) -> out. Over 4 padded 1 + 1: windows
+    // at padded 0 and 2, and in ceil mode 4 (input 3..5, starting inside the input).
+    assert_eq!(pool_axis(4, (3, 2, 1), (1, 1), false), Ok(2));
+    assert_eq!(pool_axis(4, (3, 2, 1), (1, 1), true), Ok(3));
+    assert_eq!(pool_axis(6, (3, 2, 1), (1, 1), true), Ok(4));
+    // Padded 0 + 2: ceil's third window would start at input 4, in the end padding: dropped.
+    assert_eq!(pool_axis(4, (3, 2, 1), (0, 2), true), Ok(2));
+    // Dilation 2 makes a 3-tap window span 5.
+    assert_eq!(pool_axis(7, (3, 1, 2), (0, 0), false), Ok(3));
+    assert!(pool_axis(2, (5, 1, 1), (0, 0), false).is_err());
+}
+
+/// ONNX's (and numpy's) pad modes on a row of 1 2 3 padded 2 before and 1 after: reflect
+/// `3 2 | 1 2 3 | 2`, edge `1 1 | 1 2 3 | 3`, constant `v v | 1 2 3 | v`. Reflect refuses a pad
+/// as long as the side.
+#[test]
+fn pad_modes_reflect_without_repeating_the_edge() {
+    use wgdepth::ops::{Pad, PadMode};
+    let x = Tensor::new(1, 3, 1, vec![1.0, 2.0, 3.0]);
+    for (mode, want) in [
+        (PadMode::Reflect, [3.0, 2.0, 1.0, 2.0, 3.0, 2.0]),
+        (PadMode::Edge, [1.0, 1.0, 1.0, 2.0, 3.0, 3.0]),
+        (PadMode::Constant(7.0), [7.0, 7.0, 1.0, 2.0, 3.0, 7.0]),
+    ] {
+        let mut g = Graph::new(Shape { h: 1, w: 3, c: 1 });
+        g.add(
+            "pad",
+            Pad {
+                mode,
+                pads: [0, 2, 0, 1],
+            },
+            &[Graph::INPUT],
+        )
+        .unwrap();
+        check(
+            &format!("{mode:?}"),
+            &g,
+            &x,
+            &Tensor::new(1, 6, 1, want.to_vec()),
+        );
+    }
+    let mut g = Graph::new(Shape { h: 1, w: 3, c: 1 });
+    assert!(
+        g.add(
+            "pad",
+            Pad {
+                mode: PadMode::Reflect,
+                pads: [0, 3, 0, 0]
+            },
+            &[Graph::INPUT]
+        )
+        .is_err()
+    );
+}

@@ -6,6 +6,7 @@
 pub mod args;
 pub mod bench;
 pub mod eval;
+pub mod exec;
 pub mod photo;
 pub mod run;
 pub mod setup;

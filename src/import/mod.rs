@@ -4,6 +4,7 @@
 //! tensors its caller names); which network that is, and its checkpoint, are decided where
 //! the networks are defined.
 
+pub mod onnx;
 pub mod tfjs;
 pub mod tflite;
 

@@ -10,7 +10,9 @@
 mod conv2d;
 mod depthwise;
 mod image;
+mod pad;
 mod pointwise;
+mod pool;
 pub mod reference;
 mod resize;
 mod transposed_conv;
@@ -20,7 +22,9 @@ pub use depthwise::Depthwise;
 pub use image::{
     Axis, Blend, Blur1d, FocusMask, Occlude, Range, gaussian_kernel, near_high, reflect101,
 };
+pub use pad::{Pad, PadMode};
 pub use pointwise::Pointwise;
+pub use pool::{Pool, PoolKind, pool_axis};
 pub use resize::{Resize, ResizeMode, resize_source};
 pub use transposed_conv::{TransposedConv, transposed_axis};
 
@@ -97,6 +101,8 @@ operations! {
     Pointwise(Pointwise),
     Resize(Resize),
     TransposedConv(TransposedConv),
+    Pool(Pool),
+    Pad(Pad),
     Blur1d(Blur1d),
     Range(Range),
     FocusMask(FocusMask),
@@ -119,6 +125,17 @@ pub enum Activation {
     Sigmoid,
     /// `scale / (1 + exp(-x))` (the original PyDNet's `0.3 * sigmoid`).
     ScaledSigmoid(f32),
+    /// `x > 0 ? x : alpha * (exp(x) - 1)` (ONNX `Elu`, MonoDepth2's decoder).
+    Elu(f32),
+    /// `tanh(x)`.
+    Tanh,
+    /// `x * clamp(x / 6 + 1 / 2, 0, 1)` (ONNX `HardSwish`, PyTorch's `Hardswish`).
+    HardSwish,
+    /// `clamp(alpha * x + 1 / 2, 0, 1)` (ONNX `HardSigmoid` with `beta = 0.5`; PyTorch's
+    /// `Hardsigmoid` is `alpha = 1 / 6`).
+    HardSigmoid(f32),
+    /// `ln(1 + exp(x))`, as `x` past 20 (where the two agree to f32).
+    Softplus,
 }
 
 impl Activation {
@@ -138,6 +155,27 @@ impl Activation {
             }
             Activation::Sigmoid => 1.0 / (1.0 + (-x).exp()),
             Activation::ScaledSigmoid(s) => s / (1.0 + (-x).exp()),
+            Activation::Elu(a) => {
+                if x > 0.0 {
+                    x
+                } else {
+                    a * (x.exp() - 1.0)
+                }
+            }
+            Activation::Tanh => {
+                // The shader's form: exp of a non-positive argument cannot overflow.
+                let t = (-2.0 * x.abs()).exp();
+                ((1.0 - t) / (1.0 + t)).copysign(x)
+            }
+            Activation::HardSwish => x * (x / 6.0 + 0.5).clamp(0.0, 1.0),
+            Activation::HardSigmoid(a) => (a * x + 0.5).clamp(0.0, 1.0),
+            Activation::Softplus => {
+                if x > 20.0 {
+                    x
+                } else {
+                    x.exp().ln_1p()
+                }
+            }
         }
     }
 
@@ -150,6 +188,11 @@ impl Activation {
             Activation::LeakyRelu(a) => (3, a),
             Activation::Sigmoid => (4, 1.0),
             Activation::ScaledSigmoid(s) => (5, s),
+            Activation::Elu(a) => (6, a),
+            Activation::Tanh => (7, 0.0),
+            Activation::HardSwish => (8, 0.0),
+            Activation::HardSigmoid(a) => (9, a),
+            Activation::Softplus => (10, 0.0),
         };
         [("ACT", code as f64), ("ACT_PARAM", param as f64)]
     }
@@ -275,4 +318,30 @@ pub(crate) fn check_weighted(
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Activation;
+
+    /// The added activations at hand-worked points, and where exp would overflow.
+    #[test]
+    fn activations_at_hand_worked_points() {
+        let close = |a: f32, b: f32| assert!((a - b).abs() < 1e-6, "{a} against {b}");
+        close(
+            Activation::Elu(0.5).apply(-1.0),
+            0.5 * ((-1.0f32).exp() - 1.0),
+        );
+        close(Activation::Elu(0.5).apply(2.0), 2.0);
+        close(Activation::Tanh.apply(0.5), 0.5f32.tanh());
+        close(Activation::Tanh.apply(-100.0), -1.0);
+        close(Activation::HardSwish.apply(1.0), 1.0 * (1.0 / 6.0 + 0.5));
+        close(Activation::HardSwish.apply(-3.0), 0.0);
+        close(Activation::HardSwish.apply(3.0), 3.0);
+        close(Activation::HardSigmoid(1.0 / 6.0).apply(1.5), 0.75);
+        close(Activation::HardSigmoid(0.2).apply(-10.0), 0.0);
+        close(Activation::Softplus.apply(0.0), std::f32::consts::LN_2);
+        close(Activation::Softplus.apply(100.0), 100.0);
+        close(Activation::Softplus.apply(-30.0), 0.0);
+    }
 }

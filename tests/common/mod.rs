@@ -14,12 +14,34 @@ use wgdepth::gpu::GpuOptions;
 use wgdepth::graph::Graph;
 use wgdepth::rng::Rng;
 
-/// The shared GPU context, or `None` (with a note on stderr) when this machine has no adapter.
-/// With `CI=true` a missing adapter panics: CI must never silently skip GPU tests.
+/// This test thread's GPU context, or `None` (with a note on stderr) when this machine has no
+/// adapter. With `CI=true` a missing adapter panics: CI must never silently skip GPU tests.
+///
+/// A test binary opens `WGDEPTH_TEST_DEVICES` devices (default 2) and hands them to its test
+/// threads in turn: lavapipe compiles a shader at its first dispatch on the device's queue
+/// thread, so two threads on one device compile one after the other (docs/testing.md).
 #[cfg(not(target_arch = "wasm32"))]
 pub fn gpu() -> Option<&'static GpuContext> {
-    static CTX: OnceLock<Option<GpuContext>> = OnceLock::new();
-    CTX.get_or_init(|| match GpuContext::new(None) {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static CTX: OnceLock<Vec<Option<GpuContext>>> = OnceLock::new();
+    static NEXT: AtomicUsize = AtomicUsize::new(0);
+    thread_local! {
+        static SLOT: usize = NEXT.fetch_add(1, Ordering::Relaxed);
+    }
+    let all = CTX.get_or_init(|| {
+        let n: usize = std::env::var("WGDEPTH_TEST_DEVICES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(2)
+            .max(1);
+        (0..n).map(|_| open()).collect()
+    });
+    all[SLOT.with(|s| *s) % all.len()].as_ref()
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+fn open() -> Option<GpuContext> {
+    match GpuContext::new(None) {
         Ok(ctx) => {
             eprintln!("GPU tests run on: {}", ctx.describe());
             // CI names the adapter it installed, so a run on anything else fails loudly.
@@ -39,8 +61,7 @@ pub fn gpu() -> Option<&'static GpuContext> {
             eprintln!("SKIPPING GPU test: {e}");
             None
         }
-    })
-    .as_ref()
+    }
 }
 
 /// A random tensor with values in [-1, 1).

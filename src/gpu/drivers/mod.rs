@@ -6,6 +6,7 @@
 mod conv;
 mod depthwise;
 mod image;
+mod pool;
 mod resample;
 
 use super::launch::{Bind, Dispatch, Launcher, NodeIo, ParamsBytes};
@@ -13,7 +14,7 @@ use super::plan::Plan;
 use super::shader::Kernel;
 use crate::error::Result;
 use crate::ops::{
-    Blend, Blur1d, Conv2d, Depthwise, FocusMask, Occlude, Op, Pointwise, Range, Resize,
+    Blend, Blur1d, Conv2d, Depthwise, FocusMask, Occlude, Op, Pad, Pointwise, Pool, Range, Resize,
     TransposedConv,
 };
 
@@ -61,6 +62,8 @@ gpu_ops! {
     Depthwise,
     Resize,
     TransposedConv,
+    Pool,
+    Pad,
     Blur1d,
     Range,
     FocusMask,

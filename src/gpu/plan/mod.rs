@@ -285,6 +285,8 @@ pub fn plan(op: &Op, layer: &Layer, caps: &Caps, opts: &GpuOptions) -> Plan {
             vec4: resample::resize_vec4(layer, &policy),
         },
         Op::TransposedConv(t) => Plan::TransposedConv(resample::transposed(t, &policy)),
+        Op::Pool(_) => Plan::Single(&crate::gpu::kernels::pool::KERNEL),
+        Op::Pad(_) => Plan::Single(&crate::gpu::kernels::pad::KERNEL),
         Op::Blur1d(_) => Plan::Single(&image::BLUR),
         Op::Range(_) => Plan::Single(&image::RANGE),
         Op::FocusMask(_) => Plan::Single(&image::FOCUS_MASK),

@@ -6,13 +6,17 @@
 mod conv2d;
 mod depthwise;
 mod image;
+mod pad;
 mod pointwise;
+mod pool;
 mod resize;
 mod transposed_conv;
 
 pub use conv2d::conv2d;
 pub use depthwise::depthwise;
 pub use image::{blend, blur1d, focus_mask, occlude, range};
+pub use pad::pad;
 pub use pointwise::pointwise;
+pub use pool::pool;
 pub use resize::resize;
 pub use transposed_conv::transposed_conv;

@@ -1,0 +1,44 @@
+// Padding of an HWC tensor's height and width, one invocation per output element; the index
+// rule is src/ops/pad.rs's `Pad::source`. MODE: 0 constant (VALUE), 1 reflect, 2 edge.
+
+// `Params` (the uniform p) is declared from the Rust `PadParams` in src/gpu/kernels/pad.rs.
+
+override MODE: u32 = 0u;
+override VALUE: f32 = 0.0;
+
+@group(0) @binding(0) var<uniform> p: Params;
+@group(0) @binding(1) var<storage, read> src: array<st>;
+@group(0) @binding(2) var<storage, read_write> dst: array<st>;
+
+// The input index along an axis of n for output index o padded `before`, or -1 for VALUE.
+fn source(o: u32, n: u32, before: u32) -> i32 {
+    let i = i32(o) - i32(before);
+    let last = i32(n) - 1;
+    if (i >= 0 && i <= last) {
+        return i;
+    }
+    if (MODE == 0u) {
+        return -1;
+    }
+    if (MODE == 2u) {
+        return clamp(i, 0, last);
+    }
+    return select(2 * last - i, -i, i < 0);
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * 64u;
+    if (i >= p.total) {
+        return;
+    }
+    let ch = i % p.c;
+    let pix = i / p.c;
+    let iy = source(pix / p.out_w, p.in_h, p.pad_top);
+    let ix = source(pix % p.out_w, p.in_w, p.pad_left);
+    if (iy < 0 || ix < 0) {
+        dst[i] = st(VALUE);
+        return;
+    }
+    dst[i] = src[(u32(iy) * p.in_w + u32(ix)) * p.c + ch];
+}

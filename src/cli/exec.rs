@@ -1,0 +1,261 @@
+//! `exec` (any importable ONNX graph on `.npy` inputs in its own NCHW layout) and `info
+//! MODEL` (what a graph holds and whether wgdepth can run it).
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use wgdepth::gpu::{GpuContext, GpuGraph};
+use wgdepth::import::onnx::{OnnxModel, fold, lower};
+use wgdepth::tensor::Size;
+use wgdepth::{Error, Result, Tensor, npy};
+
+use super::args::AdapterArgs;
+use wgdepth::output::write_atomically;
+
+/// `exec`.
+#[derive(Args)]
+pub struct ExecArgs {
+    /// The model (.onnx).
+    pub model: PathBuf,
+    /// NAME=FILE.npy: the graph input NAME from a float32 array in the graph's layout (NCHW,
+    /// batch 1); NAME may be left out (FILE.npy) for a graph of one input.
+    #[arg(long = "input", required = true)]
+    pub inputs: Vec<String>,
+    /// NAME=FILE.npy: where to write the graph output NAME (float32, NCHW); default: NAME.npy
+    /// next to the first input.
+    #[arg(long = "output")]
+    pub outputs: Vec<String>,
+    /// Run the CPU reference instead of the GPU.
+    #[arg(long)]
+    pub cpu: bool,
+    #[command(flatten)]
+    pub adapter: AdapterArgs,
+}
+
+/// `info` with a model.
+#[derive(Args)]
+pub struct InfoArgs {
+    /// A model (.onnx) to describe; without one, the GPU adapters.
+    pub model: Option<PathBuf>,
+    /// Input size WIDTHxHEIGHT for graphs whose size is free (MACs are counted at it).
+    #[arg(long)]
+    pub size: Option<Size>,
+    #[command(flatten)]
+    pub adapter: AdapterArgs,
+}
+
+/// `NAME=FILE` split; a bare `FILE` names no value.
+fn binding(arg: &str) -> (Option<&str>, &Path) {
+    match arg.split_once('=') {
+        Some((name, file)) if !name.is_empty() => (Some(name), Path::new(file)),
+        _ => (None, Path::new(arg)),
+    }
+}
+
+/// The single-character name wgdepth gives files for a value name (slashes and colons would
+/// make paths).
+fn file_stem(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_alphanumeric() || c == '-' || c == '_' || c == '.' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// `exec`: reads the model and inputs, lowers the graph at the input's size, runs it, and
+/// writes the output in NCHW.
+pub fn exec(args: &ExecArgs) -> Result<()> {
+    let model = read_model(&args.model)?;
+    let [input] = args.inputs.as_slice() else {
+        return Err(Error::argument(
+            "--input",
+            "wgdepth runs graphs of one input; give --input once",
+        ));
+    };
+    let (name, file) = binding(input);
+    let port = model
+        .inputs
+        .first()
+        .ok_or_else(|| Error::checkpoint(&model.file, "the graph has no input"))?;
+    if let Some(name) = name
+        && name != port.name
+    {
+        return Err(Error::argument(
+            "--input",
+            format!(
+                "the graph has no input '{name}'; its input is '{}'",
+                port.name
+            ),
+        ));
+    }
+    let (dims, values) = npy::read_f32(file)?;
+    let [1, c, h, w] = dims[..] else {
+        return Err(Error::input(
+            file,
+            format!(
+                "has shape {dims:?}; expected [1, C, H, W] (NCHW, batch 1) for input '{}'",
+                port.name
+            ),
+        ));
+    };
+    let lowered = lower::lower(&model, Some(Size { w, h }))?;
+    let want = lowered.graph.shape(0);
+    if want.c != c {
+        return Err(Error::input(
+            file,
+            format!("has {c} channels; input '{}' takes {}", port.name, want.c),
+        ));
+    }
+    let out_name = &lowered.output;
+    let out_path = match args.outputs.as_slice() {
+        [] => file.with_file_name(format!("{}.npy", file_stem(out_name))),
+        [o] => {
+            let (name, path) = binding(o);
+            if name.is_some_and(|n| n != out_name) {
+                return Err(Error::argument(
+                    "--output",
+                    format!(
+                        "the graph has no output '{}'; its output is '{out_name}'",
+                        name.unwrap_or("")
+                    ),
+                ));
+            }
+            path.to_path_buf()
+        }
+        _ => {
+            return Err(Error::argument(
+                "--output",
+                "wgdepth runs graphs of one output; give --output once",
+            ));
+        }
+    };
+    let tensor = Tensor::from_nchw(c, h, w, &values);
+    let ctx: Option<GpuContext> = args.adapter.context_unless(args.cpu)?;
+    let out = match &ctx {
+        Some(ctx) => GpuGraph::new(ctx, &lowered.graph)?.run(&tensor)?,
+        None => lowered.graph.run_cpu(&tensor)?,
+    };
+    let (oh, ow, oc) = (out.h, out.w, out.c);
+    let bytes = npy::to_bytes(&[1, oc, oh, ow], &out.to_nchw());
+    write_atomically(&out_path, &bytes)?;
+    println!(
+        "{}: {} nodes lowered to {} kernels on {}; wrote {out_name} [1, {oc}, {oh}, {ow}] to {}",
+        model.file,
+        model.nodes.len(),
+        lowered.graph.nodes.len(),
+        super::device_name(ctx.as_ref()),
+        out_path.display()
+    );
+    Ok(())
+}
+
+/// Reads a model by its extension.
+fn read_model(path: &Path) -> Result<OnnxModel> {
+    if path
+        .extension()
+        .is_none_or(|e| !e.eq_ignore_ascii_case("onnx"))
+    {
+        return Err(Error::argument(
+            "model",
+            format!(
+                "'{}' is not an .onnx file (exec and info MODEL read ONNX)",
+                path.display()
+            ),
+        ));
+    }
+    OnnxModel::read(path)
+}
+
+/// `info MODEL`: inputs, outputs, op counts, the ops wgdepth cannot run, and what the graph
+/// lowers to at its size.
+pub fn info(args: &InfoArgs, model_path: &Path) -> Result<()> {
+    let model = read_model(model_path)?;
+    let dims = |d: &[wgdepth::import::onnx::Dim]| {
+        d.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    println!(
+        "model        {} (opset {}, {})",
+        model.file,
+        model.opset,
+        if model.producer.is_empty() {
+            "no producer named"
+        } else {
+            &model.producer
+        }
+    );
+    for p in &model.inputs {
+        println!(
+            "input        {} {} [{}] (NCHW)",
+            p.name,
+            p.elem,
+            dims(&p.dims)
+        );
+    }
+    for p in &model.outputs {
+        println!("output       {} {} [{}]", p.name, p.elem, dims(&p.dims));
+    }
+    let counts: Vec<String> = model
+        .op_counts()
+        .iter()
+        .map(|(op, n)| format!("{op} {n}"))
+        .collect();
+    println!("nodes        {} ({})", model.nodes.len(), counts.join(", "));
+    let unsupported: Vec<&str> = model
+        .nodes
+        .iter()
+        .map(|n| n.op_type())
+        .filter(|op| !lower::LOWERED.contains(op) && !fold::FOLDED.contains(op))
+        .collect();
+    if unsupported.is_empty() {
+        println!("unsupported  none by op type");
+    } else {
+        for n in model
+            .nodes
+            .iter()
+            .filter(|n| unsupported.contains(&n.op_type()))
+        {
+            println!(
+                "unsupported  node '{}' ({})",
+                if n.name().is_empty() {
+                    n.output.first().map_or("", |s| s)
+                } else {
+                    n.name()
+                },
+                n.op_type()
+            );
+        }
+    }
+    match lower::lower(&model, args.size) {
+        Ok(l) => {
+            let s = l.graph.shape(0);
+            let o = l.graph.shape(l.graph.output);
+            println!(
+                "lowered      at {}x{}: {} kernels, {:.3} MMAC, output [1, {}, {}, {}]",
+                s.w,
+                s.h,
+                l.graph.nodes.len(),
+                l.graph.macs() as f64 / 1e6,
+                o.c,
+                o.h,
+                o.w
+            );
+            Ok(())
+        }
+        // A free input size is not a fault of the file: say how to lower it.
+        Err(Error::Argument {
+            arg: "--size",
+            message,
+        }) if args.size.is_none() => {
+            println!("lowered      not yet: {message}");
+            Ok(())
+        }
+        Err(e) => Err(e),
+    }
+}

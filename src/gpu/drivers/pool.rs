@@ -1,0 +1,84 @@
+//! The pooling and padding drivers, the window ops that move no weights: one invocation per
+//! output element.
+
+use super::{GpuOp, launch_1d};
+use crate::error::Result;
+use crate::gpu::kernels::pad::{self, PadParams};
+use crate::gpu::kernels::pool::{KERNEL, PoolParams};
+use crate::gpu::launch::{Bind, Dispatch, Launcher, NodeIo};
+use crate::gpu::plan::Plan;
+use crate::gpu::shader::Kernel;
+use crate::ops::{Pad, PadMode, Pool, PoolKind};
+
+impl GpuOp for Pool {
+    fn kernels() -> Vec<&'static Kernel> {
+        vec![&KERNEL]
+    }
+
+    fn launch(&self, _: &Plan, l: &mut Launcher, io: NodeIo) -> Result<Dispatch> {
+        let (input, out) = (io.inputs[0].shape, io.output.shape);
+        let [top, left, bottom, right] = self.pads;
+        let params = PoolParams {
+            in_h: input.h as u32,
+            in_w: input.w as u32,
+            c: input.c as u32,
+            total: out.len() as u32,
+            out_h: out.h as u32,
+            out_w: out.w as u32,
+            kh: self.kernel.0 as u32,
+            kw: self.kernel.1 as u32,
+            sy: self.stride.0 as u32,
+            sx: self.stride.1 as u32,
+            dy: self.dilation.0 as u32,
+            dx: self.dilation.1 as u32,
+            pad_top: top as u32,
+            pad_left: left as u32,
+            pad_bottom: bottom as u32,
+            pad_right: right as u32,
+        };
+        let kind = match self.kind {
+            PoolKind::Max => 0.0,
+            PoolKind::Average => 1.0,
+        };
+        let constants = [
+            ("KIND", kind),
+            ("COUNT_PAD", self.count_include_pad as u8 as f64),
+        ];
+        let binds = [Bind::Params(&params), io.inputs[0].bind(), io.output.bind()];
+        launch_1d(l, io.layer, &KERNEL, &constants, &binds, out.len())
+    }
+}
+
+impl GpuOp for Pad {
+    fn kernels() -> Vec<&'static Kernel> {
+        vec![&pad::KERNEL]
+    }
+
+    fn launch(&self, _: &Plan, l: &mut Launcher, io: NodeIo) -> Result<Dispatch> {
+        let (input, out) = (io.inputs[0].shape, io.output.shape);
+        let params = PadParams {
+            in_h: input.h as u32,
+            in_w: input.w as u32,
+            c: input.c as u32,
+            total: out.len() as u32,
+            out_w: out.w as u32,
+            pad_top: self.pads[0] as u32,
+            pad_left: self.pads[1] as u32,
+            _pad: 0,
+        };
+        let (mode, value) = match self.mode {
+            PadMode::Constant(v) => (0.0, v as f64),
+            PadMode::Reflect => (1.0, 0.0),
+            PadMode::Edge => (2.0, 0.0),
+        };
+        let binds = [Bind::Params(&params), io.inputs[0].bind(), io.output.bind()];
+        launch_1d(
+            l,
+            io.layer,
+            &pad::KERNEL,
+            &[("MODE", mode), ("VALUE", value)],
+            &binds,
+            out.len(),
+        )
+    }
+}

@@ -1,0 +1,1392 @@
+//! An ONNX graph lowered onto wgdepth's ops, node by node, for one input size: constants
+//! folded ([`super::fold`]), NCHW converted once at the boundary (the engine is HWC),
+//! BatchNormalization and activations fused into the kernel that produces their input where
+//! it has no other reader, a channel Concat read in place by the conv after it. Anything the
+//! engine cannot compute exactly is one error naming the node, its op and the attribute,
+//! before anything runs.
+
+use std::collections::HashMap;
+
+use super::fold::{self, int_attr, ints_attr};
+use super::proto::NodeProto;
+use super::{Data, Dim, OnnxModel, Value, attribute};
+use crate::error::{Error, Result};
+use crate::graph::{Graph, TensorId};
+use crate::ops::{
+    Activation, Conv2d, Depthwise, Op, Pad, PadMode, Padding, Pointwise, Pool, PoolKind, Resize,
+    ResizeMode, TransposedConv,
+};
+use crate::tensor::{Shape, Size};
+
+/// The largest stride, pad or resized side taken (larger ones are errors, not overflows).
+const MAX_SIDE: i64 = 1 << 16;
+
+/// The ops [`lower`] maps onto engine kernels (besides those [`fold::FOLDED`] on constants).
+pub const LOWERED: &[&str] = &[
+    "Add",
+    "BatchNormalization",
+    "Clip",
+    "Concat",
+    "Constant",
+    "Conv",
+    "ConvTranspose",
+    "DequantizeLinear",
+    "Div",
+    "Dropout",
+    "Elu",
+    "GlobalAveragePool",
+    "HardSigmoid",
+    "HardSwish",
+    "Identity",
+    "LeakyRelu",
+    "AveragePool",
+    "MaxPool",
+    "Mul",
+    "PRelu",
+    "Pad",
+    "Relu",
+    "Resize",
+    "Shape",
+    "Sigmoid",
+    "Softplus",
+    "Sub",
+    "Tanh",
+];
+
+/// A lowered model: the engine graph and the ONNX names and NCHW shapes at its boundary.
+#[derive(Clone, Debug)]
+pub struct Lowered {
+    /// The graph (tensor 0 is the input, HWC).
+    pub graph: Graph,
+    /// The ONNX input's name.
+    pub input: String,
+    /// The ONNX output's name.
+    pub output: String,
+}
+
+/// What an ONNX value is once lowered.
+#[derive(Clone, Debug)]
+enum Val {
+    /// Known at load.
+    Const(Value),
+    /// An engine tensor.
+    Act(TensorId),
+    /// A channel concat of engine tensors, not yet materialised (a conv reads it in place).
+    Cat(Vec<TensorId>),
+    /// A zero `Pad` of an engine tensor, `[top, left, bottom, right]`, not yet applied (the
+    /// conv that reads it takes it as padding; anything else, a pad kernel).
+    Padded(TensorId, [usize; 4]),
+}
+
+struct Lowering<'a> {
+    model: &'a OnnxModel,
+    graph: Graph,
+    vals: HashMap<String, Val>,
+    /// Readers of each value (graph outputs count as one).
+    readers: HashMap<String, usize>,
+}
+
+/// The one-line error for `node`.
+fn node_error(model: &OnnxModel, node: &NodeProto, problem: impl std::fmt::Display) -> Error {
+    Error::checkpoint(
+        &model.file,
+        format!("node '{}' ({}): {problem}", name_of(node), node.op_type()),
+    )
+}
+
+/// The name of input `i` of `node`, which it must have.
+fn input_name(node: &NodeProto, i: usize) -> std::result::Result<&str, String> {
+    match node.input.get(i) {
+        Some(n) if !n.is_empty() => Ok(n),
+        _ => Err(format!("input {i} is missing")),
+    }
+}
+
+/// The node's name, or its first output's when it has none.
+fn name_of(node: &NodeProto) -> &str {
+    if node.name().is_empty() {
+        node.output.first().map_or("", |s| s.as_str())
+    } else {
+        node.name()
+    }
+}
+
+/// Lowers `model` for an input of `size` (needed where the file leaves height or width free).
+pub fn lower(model: &OnnxModel, size: Option<Size>) -> Result<Lowered> {
+    let file = &model.file;
+    let [input] = model.inputs.as_slice() else {
+        return Err(Error::checkpoint(
+            file,
+            format!(
+                "the graph has {} inputs ({}); wgdepth runs graphs of one image input",
+                model.inputs.len(),
+                model
+                    .inputs
+                    .iter()
+                    .map(|p| p.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ));
+    };
+    let [output] = model.outputs.as_slice() else {
+        return Err(Error::checkpoint(
+            file,
+            format!(
+                "the graph has {} outputs; wgdepth runs graphs of one output",
+                model.outputs.len()
+            ),
+        ));
+    };
+    if input.elem != "FLOAT" {
+        return Err(Error::checkpoint(
+            file,
+            format!("input '{}' is {}, expected FLOAT", input.name, input.elem),
+        ));
+    }
+    let shape = input_shape(model, &input.dims, size)?;
+    let mut readers: HashMap<String, usize> = HashMap::new();
+    for n in &model.nodes {
+        for i in n.input.iter().filter(|i| !i.is_empty()) {
+            *readers.entry(i.clone()).or_default() += 1;
+        }
+    }
+    *readers.entry(output.name.clone()).or_default() += 1;
+    let mut l = Lowering {
+        model,
+        graph: Graph::new(shape),
+        vals: HashMap::new(),
+        readers,
+    };
+    l.vals.insert(input.name.clone(), Val::Act(Graph::INPUT));
+    for node in &model.nodes {
+        l.node(node).map_err(|m| node_error(model, node, m))?;
+    }
+    let out = l
+        .output(&output.name)
+        .map_err(|m| Error::checkpoint(file, m))?;
+    l.graph.output = out;
+    prune(&mut l.graph);
+    Ok(Lowered {
+        graph: l.graph,
+        input: input.name.clone(),
+        output: output.name.clone(),
+    })
+}
+
+/// The engine shape of the NCHW input `dims`: batch 1, channels fixed, height and width fixed
+/// or given by `size` (which must agree with fixed ones).
+fn input_shape(model: &OnnxModel, dims: &[Dim], size: Option<Size>) -> Result<Shape> {
+    let file = &model.file;
+    let [n, c, h, w] = dims else {
+        return Err(Error::checkpoint(
+            file,
+            format!("input has rank {}; expected NCHW (rank 4)", dims.len()),
+        ));
+    };
+    if matches!(n, Dim::Fixed(b) if *b != 1) {
+        return Err(Error::checkpoint(
+            file,
+            format!("input batch is {n}; wgdepth runs batch 1"),
+        ));
+    }
+    let Dim::Fixed(c) = c else {
+        return Err(Error::checkpoint(file, "input channels are not fixed"));
+    };
+    let pick = |d: &Dim, given: Option<usize>, what: &str| -> Result<usize> {
+        match (d, given) {
+            (Dim::Fixed(v), Some(g)) if *v != g => Err(Error::argument(
+                "--size",
+                format!("the model's input {what} is fixed at {v}, but --size asks for {g}"),
+            )),
+            (Dim::Fixed(v), _) => Ok(*v),
+            (Dim::Free(_), Some(g)) => Ok(g),
+            (Dim::Free(name), None) => Err(Error::argument(
+                "--size",
+                format!("the model's input {what} is free ('{name}'); give --size WxH"),
+            )),
+        }
+    };
+    Ok(Shape {
+        h: pick(h, size.map(|s| s.h), "height")?,
+        w: pick(w, size.map(|s| s.w), "width")?,
+        c: *c,
+    })
+}
+
+/// Drops the nodes the output does not depend on.
+fn prune(graph: &mut Graph) {
+    let mut needed = vec![false; graph.tensors.len()];
+    needed[graph.output] = true;
+    for node in graph.nodes.iter().rev() {
+        if needed[node.output] {
+            for &i in &node.inputs {
+                needed[i] = true;
+            }
+        }
+    }
+    graph.nodes.retain(|n| needed[n.output]);
+}
+
+type Step = std::result::Result<(), String>;
+
+/// A per-channel constant of `c` channels from an ONNX operand that broadcasts (numpy's
+/// rules, aligned right against NCHW) along channels only: `[]`, `[1]`, `[c,1,1]`,
+/// `[1,c,1,1]`. (`[c]` aligns with the width, so it is not one.)
+fn per_channel(v: &Value, c: usize) -> Option<Vec<f32>> {
+    if v.dims.len() > 4 {
+        return None;
+    }
+    let mut dims = vec![1; 4 - v.dims.len()];
+    dims.extend_from_slice(&v.dims);
+    if dims[0] != 1 || dims[2] != 1 || dims[3] != 1 || (dims[1] != 1 && dims[1] != c) {
+        return None;
+    }
+    let f = v.floats();
+    match f.len() {
+        1 => Some(vec![f[0]; c]),
+        n if n == c => Some(f),
+        _ => None,
+    }
+}
+
+impl Lowering<'_> {
+    fn constant(&self, name: &str) -> std::result::Result<Value, String> {
+        if let Some(v) = self.model.initializers.get(name) {
+            return Ok(v.clone());
+        }
+        match self.vals.get(name) {
+            Some(Val::Const(v)) => Ok(v.clone()),
+            Some(_) => Err(format!(
+                "input '{name}' must be a constant (known at load), it is computed from the image"
+            )),
+            None => Err(format!("input '{name}' is not computed before this node")),
+        }
+    }
+
+    fn optional_constant(
+        &self,
+        node: &NodeProto,
+        i: usize,
+    ) -> std::result::Result<Option<Value>, String> {
+        match node.input.get(i) {
+            Some(name) if !name.is_empty() => self.constant(name).map(Some),
+            _ => Ok(None),
+        }
+    }
+
+    /// The engine tensor of input `i`, materialising a concat.
+    fn act(&mut self, node: &NodeProto, i: usize) -> std::result::Result<TensorId, String> {
+        let name = node
+            .input
+            .get(i)
+            .ok_or_else(|| format!("input {i} is missing"))?;
+        match self.lookup(name)? {
+            Val::Act(t) => Ok(t),
+            Val::Cat(parts) => self.materialise(&parts, name),
+            Val::Padded(t, pads) => {
+                // Zeros a conv did not take: written out.
+                let op = Pad {
+                    mode: PadMode::Constant(0.0),
+                    pads,
+                };
+                self.graph
+                    .add(&format!("{name}/pad"), op, &[t])
+                    .map_err(|e| e.to_string())
+            }
+            Val::Const(_) => Err(format!(
+                "input '{name}' is a constant; wgdepth lowers this op on image tensors only"
+            )),
+        }
+    }
+
+    /// The value `name` is bound to (initializers are constants).
+    fn lookup(&self, name: &str) -> std::result::Result<Val, String> {
+        if let Some(v) = self.vals.get(name) {
+            return Ok(v.clone());
+        }
+        if let Some(v) = self.model.initializers.get(name) {
+            return Ok(Val::Const(v.clone()));
+        }
+        Err(format!("input '{name}' is not computed before this node"))
+    }
+
+    /// A concat written out: an identity 1x1 conv over two parts at a time (exact: each
+    /// output is one input times 1 plus zeros).
+    fn materialise(
+        &mut self,
+        parts: &[TensorId],
+        name: &str,
+    ) -> std::result::Result<TensorId, String> {
+        let Some(&first) = parts.first() else {
+            return Err(format!("concat '{name}' of no tensors"));
+        };
+        let mut acc = first;
+        for &p in &parts[1..] {
+            let c = self.graph.shape(acc).c + self.graph.shape(p).c;
+            let mut weights = vec![0.0; c * c];
+            for i in 0..c {
+                weights[i * c + i] = 1.0;
+            }
+            acc = self
+                .graph
+                .conv2d(
+                    &format!("{name}/concat"),
+                    &[acc, p],
+                    (1, 1, c),
+                    1,
+                    Padding::Explicit(0),
+                    weights,
+                    vec![0.0; c],
+                    Activation::None,
+                )
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(acc)
+    }
+
+    /// The engine tensor of the graph output `name`: a concat written out, the identity a
+    /// kernel of its own.
+    fn output(&mut self, name: &str) -> std::result::Result<TensorId, String> {
+        let out = match self.vals.get(name) {
+            Some(Val::Act(t)) => *t,
+            Some(Val::Cat(parts)) => {
+                let parts = parts.clone();
+                self.materialise(&parts, name)?
+            }
+            Some(&Val::Padded(t, pads)) => {
+                let op = Pad {
+                    mode: PadMode::Constant(0.0),
+                    pads,
+                };
+                self.graph.add(name, op, &[t]).map_err(|e| e.to_string())?
+            }
+            Some(Val::Const(_)) => return Err(format!("output '{name}' is a constant")),
+            None => return Err(format!("no node computes output '{name}'")),
+        };
+        if out != Graph::INPUT {
+            return Ok(out);
+        }
+        // The graph is the identity: one exact kernel, so the output is a tensor of its own.
+        let c = self.graph.shape(out).c;
+        let op = channel_affine(vec![1.0; c], vec![0.0; c], Activation::None);
+        self.graph.add(name, op, &[out]).map_err(|e| e.to_string())
+    }
+
+    /// Adds `op` over `inputs` as `node`'s kernel and binds `node`'s output to it.
+    fn emit(
+        &mut self,
+        node: &NodeProto,
+        name: &str,
+        op: impl Into<Op>,
+        inputs: &[TensorId],
+    ) -> Step {
+        let t = self
+            .graph
+            .add(name, op, inputs)
+            .map_err(|e| e.to_string())?;
+        self.bind(node, Val::Act(t));
+        Ok(())
+    }
+
+    /// A conv's bias (input 2) of `cout` values, zeros where it has none.
+    fn bias(&self, node: &NodeProto, cout: usize) -> std::result::Result<Vec<f32>, String> {
+        match self.optional_constant(node, 2)? {
+            Some(b) if b.len() == cout => Ok(b.floats()),
+            Some(b) => Err(format!("bias has {} values for {cout} outputs", b.len())),
+            None => Ok(vec![0.0; cout]),
+        }
+    }
+
+    fn bind(&mut self, node: &NodeProto, v: Val) {
+        if let Some(out) = node.output.first() {
+            self.vals.insert(out.clone(), v);
+        }
+    }
+
+    /// The node that produced tensor `t`, when only `reader` reads it, for fusing into.
+    fn sole_producer(&mut self, name: &str, t: TensorId) -> Option<&mut Op> {
+        if self.readers.get(name).copied() != Some(1) || t == Graph::INPUT {
+            return None;
+        }
+        self.graph
+            .nodes
+            .iter_mut()
+            .rev()
+            .find(|n| n.output == t)
+            .map(|n| &mut n.op)
+    }
+
+    fn node(&mut self, node: &NodeProto) -> Step {
+        let op = node.op_type();
+        let consts: Option<Vec<Option<Value>>> = node
+            .input
+            .iter()
+            .map(|name| {
+                if name.is_empty() {
+                    return Some(None);
+                }
+                match self.lookup(name).ok()? {
+                    Val::Const(v) => Some(Some(v)),
+                    _ => None,
+                }
+            })
+            .collect();
+        if op == "Constant" {
+            let v = fold::constant(node)?;
+            self.bind(node, Val::Const(v));
+            return Ok(());
+        }
+        if op == "DequantizeLinear" {
+            let ins = consts.ok_or("DequantizeLinear of a computed tensor")?;
+            let v = dequantize(node, &ins)?;
+            self.bind(node, Val::Const(v));
+            return Ok(());
+        }
+        if let Some(ins) = &consts
+            && fold::FOLDED.contains(&op)
+            && !ins.is_empty()
+        {
+            let refs: Vec<Option<&Value>> = ins.iter().map(|v| v.as_ref()).collect();
+            let v = fold::eval(node, &refs)?;
+            self.bind(node, Val::Const(v));
+            return Ok(());
+        }
+        match op {
+            "Identity" | "Dropout" => {
+                let v = self.lookup(input_name(node, 0)?)?;
+                self.bind(node, v);
+                Ok(())
+            }
+            "Shape" => self.shape(node),
+            "Conv" => self.conv(node),
+            "ConvTranspose" => self.conv_transpose(node),
+            "BatchNormalization" => self.batch_norm(node),
+            "Relu" | "LeakyRelu" | "Sigmoid" | "Clip" | "Elu" | "Tanh" | "HardSwish"
+            | "HardSigmoid" | "Softplus" | "PRelu" => self.activation(node),
+            "Pad" => self.pad(node),
+            "MaxPool" | "AveragePool" | "GlobalAveragePool" => self.pool(node),
+            "Add" | "Sub" | "Mul" | "Div" => self.arithmetic(node),
+            "Concat" => self.concat(node),
+            "Resize" => self.resize(node),
+            other => Err(format!(
+                "op {other} is not supported yet (wgdepth lowers {})",
+                LOWERED.join(", ")
+            )),
+        }
+    }
+
+    fn shape(&mut self, node: &NodeProto) -> Step {
+        let dims: Vec<i64> = match self.lookup(input_name(node, 0)?)? {
+            Val::Const(v) => v.dims.iter().map(|&d| d as i64).collect(),
+            Val::Act(t) => {
+                let s = self.graph.shape(t);
+                vec![1, s.c as i64, s.h as i64, s.w as i64]
+            }
+            Val::Cat(parts) => {
+                let s = self.graph.shape(parts[0]);
+                let c: usize = parts.iter().map(|&p| self.graph.shape(p).c).sum();
+                vec![1, c as i64, s.h as i64, s.w as i64]
+            }
+            Val::Padded(t, [top, left, bottom, right]) => {
+                let s = self.graph.shape(t);
+                let (h, w) = (s.h + top + bottom, s.w + left + right);
+                vec![1, s.c as i64, h as i64, w as i64]
+            }
+        };
+        let r = dims.len() as i64;
+        let clamp = |x: i64| (if x < 0 { x + r } else { x }).clamp(0, r) as usize;
+        let (s, e) = (
+            clamp(int_attr(node, "start", 0)),
+            clamp(int_attr(node, "end", r)),
+        );
+        self.bind(node, Val::Const(Value::ints(dims[s..e.max(s)].to_vec())));
+        Ok(())
+    }
+
+    /// The conv attributes common to Conv and ConvTranspose: one stride, no dilation, and
+    /// the pads `[top, left, bottom, right]`.
+    fn window(
+        &self,
+        node: &NodeProto,
+        k: (usize, usize),
+    ) -> std::result::Result<(usize, [usize; 4], String), String> {
+        let strides = ints_attr(node, "strides");
+        let stride = match strides.as_slice() {
+            [] => 1,
+            [s, t] if s == t && (1..=MAX_SIDE).contains(s) => *s as usize,
+            other => {
+                return Err(format!(
+                    "attribute strides {other:?}: wgdepth takes one stride for both axes"
+                ));
+            }
+        };
+        let dil = ints_attr(node, "dilations");
+        if dil.iter().any(|&d| d != 1) {
+            return Err(format!(
+                "attribute dilations {dil:?}: dilated convs are not supported yet"
+            ));
+        }
+        let ks = ints_attr(node, "kernel_shape");
+        if !ks.is_empty() && ks != [k.0 as i64, k.1 as i64] {
+            return Err(format!(
+                "attribute kernel_shape {ks:?} disagrees with the weights' {}x{}",
+                k.0, k.1
+            ));
+        }
+        let (pads, auto) = pads_and_auto(node)?;
+        Ok((stride, pads, auto))
+    }
+
+    /// MaxPool, AveragePool and GlobalAveragePool (a window over the whole input).
+    fn pool(&mut self, node: &NodeProto) -> Step {
+        let x = self.act(node, 0)?;
+        let s = self.graph.shape(x);
+        let kind = if node.op_type() == "MaxPool" {
+            PoolKind::Max
+        } else {
+            PoolKind::Average
+        };
+        if node.output.iter().skip(1).any(|o| !o.is_empty()) {
+            return Err("the Indices output is not supported".into());
+        }
+        if int_attr(node, "storage_order", 0) != 0 {
+            return Err("attribute storage_order 1 is not supported".into());
+        }
+        let op = if node.op_type() == "GlobalAveragePool" {
+            Pool {
+                kind,
+                kernel: (s.h, s.w),
+                stride: (1, 1),
+                dilation: (1, 1),
+                pads: [0; 4],
+                ceil: false,
+                count_include_pad: false,
+            }
+        } else {
+            let pair =
+                |name: &str, default: usize| -> std::result::Result<(usize, usize), String> {
+                    match ints_attr(node, name)[..] {
+                        [] => Ok((default, default)),
+                        [a, b] if (1..=MAX_SIDE).contains(&a) && (1..=MAX_SIDE).contains(&b) => {
+                            Ok((a as usize, b as usize))
+                        }
+                        ref other => Err(format!(
+                            "attribute {name} {other:?}: expected two values from 1 to {MAX_SIDE}"
+                        )),
+                    }
+                };
+            let kernel = match ints_attr(node, "kernel_shape")[..] {
+                [_, _] => pair("kernel_shape", 1)?,
+                ref other => {
+                    return Err(format!(
+                        "attribute kernel_shape {other:?}: expected 2-D pooling"
+                    ));
+                }
+            };
+            let (stride, dilation) = (pair("strides", 1)?, pair("dilations", 1)?);
+            let (pads, auto) = pads_and_auto(node)?;
+            let pads = match auto.as_str() {
+                "NOTSET" => pads,
+                "VALID" => [0; 4],
+                "SAME_UPPER" | "SAME_LOWER" => {
+                    let total = |n: usize, k: usize, st: usize, d: usize| {
+                        ((n.div_ceil(st) - 1) * st + (k - 1) * d + 1).saturating_sub(n)
+                    };
+                    let (th, tw) = (
+                        total(s.h, kernel.0, stride.0, dilation.0),
+                        total(s.w, kernel.1, stride.1, dilation.1),
+                    );
+                    let before = |t: usize| {
+                        if auto == "SAME_UPPER" {
+                            t / 2
+                        } else {
+                            t - t / 2
+                        }
+                    };
+                    [before(th), before(tw), th - before(th), tw - before(tw)]
+                }
+                other => return Err(format!("attribute auto_pad {other} is unknown")),
+            };
+            Pool {
+                kind,
+                kernel,
+                stride,
+                dilation,
+                pads,
+                ceil: int_attr(node, "ceil_mode", 0) != 0,
+                count_include_pad: int_attr(node, "count_include_pad", 0) != 0,
+            }
+        };
+        self.emit(node, name_of(node), op, &[x])
+    }
+
+    /// `Pad` over height and width: zeros kept for the conv after it (written out only where
+    /// something else reads them), reflect, edge and other constants a pad kernel.
+    fn pad(&mut self, node: &NodeProto) -> Step {
+        let mode = attribute(node, "mode").map_or_else(
+            || "constant".into(),
+            |a| String::from_utf8_lossy(a.s()).into_owned(),
+        );
+        if attribute(node, "pads").is_some() {
+            return Err("attribute pads (opset 2-10): export at opset 11 or later".into());
+        }
+        let value = match self.optional_constant(node, 2)? {
+            Some(v) => *v.floats().first().ok_or("constant_value is empty")?,
+            None => 0.0,
+        };
+        let mode = match mode.as_str() {
+            "constant" => PadMode::Constant(value),
+            "reflect" => PadMode::Reflect,
+            "edge" => PadMode::Edge,
+            other => {
+                return Err(format!(
+                    "attribute mode {other} is not supported (constant, reflect and edge are)"
+                ));
+            }
+        };
+        let spec = self.constant(input_name(node, 1)?)?.to_ints();
+        let axes: Vec<i64> = match self.optional_constant(node, 3)? {
+            Some(a) => a
+                .to_ints()
+                .iter()
+                .map(|&x| if x < 0 { x + 4 } else { x })
+                .collect(),
+            None => (0..4).collect(),
+        };
+        if spec.len() != 2 * axes.len() {
+            return Err(format!(
+                "pads {spec:?} for axes {axes:?}: expected two per axis"
+            ));
+        }
+        let mut full = [0i64; 8];
+        for (k, &a) in axes.iter().enumerate() {
+            if !(0..4).contains(&a) {
+                return Err(format!("axes {axes:?}: expected axes of a 4-D tensor"));
+            }
+            full[a as usize] = spec[k];
+            full[a as usize + 4] = spec[k + axes.len()];
+        }
+        let [0, 0, top, left, 0, 0, bottom, right] = full else {
+            return Err(format!("pads {spec:?}: wgdepth pads height and width only"));
+        };
+        let side = |p: i64| usize::try_from(p).ok().filter(|&p| p <= MAX_SIDE as usize);
+        let (Some(t), Some(l), Some(b), Some(r)) =
+            (side(top), side(left), side(bottom), side(right))
+        else {
+            return Err(format!("pads {spec:?}: negative or too large"));
+        };
+        let x = self.act(node, 0)?;
+        if mode == PadMode::Constant(0.0) {
+            self.bind(node, Val::Padded(x, [t, l, b, r]));
+            return Ok(());
+        }
+        let op = Pad {
+            mode,
+            pads: [t, l, b, r],
+        };
+        self.emit(node, name_of(node), op, &[x])
+    }
+
+    fn conv(&mut self, node: &NodeProto) -> Step {
+        let w = self
+            .constant(input_name(node, 1)?)
+            .map_err(|m| format!("weights: {m}"))?;
+        let [cout, cin_g, kh, kw] = w.dims[..] else {
+            return Err(format!(
+                "weights have shape {:?}; expected [cout, cin/group, kh, kw]",
+                w.dims
+            ));
+        };
+        let bias = self.bias(node, cout)?;
+        let group = int_attr(node, "group", 1).max(1) as usize;
+        let (stride, mut pads, auto) = self.window(node, (kh, kw))?;
+        let parts = match self.lookup(input_name(node, 0)?)? {
+            Val::Act(t) => vec![t],
+            Val::Cat(p) => p,
+            Val::Padded(t, extra) => {
+                // Zeros padded before the conv are the conv's own zero padding.
+                if auto != "NOTSET" {
+                    return Err(format!("a Pad before a conv with auto_pad {auto}"));
+                }
+                for (p, e) in pads.iter_mut().zip(extra) {
+                    *p += e;
+                }
+                vec![t]
+            }
+            Val::Const(_) => return Err("input is a constant".into()),
+        };
+        let parts = if parts.len() > 2 || group != 1 {
+            let t = self.materialise(&parts, name_of(node))?;
+            vec![t]
+        } else {
+            parts
+        };
+        let first = self.graph.shape(parts[0]);
+        let cin: usize = parts.iter().map(|&p| self.graph.shape(p).c).sum();
+        if cin_g * group != cin {
+            return Err(format!(
+                "weights take {cin_g} x group {group} input channels, the input has {cin}"
+            ));
+        }
+        let (parts, padding) = match padding(&auto, pads, (first.h, first.w), (kh, kw), stride) {
+            Ok(p) => (parts, p),
+            Err(_) if auto == "NOTSET" && parts.len() == 1 => {
+                // Pads the conv's own padding cannot say (per axis, or one side only): a zero
+                // pad kernel first, exact, then a conv without padding.
+                let op = Pad {
+                    mode: PadMode::Constant(0.0),
+                    pads,
+                };
+                let padded = self
+                    .graph
+                    .add(&format!("{}/pad", name_of(node)), op, &parts);
+                (
+                    vec![padded.map_err(|e| e.to_string())?],
+                    Padding::Explicit(0),
+                )
+            }
+            Err(e) => return Err(e),
+        };
+        let wf = w.floats();
+        let name = name_of(node).to_string();
+        // OIHW -> HWIO; a depthwise conv's [c][1][kh][kw] becomes its [kh][kw][c] so too.
+        let hwio = oihw_to_hwio(&wf, (cout, cin_g, kh, kw));
+        let t = if group == 1 {
+            if (kh, kw, stride, padding, parts.len()) == (1, 1, 1, Padding::Explicit(0), 1) {
+                let op = Pointwise { cin, cout, weights: hwio, bias, act: Activation::None };
+                self.graph.add(&name, op, &parts)
+            } else {
+                self.graph.conv2d(&name, &parts, (kh, kw, cout), stride, padding, hwio, bias, Activation::None)
+            }
+        } else if group == cin && cout == cin && cin_g == 1 {
+            let op = Depthwise { kh, kw, stride, padding, c: cin, weights: hwio, bias, act: Activation::None };
+            self.graph.add(&name, op, &parts)
+        } else {
+            return Err(format!(
+                "attribute group {group} with {cin} inputs and {cout} outputs: wgdepth runs groups of 1 and depthwise (group = channels in = channels out)"
+            ));
+        }
+        .map_err(|e| e.to_string())?;
+        self.bind(node, Val::Act(t));
+        Ok(())
+    }
+
+    fn conv_transpose(&mut self, node: &NodeProto) -> Step {
+        let w = self
+            .constant(input_name(node, 1)?)
+            .map_err(|m| format!("weights: {m}"))?;
+        let [cin, cout, kh, kw] = w.dims[..] else {
+            return Err(format!(
+                "weights have shape {:?}; expected [cin, cout, kh, kw]",
+                w.dims
+            ));
+        };
+        if int_attr(node, "group", 1) != 1 {
+            return Err("attribute group: grouped transposed convs are not supported yet".into());
+        }
+        let op_pads = ints_attr(node, "output_padding");
+        if op_pads.iter().any(|&p| p != 0) {
+            return Err(format!(
+                "attribute output_padding {op_pads:?} is not supported yet"
+            ));
+        }
+        if attribute(node, "output_shape").is_some() {
+            return Err("attribute output_shape is not supported yet; export with pads".into());
+        }
+        let (stride, pads, auto) = self.window(node, (kh, kw))?;
+        if auto != "NOTSET" && auto != "VALID" {
+            return Err(format!(
+                "attribute auto_pad {auto} is not supported for ConvTranspose yet; export with pads"
+            ));
+        }
+        if pads.iter().any(|&p| p != pads[0]) {
+            return Err(format!(
+                "attribute pads {pads:?}: transposed convs take the same pad on every side"
+            ));
+        }
+        let bias = self.bias(node, cout)?;
+        let x = self.act(node, 0)?;
+        let wf = w.floats();
+        let mut hwio = vec![0.0; wf.len()];
+        for i in 0..cin {
+            for o in 0..cout {
+                for y in 0..kh {
+                    for xx in 0..kw {
+                        hwio[((y * kw + xx) * cin + i) * cout + o] =
+                            wf[((i * cout + o) * kh + y) * kw + xx];
+                    }
+                }
+            }
+        }
+        let op = TransposedConv {
+            kh,
+            kw,
+            stride,
+            padding: Padding::Explicit(pads[0]),
+            cin,
+            cout,
+            weights: hwio,
+            bias,
+            act: Activation::None,
+        };
+        self.emit(node, name_of(node), op, &[x])
+    }
+
+    /// A per-channel `x * scale + shift` on input 0: folded into the producing kernel's
+    /// weights where that has no other reader and no activation yet, else a 1x1 depthwise.
+    fn affine(&mut self, node: &NodeProto, scale: Vec<f32>, shift: Vec<f32>) -> Step {
+        let name = input_name(node, 0)?.to_string();
+        let x = self.act(node, 0)?;
+        let c = self.graph.shape(x).c;
+        if let Some(op) = self.sole_producer(&name, x) {
+            let folded = match op {
+                Op::Conv2d(Conv2d {
+                    weights,
+                    bias,
+                    act: Activation::None,
+                    ..
+                })
+                | Op::Pointwise(Pointwise {
+                    weights,
+                    bias,
+                    act: Activation::None,
+                    ..
+                })
+                | Op::Depthwise(Depthwise {
+                    weights,
+                    bias,
+                    act: Activation::None,
+                    ..
+                })
+                | Op::TransposedConv(TransposedConv {
+                    weights,
+                    bias,
+                    act: Activation::None,
+                    ..
+                }) => {
+                    for (i, w) in weights.iter_mut().enumerate() {
+                        *w *= scale[i % c];
+                    }
+                    for (o, b) in bias.iter_mut().enumerate() {
+                        *b = *b * scale[o] + shift[o];
+                    }
+                    true
+                }
+                _ => false,
+            };
+            if folded {
+                self.bind(node, Val::Act(x));
+                return Ok(());
+            }
+        }
+        let op = channel_affine(scale, shift, Activation::None);
+        self.emit(node, name_of(node), op, &[x])
+    }
+
+    fn batch_norm(&mut self, node: &NodeProto) -> Step {
+        if int_attr(node, "training_mode", 0) != 0 {
+            return Err("attribute training_mode 1: only inference batch norm is lowered".into());
+        }
+        let eps = attribute(node, "epsilon").map_or(1e-5, |a| a.f()) as f64;
+        let get = |i: usize| self.constant(node.input.get(i).map_or("", |s| s.as_str()));
+        let (g, b, m, v) = (
+            get(1)?.floats(),
+            get(2)?.floats(),
+            get(3)?.floats(),
+            get(4)?.floats(),
+        );
+        let c = g.len();
+        if [b.len(), m.len(), v.len()] != [c; 3] {
+            return Err("scale, B, mean and var differ in length".into());
+        }
+        let scale: Vec<f32> = (0..c)
+            .map(|i| (g[i] as f64 / (v[i] as f64 + eps).sqrt()) as f32)
+            .collect();
+        let shift: Vec<f32> = (0..c)
+            .map(|i| (b[i] as f64 - m[i] as f64 * scale[i] as f64) as f32)
+            .collect();
+        self.affine(node, scale, shift)
+    }
+
+    fn activation(&mut self, node: &NodeProto) -> Step {
+        let act = match node.op_type() {
+            "Relu" => Activation::Relu,
+            "Sigmoid" => Activation::Sigmoid,
+            "LeakyRelu" => Activation::LeakyRelu(attribute(node, "alpha").map_or(0.01, |a| a.f())),
+            "Elu" => Activation::Elu(attribute(node, "alpha").map_or(1.0, |a| a.f())),
+            "Tanh" => Activation::Tanh,
+            "HardSwish" => Activation::HardSwish,
+            "Softplus" => Activation::Softplus,
+            "HardSigmoid" => {
+                let beta = attribute(node, "beta").map_or(0.5, |a| a.f());
+                if beta != 0.5 {
+                    return Err(format!(
+                        "attribute beta {beta}: wgdepth's hard sigmoid has beta 0.5"
+                    ));
+                }
+                Activation::HardSigmoid(attribute(node, "alpha").map_or(0.2, |a| a.f()))
+            }
+            "PRelu" => {
+                // One slope for every channel is a leaky ReLU; per-channel slopes are not yet.
+                let slope = self.constant(input_name(node, 1)?)?.floats();
+                match slope.first() {
+                    Some(&a) if slope.iter().all(|&v| v == a) => Activation::LeakyRelu(a),
+                    _ => {
+                        return Err(
+                            "per-channel slopes are not supported yet (one slope is)".into()
+                        );
+                    }
+                }
+            }
+            _ => {
+                let lo = self
+                    .optional_constant(node, 1)?
+                    .and_then(|v| v.floats().first().copied());
+                let hi = self
+                    .optional_constant(node, 2)?
+                    .and_then(|v| v.floats().first().copied());
+                match (lo, hi) {
+                    (Some(0.0), Some(6.0)) => Activation::Relu6,
+                    (Some(0.0), None) => Activation::Relu,
+                    (lo, hi) => {
+                        return Err(format!(
+                            "Clip to [{lo:?}, {hi:?}]: wgdepth lowers Clip(0, 6) and Clip(0)"
+                        ));
+                    }
+                }
+            }
+        };
+        let name = input_name(node, 0)?.to_string();
+        let x = self.act(node, 0)?;
+        if let Some(op) = self.sole_producer(&name, x) {
+            let slot = match op {
+                Op::Conv2d(o) => Some(&mut o.act),
+                Op::Pointwise(o) => Some(&mut o.act),
+                Op::Depthwise(o) => Some(&mut o.act),
+                Op::TransposedConv(o) => Some(&mut o.act),
+                _ => None,
+            };
+            if let Some(slot) = slot.filter(|a| **a == Activation::None) {
+                *slot = act;
+                self.bind(node, Val::Act(x));
+                return Ok(());
+            }
+        }
+        let c = self.graph.shape(x).c;
+        let op = channel_affine(vec![1.0; c], vec![0.0; c], act);
+        self.emit(node, name_of(node), op, &[x])
+    }
+
+    fn arithmetic(&mut self, node: &NodeProto) -> Step {
+        let op = node.op_type();
+        let (a, b) = (
+            self.lookup(input_name(node, 0)?)?,
+            self.lookup(input_name(node, 1)?)?,
+        );
+        match (a, b) {
+            (Val::Const(_), Val::Const(_)) => Err(format!("{op} of two constants was not folded")),
+            (Val::Const(k), _) if matches!(op, "Add" | "Mul") => {
+                // Commutative: put the image first.
+                let mut swapped = node.clone();
+                swapped.input.swap(0, 1);
+                self.scalar_op(&swapped, &k)
+            }
+            (_, Val::Const(k)) => self.scalar_op(node, &k),
+            (Val::Const(_), _) => Err(format!(
+                "{op} of a constant by an image tensor is not supported yet"
+            )),
+            _ if op == "Add" => {
+                let x = self.act(node, 0)?;
+                let y = self.act(node, 1)?;
+                let (sx, sy) = (self.graph.shape(x), self.graph.shape(y));
+                if sx != sy {
+                    return Err(format!(
+                        "Add of {sx} and {sy}: wgdepth adds tensors of one shape"
+                    ));
+                }
+                // resize to the same size, nearest, is the identity (s = d exactly), and its
+                // skip add is the sum.
+                let op = Resize {
+                    mode: ResizeMode::Nearest,
+                    out: Size { w: sx.w, h: sx.h },
+                    add_skip: true,
+                };
+                self.emit(node, name_of(node), op, &[x, y])
+            }
+            _ => Err(format!(
+                "{op} of two image tensors is not supported yet (Add is)"
+            )),
+        }
+    }
+
+    /// Image tensor (input 0) with a scalar or per-channel constant.
+    fn scalar_op(&mut self, node: &NodeProto, k: &Value) -> Step {
+        let c = match self.lookup(input_name(node, 0)?)? {
+            Val::Act(t) => self.graph.shape(t).c,
+            Val::Cat(p) => p.iter().map(|&t| self.graph.shape(t).c).sum(),
+            Val::Padded(t, _) => self.graph.shape(t).c,
+            Val::Const(_) => {
+                return Err(format!(
+                    "{} of two constants was not folded",
+                    node.op_type()
+                ));
+            }
+        };
+        let k = per_channel(k, c).ok_or_else(|| {
+            format!(
+                "constant of shape {:?} is neither a scalar nor per channel ({c})",
+                k.dims
+            )
+        })?;
+        let (scale, shift) = match node.op_type() {
+            "Add" => (vec![1.0; c], k),
+            "Sub" => (vec![1.0; c], k.iter().map(|v| -v).collect()),
+            "Mul" => (k, vec![0.0; c]),
+            _ => (k.iter().map(|v| 1.0 / v).collect(), vec![0.0; c]),
+        };
+        self.affine(node, scale, shift)
+    }
+
+    fn concat(&mut self, node: &NodeProto) -> Step {
+        let ax = int_attr(node, "axis", 1);
+        if ax != 1 && ax != -3 {
+            return Err(format!(
+                "attribute axis {ax}: wgdepth concatenates image tensors along channels (axis 1)"
+            ));
+        }
+        let mut parts = Vec::new();
+        for name in &node.input {
+            match self.lookup(name)? {
+                Val::Act(t) => parts.push(t),
+                Val::Cat(p) => parts.extend(p),
+                Val::Padded(t, pads) => {
+                    let op = Pad {
+                        mode: PadMode::Constant(0.0),
+                        pads,
+                    };
+                    let t = self.graph.add(&format!("{name}/pad"), op, &[t]);
+                    parts.push(t.map_err(|e| e.to_string())?);
+                }
+                Val::Const(_) => {
+                    return Err(format!(
+                        "input '{name}' is a constant; Concat of a constant with an image is not supported"
+                    ));
+                }
+            }
+        }
+        let Some(&first) = parts.first() else {
+            return Err("Concat of no inputs".into());
+        };
+        let s = self.graph.shape(first);
+        if let Some(&o) = parts
+            .iter()
+            .find(|&&p| (self.graph.shape(p).h, self.graph.shape(p).w) != (s.h, s.w))
+        {
+            return Err(format!(
+                "inputs differ in size ({s} and {})",
+                self.graph.shape(o)
+            ));
+        }
+        self.bind(node, Val::Cat(parts));
+        Ok(())
+    }
+
+    fn resize(&mut self, node: &NodeProto) -> Step {
+        let text = |name: &str, default: &str| {
+            attribute(node, name).map_or_else(
+                || default.to_string(),
+                |a| String::from_utf8_lossy(a.s()).into_owned(),
+            )
+        };
+        let (mode, coord, nearest) = (
+            text("mode", "nearest"),
+            text("coordinate_transformation_mode", "half_pixel"),
+            text("nearest_mode", "round_prefer_floor"),
+        );
+        if int_attr(node, "antialias", 0) != 0 {
+            return Err("attribute antialias 1 is not supported".into());
+        }
+        if !ints_attr(node, "axes").is_empty() {
+            return Err(
+                "attribute axes is not supported yet; export resizes over all four axes".into(),
+            );
+        }
+        let engine = match (mode.as_str(), coord.as_str()) {
+            ("nearest", "asymmetric") if nearest == "floor" => ResizeMode::Nearest,
+            ("nearest", _) => {
+                return Err(format!(
+                    "nearest with coordinate_transformation_mode {coord} and nearest_mode {nearest}: wgdepth lowers asymmetric with floor (PyTorch's nearest)"
+                ));
+            }
+            ("linear", "half_pixel" | "pytorch_half_pixel") => ResizeMode::HalfPixel,
+            ("linear", "align_corners") => ResizeMode::AlignCorners,
+            ("linear", "asymmetric") => ResizeMode::TfLegacy,
+            ("linear", other) => {
+                return Err(format!(
+                    "attribute coordinate_transformation_mode {other} is not supported"
+                ));
+            }
+            (other, _) => {
+                return Err(format!(
+                    "attribute mode {other} is not supported (nearest and linear are)"
+                ));
+            }
+        };
+        let x = self.act(node, 0)?;
+        let s = self.graph.shape(x);
+        let sizes = self.optional_constant(node, 3)?;
+        let scales = self.optional_constant(node, 2)?.filter(|v| !v.is_empty());
+        let (h, w) = match (sizes.filter(|v| !v.is_empty()), scales) {
+            (Some(sz), _) => match sz.to_ints()[..] {
+                [1, c, h, w]
+                    if c as usize == s.c
+                        && (1..=MAX_SIDE).contains(&h)
+                        && (1..=MAX_SIDE).contains(&w) =>
+                {
+                    (h as usize, w as usize)
+                }
+                ref other => return Err(format!("sizes {other:?}: expected [1, {}, H, W]", s.c)),
+            },
+            (None, Some(sc)) => match sc.floats()[..] {
+                // The coordinate transform uses the scale given; the engine's is out / in, the
+                // same only where the scaled size is whole.
+                [1.0, 1.0, fh, fw]
+                    if [s.h as f32 * fh, s.w as f32 * fw]
+                        .iter()
+                        .all(|v| *v >= 1.0 && *v <= MAX_SIDE as f32 && v.fract() == 0.0) =>
+                {
+                    ((s.h as f32 * fh) as usize, (s.w as f32 * fw) as usize)
+                }
+                ref other => {
+                    return Err(format!(
+                        "scales {other:?}: expected [1, 1, sh, sw] giving whole sizes from {}x{}",
+                        s.h, s.w
+                    ));
+                }
+            },
+            (None, None) => return Err("neither scales nor sizes is given".into()),
+        };
+        if (coord == "pytorch_half_pixel") && (h == 1 || w == 1) {
+            return Err("pytorch_half_pixel to a size of 1 is not supported".into());
+        }
+        let op = Resize {
+            mode: engine,
+            out: Size { w, h },
+            add_skip: false,
+        };
+        self.emit(node, name_of(node), op, &[x])
+    }
+}
+
+/// `x * scale + shift` per channel, then `act`: a 1x1 depthwise conv (exact for scale 1 and
+/// shift 0).
+fn channel_affine(scale: Vec<f32>, shift: Vec<f32>, act: Activation) -> Depthwise {
+    Depthwise {
+        kh: 1,
+        kw: 1,
+        stride: 1,
+        padding: Padding::Explicit(0),
+        c: scale.len(),
+        weights: scale,
+        bias: shift,
+        act,
+    }
+}
+
+/// ONNX conv weights `[cout][cin][kh][kw]` laid out HWIO, `[kh][kw][cin][cout]`.
+fn oihw_to_hwio(w: &[f32], (cout, cin, kh, kw): (usize, usize, usize, usize)) -> Vec<f32> {
+    let mut hwio = vec![0.0; w.len()];
+    for o in 0..cout {
+        for i in 0..cin {
+            for y in 0..kh {
+                for x in 0..kw {
+                    hwio[((y * kw + x) * cin + i) * cout + o] =
+                        w[((o * cin + i) * kh + y) * kw + x];
+                }
+            }
+        }
+    }
+    hwio
+}
+
+/// A conv's or pool's `pads` `[top, left, bottom, right]` and `auto_pad`.
+fn pads_and_auto(node: &NodeProto) -> std::result::Result<([usize; 4], String), String> {
+    let pads = ints_attr(node, "pads");
+    let pads = match pads.as_slice() {
+        [] => [0; 4],
+        [a, b, c, d] if pads.iter().all(|p| (0..=MAX_SIDE).contains(p)) => {
+            [*a as usize, *b as usize, *c as usize, *d as usize]
+        }
+        other => {
+            return Err(format!(
+                "attribute pads {other:?}: expected 4 non-negative pads"
+            ));
+        }
+    };
+    let auto = attribute(node, "auto_pad")
+        .map(|a| String::from_utf8_lossy(a.s()).into_owned())
+        .unwrap_or_else(|| "NOTSET".into());
+    Ok((pads, auto))
+}
+
+/// The engine padding equal to ONNX's `auto_pad` and `pads` over an `h x w` input.
+fn padding(
+    auto: &str,
+    pads: [usize; 4],
+    (h, w): (usize, usize),
+    (kh, kw): (usize, usize),
+    stride: usize,
+) -> std::result::Result<Padding, String> {
+    let [t, l, b, r] = pads;
+    match auto {
+        "VALID" => return Ok(Padding::Explicit(0)),
+        "SAME_UPPER" => return Ok(Padding::Same),
+        "SAME_LOWER" => {
+            // The odd pixel goes before, unlike TF's SAME: the same only where there is none.
+            let even = |n: usize, k: usize| {
+                ((n.div_ceil(stride) - 1) * stride + k)
+                    .saturating_sub(n)
+                    .is_multiple_of(2)
+            };
+            if even(h, kh) && even(w, kw) {
+                return Ok(Padding::Same);
+            }
+            return Err(
+                "attribute auto_pad SAME_LOWER with an odd total pad is not supported".into(),
+            );
+        }
+        "NOTSET" => {}
+        other => return Err(format!("attribute auto_pad {other} is unknown")),
+    }
+    // ONNX: out = floor((n + before + after - k) / stride) + 1; an engine padding that gives
+    // the same out and the same pad before reads the same pixels.
+    let onnx = |n: usize, k: usize, before: usize, after: usize| {
+        (n + before + after)
+            .checked_sub(k)
+            .map(|v| (v / stride + 1, before))
+    };
+    let want = (onnx(h, kh, t, b), onnx(w, kw, l, r));
+    for p in [Padding::Explicit(t), Padding::Same] {
+        let got = (p.resolve(h, kh, stride).ok(), p.resolve(w, kw, stride).ok());
+        if got == want && want.0.is_some() {
+            return Ok(p);
+        }
+    }
+    Err(format!(
+        "attribute pads {pads:?} over {h}x{w}: asymmetric pads other than TF's SAME are not supported yet"
+    ))
+}
+
+/// `DequantizeLinear` of constants: `(x - zero_point) * scale`, per tensor or along `axis`.
+fn dequantize(node: &NodeProto, ins: &[Option<Value>]) -> std::result::Result<Value, String> {
+    let x = ins.first().and_then(|v| v.as_ref()).ok_or("x is missing")?;
+    let scale = ins
+        .get(1)
+        .and_then(|v| v.as_ref())
+        .ok_or("x_scale is missing")?
+        .floats();
+    let zp = ins
+        .get(2)
+        .and_then(|v| v.as_ref())
+        .map(|v| v.to_ints())
+        .unwrap_or_else(|| vec![0; scale.len()]);
+    if zp.len() != scale.len() || scale.is_empty() {
+        return Err("x_scale and x_zero_point differ in length".into());
+    }
+    let q = x.to_ints();
+    let per = |i: usize| -> usize {
+        if scale.len() == 1 {
+            return 0;
+        }
+        let rank = x.dims.len() as i64;
+        let a = int_attr(node, "axis", 1);
+        let a = if a < 0 { a + rank } else { a } as usize;
+        let inner: usize = x.dims.get(a + 1..).map_or(1, |d| d.iter().product());
+        (i / inner) % x.dims.get(a).copied().unwrap_or(1)
+    };
+    if scale.len() > 1 {
+        let a = int_attr(node, "axis", 1);
+        let rank = x.dims.len() as i64;
+        let a = if a < 0 { a + rank } else { a };
+        if !(0..rank).contains(&a) || x.dims[a as usize] != scale.len() {
+            return Err(format!(
+                "{} scales along axis {a} of shape {:?}",
+                scale.len(),
+                x.dims
+            ));
+        }
+    }
+    let data = q
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| (v - zp[per(i)]) as f32 * scale[per(i)])
+        .collect();
+    Ok(Value {
+        dims: x.dims.clone(),
+        data: Data::F32(data),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Hand-worked: PyTorch's `padding=1` is symmetric; a stride-2 3x3 over 8 with pads
+    /// [0, 0, 1, 1] is TF's SAME (out 4, nothing before); over 7 the same pads give
+    /// floor((7 + 1 - 3) / 2) + 1 = 3 outputs, whose last window (4..6) never reads the pad
+    /// after, so they are `Explicit(0)` (SAME would give 4 and pad 1 before). Pads that differ
+    /// on the left and right are refused.
+    #[test]
+    fn pads_map_to_engine_padding_or_are_refused() {
+        assert_eq!(
+            padding("NOTSET", [1; 4], (7, 9), (3, 3), 1),
+            Ok(Padding::Explicit(1))
+        );
+        assert_eq!(
+            padding("NOTSET", [0, 0, 1, 1], (8, 8), (3, 3), 2),
+            Ok(Padding::Same)
+        );
+        assert_eq!(
+            padding("NOTSET", [0, 0, 1, 1], (7, 7), (3, 3), 2),
+            Ok(Padding::Explicit(0))
+        );
+        assert!(padding("NOTSET", [1, 0, 1, 0], (8, 8), (3, 3), 1).is_err());
+        assert_eq!(
+            padding("SAME_UPPER", [0; 4], (7, 7), (3, 3), 2),
+            Ok(Padding::Same)
+        );
+        assert_eq!(
+            padding("VALID", [0; 4], (7, 7), (3, 3), 2),
+            Ok(Padding::Explicit(0))
+        );
+        // SAME_LOWER puts an odd pixel before: stride 2 over 8 with k 3 pads 1 in all, so no.
+        assert!(padding("SAME_LOWER", [0; 4], (8, 8), (3, 3), 2).is_err());
+        assert_eq!(
+            padding("SAME_LOWER", [0; 4], (7, 7), (3, 3), 1),
+            Ok(Padding::Same)
+        );
+    }
+
+    #[test]
+    fn per_channel_constants_broadcast() {
+        let v = |dims: Vec<usize>, f: Vec<f32>| Value {
+            dims,
+            data: Data::F32(f),
+        };
+        assert_eq!(per_channel(&v(vec![], vec![2.0]), 3), Some(vec![2.0; 3]));
+        assert_eq!(
+            per_channel(&v(vec![1, 3, 1, 1], vec![1.0, 2.0, 3.0]), 3),
+            Some(vec![1.0, 2.0, 3.0])
+        );
+        assert_eq!(
+            per_channel(&v(vec![3, 1, 1], vec![1.0, 2.0, 3.0]), 3),
+            Some(vec![1.0, 2.0, 3.0])
+        );
+        assert_eq!(
+            per_channel(&v(vec![1, 1, 1, 3], vec![1.0, 2.0, 3.0]), 3),
+            None
+        );
+        assert_eq!(per_channel(&v(vec![2], vec![1.0, 2.0]), 3), None);
+    }
+}

@@ -1,0 +1,73 @@
+//! Padding a tensor's height and width as ONNX's `Pad` and PyTorch's `ReflectionPad2d`,
+//! `ReplicationPad2d` and `ConstantPad2d` do. (A zero pad before a conv is the conv's own
+//! padding; this op is for the rest.)
+
+use super::reference;
+use super::{Operation, expect_inputs};
+use crate::tensor::{Shape, Tensor};
+
+/// What the pixels outside the input are.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PadMode {
+    /// A constant.
+    Constant(f32),
+    /// The input mirrored about its edge pixel, which is not repeated (`dcb|abcd|cba`).
+    Reflect,
+    /// The edge pixel repeated (`aaa|abcd|ddd`).
+    Edge,
+}
+
+/// Pads `[top, left, bottom, right]` pixels around each channel.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pad {
+    /// How the new pixels are filled.
+    pub mode: PadMode,
+    /// `[top, left, bottom, right]`.
+    pub pads: [usize; 4],
+}
+
+impl Pad {
+    /// The input index output index `o` reads along an axis of `n` padded `before`, or `None`
+    /// for the constant.
+    pub fn source(&self, o: usize, n: usize, before: usize) -> Option<usize> {
+        let i = o as i64 - before as i64;
+        let last = n as i64 - 1;
+        match self.mode {
+            _ if (0..=last).contains(&i) => Some(i as usize),
+            PadMode::Constant(_) => None,
+            PadMode::Edge => Some(i.clamp(0, last) as usize),
+            PadMode::Reflect if i < 0 => Some((-i) as usize),
+            PadMode::Reflect => Some((2 * last - i) as usize),
+        }
+    }
+}
+
+impl Operation for Pad {
+    fn label(&self) -> &'static str {
+        "pad"
+    }
+
+    fn output_shape(&self, inputs: &[Shape]) -> std::result::Result<Shape, String> {
+        expect_inputs(inputs, 1, "pad")?;
+        let s = inputs[0];
+        let [top, left, bottom, right] = self.pads;
+        if self.mode == PadMode::Reflect && (top.max(bottom) >= s.h || left.max(right) >= s.w) {
+            return Err(format!(
+                "reflect pads {:?} need each pad smaller than the side it mirrors ({s})",
+                self.pads
+            ));
+        }
+        if s.is_empty() && !matches!(self.mode, PadMode::Constant(_)) {
+            return Err(format!("cannot {:?}-pad an empty tensor", self.mode));
+        }
+        Ok(Shape {
+            h: s.h + top + bottom,
+            w: s.w + left + right,
+            c: s.c,
+        })
+    }
+
+    fn run_cpu(&self, inputs: &[&Tensor], out: Shape) -> Tensor {
+        reference::pad(inputs[0], self, out)
+    }
+}

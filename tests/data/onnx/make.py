@@ -1,0 +1,283 @@
+"""Writes the ONNX test graphs of tests/onnx.rs and their onnxruntime references.
+
+    pip install onnx onnxruntime numpy
+    python3 tests/data/onnx/make.py
+
+Deterministic (seeded weights and inputs). `tiny.onnx` exercises what an exporter emits around
+the ops wgdepth lowers: a conv + BatchNormalization + Relu (folded), a stride-2 conv at odd
+sizes, LeakyRelu, Clip(0, 6), a nearest resize whose sizes come from TorchScript-style shape
+arithmetic (Shape, Gather, Unsqueeze, Concat, Cast), a channel Concat read by a conv, Sigmoid,
+a scalar Mul after an activation (a standalone affine), an Add of two tensors, a transposed
+conv and a half-pixel bilinear x2 resize; channels 3, 6, 10, 7, 13, 5, 2 (none a multiple of
+4 but none 1 either). `tiny_external.onnx` is the same graph with its weights in
+`tiny_external.bin`. `acts.onnx`: ELU, Tanh, HardSwish, HardSigmoid, Softplus, a scalar PRelu, a
+zero Pad before a conv, a depthwise conv, an align-corners resize and a per-channel Add, on
+inputs of standard deviation 3 (so tanh and softplus reach their flat ends).
+`monodepth2_1_16.onnx`: MonoDepth2's encoder and depth decoder at 1/16 of the channels (see
+`monodepth2`), 64x96. `bad_*.onnx` are graphs wgdepth must refuse with one clear line.
+"""
+import os
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+from onnx import TensorProto, helper, numpy_helper
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+rng = np.random.default_rng(25)
+H, W = 23, 31
+
+
+def init(name, shape, scale=0.3):
+    return numpy_helper.from_array((rng.standard_normal(shape) * scale).astype(np.float32), name)
+
+
+def ints(name, values):
+    return numpy_helper.from_array(np.array(values, dtype=np.int64), name)
+
+
+def tiny():
+    inits = [
+        init("c1.w", (6, 3, 3, 3)), init("c1.b", (6,)),
+        numpy_helper.from_array((1 + 0.2 * rng.standard_normal(6)).astype(np.float32), "bn.scale"),
+        init("bn.bias", (6,)), init("bn.mean", (6,), 0.1),
+        numpy_helper.from_array((0.5 + rng.random(6)).astype(np.float32), "bn.var"),
+        init("c2.w", (10, 6, 3, 3)), init("c2.b", (10,)),
+        init("c3.w", (7, 10, 1, 1)), init("c3.b", (7,)),
+        init("c4.w", (5, 13, 3, 3)), init("c4.b", (5,)),
+        init("c5.w", (5, 5, 3, 3)), init("c5.b", (5,)),
+        init("t1.w", (5, 2, 3, 3)), init("t1.b", (2,)),
+        ints("idx2", 2), ints("idx3", 3), ints("axes0", [0]), ints("nc", [1, 7]),
+        numpy_helper.from_array(np.array(6.0, dtype=np.float32), "six"),
+        numpy_helper.from_array(np.array(0.0, dtype=np.float32), "zero"),
+        numpy_helper.from_array(np.array(2.0, dtype=np.float32), "two"),
+        numpy_helper.from_array(np.array([1, 1, 2, 2], dtype=np.float32), "x2"),
+    ]
+    n = helper.make_node
+    nodes = [
+        n("Conv", ["x", "c1.w", "c1.b"], ["c1"], name="conv1", pads=[1, 1, 1, 1]),
+        n("BatchNormalization", ["c1", "bn.scale", "bn.bias", "bn.mean", "bn.var"], ["bn"], name="bn1", epsilon=1e-3),
+        n("Relu", ["bn"], ["r1"], name="relu1"),
+        n("Conv", ["r1", "c2.w", "c2.b"], ["c2"], name="conv2", strides=[2, 2], pads=[1, 1, 1, 1]),
+        n("LeakyRelu", ["c2"], ["l2"], name="leaky2", alpha=0.1),
+        n("Conv", ["l2", "c3.w", "c3.b"], ["c3"], name="conv3"),
+        n("Clip", ["c3", "zero", "six"], ["r3"], name="relu6"),
+        # TorchScript's interpolate(size=x.shape[2:]) arithmetic.
+        n("Shape", ["r1"], ["s"], name="shape"),
+        n("Gather", ["s", "idx2"], ["h"], name="gather_h", axis=0),
+        n("Gather", ["s", "idx3"], ["w"], name="gather_w", axis=0),
+        n("Unsqueeze", ["h", "axes0"], ["h1"], name="unsq_h"),
+        n("Unsqueeze", ["w", "axes0"], ["w1"], name="unsq_w"),
+        n("Concat", ["nc", "h1", "w1"], ["hw"], name="sizes", axis=0),
+        n("Cast", ["hw"], ["sizes"], name="cast", to=TensorProto.INT64),
+        n("Resize", ["r3", "", "", "sizes"], ["up"], name="up", mode="nearest",
+          coordinate_transformation_mode="asymmetric", nearest_mode="floor"),
+        n("Concat", ["up", "r1"], ["cat"], name="cat", axis=1),
+        n("Conv", ["cat", "c4.w", "c4.b"], ["c4"], name="conv4", pads=[1, 1, 1, 1]),
+        n("Sigmoid", ["c4"], ["s4"], name="sig4"),
+        n("Mul", ["s4", "two"], ["m4"], name="mul2"),
+        n("Conv", ["m4", "c5.w", "c5.b"], ["c5"], name="conv5", pads=[1, 1, 1, 1]),
+        n("Add", ["c5", "m4"], ["res"], name="residual"),
+        n("ConvTranspose", ["res", "t1.w", "t1.b"], ["t1"], name="deconv", strides=[2, 2], pads=[1, 1, 1, 1]),
+        n("Resize", ["t1", "", "x2"], ["y"], name="up2", mode="linear",
+          coordinate_transformation_mode="half_pixel"),
+    ]
+    graph = helper.make_graph(
+        nodes, "tiny",
+        [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1, 3, "height", "width"])],
+        [helper.make_tensor_value_info("y", TensorProto.FLOAT, [1, 2, "out_h", "out_w"])],
+        inits,
+    )
+    return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="wgdepth make.py")
+
+
+def acts():
+    """Activations, a zero Pad folded into the conv after it, depthwise, PRelu, align-corners."""
+    inits = [
+        init("a1.w", (5, 3, 3, 3)), init("a1.b", (5,)),
+        init("a2.w", (6, 5, 3, 3), 0.5), init("a2.b", (6,)),
+        init("a3.w", (7, 6, 1, 1), 0.8), init("a3.b", (7,)),
+        init("dw.w", (7, 1, 3, 3), 0.8), init("dw.b", (7,)),
+        init("a4.w", (4, 7, 3, 3), 0.8), init("a4.b", (4,)),
+        ints("pads", [0, 0, 1, 1, 0, 0, 1, 1]), ints("size", [1, 4, 11, 13]),
+        numpy_helper.from_array(np.array([0.25], dtype=np.float32), "slope"),
+        init("shift", (1, 4, 1, 1), 1.0),
+    ]
+    n = helper.make_node
+    nodes = [
+        n("Pad", ["x", "pads"], ["p"], name="pad", mode="constant"),
+        n("Conv", ["p", "a1.w", "a1.b"], ["a1"], name="conv1"),
+        n("Elu", ["a1"], ["e1"], name="elu", alpha=0.7),
+        n("Conv", ["e1", "a2.w", "a2.b"], ["a2"], name="conv2", pads=[1, 1, 1, 1]),
+        n("Tanh", ["a2"], ["t2"], name="tanh"),
+        n("Conv", ["t2", "a3.w", "a3.b"], ["a3"], name="conv3"),
+        n("HardSwish", ["a3"], ["h3"], name="hardswish"),
+        n("Conv", ["h3", "dw.w", "dw.b"], ["d"], name="depthwise", group=7, pads=[1, 1, 1, 1]),
+        n("HardSigmoid", ["d"], ["hs"], name="hardsigmoid", alpha=1.0 / 6.0, beta=0.5),
+        n("Conv", ["hs", "a4.w", "a4.b"], ["a4"], name="conv4", strides=[2, 2], pads=[0, 0, 1, 1]),
+        n("PRelu", ["a4", "slope"], ["pr"], name="prelu"),
+        n("Resize", ["pr", "", "", "size"], ["r"], name="resize", mode="linear",
+          coordinate_transformation_mode="align_corners"),
+        n("Softplus", ["r"], ["sp"], name="softplus"),
+        n("Add", ["sp", "shift"], ["y"], name="shift"),
+    ]
+    graph = helper.make_graph(
+        nodes, "acts",
+        [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1, 3, 17, 21])],
+        [helper.make_tensor_value_info("y", TensorProto.FLOAT, [1, 4, 11, 13])],
+        inits,
+    )
+    return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="wgdepth make.py")
+
+
+class Builder:
+    """Nodes and initializers of a graph, named in order, as an exporter writes them."""
+
+    def __init__(self):
+        self.nodes, self.inits, self.n = [], [], 0
+
+    def name(self, what):
+        self.n += 1
+        return f"{what}_{self.n}"
+
+    def const(self, value, what="c"):
+        name = self.name(what)
+        self.inits.append(numpy_helper.from_array(np.asarray(value), name))
+        return name
+
+    def op(self, op, inputs, **attrs):
+        out = self.name(op.lower())
+        self.nodes.append(helper.make_node(op, inputs, [out], name=out, **attrs))
+        return out
+
+    def conv(self, x, cin, cout, k, stride=1, pad=0, bn=True):
+        w = self.const((rng.standard_normal((cout, cin, k, k)) * (2.0 / (cin * k * k)) ** 0.5).astype(np.float32), "w")
+        b = self.const((0.1 * rng.standard_normal(cout)).astype(np.float32), "b")
+        y = self.op("Conv", [x, w, b], kernel_shape=[k, k], strides=[stride, stride], pads=[pad] * 4)
+        if bn:
+            g = self.const((1 + 0.1 * rng.standard_normal(cout)).astype(np.float32), "bn_scale")
+            bb = self.const((0.1 * rng.standard_normal(cout)).astype(np.float32), "bn_bias")
+            m = self.const((0.1 * rng.standard_normal(cout)).astype(np.float32), "bn_mean")
+            v = self.const((0.5 + rng.random(cout)).astype(np.float32), "bn_var")
+            y = self.op("BatchNormalization", [y, g, bb, m, v], epsilon=1e-5)
+        return y
+
+
+def monodepth2(h, w):
+    """MonoDepth2's architecture (Godard et al., ICCV 2019: a ResNet18 encoder, the depth decoder
+    of reflection-padded 3x3 convs with ELU, nearest x2 upsampling, skip concats and a sigmoid
+    disparity head) at 1/16 of its channel widths (so the file stays small; channels 1 to 32),
+    as torch.onnx's TorchScript exporter writes its ops: the input normalised by Sub and Div,
+    ReflectionPad2d as Pad(reflect), F.interpolate(scale_factor=2) as Resize with scales."""
+    bl = Builder()
+    x = bl.op("Sub", ["x", bl.const(np.float32(0.45))])
+    x = bl.op("Div", [x, bl.const(np.float32(0.225))])
+    enc = [4, 4, 8, 16, 32]
+    x = bl.op("Relu", [bl.conv(x, 3, enc[0], 7, 2, 3)])
+    feats = [x]
+    x = bl.op("MaxPool", [x], kernel_shape=[3, 3], strides=[2, 2], pads=[1, 1, 1, 1])
+    cin = enc[0]
+    for i, c in enumerate(enc[1:]):
+        for block in range(2):
+            stride = 2 if (i > 0 and block == 0) else 1
+            y = bl.op("Relu", [bl.conv(x, cin, c, 3, stride, 1)])
+            y = bl.conv(y, c, c, 3, 1, 1)
+            skip = bl.conv(x, cin, c, 1, stride, 0) if (stride != 1 or cin != c) else x
+            x = bl.op("Relu", [bl.op("Add", [y, skip])])
+            cin = c
+        feats.append(x)
+    dec = [1, 2, 4, 8, 16]
+    scales = bl.const(np.array([1, 1, 2, 2], dtype=np.float32), "scales")
+    pads = bl.const(np.array([0, 0, 1, 1, 0, 0, 1, 1], dtype=np.int64), "pads")
+
+    def conv_block(x, cin, cout, act=True):
+        p = bl.op("Pad", [x, pads], mode="reflect")
+        y = bl.conv(p, cin, cout, 3, 1, 0, bn=False)
+        return bl.op("Elu", [y]) if act else y
+
+    x, cin = feats[4], enc[4]
+    for i in range(4, -1, -1):
+        x = conv_block(x, cin, dec[i])
+        x = bl.op("Resize", [x, "", scales], mode="nearest", coordinate_transformation_mode="asymmetric",
+                  nearest_mode="floor")
+        cin = dec[i]
+        if i > 0:
+            x = bl.op("Concat", [x, feats[i - 1]], axis=1)
+            cin += enc[i - 1]
+        x = conv_block(x, cin, dec[i])
+        cin = dec[i]
+    disp = bl.op("Sigmoid", [conv_block(x, dec[0], 1, act=False)])
+    bl.nodes[-1].output[0] = "disp"
+    graph = helper.make_graph(
+        bl.nodes, "monodepth2_1_16",
+        [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1, 3, h, w])],
+        [helper.make_tensor_value_info("disp", TensorProto.FLOAT, [1, 1, h, w])],
+        bl.inits,
+    )
+    return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="wgdepth make.py")
+
+
+def with_op(model, op, **attrs):
+    """`model` with a node of `op` after its output (an op wgdepth does not lower)."""
+    m = onnx.ModelProto()
+    m.CopyFrom(model)
+    m.graph.node.append(helper.make_node(op, ["y"], ["z"], name="extra", **attrs))
+    m.graph.output[0].name = "z"
+    return m
+
+
+def main():
+    model = tiny()
+    onnx.checker.check_model(model)
+    onnx.save(model, os.path.join(HERE, "tiny.onnx"))
+    x = rng.standard_normal((1, 3, H, W)).astype(np.float32)
+    np.save(os.path.join(HERE, "tiny_input.npy"), x)
+    sess = ort.InferenceSession(os.path.join(HERE, "tiny.onnx"), providers=["CPUExecutionProvider"])
+    (y,) = sess.run(None, {"x": x})
+    np.save(os.path.join(HERE, "tiny_output.npy"), y)
+    print("tiny.onnx: output", y.shape, "onnxruntime", ort.__version__)
+
+    ext = onnx.ModelProto()
+    ext.CopyFrom(model)
+    onnx.save(ext, os.path.join(HERE, "tiny_external.onnx"), save_as_external_data=True,
+              all_tensors_to_one_file=True, location="tiny_external.bin", size_threshold=64)
+    (y2,) = ort.InferenceSession(os.path.join(HERE, "tiny_external.onnx"),
+                                 providers=["CPUExecutionProvider"]).run(None, {"x": x})
+    assert np.array_equal(y, y2)
+
+    a = acts()
+    onnx.checker.check_model(a)
+    onnx.save(a, os.path.join(HERE, "acts.onnx"))
+    xa = (3 * rng.standard_normal((1, 3, 17, 21))).astype(np.float32)
+    np.save(os.path.join(HERE, "acts_input.npy"), xa)
+    (ya,) = ort.InferenceSession(os.path.join(HERE, "acts.onnx"),
+                                 providers=["CPUExecutionProvider"]).run(None, {"x": xa})
+    np.save(os.path.join(HERE, "acts_output.npy"), ya)
+
+    md = monodepth2(64, 96)
+    onnx.checker.check_model(md)
+    onnx.save(md, os.path.join(HERE, "monodepth2_1_16.onnx"))
+    xm = rng.random((1, 3, 64, 96)).astype(np.float32)
+    np.save(os.path.join(HERE, "monodepth2_1_16_input.npy"), xm)
+    (ym,) = ort.InferenceSession(os.path.join(HERE, "monodepth2_1_16.onnx"),
+                                 providers=["CPUExecutionProvider"]).run(None, {"x": xm})
+    np.save(os.path.join(HERE, "monodepth2_1_16_output.npy"), ym)
+    print("monodepth2_1_16.onnx:", len(md.graph.node), "nodes, output", ym.shape)
+
+    onnx.save(with_op(model, "Softmax", axis=1), os.path.join(HERE, "bad_softmax.onnx"))
+    escape = onnx.ModelProto()
+    escape.CopyFrom(model)
+    onnx.save(escape, os.path.join(HERE, "bad_escape.onnx"), save_as_external_data=True,
+              all_tensors_to_one_file=True, location="tiny_escape.bin", size_threshold=64)
+    # Point the external data outside the model's folder, as a hostile file would.
+    m = onnx.load(os.path.join(HERE, "bad_escape.onnx"), load_external_data=False)
+    for t in m.graph.initializer:
+        for e in t.external_data:
+            if e.key == "location":
+                e.value = "../../../etc/passwd"
+    onnx.save(m, os.path.join(HERE, "bad_escape.onnx"))
+    os.remove(os.path.join(HERE, "tiny_escape.bin"))
+
+
+if __name__ == "__main__":
+    main()

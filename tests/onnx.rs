@@ -1,0 +1,287 @@
+//! ONNX import against onnxruntime: `tests/data/onnx/tiny.onnx` (made by `make.py` there, with
+//! the reference output onnxruntime computed) lowered and run on the GPU and the CPU
+//! reference; its external-data twin; and the files wgdepth must refuse with one line.
+
+mod common;
+
+use std::path::Path;
+
+use prost::Message;
+use wgdepth::Tensor;
+use wgdepth::import::onnx::{OnnxModel, lower, proto};
+use wgdepth::npy;
+
+const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/onnx");
+
+fn read(name: &str) -> OnnxModel {
+    OnnxModel::read(&Path::new(DIR).join(name)).unwrap()
+}
+
+/// NCHW (batch 1) -> the engine's HWC.
+fn hwc(dims: &[usize], v: &[f32]) -> Tensor {
+    let [1, c, h, w] = dims[..] else {
+        panic!("not NCHW: {dims:?}")
+    };
+    Tensor::from_nchw(c, h, w, v)
+}
+
+fn input_and_reference() -> (Tensor, Tensor) {
+    pair("tiny")
+}
+
+/// `NAME_input.npy` and onnxruntime's `NAME_output.npy`, as HWC tensors.
+fn pair(name: &str) -> (Tensor, Tensor) {
+    let (xd, xv) = npy::read_f32(&Path::new(DIR).join(format!("{name}_input.npy"))).unwrap();
+    let (yd, yv) = npy::read_f32(&Path::new(DIR).join(format!("{name}_output.npy"))).unwrap();
+    (hwc(&xd, &xv), hwc(&yd, &yv))
+}
+
+/// `NAME.onnx` lowered into `kernels` kernels, within 1e-4 (relative and absolute) of
+/// onnxruntime on the CPU reference and the GPU.
+fn matches_onnxruntime(name: &str, kernels: usize) {
+    let model = read(&format!("{name}.onnx"));
+    let (x, want) = pair(name);
+    let l = lower::lower(&model, Some(wgdepth::Size { w: x.w, h: x.h })).unwrap();
+    let names: Vec<&String> = l.graph.nodes.iter().map(|n| &n.name).collect();
+    assert_eq!(l.graph.nodes.len(), kernels, "{names:?}");
+    let cpu = l.graph.run_cpu(&x).unwrap();
+    common::assert_close(
+        &format!("{name}.onnx on the CPU against onnxruntime"),
+        &cpu,
+        &want,
+        1e-4,
+        1e-4,
+    );
+    let Some(ctx) = common::gpu() else { return };
+    let got = wgdepth::gpu::GpuGraph::new(ctx, &l.graph)
+        .unwrap()
+        .run(&x)
+        .unwrap();
+    common::assert_close(
+        &format!("{name}.onnx on the GPU against onnxruntime"),
+        &got,
+        &want,
+        1e-4,
+        1e-4,
+    );
+}
+
+/// BatchNormalization, Relu, LeakyRelu, Clip and Sigmoid fused into their convs; the shape
+/// arithmetic folded; the Mul after a Sigmoid a 1x1 depthwise; the Add a resize-add; the
+/// concat read in place: 23 nodes, 10 kernels.
+#[test]
+fn tiny_graph_matches_onnxruntime() {
+    matches_onnxruntime("tiny", 10);
+}
+
+/// ELU, Tanh, HardSwish, HardSigmoid and the scalar PRelu fused; the Pad taken by conv1; the
+/// Softplus after the resize and the Add after it 1x1 depthwise kernels: 14 nodes, 8 kernels.
+#[test]
+fn activations_and_pads_match_onnxruntime() {
+    matches_onnxruntime("acts", 8);
+}
+
+/// MonoDepth2's architecture at 1/16 of its channels (a ResNet18 encoder with its max pool and
+/// residual adds, the decoder's reflection pads, ELUs, nearest x2 resizes and skip concats, the
+/// sigmoid head; 1-channel convs at the top): 110 nodes, 69 kernels.
+#[test]
+fn monodepth2_architecture_matches_onnxruntime() {
+    matches_onnxruntime("monodepth2_1_16", 69);
+}
+
+/// The same weights as external data give the same graph, to the bit.
+#[test]
+fn external_data_reads_as_inline() {
+    let (a, b) = (read("tiny.onnx"), read("tiny_external.onnx"));
+    assert!(a.initializers.len() > 10);
+    assert_eq!(a.initializers, b.initializers);
+}
+
+fn error(name: &str) -> String {
+    let model = match OnnxModel::read(&Path::new(DIR).join(name)) {
+        Ok(m) => m,
+        Err(e) => return e.to_string(),
+    };
+    lower::lower(&model, Some(wgdepth::Size { w: 31, h: 23 }))
+        .unwrap_err()
+        .to_string()
+}
+
+#[test]
+fn unsupported_ops_are_named_with_their_node() {
+    let e = error("bad_softmax.onnx");
+    assert!(
+        e.contains("node 'extra' (Softmax): op Softmax is not supported yet"),
+        "{e}"
+    );
+}
+
+#[test]
+fn external_data_outside_the_models_folder_is_refused() {
+    let e = error("bad_escape.onnx");
+    assert!(
+        e.contains("must be a relative path inside the model's folder"),
+        "{e}"
+    );
+    assert!(e.contains("bad_escape.onnx"), "{e}");
+}
+
+/// Truncations of a valid file, an old opset and a forged tensor size: each an error, none a
+/// panic.
+#[test]
+fn corrupt_files_are_errors() {
+    let bytes = std::fs::read(Path::new(DIR).join("tiny.onnx")).unwrap();
+    for cut in [1, 7, 100, bytes.len() / 2, bytes.len() - 3] {
+        if let Ok(m) = OnnxModel::parse(&bytes[..cut], "cut.onnx", None) {
+            // A cut at a field boundary can leave a valid protobuf: it must then fail to lower.
+            assert!(
+                lower::lower(&m, Some(wgdepth::Size { w: 31, h: 23 })).is_err(),
+                "cut at {cut}"
+            );
+        }
+    }
+    let mut m = proto::ModelProto::decode(bytes.as_slice()).unwrap();
+    m.opset_import[0].version = Some(9);
+    let e = OnnxModel::parse(&m.encode_to_vec(), "old.onnx", None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("opset 9 is not supported"), "{e}");
+    let mut m = proto::ModelProto::decode(bytes.as_slice()).unwrap();
+    let g = m.graph.as_mut().unwrap();
+    g.initializer[0].dims = vec![1 << 20, 1 << 20, 64];
+    let e = OnnxModel::parse(&m.encode_to_vec(), "huge.onnx", None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("has more than"), "{e}");
+    let mut m = proto::ModelProto::decode(bytes.as_slice()).unwrap();
+    let g = m.graph.as_mut().unwrap();
+    g.initializer[0].dims = vec![6, 3, 3, 4];
+    let e = OnnxModel::parse(&m.encode_to_vec(), "short.onnx", None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("tensor 'c1.w'") && e.contains("needs 864 bytes of data, it has 648"),
+        "{e}"
+    );
+}
+
+/// `exec` writes NCHW, `info` counts ops, and a wrong input name is one line and exit 2.
+#[test]
+fn exec_and_info_on_the_command_line() {
+    let out = common::tmp("onnx_y.npy");
+    let o = format!("y={}", out.display());
+    let (code, stdout, stderr) = common::wgdepth_on_any(&[
+        "exec",
+        "tests/data/onnx/tiny.onnx",
+        "--input",
+        "x=tests/data/onnx/tiny_input.npy",
+        "--output",
+        &o,
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("wrote y [1, 2, 90, 122]"), "{stdout}");
+    let (dims, got) = npy::read_f32(&out).unwrap();
+    let (_, want) = input_and_reference();
+    assert_eq!(dims, vec![1, 2, 90, 122]);
+    common::assert_close("exec's output", &hwc(&dims, &got), &want, 1e-4, 1e-4);
+
+    let (code, stdout, _) =
+        common::wgdepth(&["info", "tests/data/onnx/tiny.onnx", "--size", "31x23"]);
+    assert_eq!(code, 0);
+    assert!(stdout.contains("nodes        23 (Conv 5,"), "{stdout}");
+    assert!(stdout.contains("at 31x23: 10 kernels, "), "{stdout}");
+
+    let (code, _, stderr) = common::wgdepth(&[
+        "exec",
+        "tests/data/onnx/tiny.onnx",
+        "--input",
+        "image=tests/data/onnx/tiny_input.npy",
+        "--cpu",
+    ]);
+    assert_eq!(code, 2);
+    assert_eq!(
+        stderr.trim(),
+        "error: the graph has no input 'image'; its input is 'x'"
+    );
+    let (code, _, stderr) = common::wgdepth(&[
+        "info",
+        "tests/data/onnx/bad_softmax.onnx",
+        "--size",
+        "31x23",
+    ]);
+    assert_eq!(code, 1);
+    assert!(
+        stderr.contains("error: ") && stderr.contains("(Softmax)"),
+        "{stderr}"
+    );
+}
+
+const CONFORMANCE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/onnx/conformance");
+
+/// ONNX's own node tests in scope (`conformance/make.py`): each listed in `passing.txt` lowers
+/// and matches ONNX's expected output within its backend tests' rtol 1e-3 (atol 1e-6) on the
+/// CPU reference and the GPU; every other case fails to lower with one error line naming the
+/// node. A case that starts passing must be added to the list, so the count is always known.
+#[test]
+fn onnx_node_tests_in_scope_pass_or_fail_cleanly() {
+    let listed: std::collections::BTreeSet<String> =
+        std::fs::read_to_string(Path::new(CONFORMANCE).join("passing.txt"))
+            .unwrap()
+            .lines()
+            .map(|l| l.trim().to_string())
+            .filter(|l| !l.is_empty() && !l.starts_with('#'))
+            .collect();
+    let mut cases: Vec<_> = std::fs::read_dir(CONFORMANCE)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_dir())
+        .collect();
+    cases.sort();
+    assert!(cases.len() >= 80, "conformance cases: {}", cases.len());
+    let (mut passed, mut refused) = (std::collections::BTreeSet::new(), Vec::new());
+    for dir in &cases {
+        let name = dir.file_name().unwrap().to_string_lossy().into_owned();
+        let (xd, xv) = npy::read_f32(&dir.join("input.npy")).unwrap();
+        let (yd, yv) = npy::read_f32(&dir.join("output.npy")).unwrap();
+        let x = hwc(&xd, &xv);
+        let lowered = OnnxModel::read(&dir.join("model.onnx"))
+            .and_then(|m| lower::lower(&m, Some(wgdepth::Size { w: x.w, h: x.h })));
+        let l = match lowered {
+            Ok(l) => l,
+            Err(e) => {
+                let line = e.to_string();
+                assert!(
+                    !line.contains('\n') && line.contains("model.onnx"),
+                    "{name}: {line}"
+                );
+                refused.push(format!("{name}: {line}"));
+                continue;
+            }
+        };
+        if yd.len() != 4 || yd[0] != 1 {
+            refused.push(format!("{name}: output {yd:?} is not NCHW batch 1"));
+            continue;
+        }
+        let want = hwc(&yd, &yv);
+        let cpu = l.graph.run_cpu(&x).unwrap();
+        common::assert_close(&format!("{name} on the CPU"), &cpu, &want, 1e-3, 1e-6);
+        if let Some(ctx) = common::gpu() {
+            let got = wgdepth::gpu::GpuGraph::new(ctx, &l.graph)
+                .unwrap()
+                .run(&x)
+                .unwrap();
+            common::assert_close(&format!("{name} on the GPU"), &got, &want, 1e-3, 1e-6);
+        }
+        passed.insert(name);
+    }
+    eprintln!(
+        "ONNX node tests: {} of {} in scope pass; refused:\n{}",
+        passed.len(),
+        cases.len(),
+        refused.join("\n")
+    );
+    assert_eq!(
+        passed, listed,
+        "the cases that pass differ from passing.txt"
+    );
+}
