@@ -53,12 +53,16 @@ const ACTS: [Activation; 11] = [
 ];
 
 /// The activation of case `i` of a generated family (the px convs, the px depthwise): each of
-/// [`ACTS`] once, then LeakyReLU(0.2), which changes every negative output. Each activation is
-/// an override constant, so each (variant, activation) pair the cases reach is a pipeline and,
-/// with Mesa's cache empty, a compile of 0.3-3.5 s on llvmpipe; the activations are one shared
-/// function (`epilogue.wgsl`), which the generic kernels' cases run at every one.
+/// the networks' six ([`ACTS`] up to the scaled sigmoid) once, then LeakyReLU(0.2), which
+/// changes every negative output. Each activation is an override constant, so each (variant,
+/// activation) pair the cases reach is a pipeline and, with Mesa's cache empty, a compile of
+/// 0.3-3.5 s on llvmpipe; the activations are one shared function (`epilogue.wgsl`), which the
+/// generic kernels' cases run at every one (the ONNX ones after the first six among them).
 fn generated_case_act(i: usize) -> Activation {
-    ACTS.get(i).copied().unwrap_or(Activation::LeakyRelu(0.2))
+    ACTS[..6]
+        .get(i)
+        .copied()
+        .unwrap_or(Activation::LeakyRelu(0.2))
 }
 
 #[test]

@@ -204,6 +204,18 @@ fn exec_and_info_on_the_command_line() {
         "error: the graph has no input 'image'; its input is 'x'"
     );
     let (code, _, stderr) = common::wgdepth(&[
+        "exec",
+        "tests/data/onnx/acts.onnx",
+        "--input",
+        "tests/data/onnx/tiny_input.npy",
+        "--cpu",
+    ]);
+    assert_eq!(code, 1);
+    assert_eq!(
+        stderr.trim(),
+        "error: input 'tests/data/onnx/tiny_input.npy' has shape [1, 3, 23, 31] but the model's input 'x' is [1, 3, 17, 21]"
+    );
+    let (code, _, stderr) = common::wgdepth(&[
         "info",
         "tests/data/onnx/bad_softmax.onnx",
         "--size",

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use wgdepth::gpu::{GpuContext, GpuGraph};
-use wgdepth::import::onnx::{OnnxModel, fold, lower};
+use wgdepth::import::onnx::{Dim, OnnxModel, fold, lower};
 use wgdepth::tensor::Size;
 use wgdepth::{Error, Result, Tensor, npy};
 
@@ -102,6 +102,23 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
             ),
         ));
     };
+    // The array fixes the free sizes; a fixed one it contradicts is the array's fault.
+    let fits = port.dims.len() == 4
+        && port.dims.iter().zip(&dims).all(|(d, &n)| match d {
+            Dim::Fixed(v) => *v == n,
+            Dim::Free(_) => true,
+        });
+    if !fits {
+        let want: Vec<String> = port.dims.iter().map(|d| d.to_string()).collect();
+        return Err(Error::input(
+            file,
+            format!(
+                "has shape {dims:?} but the model's input '{}' is [{}]",
+                port.name,
+                want.join(", ")
+            ),
+        ));
+    }
     let lowered = lower::lower(&model, Some(Size { w, h }))?;
     let want = lowered.graph.shape(0);
     if want.c != c {
@@ -174,7 +191,7 @@ fn read_model(path: &Path) -> Result<OnnxModel> {
 /// lowers to at its size.
 pub fn info(args: &InfoArgs, model_path: &Path) -> Result<()> {
     let model = read_model(model_path)?;
-    let dims = |d: &[wgdepth::import::onnx::Dim]| {
+    let dims = |d: &[Dim]| {
         d.iter()
             .map(|x| x.to_string())
             .collect::<Vec<_>>()
