@@ -102,23 +102,7 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
             ),
         ));
     };
-    // The array fixes the free sizes; a fixed one it contradicts is the array's fault.
-    let fits = port.dims.len() == 4
-        && port.dims.iter().zip(&dims).all(|(d, &n)| match d {
-            Dim::Fixed(v) => *v == n,
-            Dim::Free(_) => true,
-        });
-    if !fits {
-        let want: Vec<String> = port.dims.iter().map(|d| d.to_string()).collect();
-        return Err(Error::input(
-            file,
-            format!(
-                "has shape {dims:?} but the model's input '{}' is [{}]",
-                port.name,
-                want.join(", ")
-            ),
-        ));
-    }
+    check_fixed_dims(&port.dims, &dims, &port.name, file)?;
     let lowered = lower::lower(&model, Some(Size { w, h }))?;
     let want = lowered.graph.shape(0);
     if want.c != c {
@@ -128,28 +112,7 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
         ));
     }
     let out_name = &lowered.output;
-    let out_path = match args.outputs.as_slice() {
-        [] => file.with_file_name(format!("{}.npy", file_stem(out_name))),
-        [o] => {
-            let (name, path) = binding(o);
-            if name.is_some_and(|n| n != out_name) {
-                return Err(Error::argument(
-                    "--output",
-                    format!(
-                        "the graph has no output '{}'; its output is '{out_name}'",
-                        name.unwrap_or("")
-                    ),
-                ));
-            }
-            path.to_path_buf()
-        }
-        _ => {
-            return Err(Error::argument(
-                "--output",
-                "wgdepth runs graphs of one output; give --output once",
-            ));
-        }
-    };
+    let out_path = output_path(&args.outputs, out_name, file)?;
     let tensor = Tensor::from_nchw(c, h, w, &values);
     let ctx: Option<GpuContext> = args.adapter.context_unless(args.cpu)?;
     let out = match &ctx {
@@ -168,6 +131,45 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
         out_path.display()
     );
     Ok(())
+}
+
+/// Fails where the array's shape contradicts a fixed dimension of the model's input (the
+/// array fixes the free ones), naming the array as the input at fault.
+fn check_fixed_dims(want: &[Dim], dims: &[usize], name: &str, file: &Path) -> Result<()> {
+    let fits = want.len() == dims.len()
+        && want.iter().zip(dims).all(|(d, &n)| match d {
+            Dim::Fixed(v) => *v == n,
+            Dim::Free(_) => true,
+        });
+    if fits {
+        return Ok(());
+    }
+    let want: Vec<String> = want.iter().map(|d| d.to_string()).collect();
+    Err(Error::input(
+        file,
+        format!(
+            "has shape {dims:?} but the model's input '{name}' is [{}]",
+            want.join(", ")
+        ),
+    ))
+}
+
+/// Where `--output` says the output `out_name` goes; by default `out_name.npy` beside `input`.
+fn output_path(outputs: &[String], out_name: &str, input: &Path) -> Result<PathBuf> {
+    match outputs {
+        [] => Ok(input.with_file_name(format!("{}.npy", file_stem(out_name)))),
+        [o] => match binding(o) {
+            (Some(name), _) if name != out_name => Err(Error::argument(
+                "--output",
+                format!("the graph has no output '{name}'; its output is '{out_name}'"),
+            )),
+            (_, path) => Ok(path.to_path_buf()),
+        },
+        _ => Err(Error::argument(
+            "--output",
+            "wgdepth runs graphs of one output; give --output once",
+        )),
+    }
 }
 
 /// Reads a model by its extension.
