@@ -300,6 +300,15 @@ impl Lowering<'_> {
         }
     }
 
+    /// The constant `name` is bound to, borrowed, if it is one.
+    fn const_ref(&self, name: &str) -> Option<&Value> {
+        match self.vals.get(name) {
+            Some(Val::Const(v)) => Some(v),
+            Some(_) => None,
+            None => self.model.initializers.get(name),
+        }
+    }
+
     /// The value `name` is bound to (initializers are constants).
     fn lookup(&self, name: &str) -> std::result::Result<Val, String> {
         if let Some(v) = self.vals.get(name) {
@@ -419,17 +428,14 @@ impl Lowering<'_> {
 
     fn node(&mut self, node: &NodeProto) -> Step {
         let op = node.op_type();
-        let consts: Option<Vec<Option<Value>>> = node
+        // The inputs as constants (`None` for an absent optional one), where all are; borrowed,
+        // as they are weights as often as shapes.
+        let consts: Option<Vec<Option<&Value>>> = node
             .input
             .iter()
-            .map(|name| {
-                if name.is_empty() {
-                    return Some(None);
-                }
-                match self.lookup(name).ok()? {
-                    Val::Const(v) => Some(Some(v)),
-                    _ => None,
-                }
+            .map(|name| match name.as_str() {
+                "" => Some(None),
+                name => self.const_ref(name).map(Some),
             })
             .collect();
         if op == "Constant" {
@@ -447,8 +453,7 @@ impl Lowering<'_> {
             && fold::FOLDED.contains(&op)
             && !ins.is_empty()
         {
-            let refs: Vec<Option<&Value>> = ins.iter().map(|v| v.as_ref()).collect();
-            let v = fold::eval(node, &refs)?;
+            let v = fold::eval(node, ins)?;
             self.bind(node, Val::Const(v));
             return Ok(());
         }
@@ -1279,16 +1284,18 @@ fn padding(
 }
 
 /// `DequantizeLinear` of constants: `(x - zero_point) * scale`, per tensor or along `axis`.
-fn dequantize(node: &NodeProto, ins: &[Option<Value>]) -> std::result::Result<Value, String> {
-    let x = ins.first().and_then(|v| v.as_ref()).ok_or("x is missing")?;
+fn dequantize(node: &NodeProto, ins: &[Option<&Value>]) -> std::result::Result<Value, String> {
+    let x = ins.first().copied().flatten().ok_or("x is missing")?;
     let scale = ins
         .get(1)
-        .and_then(|v| v.as_ref())
+        .copied()
+        .flatten()
         .ok_or("x_scale is missing")?
         .floats();
     let zp = ins
         .get(2)
-        .and_then(|v| v.as_ref())
+        .copied()
+        .flatten()
         .map(|v| v.to_ints())
         .unwrap_or_else(|| vec![0; scale.len()]);
     if zp.len() != scale.len() || scale.is_empty() {
@@ -1366,6 +1373,35 @@ mod tests {
             padding("SAME_LOWER", [0; 4], (7, 7), (3, 3), 1),
             Ok(Padding::Same)
         );
+    }
+
+    /// `(q - zero_point) * scale`, per tensor and along axis 0 of a [2, 2] tensor, hand-worked.
+    #[test]
+    fn dequantize_per_tensor_and_per_axis() {
+        let node = NodeProto {
+            op_type: Some("DequantizeLinear".into()),
+            attribute: vec![super::super::proto::AttributeProto {
+                name: Some("axis".into()),
+                i: Some(0),
+                ..Default::default()
+            }],
+            ..Default::default()
+        };
+        let q = Value {
+            dims: vec![2, 2],
+            data: Data::I64(vec![-3, 5, 10, 0]),
+        };
+        let one = |v: Vec<f32>| Value {
+            dims: vec![v.len()],
+            data: Data::F32(v),
+        };
+        let per_tensor = dequantize(&node, &[Some(&q), Some(&one(vec![0.5])), None]).unwrap();
+        assert_eq!(per_tensor.floats(), vec![-1.5, 2.5, 5.0, 0.0]);
+        let zp = Value::ints(vec![1, -2]);
+        let per_axis =
+            dequantize(&node, &[Some(&q), Some(&one(vec![0.5, 2.0])), Some(&zp)]).unwrap();
+        assert_eq!(per_axis.floats(), vec![-2.0, 2.0, 24.0, 4.0]);
+        assert!(dequantize(&node, &[Some(&q), Some(&one(vec![1.0, 2.0, 3.0])), None]).is_err());
     }
 
     #[test]
