@@ -81,6 +81,13 @@ fn activations_and_pads_match_onnxruntime() {
     matches_onnxruntime("acts", 8);
 }
 
+/// A conv read directly and, through an Identity, by a Relu: the Relu is a kernel of its own
+/// (fused into the conv it would change the direct reader's input): conv, relu, add.
+#[test]
+fn a_value_read_twice_is_not_fused_into() {
+    matches_onnxruntime("alias", 3);
+}
+
 /// MonoDepth2's architecture at 1/16 of its channels (a ResNet18 encoder with its max pool and
 /// residual adds, the decoder's reflection pads, ELUs, nearest x2 resizes and skip concats, the
 /// sigmoid head; 1-channel convs at the top): 110 nodes, 69 kernels.

@@ -82,7 +82,7 @@ struct Lowering<'a> {
     model: &'a OnnxModel,
     graph: Graph,
     vals: HashMap<String, Val>,
-    /// Readers of each value (graph outputs count as one).
+    /// Readers of each value not lowered yet (graph outputs count as one, never lowered).
     readers: HashMap<String, usize>,
 }
 
@@ -413,9 +413,21 @@ impl Lowering<'_> {
         }
     }
 
-    /// The node that produced tensor `t`, when only `reader` reads it, for fusing into.
-    fn sole_producer(&mut self, name: &str, t: TensorId) -> Option<&mut Op> {
-        if self.readers.get(name).copied() != Some(1) || t == Graph::INPUT {
+    /// The node that produced tensor `t`, for fusing into, when nothing but the node being
+    /// lowered reads it: no later node and no graph output reads any value bound to `t` (an
+    /// alias made by Identity or by an earlier fusion, a concat or pad over it).
+    fn sole_producer(&mut self, t: TensorId) -> Option<&mut Op> {
+        let later: usize = self
+            .vals
+            .iter()
+            .filter(|(_, v)| match v {
+                Val::Act(a) | Val::Padded(a, _) => *a == t,
+                Val::Cat(parts) => parts.contains(&t),
+                Val::Const(_) => false,
+            })
+            .map(|(name, _)| self.readers.get(name).copied().unwrap_or(0))
+            .sum();
+        if later != 0 || t == Graph::INPUT {
             return None;
         }
         self.graph
@@ -427,6 +439,11 @@ impl Lowering<'_> {
     }
 
     fn node(&mut self, node: &NodeProto) -> Step {
+        for name in node.input.iter().filter(|n| !n.is_empty()) {
+            if let Some(r) = self.readers.get_mut(name) {
+                *r = r.saturating_sub(1);
+            }
+        }
         let op = node.op_type();
         // The inputs as constants (`None` for an absent optional one), where all are; borrowed,
         // as they are weights as often as shapes.
@@ -841,10 +858,9 @@ impl Lowering<'_> {
     /// A per-channel `x * scale + shift` on input 0: folded into the producing kernel's
     /// weights where that has no other reader and no activation yet, else a 1x1 depthwise.
     fn affine(&mut self, node: &NodeProto, scale: Vec<f32>, shift: Vec<f32>) -> Step {
-        let name = input_name(node, 0)?.to_string();
         let x = self.act(node, 0)?;
         let c = self.graph.shape(x).c;
-        if let Some(op) = self.sole_producer(&name, x) {
+        if let Some(op) = self.sole_producer(x) {
             let folded = match op {
                 Op::Conv2d(Conv2d {
                     weights,
@@ -962,9 +978,8 @@ impl Lowering<'_> {
                 }
             }
         };
-        let name = input_name(node, 0)?.to_string();
         let x = self.act(node, 0)?;
-        if let Some(op) = self.sole_producer(&name, x) {
+        if let Some(op) = self.sole_producer(x) {
             let slot = match op {
                 Op::Conv2d(o) => Some(&mut o.act),
                 Op::Pointwise(o) => Some(&mut o.act),

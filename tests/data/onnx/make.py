@@ -14,7 +14,8 @@ conv and a half-pixel bilinear x2 resize; channels 3, 6, 10, 7, 13, 5, 2 (none a
 zero Pad before a conv, a depthwise conv, an align-corners resize and a per-channel Add, on
 inputs of standard deviation 3 (so tanh and softplus reach their flat ends).
 `monodepth2_1_16.onnx`: MonoDepth2's encoder and depth decoder at 1/16 of the channels (see
-`monodepth2`), 64x96. `bad_*.onnx` are graphs wgdepth must refuse with one clear line.
+`monodepth2`), 64x96. `alias.onnx`: a conv read directly and through Identity + Relu (no
+fusion may change what the direct reader sees). `bad_*.onnx` are graphs wgdepth must refuse with one clear line.
 """
 import os
 
@@ -217,6 +218,26 @@ def monodepth2(h, w):
     return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="wgdepth make.py")
 
 
+def alias():
+    """A conv read twice, once through an Identity and a Relu: the Relu must not be fused into
+    the conv, whose other reader needs it without."""
+    inits = [init("w", (4, 3, 3, 3)), init("b", (4,))]
+    n = helper.make_node
+    nodes = [
+        n("Conv", ["x", "w", "b"], ["c"], name="conv", pads=[1, 1, 1, 1]),
+        n("Identity", ["c"], ["i"], name="identity"),
+        n("Relu", ["i"], ["r"], name="relu"),
+        n("Add", ["r", "c"], ["y"], name="add"),
+    ]
+    graph = helper.make_graph(
+        nodes, "alias",
+        [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1, 3, 9, 7])],
+        [helper.make_tensor_value_info("y", TensorProto.FLOAT, [1, 4, 9, 7])],
+        inits,
+    )
+    return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="wgdepth make.py")
+
+
 def with_op(model, op, **attrs):
     """`model` with a node of `op` after its output (an op wgdepth does not lower)."""
     m = onnx.ModelProto()
@@ -239,6 +260,9 @@ def main():
 
     ext = onnx.ModelProto()
     ext.CopyFrom(model)
+    # onnx appends to an existing data file; start from none so the offsets are the same.
+    if os.path.exists(os.path.join(HERE, "tiny_external.bin")):
+        os.remove(os.path.join(HERE, "tiny_external.bin"))
     onnx.save(ext, os.path.join(HERE, "tiny_external.onnx"), save_as_external_data=True,
               all_tensors_to_one_file=True, location="tiny_external.bin", size_threshold=64)
     (y2,) = ort.InferenceSession(os.path.join(HERE, "tiny_external.onnx"),
@@ -263,6 +287,15 @@ def main():
                                  providers=["CPUExecutionProvider"]).run(None, {"x": xm})
     np.save(os.path.join(HERE, "monodepth2_1_16_output.npy"), ym)
     print("monodepth2_1_16.onnx:", len(md.graph.node), "nodes, output", ym.shape)
+
+    al = alias()
+    onnx.checker.check_model(al)
+    onnx.save(al, os.path.join(HERE, "alias.onnx"))
+    xl = rng.standard_normal((1, 3, 9, 7)).astype(np.float32)
+    np.save(os.path.join(HERE, "alias_input.npy"), xl)
+    (yl,) = ort.InferenceSession(os.path.join(HERE, "alias.onnx"),
+                                 providers=["CPUExecutionProvider"]).run(None, {"x": xl})
+    np.save(os.path.join(HERE, "alias_output.npy"), yl)
 
     onnx.save(with_op(model, "Softmax", axis=1), os.path.join(HERE, "bad_softmax.onnx"))
     escape = onnx.ModelProto()
