@@ -52,8 +52,8 @@ fn binding(arg: &str) -> (Option<&str>, &Path) {
     }
 }
 
-/// The single-character name wgdepth gives files for a value name (slashes and colons would
-/// make paths).
+/// A value name as a file stem: characters other than letters, digits, `-`, `_` and `.`
+/// become `_` (a name's slashes and colons would make paths).
 fn file_stem(name: &str) -> String {
     name.chars()
         .map(|c| {

@@ -37,6 +37,29 @@ def ints(name, values):
     return numpy_helper.from_array(np.array(values, dtype=np.int64), name)
 
 
+def model_of(nodes, inits, name, input_dims, output):
+    """An opset-17 model of `nodes` over one float input `x` of `input_dims`; `output` is
+    (name, dims)."""
+    graph = helper.make_graph(
+        nodes, name,
+        [helper.make_tensor_value_info("x", TensorProto.FLOAT, input_dims)],
+        [helper.make_tensor_value_info(output[0], TensorProto.FLOAT, output[1])],
+        inits,
+    )
+    return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="wgdepth make.py")
+
+
+def write_case(name, model, x):
+    """Checks and writes `name`.onnx, `x` as its input and onnxruntime's output; returns it."""
+    onnx.checker.check_model(model)
+    path = os.path.join(HERE, name + ".onnx")
+    onnx.save(model, path)
+    np.save(os.path.join(HERE, name + "_input.npy"), x)
+    (y,) = ort.InferenceSession(path, providers=["CPUExecutionProvider"]).run(None, {"x": x})
+    np.save(os.path.join(HERE, name + "_output.npy"), y)
+    return y
+
+
 def tiny():
     inits = [
         init("c1.w", (6, 3, 3, 3)), init("c1.b", (6,)),
@@ -83,13 +106,7 @@ def tiny():
         n("Resize", ["t1", "", "x2"], ["y"], name="up2", mode="linear",
           coordinate_transformation_mode="half_pixel"),
     ]
-    graph = helper.make_graph(
-        nodes, "tiny",
-        [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1, 3, "height", "width"])],
-        [helper.make_tensor_value_info("y", TensorProto.FLOAT, [1, 2, "out_h", "out_w"])],
-        inits,
-    )
-    return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="wgdepth make.py")
+    return model_of(nodes, inits, "tiny", [1, 3, "height", "width"], ("y", [1, 2, "out_h", "out_w"]))
 
 
 def acts():
@@ -122,13 +139,7 @@ def acts():
         n("Softplus", ["r"], ["sp"], name="softplus"),
         n("Add", ["sp", "shift"], ["y"], name="shift"),
     ]
-    graph = helper.make_graph(
-        nodes, "acts",
-        [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1, 3, 17, 21])],
-        [helper.make_tensor_value_info("y", TensorProto.FLOAT, [1, 4, 11, 13])],
-        inits,
-    )
-    return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="wgdepth make.py")
+    return model_of(nodes, inits, "acts", [1, 3, 17, 21], ("y", [1, 4, 11, 13]))
 
 
 class Builder:
@@ -209,13 +220,7 @@ def monodepth2(h, w):
         cin = dec[i]
     disp = bl.op("Sigmoid", [conv_block(x, dec[0], 1, act=False)])
     bl.nodes[-1].output[0] = "disp"
-    graph = helper.make_graph(
-        bl.nodes, "monodepth2_1_16",
-        [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1, 3, h, w])],
-        [helper.make_tensor_value_info("disp", TensorProto.FLOAT, [1, 1, h, w])],
-        bl.inits,
-    )
-    return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="wgdepth make.py")
+    return model_of(bl.nodes, bl.inits, "monodepth2_1_16", [1, 3, h, w], ("disp", [1, 1, h, w]))
 
 
 def alias():
@@ -229,13 +234,7 @@ def alias():
         n("Relu", ["i"], ["r"], name="relu"),
         n("Add", ["r", "c"], ["y"], name="add"),
     ]
-    graph = helper.make_graph(
-        nodes, "alias",
-        [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1, 3, 9, 7])],
-        [helper.make_tensor_value_info("y", TensorProto.FLOAT, [1, 4, 9, 7])],
-        inits,
-    )
-    return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="wgdepth make.py")
+    return model_of(nodes, inits, "alias", [1, 3, 9, 7], ("y", [1, 4, 9, 7]))
 
 
 def with_op(model, op, **attrs):
@@ -249,13 +248,8 @@ def with_op(model, op, **attrs):
 
 def main():
     model = tiny()
-    onnx.checker.check_model(model)
-    onnx.save(model, os.path.join(HERE, "tiny.onnx"))
     x = rng.standard_normal((1, 3, H, W)).astype(np.float32)
-    np.save(os.path.join(HERE, "tiny_input.npy"), x)
-    sess = ort.InferenceSession(os.path.join(HERE, "tiny.onnx"), providers=["CPUExecutionProvider"])
-    (y,) = sess.run(None, {"x": x})
-    np.save(os.path.join(HERE, "tiny_output.npy"), y)
+    y = write_case("tiny", model, x)
     print("tiny.onnx: output", y.shape, "onnxruntime", ort.__version__)
 
     ext = onnx.ModelProto()
@@ -269,33 +263,14 @@ def main():
                                  providers=["CPUExecutionProvider"]).run(None, {"x": x})
     assert np.array_equal(y, y2)
 
+    # Each model is built before its input is drawn, so the seeded draws stay in one order.
     a = acts()
-    onnx.checker.check_model(a)
-    onnx.save(a, os.path.join(HERE, "acts.onnx"))
-    xa = (3 * rng.standard_normal((1, 3, 17, 21))).astype(np.float32)
-    np.save(os.path.join(HERE, "acts_input.npy"), xa)
-    (ya,) = ort.InferenceSession(os.path.join(HERE, "acts.onnx"),
-                                 providers=["CPUExecutionProvider"]).run(None, {"x": xa})
-    np.save(os.path.join(HERE, "acts_output.npy"), ya)
-
+    write_case("acts", a, (3 * rng.standard_normal((1, 3, 17, 21))).astype(np.float32))
     md = monodepth2(64, 96)
-    onnx.checker.check_model(md)
-    onnx.save(md, os.path.join(HERE, "monodepth2_1_16.onnx"))
-    xm = rng.random((1, 3, 64, 96)).astype(np.float32)
-    np.save(os.path.join(HERE, "monodepth2_1_16_input.npy"), xm)
-    (ym,) = ort.InferenceSession(os.path.join(HERE, "monodepth2_1_16.onnx"),
-                                 providers=["CPUExecutionProvider"]).run(None, {"x": xm})
-    np.save(os.path.join(HERE, "monodepth2_1_16_output.npy"), ym)
+    ym = write_case("monodepth2_1_16", md, rng.random((1, 3, 64, 96)).astype(np.float32))
     print("monodepth2_1_16.onnx:", len(md.graph.node), "nodes, output", ym.shape)
-
     al = alias()
-    onnx.checker.check_model(al)
-    onnx.save(al, os.path.join(HERE, "alias.onnx"))
-    xl = rng.standard_normal((1, 3, 9, 7)).astype(np.float32)
-    np.save(os.path.join(HERE, "alias_input.npy"), xl)
-    (yl,) = ort.InferenceSession(os.path.join(HERE, "alias.onnx"),
-                                 providers=["CPUExecutionProvider"]).run(None, {"x": xl})
-    np.save(os.path.join(HERE, "alias_output.npy"), yl)
+    write_case("alias", al, rng.standard_normal((1, 3, 9, 7)).astype(np.float32))
 
     onnx.save(with_op(model, "Softmax", axis=1), os.path.join(HERE, "bad_softmax.onnx"))
     escape = onnx.ModelProto()
