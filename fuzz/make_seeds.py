@@ -10,8 +10,11 @@ scaled down by ffmpeg (see README.md); tiny_*.tflite come from tests/data/tflite
 - tfjs: the authors' model.json, a NUL, and 64 bytes of shard.
 - npy: small float32/float64/int arrays, C and Fortran order.
 - points: two small CSVs.
+- onnx: the small test graphs of tests/data/onnx and conformance cases of each lowering path
+  (Resize's tap tables and its own modes, ConvTranspose's geometry, DepthToSpace, grouped and
+  dilated convs, a Pad of a concat).
 """
-import json, os, struct, subprocess, tempfile
+import json, os, shutil, struct, subprocess, tempfile
 
 SCHEMA = "../src/import/tflite/schema.fbs"
 
@@ -77,3 +80,11 @@ if __name__ == "__main__":
     npy("corpus/npy/fortran.npy", "<f4", [3, 4], f32, fortran=True)
     open("corpus/points/three.csv", "w").write("x,y,depth_m\n10,20,1.5\n320.5,160,4\n# far\n600,300,12.25\n")
     open("corpus/points/one.csv", "w").write("5,5,2\n")
+    for name in ["tiny", "acts", "bad_softmax"]:
+        shutil.copy(f"../tests/data/onnx/{name}.onnx", f"corpus/onnx/{name}.onnx")
+    for case in ["averagepool_2d_ceil", "maxpool_2d_pads", "resize_downsample_scales_nearest",
+                 "resize_upsample_sizes_nearest_axes_3_2", "resize_downsample_sizes_nearest_not_larger",
+                 "convtranspose_output_shape", "convtranspose_group_2", "convtranspose_dilations",
+                 "depthtospace_crd_mode_example", "pytorch_Conv2d_groups", "pytorch_Conv2d_dilated",
+                 "pytorch_ReflectionPad2d"]:
+        shutil.copy(f"../tests/data/onnx/conformance/{case}/model.onnx", f"corpus/onnx/{case}.onnx")

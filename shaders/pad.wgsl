@@ -1,5 +1,6 @@
 // Padding of an HWC tensor's height and width, one invocation per output element; the index
-// rule is src/ops/pad.rs's `Pad::source`. MODE: 0 constant (VALUE), 1 reflect, 2 edge.
+// rule is src/ops/pad.rs's `Pad::source`. MODE: 0 constant (VALUE), 1 reflect, 2 edge. The
+// input is the channel concat of src (c0 channels) and src1 (c1, 0 when there is one input).
 
 // `Params` (the uniform p) is declared from the Rust `PadParams` in src/gpu/kernels/pad.rs.
 
@@ -8,7 +9,8 @@ override VALUE: f32 = 0.0;
 
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> src: array<st>;
-@group(0) @binding(2) var<storage, read_write> dst: array<st>;
+@group(0) @binding(2) var<storage, read> src1: array<st>;
+@group(0) @binding(3) var<storage, read_write> dst: array<st>;
 
 // The input index along an axis of n for output index o padded `before`, or -1 for VALUE.
 fn source(o: u32, n: u32, before: u32) -> i32 {
@@ -32,13 +34,19 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (i >= p.total) {
         return;
     }
-    let ch = i % p.c;
-    let pix = i / p.c;
+    let c = p.c0 + p.c1;
+    let ch = i % c;
+    let pix = i / c;
     let iy = source(pix / p.out_w, p.in_h, p.pad_top);
     let ix = source(pix % p.out_w, p.in_w, p.pad_left);
     if (iy < 0 || ix < 0) {
         dst[i] = st(VALUE);
         return;
     }
-    dst[i] = src[(u32(iy) * p.in_w + u32(ix)) * p.c + ch];
+    let at = u32(iy) * p.in_w + u32(ix);
+    if (ch < p.c0) {
+        dst[i] = src[at * p.c0 + ch];
+    } else {
+        dst[i] = src1[at * p.c1 + ch - p.c0];
+    }
 }

@@ -1,6 +1,6 @@
 // Transposed 2D convolution, HWC activations, weights [KH][KW][cin][cout], gathered: one
 // invocation per output element (pixel, channel) sums x[iy, ix, ci] * w[ky, kx, ci, co] over
-// the taps that reach it, iy * STRIDE + ky - crop_top = oy (the same along x). PyDNet's
+// the taps that reach it, iy * STRIDE_Y + ky - crop_top = oy (the same along x). PyDNet's
 // upsamplers are 8 -> 8 channels, 2x2 stride 2: one tap per output, so the loop is short.
 // Requires epilogue.wgsl and transposed_conv_common.wgsl.
 
@@ -22,13 +22,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let ox = pix % p.out_w;
     var acc = f32(bias[co]);
     for (var ky = 0u; ky < KH; ky++) {
-        let sy = source(oy, p.crop_top, ky, p.in_h);
+        let sy = source(oy, p.crop_top, ky, p.in_h, STRIDE_Y);
         if (sy < 0) {
             continue;
         }
         let iy = u32(sy);
         for (var kx = 0u; kx < KW; kx++) {
-            let sx = source(ox, p.crop_left, kx, p.in_w);
+            let sx = source(ox, p.crop_left, kx, p.in_w, STRIDE_X);
             if (sx < 0) {
                 continue;
             }

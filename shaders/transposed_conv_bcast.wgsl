@@ -46,8 +46,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         acc = fma(vec4<f32>(x1.w), subgroupBroadcast(w, 7u), acc);
     }
     // The output pixel this tap of this input pixel lands on, if it is not cropped.
-    let ty = iy * STRIDE + tap / KW;
-    let tx = ix * STRIDE + tap % KW;
+    let ty = iy * STRIDE_Y + tap / KW;
+    let tx = ix * STRIDE_X + tap % KW;
     if (i >= p.total || pix_raw >= npix || ty < p.crop_top || tx < p.crop_left) {
         return;
     }

@@ -25,13 +25,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let ox = pix % p.out_w;
     var acc = vec4<f32>(bias[g]);
     for (var ky = 0u; ky < KH; ky++) {
-        let sy = source(oy, p.crop_top, ky, p.in_h);
+        let sy = source(oy, p.crop_top, ky, p.in_h, STRIDE_Y);
         if (sy < 0) {
             continue;
         }
         let iy = u32(sy);
         for (var kx = 0u; kx < KW; kx++) {
-            let sx = source(ox, p.crop_left, kx, p.in_w);
+            let sx = source(ox, p.crop_left, kx, p.in_w, STRIDE_X);
             if (sx < 0) {
                 continue;
             }

@@ -71,7 +71,10 @@ pub fn tfjs(bytes: &[u8]) -> Result<()> {
 pub fn onnx(bytes: &[u8]) -> Result<()> {
     use crate::import::onnx::{OnnxModel, lower};
     let model = OnnxModel::parse(bytes, LABEL, None)?;
-    lower::lower(&model, Some(crate::tensor::Size { w: 33, h: 17 })).map(|_| ())
+    // At the file's own size where it fixes one (the conformance seeds do), else 33x17.
+    lower::lower(&model, None)
+        .or_else(|_| lower::lower(&model, Some(crate::tensor::Size { w: 33, h: 17 })))
+        .map(|_| ())
 }
 
 /// A `.npy` file: read, then checked as a network input of its own size would be.

@@ -440,8 +440,8 @@ fn transposed_conv_matches_reference() {
         let op = TransposedConv {
             kh: k,
             kw: k,
-            stride,
-            padding,
+            stride: (stride, stride),
+            padding: padding.into(),
             cin,
             cout,
             weights: rng.vec(k * k * cin * cout, 0.5),
@@ -887,6 +887,185 @@ fn pad_matches_reference() {
                 RTOL,
                 ATOL,
             );
+        }
+    }
+}
+
+#[test]
+fn resample_matches_reference() {
+    use wgdepth::ops::{CoordinateRule as R, Interpolation, Resample, Rounding};
+    let mut rng = Rng::new(31);
+    // (h, w, c, out_h, out_w, scale_h, scale_w): up and down by whole and fractional factors,
+    // to and from one pixel, 1 channel, channels not divisible by 4.
+    let cases = [
+        (3, 5, 3, 7, 9, 7.0 / 3.0, 1.8),
+        (8, 6, 1, 3, 4, 0.4, 0.7),
+        (1, 1, 2, 4, 3, 4.0, 3.0),
+        (5, 4, 4, 1, 8, 0.25, 2.0),
+        (6, 7, 5, 12, 3, 2.0, 0.5),
+    ];
+    let interps = [
+        Interpolation::Linear,
+        Interpolation::Nearest(Rounding::RoundPreferFloor),
+        Interpolation::Nearest(Rounding::RoundPreferCeil),
+        Interpolation::Nearest(Rounding::Floor),
+        Interpolation::Nearest(Rounding::Ceil),
+    ];
+    let rules = [
+        R::HalfPixel,
+        R::PytorchHalfPixel,
+        R::AlignCorners,
+        R::Asymmetric,
+        R::HalfPixelSymmetric,
+    ];
+    for &(h, w, c, oh, ow, sh, sw) in &cases {
+        for interp in interps {
+            for rule in rules {
+                let op = Resample::new(rule, interp, Size::new(w, h), Size::new(ow, oh), (sh, sw));
+                let mut g = Graph::new(Shape { h, w, c });
+                g.add("resample", op, &[Graph::INPUT]).unwrap();
+                let x = random_tensor(&mut rng, h, w, c);
+                gpu_matches_cpu(
+                    &format!("resample {h}x{w}x{c} -> {oh}x{ow} {interp:?} {rule:?}"),
+                    &g,
+                    &x,
+                    RTOL,
+                    ATOL,
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn depth_to_space_matches_reference() {
+    use wgdepth::ops::{DepthOrder, DepthToSpace};
+    let mut rng = Rng::new(37);
+    // (h, w, c, block): odd sizes, block 1 to 3, one output channel, outputs not divisible by 4.
+    let cases = [
+        (3, 5, 12, 2),
+        (4, 4, 4, 2),
+        (1, 3, 9, 3),
+        (2, 7, 27, 3),
+        (5, 2, 3, 1),
+    ];
+    for &(h, w, c, block) in &cases {
+        for order in [DepthOrder::Dcr, DepthOrder::Crd] {
+            let mut g = Graph::new(Shape { h, w, c });
+            g.add("d2s", DepthToSpace { block, order }, &[Graph::INPUT])
+                .unwrap();
+            let x = random_tensor(&mut rng, h, w, c);
+            gpu_matches_cpu(
+                &format!("depth to space {h}x{w}x{c} by {block} {order:?}"),
+                &g,
+                &x,
+                0.0,
+                0.0,
+            );
+        }
+    }
+}
+
+/// A pad of the channel concat of two tensors read in place: the graph input with a 1x1 conv
+/// of it (two buffers), and two 1x1 convs of it (which the executor places in one buffer).
+#[test]
+fn pad_reads_a_concat_of_two_inputs() {
+    use wgdepth::ops::{Pad, PadMode};
+    let mut rng = Rng::new(41);
+    for (i, &(h, w, ca, cb, pads)) in [(5, 7, 3, 2, [1, 2, 2, 1]), (4, 6, 4, 5, [3, 0, 1, 2])]
+        .iter()
+        .enumerate()
+    {
+        for (placed, mode) in [
+            (false, PadMode::Reflect),
+            (true, PadMode::Edge),
+            (true, PadMode::Constant(2.0)),
+        ] {
+            let mut g = Graph::new(Shape { h, w, c: ca });
+            let mut make = |g: &mut Graph, name: &str, c: usize| {
+                let (wts, b) = (rng.vec(ca * c, 0.5), rng.vec(c, 0.1));
+                g.conv2d(
+                    name,
+                    &[Graph::INPUT],
+                    (1, 1, c),
+                    1,
+                    Padding::Same,
+                    wts,
+                    b,
+                    Activation::None,
+                )
+                .unwrap()
+            };
+            let first = if placed {
+                make(&mut g, "make_a", ca)
+            } else {
+                Graph::INPUT
+            };
+            let second = make(&mut g, "make_b", cb);
+            g.add("pad", Pad { mode, pads }, &[first, second]).unwrap();
+            let x = random_tensor(&mut rng, h, w, ca);
+            gpu_matches_cpu(
+                &format!("pad of a concat, case {i} {ca}+{cb} {mode:?} placed {placed}"),
+                &g,
+                &x,
+                RTOL,
+                ATOL,
+            );
+        }
+    }
+}
+
+#[test]
+fn binary_matches_reference() {
+    use wgdepth::ops::{Binary, BinaryKind, Pool, PoolKind};
+    let mut rng = Rng::new(43);
+    // (h, w, c): odd sizes, 1 channel, channels not divisible by 4. The second operand is a
+    // 1x1 conv of the input (the same shape) or its global average (one pixel), on either side.
+    for &(h, w, c) in &[(5, 7, 3), (4, 4, 1), (3, 6, 6)] {
+        for kind in [
+            BinaryKind::Add,
+            BinaryKind::Sub,
+            BinaryKind::Mul,
+            BinaryKind::Div,
+        ] {
+            for (pixel_a, pixel_b) in [(false, false), (false, true), (true, false)] {
+                let mut g = Graph::new(Shape { h, w, c });
+                // A sigmoid keeps the divisors in (0, 1).
+                let wts = rng.vec(c * c, 0.5);
+                let full = g
+                    .conv2d(
+                        "other",
+                        &[Graph::INPUT],
+                        (1, 1, c),
+                        1,
+                        Padding::Same,
+                        wts,
+                        vec![1.0; c],
+                        Activation::Sigmoid,
+                    )
+                    .unwrap();
+                let mean = Pool {
+                    kind: PoolKind::Average,
+                    kernel: (h, w),
+                    stride: (h, w),
+                    dilation: (1, 1),
+                    pads: [0; 4],
+                    ceil: false,
+                    count_include_pad: false,
+                };
+                let pixel = g.add("mean", mean, &[full]).unwrap();
+                let a = if pixel_a { pixel } else { Graph::INPUT };
+                let b = if pixel_b { pixel } else { full };
+                g.add("binary", Binary { kind }, &[a, b]).unwrap();
+                let x = random_tensor(&mut rng, h, w, c);
+                gpu_matches_cpu(
+                    &format!("{kind:?} {h}x{w}x{c}, one pixel: a {pixel_a}, b {pixel_b}"),
+                    &g,
+                    &x,
+                    RTOL,
+                    ATOL,
+                );
+            }
         }
     }
 }

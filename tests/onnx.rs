@@ -88,12 +88,22 @@ fn a_value_read_twice_is_not_fused_into() {
     matches_onnxruntime("alias", 3);
 }
 
+/// A squeeze-and-excitation gate (its Mul broadcasting one pixel), Sub and Div of two computed
+/// tensors, a constant minus a tensor and ONNX's default nearest resize on tap tables: 16 nodes,
+/// 13 kernels. The branch conv is read by the Sub before its Sigmoid, so the Sigmoid is not
+/// fused into it (an emitted reader would see the fused values).
+#[test]
+fn gates_and_arithmetic_of_two_tensors_match_onnxruntime() {
+    matches_onnxruntime("gates", 13);
+}
+
 /// MonoDepth2's architecture at 1/16 of its channels (a ResNet18 encoder with its max pool and
 /// residual adds, the decoder's reflection pads, ELUs, nearest x2 resizes and skip concats, the
-/// sigmoid head; 1-channel convs at the top): 110 nodes, 69 kernels.
+/// sigmoid head; 1-channel convs at the top): 110 nodes, 65 kernels (each reflect pad reads its
+/// skip concat in place).
 #[test]
 fn monodepth2_architecture_matches_onnxruntime() {
-    matches_onnxruntime("monodepth2_1_16", 69);
+    matches_onnxruntime("monodepth2_1_16", 65);
 }
 
 /// The same weights as external data give the same graph, to the bit.
@@ -302,5 +312,144 @@ fn onnx_node_tests_in_scope_pass_or_fail_cleanly() {
     assert_eq!(
         passed, listed,
         "the cases that pass differ from passing.txt"
+    );
+}
+
+/// `--weights X.onnx` runs a whole graph where a network runs: `run` on an HWC `.npy` input
+/// gives onnxruntime's output (MonoDepth2's architecture, which normalises inside the graph),
+/// `--output-sense` sets what its values mean, `bench` reports its kernels under the ONNX
+/// node names, and the flags that only shape built-in networks are refused.
+#[test]
+fn onnx_graphs_run_and_bench_as_networks() {
+    let (x, want) = pair("monodepth2_1_16");
+    let input = common::tmp("md2_hwc.npy");
+    std::fs::write(&input, npy::to_bytes(&[x.h, x.w, 3], &x.data)).unwrap();
+    let raw = common::tmp("md2_raw.npy");
+    let (i, r) = (input.display().to_string(), raw.display().to_string());
+    let md2 = "tests/data/onnx/monodepth2_1_16.onnx";
+    let (code, stdout, stderr) =
+        common::wgdepth_on_any(&["run", "--weights", md2, "--input", &i, "--raw", &r]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.starts_with("monodepth2_1_16.onnx (tests/data/onnx/monodepth2_1_16.onnx via ONNX graph, lowered op by op) at 96x64"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("the graph's output, larger = nearer"),
+        "{stdout}"
+    );
+    let (dims, got) = npy::read_f32(&raw).unwrap();
+    assert_eq!(dims, vec![64, 96]);
+    let got = Tensor::new(64, 96, 1, got);
+    common::assert_close("run --weights X.onnx", &got, &want, 1e-4, 1e-5);
+
+    let (code, stdout, stderr) = common::wgdepth_on_any(&[
+        "run",
+        "--weights",
+        md2,
+        "--input",
+        &i,
+        "--raw",
+        &r,
+        "--output-sense",
+        "depth",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("larger = farther"), "{stdout}");
+
+    if common::gpu().is_some() {
+        let (code, stdout, stderr) =
+            common::wgdepth(&["bench", "--weights", md2, "--runs", "2", "--warmup", "1"]);
+        assert_eq!(code, 0, "{stderr}");
+        assert!(
+            stderr.contains("benchmarking monodepth2_1_16.onnx at 96x64"),
+            "{stderr}"
+        );
+        // The encoder's first conv, under its ONNX node name, on a conv kernel.
+        assert!(
+            stdout
+                .lines()
+                .any(|l| l.starts_with("conv_") && l.contains(" conv2d ")),
+            "{stdout}"
+        );
+    }
+}
+
+/// The flags that only shape built-in networks are refused with an `.onnx` graph, `--mean` and
+/// `--std` without one, a free size without `--size`, and an output that is not one channel.
+#[test]
+fn onnx_graph_flags_are_checked() {
+    let (x, _) = pair("monodepth2_1_16");
+    let input = common::tmp("md2_flags_hwc.npy");
+    std::fs::write(&input, npy::to_bytes(&[x.h, x.w, 3], &x.data)).unwrap();
+    let raw = common::tmp("md2_flags_raw.npy");
+    let (i, r) = (input.display().to_string(), raw.display().to_string());
+    let md2 = "tests/data/onnx/monodepth2_1_16.onnx";
+    for (args, code, want) in [
+        (
+            vec!["--head", "relu"],
+            2,
+            "error: 'tests/data/onnx/monodepth2_1_16.onnx' is a whole graph: --head and --upsample choose a built-in network's layers",
+        ),
+        (
+            vec!["--model", "fastdepth"],
+            2,
+            "error: 'tests/data/onnx/monodepth2_1_16.onnx' is an ONNX graph, not a checkpoint of fastdepth; leave --model out",
+        ),
+        (
+            vec!["--mean", "0.5,0.5", "--std", "1,1,1"],
+            2,
+            "error: invalid value '0.5,0.5' for '--mean <MEAN>': '0.5,0.5' is not three numbers R,G,B (see wgdepth --help)",
+        ),
+        (
+            vec!["--mean", "0,0,0", "--std", "1,0,1"],
+            2,
+            "error: --std values divide the input: they cannot be 0",
+        ),
+    ] {
+        let mut a = vec!["run", "--weights", md2, "--input", &i, "--raw", &r, "--cpu"];
+        a.extend(args);
+        let (got_code, _, stderr) = common::wgdepth(&a);
+        assert_eq!((got_code, stderr.trim()), (code, want));
+    }
+    let (code, _, stderr) = common::wgdepth(&[
+        "run", "--mean", "0,0,0", "--std", "1,1,1", "--input", &i, "--raw", &r, "--cpu",
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        stderr.contains("normalise an imported graph's input"),
+        "{stderr}"
+    );
+    let tiny = "tests/data/onnx/tiny.onnx";
+    let (code, _, stderr) = common::wgdepth(&[
+        "run",
+        "--weights",
+        tiny,
+        "--input",
+        "data/images/table.png",
+        "--raw",
+        &r,
+        "--cpu",
+    ]);
+    assert_eq!(code, 2);
+    assert_eq!(
+        stderr.trim(),
+        "error: tests/data/onnx/tiny.onnx: the input's height is free ('height'); give --size WxH"
+    );
+    // An .npy input fixes the size; tiny.onnx's output has two channels.
+    let (code, _, stderr) = common::wgdepth(&[
+        "run",
+        "--weights",
+        tiny,
+        "--input",
+        &i,
+        "--raw",
+        &r,
+        "--cpu",
+    ]);
+    assert_eq!(code, 1);
+    assert_eq!(
+        stderr.trim(),
+        "error: weights file 'tests/data/onnx/tiny.onnx': output 'y' has 2 channels; a depth map has one; use `wgdepth exec` for other outputs"
     );
 }

@@ -374,8 +374,8 @@ fn transposed(
     let op = wgdepth::ops::TransposedConv {
         kh,
         kw,
-        stride: 2,
-        padding: Padding::Same,
+        stride: (2, 2),
+        padding: Padding::Same.into(),
         cin: 1,
         cout: 1,
         weights,
@@ -514,4 +514,139 @@ fn pad_modes_reflect_without_repeating_the_edge() {
         )
         .is_err()
     );
+}
+
+/// `Resample` of a 1-row ramp `values` along the width to `out` at `scale`, by `rule`.
+fn resample_row(
+    rule: wgdepth::ops::CoordinateRule,
+    interp: wgdepth::ops::Interpolation,
+    values: &[f32],
+    out: usize,
+    scale: f64,
+) -> (Graph, Tensor) {
+    let n = values.len();
+    let op = wgdepth::ops::Resample::new(
+        rule,
+        interp,
+        Size::new(n, 1),
+        Size::new(out, 1),
+        (1.0, scale),
+    );
+    let mut g = Graph::new(Shape { h: 1, w: n, c: 1 });
+    g.add("resample", op, &[Graph::INPUT]).unwrap();
+    (g, Tensor::new(1, n, 1, values.to_vec()))
+}
+
+#[test]
+fn resample_nearest_roundings_and_ties() {
+    use wgdepth::ops::{CoordinateRule as R, Interpolation::Nearest, Rounding as N};
+    // 2 -> 4. half_pixel samples -0.25, 0.25, 0.75, 1.25; asymmetric 0, 0.5, 1, 1.5 (ties).
+    // Coordinates past the edge take the edge pixel.
+    for (rule, rounding, want) in [
+        (R::HalfPixel, N::RoundPreferFloor, [10.0, 10.0, 20.0, 20.0]),
+        (R::HalfPixel, N::Floor, [10.0, 10.0, 10.0, 20.0]),
+        (R::HalfPixel, N::Ceil, [10.0, 20.0, 20.0, 20.0]),
+        (R::Asymmetric, N::RoundPreferFloor, [10.0, 10.0, 20.0, 20.0]),
+        (R::Asymmetric, N::RoundPreferCeil, [10.0, 20.0, 20.0, 20.0]),
+        (R::Asymmetric, N::Floor, [10.0, 10.0, 20.0, 20.0]),
+    ] {
+        let (g, x) = resample_row(rule, Nearest(rounding), &[10.0, 20.0], 4, 2.0);
+        check(
+            &format!("{rule:?} {rounding:?}"),
+            &g,
+            &x,
+            &Tensor::new(1, 4, 1, want.to_vec()),
+        );
+    }
+}
+
+#[test]
+fn resample_linear_rules_down_and_to_one_pixel() {
+    use wgdepth::ops::{CoordinateRule as R, Interpolation::Linear};
+    let ramp = [1.0, 2.0, 3.0, 4.0];
+    // (rule, out, scale, want): half_pixel 4 -> 2 samples 0.5 and 2.5. At scale 0.6 (2.4
+    // unrounded, 2 pixels) align_corners divides by 2.4 - 1, so the second pixel samples
+    // 3 / 1.4 = 2.142857, not the last pixel; half_pixel_symmetric shifts by
+    // 2 * (1 - 2 / 2.4) = 1/3, sampling 2/3 and 7/3. To one pixel, pytorch_half_pixel takes
+    // the first pixel, half_pixel the middle (1.5).
+    for (rule, out, scale, want) in [
+        (R::HalfPixel, 2, 0.5, vec![1.5, 3.5]),
+        (R::AlignCorners, 2, 0.6, vec![1.0, 1.0 + 3.0 / 1.4]),
+        (
+            R::HalfPixelSymmetric,
+            2,
+            0.6,
+            vec![1.0 + 2.0 / 3.0, 1.0 + 7.0 / 3.0],
+        ),
+        (R::PytorchHalfPixel, 1, 0.25, vec![1.0]),
+        (R::HalfPixel, 1, 0.25, vec![2.5]),
+    ] {
+        let (g, x) = resample_row(rule, Linear, &ramp, out, scale);
+        check(
+            &format!("{rule:?} to {out}"),
+            &g,
+            &x,
+            &Tensor::new(1, out, 1, want),
+        );
+    }
+}
+
+#[test]
+fn depth_to_space_dcr_and_crd_channel_orders() {
+    use wgdepth::ops::{DepthOrder, DepthToSpace};
+    // One pixel of 8 channels (0..8) by block 2 into a 2x2 patch of 2 channels. DCR: patch
+    // position (by, bx) takes channels (2 * by + bx) * 2 + c; CRD: c * 4 + 2 * by + bx.
+    let x = Tensor::new(1, 1, 8, (0..8).map(|v| v as f32).collect());
+    for (order, want) in [
+        (DepthOrder::Dcr, [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]),
+        (DepthOrder::Crd, [0.0, 4.0, 1.0, 5.0, 2.0, 6.0, 3.0, 7.0]),
+    ] {
+        let mut g = Graph::new(Shape { h: 1, w: 1, c: 8 });
+        g.add("d2s", DepthToSpace { block: 2, order }, &[Graph::INPUT])
+            .unwrap();
+        check(
+            &format!("{order:?}"),
+            &g,
+            &x,
+            &Tensor::new(2, 2, 2, want.to_vec()),
+        );
+    }
+}
+
+#[test]
+fn binary_ops_broadcast_one_pixel_on_either_side() {
+    use wgdepth::ops::{Binary, BinaryKind, Pool, PoolKind};
+    // x: two pixels of two channels, (1, 2) and (3, 4); m: their per-channel mean (2, 3).
+    let x = Tensor::new(1, 2, 2, vec![1.0, 2.0, 3.0, 4.0]);
+    for (kind, mean_first, want) in [
+        (BinaryKind::Sub, false, [-1.0, -1.0, 1.0, 1.0]),
+        (BinaryKind::Sub, true, [1.0, 1.0, -1.0, -1.0]),
+        (BinaryKind::Div, false, [0.5, 2.0 / 3.0, 1.5, 4.0 / 3.0]),
+        (BinaryKind::Mul, true, [2.0, 6.0, 6.0, 12.0]),
+        (BinaryKind::Add, false, [3.0, 5.0, 5.0, 7.0]),
+    ] {
+        let mut g = Graph::new(Shape { h: 1, w: 2, c: 2 });
+        let mean = Pool {
+            kind: PoolKind::Average,
+            kernel: (1, 2),
+            stride: (1, 2),
+            dilation: (1, 1),
+            pads: [0; 4],
+            ceil: false,
+            count_include_pad: false,
+        };
+        let m = g.add("mean", mean, &[Graph::INPUT]).unwrap();
+        let ins = if mean_first {
+            [m, Graph::INPUT]
+        } else {
+            [Graph::INPUT, m]
+        };
+        g.add("binary", Binary { kind }, &ins).unwrap();
+        check(
+            &format!("{kind:?}, mean first {mean_first}"),
+            &g,
+            &x,
+            &Tensor::new(1, 2, 2, want.to_vec()),
+        );
+    }
 }

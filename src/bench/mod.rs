@@ -191,7 +191,7 @@ pub fn run(
     };
     Ok(BenchReport {
         adapter: ctx.describe(),
-        model: model.config.arch.name().to_string(),
+        model: model.name(),
         size: model.config.size,
         gmac: model.graph.macs() as f64 / 1e9,
         load_ms,

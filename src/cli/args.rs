@@ -43,9 +43,21 @@ pub struct ModelArgs {
     #[arg(long, value_parser = parse_arch, help = model_help())]
     pub model: Option<Arch>,
     /// A safetensors checkpoint, a .tflite file or a TF.js model.json; default: the model's
-    /// bundled weights (trained where it has them).
+    /// bundled weights (trained where it has them). Or a whole ONNX graph (.onnx) of one RGB
+    /// input and one output channel, lowered onto wgdepth's kernels.
     #[arg(long)]
     pub weights: Option<PathBuf>,
+    /// What larger output values mean: inverse (inverse depth, disparity: nearer) or depth
+    /// (farther). Default: the network's; inverse for .onnx graphs.
+    #[arg(long, value_enum)]
+    pub output_sense: Option<Sense>,
+    /// R,G,B means subtracted from an .onnx graph's input (the image in 0..1) before it runs,
+    /// for graphs exported without their normalisation (with --std).
+    #[arg(long, value_parser = parse_triple, requires = "std")]
+    pub mean: Option<[f32; 3]>,
+    /// R,G,B divisors of an .onnx graph's input, after --mean.
+    #[arg(long, value_parser = parse_triple, requires = "mean")]
+    pub std: Option<[f32; 3]>,
     #[arg(long, help = size_help())]
     pub size: Option<Size>,
     /// Final activation: none, relu, leaky-relu, sigmoid or sigmoid*SCALE; overrides the
@@ -128,6 +140,9 @@ impl ModelArgs {
             size: self.size,
             head: self.head,
             upsample: self.upsample,
+            larger: self.output_sense.map(Sense::larger),
+            mean: self.mean,
+            std: self.std,
         }
     }
 }
@@ -217,6 +232,16 @@ fn parse_depthwise_pixels(s: &str) -> std::result::Result<usize, String> {
         .ok()
         .filter(|n| depthwise_px::pixel_counts().contains(n))
         .ok_or_else(|| format!("expected {}", pixel_names()))
+}
+
+/// `R,G,B`: three finite numbers.
+fn parse_triple(s: &str) -> std::result::Result<[f32; 3], String> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f32>().ok().filter(|v| v.is_finite()))
+        .collect::<Option<_>>()
+        .ok_or_else(|| format!("'{s}' is not three numbers R,G,B"))?;
+    <[f32; 3]>::try_from(v).map_err(|_| format!("'{s}' is not three numbers R,G,B"))
 }
 
 fn parse_on_off(s: &str) -> std::result::Result<bool, String> {

@@ -126,7 +126,7 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
     let model = models::load(&args.model.request())?;
     eprintln!(
         "benchmarking {} at {} on {}",
-        model.config.arch,
+        model.name(),
         model.config.size,
         ctx.describe()
     );
@@ -161,7 +161,7 @@ fn bench_bokeh(
     let input = image_io::load_input(photo, model.config.size)?.tensor;
     let mut graph = model.graph.clone();
     let opts = wgdepth::bokeh::BokehOptions::default();
-    wgdepth::bokeh::append(&mut graph, image.size(), model.config.arch.larger(), &opts)?;
+    wgdepth::bokeh::append(&mut graph, image.size(), model.larger, &opts)?;
     let net = GpuGraph::with_options(ctx, &model.graph, args.model.gpu_options())?;
     let full = GpuGraph::with_options(ctx, &graph, args.model.gpu_options())?;
     let (mut alone, mut with) = bench::abba(args.runs.max(1) + 1, |bokeh| {
@@ -202,7 +202,7 @@ pub fn soak(args: &SoakArgs) -> Result<()> {
     println!(
         "soak: {} frames of {} at {} on {}",
         args.frames,
-        model.config.arch,
+        model.name(),
         model.config.size,
         ctx.describe()
     );
@@ -242,7 +242,7 @@ pub fn profile(args: &ProfileArgs) -> Result<()> {
         "wrote {}: {} frames of {} at {}, {} kernel slices per frame, on {} (open in ui.perfetto.dev or chrome://tracing)",
         args.trace.display(),
         args.frames,
-        model.config.arch,
+        model.name(),
         model.config.size,
         gpu.dispatches().len(),
         ctx.describe()

@@ -99,7 +99,7 @@ fn predict(
 ) -> Result<(Vec<EvalPair>, HashMap<PathBuf, Tensor>)> {
     let images = folders::images_at(input)?;
     let model = models::load(&args.model.request())?;
-    opts.larger = model.config.arch.larger();
+    opts.larger = model.larger;
     let ctx = args.model.device.context_unless(args.cpu)?;
     let gpu = gpu_graph(ctx.as_ref(), &model.graph, args.model.gpu_options())?;
     let (mut pairs, mut predicted) = (Vec::new(), HashMap::new());

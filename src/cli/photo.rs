@@ -153,8 +153,8 @@ fn predict(model: &ModelArgs, photo: &Path, cpu: bool) -> Result<(Tensor, Larger
     let input = image_io::load_input(photo, cfg.size)?;
     let ctx = model.device.context_unless(cpu)?;
     let out = run_graph(ctx.as_ref(), model, &loaded.graph, &[&input.tensor])?;
-    let what = format!("{} ({})", cfg.arch, display_path(&loaded.weights_path));
-    Ok((out, cfg.arch.larger(), what))
+    let what = format!("{} ({})", loaded.name(), display_path(&loaded.weights_path));
+    Ok((out, loaded.larger, what))
 }
 
 /// A depth map `.npy` of shape [H,W] (leading or trailing 1-dimensions allowed).
@@ -225,11 +225,11 @@ fn bokeh_depth(args: &BokehArgs) -> Result<(Graph, Tensor, Larger, String)> {
     let input = image_io::load_input(&args.input, cfg.size)?;
     let what = format!(
         "{} ({}) at {}",
-        cfg.arch,
+        model.name(),
         display_path(&model.weights_path),
         cfg.size
     );
-    Ok((model.graph, input.tensor, cfg.arch.larger(), what))
+    Ok((model.graph, input.tensor, model.larger, what))
 }
 
 /// The Gaussian's sigma: as given, or OpenCV's for the kernel size.
@@ -340,17 +340,17 @@ pub fn occlude(args: &OccludeArgs) -> Result<()> {
         None => wgdepth::occlusion::default_sprite(),
     };
     let loaded = models::load(&args.model.request())?;
-    let arch = loaded.config.arch;
+    let (arch, name) = (loaded.config.arch, loaded.name());
     if args.points.is_none() && !arch.def().metric {
         return Err(Error::argument(
             "--points",
             format!(
-                "{arch}'s output is not in metres: pass --points x,y,depth_m rows to scale it (or --model fastdepth)"
+                "{name}'s output is not in metres: pass --points x,y,depth_m rows to scale it (or --model fastdepth)"
             ),
         ));
     }
     let input = image_io::load_input(&args.input, loaded.config.size)?;
-    let source = format!("{arch} ({})", display_path(&loaded.weights_path));
+    let source = format!("{name} ({})", display_path(&loaded.weights_path));
     let ctx = args.model.device.context_unless(args.cpu)?;
     let run =
         |graph: &Graph, inputs: &[&Tensor]| run_graph(ctx.as_ref(), &args.model, graph, inputs);
@@ -359,7 +359,7 @@ pub fn occlude(args: &OccludeArgs) -> Result<()> {
     let (mut graph, depth, how) = match &args.points {
         Some(p) => {
             let pred = run(&loaded.graph, &[&input.tensor])?;
-            let (metric, how) = metric_by_points(&pred, p, photo.size(), arch.larger(), args.fit)?;
+            let (metric, how) = metric_by_points(&pred, p, photo.size(), loaded.larger, args.fit)?;
             let graph = Graph::new(metric.size().with_channels(1));
             (graph, metric, how)
         }

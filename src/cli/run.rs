@@ -68,11 +68,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
         image_io::write_raw(p, &depth)?;
     }
     if let Some(p) = &args.output {
-        image_io::write_color(p, &depth, input.source_size, cfg.arch.larger())?;
+        image_io::write_color(p, &depth, input.source_size, model.larger)?;
     }
     println!(
         "{} ({} via {}, {}) at {} on {device}: inference {infer_ms:.1} ms, total {:.1} ms",
-        cfg.arch,
+        model.name(),
         display_path(&model.weights_path),
         model.arch_source,
         cfg.describe_choices(),
@@ -95,13 +95,12 @@ fn run_one(args: &RunArgs, model: &LoadedModel, input: &Tensor) -> Result<(Strin
 
 /// The files one `run` wrote, and what they hold.
 fn written(args: &RunArgs, model: &LoadedModel, depth: &Tensor, source: Size) -> String {
-    let arch = model.config.arch;
     let mut wrote = Vec::new();
     if let Some(p) = &args.output {
         wrote.push(format!(
             "{} ({source} magma, bright = nearer{})",
             p.display(),
-            match arch.larger() {
+            match model.larger {
                 models::Larger::Nearer => "",
                 models::Larger::Farther => ", the output inverted",
                 models::Larger::NegatedNearer => ", the output negated",
@@ -114,7 +113,7 @@ fn written(args: &RunArgs, model: &LoadedModel, depth: &Tensor, source: Size) ->
             p.display(),
             depth.h,
             depth.w,
-            arch.output_sense()
+            model.output_sense()
         ));
     }
     wrote.join(" and ")
@@ -269,7 +268,7 @@ impl<'a> Progress<'a> {
             image_io::write_raw(&p, depth)?;
         }
         if let Some(p) = self.dirs.color_path(&tag.name) {
-            let larger = self.model.config.arch.larger();
+            let larger = self.model.larger;
             image_io::write_color(&p, depth, tag.source_size, larger)?;
         }
         Ok(())
@@ -284,7 +283,7 @@ impl<'a> Progress<'a> {
         let total_s = t0.elapsed().as_secs_f64();
         println!(
             "{} ({}) at {} on {device}: {} of {} frames, latency mean {:.1} ms, median {:.1} ms, p90 {:.1} ms, {:.2} frames/s{}",
-            cfg.arch,
+            self.model.name(),
             display_path(&self.model.weights_path),
             cfg.size,
             latencies.len(),

@@ -48,7 +48,7 @@ pub fn stream(args: &StreamArgs) -> Result<()> {
     };
     let FrameFormat::Rgb24 = args.format;
     let model = models::load(&args.model.request())?;
-    let larger = model.config.arch.larger();
+    let larger = model.larger;
     let ctx = args.model.device.context()?;
     let gpu = GpuGraph::with_options(&ctx, &model.graph, args.model.gpu_options())?;
     let mut pipeline = gpu.pipeline::<usize>(if args.no_pipeline { 1 } else { 2 });
@@ -80,7 +80,7 @@ pub fn stream(args: &StreamArgs) -> Result<()> {
     eprintln!(
         "{} frames of {} at {size} on {}: {:.2} frames/s{}",
         out.written,
-        model.config.arch,
+        model.name(),
         ctx.describe(),
         out.written as f64 / secs.max(1e-9),
         if args.no_pipeline {

@@ -102,6 +102,8 @@ pub enum Bind<'a> {
     Range(&'a wgpu::Buffer, u64, u64),
     /// Constant data (weights, biases) to upload once into a read-only storage buffer.
     Data(&'a [f32]),
+    /// Constant 32-bit words uploaded as they are, at every precision (index tables).
+    Words(&'a [u32]),
     /// An optional input that is absent: a tiny placeholder buffer the kernel never reads.
     Absent,
 }
@@ -270,6 +272,14 @@ impl Launcher {
             (Bind::Data(d), Binding::Read) => {
                 // Never empty, and whole vec4s for kernels that read weights as vec4.
                 let mut bytes = to_storage(d, self.precision).into_owned();
+                bytes.resize(bytes.len().max(16), 0);
+                (
+                    self.upload(layer, &bytes, wgpu::BufferUsages::STORAGE),
+                    None,
+                )
+            }
+            (Bind::Words(w), Binding::Read) => {
+                let mut bytes = bytemuck::cast_slice::<u32, u8>(w).to_vec();
                 bytes.resize(bytes.len().max(16), 0);
                 (
                     self.upload(layer, &bytes, wgpu::BufferUsages::STORAGE),

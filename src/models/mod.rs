@@ -11,6 +11,7 @@
 
 pub mod fastdepth;
 mod files;
+pub mod imported;
 pub mod pydnet;
 pub mod pydnet_kitti;
 pub mod pydnet_v1;
@@ -376,7 +377,9 @@ impl ModelConfig {
 
     /// "head relu, nearest upsampling": the choices that shape this network, for reports.
     pub fn describe_choices(&self) -> String {
-        if self.arch.def().has_upsample {
+        if self.arch == imported::GRAPH {
+            "lowered op by op".to_string()
+        } else if self.arch.def().has_upsample {
             format!("head {}, {} upsampling", self.head, self.upsample)
         } else {
             format!("head {}", self.head)
@@ -465,6 +468,12 @@ pub struct LoadRequest {
     pub head: Option<Head>,
     /// `--upsample`.
     pub upsample: Option<Upsample>,
+    /// `--output-sense`: what larger output values mean, overriding the network's.
+    pub larger: Option<Larger>,
+    /// `--mean`: per-channel means subtracted from an imported graph's input.
+    pub mean: Option<[f32; 3]>,
+    /// `--std`: per-channel divisors of an imported graph's input (after `mean`).
+    pub std: Option<[f32; 3]>,
 }
 
 /// A network ready to run: its graph and how it was chosen.
@@ -475,8 +484,32 @@ pub struct LoadedModel {
     pub graph: Graph,
     /// The weights file it came from.
     pub weights_path: PathBuf,
-    /// How the architecture was decided ("--model", "metadata", "tensor names", "default").
+    /// How the architecture was decided ("--model", "metadata", "tensor names", "default",
+    /// "ONNX graph").
     pub arch_source: &'static str,
+    /// What larger output values mean: the network's, or `--output-sense`.
+    pub larger: Larger,
+}
+
+impl LoadedModel {
+    /// The network's name, or an imported graph's file name, for reports.
+    pub fn name(&self) -> String {
+        if self.config.arch == imported::GRAPH {
+            let file = self.weights_path.file_name().unwrap_or_default();
+            file.to_string_lossy().into_owned()
+        } else {
+            self.config.arch.name().to_string()
+        }
+    }
+
+    /// What the output holds and what larger values mean, for reports.
+    pub fn output_sense(&self) -> String {
+        format!(
+            "{}, larger = {}",
+            self.config.arch.def().output_meaning,
+            self.larger
+        )
+    }
 }
 
 /// The architecture run when neither `--model` nor `--weights` is given: the authors'
@@ -498,6 +531,19 @@ pub fn synthetic_weights_path(arch: Arch) -> Option<PathBuf> {
 /// Loads weights, decides the architecture and configuration, and builds the graph. All
 /// checks of the file against the graph happen here, before any GPU work.
 pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
+    if let Some(p) = req
+        .weights
+        .as_deref()
+        .filter(|p| imported::is_graph_file(p))
+    {
+        return imported::load_graph(p, req);
+    }
+    if req.mean.is_some() || req.std.is_some() {
+        return Err(Error::argument(
+            "--mean",
+            "--mean and --std normalise an imported graph's input (--weights X.onnx); built-in networks normalise as their authors did",
+        ));
+    }
     let (path, default_arch) = match &req.weights {
         Some(p) => (p.clone(), None),
         None => {
@@ -554,6 +600,7 @@ fn from_weights(
         graph,
         weights_path: path,
         arch_source,
+        larger: req.larger.unwrap_or(arch.larger()),
     })
 }
 

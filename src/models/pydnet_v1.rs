@@ -80,8 +80,8 @@ fn upsample(g: &mut Graph, v: &Vars, k: usize, d: TensorId) -> Result<TensorId> 
     let op = TransposedConv {
         kh: 2,
         kw: 2,
-        stride: 2,
-        padding: Padding::Same,
+        stride: (2, 2),
+        padding: Padding::Same.into(),
         cin,
         cout,
         weights,

@@ -7,7 +7,9 @@
 //! Adding an op: its module here and one line in the `operations!` list below, its reference,
 //! its kernel, plan rule and driver, and its tests (see `docs/adding-an-op.md`).
 
+mod binary;
 mod conv2d;
+mod depth_to_space;
 mod depthwise;
 mod image;
 mod pad;
@@ -17,7 +19,9 @@ pub mod reference;
 mod resize;
 mod transposed_conv;
 
+pub use binary::{Binary, BinaryKind};
 pub use conv2d::Conv2d;
+pub use depth_to_space::{DepthOrder, DepthToSpace};
 pub use depthwise::Depthwise;
 pub use image::{
     Axis, Blend, Blur1d, FocusMask, Occlude, Range, gaussian_kernel, near_high, reflect101,
@@ -25,8 +29,11 @@ pub use image::{
 pub use pad::{Pad, PadMode};
 pub use pointwise::Pointwise;
 pub use pool::{Pool, PoolKind, pool_axis};
-pub use resize::{Resize, ResizeMode, resize_source};
-pub use transposed_conv::{TransposedConv, transposed_axis};
+pub use resize::{
+    CoordinateRule, Interpolation, Resample, Resize, ResizeMode, Rounding, Tap, axis_taps,
+    resize_source,
+};
+pub use transposed_conv::{TransposedConv, TransposedPadding, transposed_axis};
 
 use std::fmt::Debug;
 
@@ -100,9 +107,12 @@ operations! {
     Depthwise(Depthwise),
     Pointwise(Pointwise),
     Resize(Resize),
+    Resample(Resample),
     TransposedConv(TransposedConv),
     Pool(Pool),
     Pad(Pad),
+    DepthToSpace(DepthToSpace),
+    Binary(Binary),
     Blur1d(Blur1d),
     Range(Range),
     FocusMask(FocusMask),

@@ -1,9 +1,10 @@
 //! Padding a tensor's height and width as ONNX's `Pad` and PyTorch's `ReflectionPad2d`,
 //! `ReplicationPad2d` and `ConstantPad2d` do. (A zero pad before a conv is the conv's own
-//! padding; this op is for the rest.)
+//! padding; this op is for the rest.) Its input may be a channel concat of two tensors, read
+//! in place (MonoDepth2's decoder pads every skip concat before its conv).
 
+use super::Operation;
 use super::reference;
-use super::{Operation, expect_inputs};
 use crate::tensor::{Shape, Tensor};
 
 /// What the pixels outside the input are.
@@ -48,8 +49,18 @@ impl Operation for Pad {
     }
 
     fn output_shape(&self, inputs: &[Shape]) -> std::result::Result<Shape, String> {
-        expect_inputs(inputs, 1, "pad")?;
-        let s = inputs[0];
+        let (&[s] | &[s, _]) = inputs else {
+            return Err(format!("pad takes 1 or 2 inputs, got {}", inputs.len()));
+        };
+        if let Some(o) = inputs.get(1)
+            && (o.h, o.w) != (s.h, s.w)
+        {
+            return Err(format!("concat inputs differ in size ({s} vs {o})"));
+        }
+        let s = Shape {
+            c: inputs.iter().map(|t| t.c).sum(),
+            ..s
+        };
         let [top, left, bottom, right] = self.pads;
         if self.mode == PadMode::Reflect && (top.max(bottom) >= s.h || left.max(right) >= s.w) {
             return Err(format!(
@@ -67,7 +78,11 @@ impl Operation for Pad {
         })
     }
 
+    fn reads_concat(&self) -> bool {
+        true
+    }
+
     fn run_cpu(&self, inputs: &[&Tensor], out: Shape) -> Tensor {
-        reference::pad(inputs[0], self, out)
+        reference::pad(inputs, self, out)
     }
 }

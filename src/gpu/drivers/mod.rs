@@ -14,8 +14,8 @@ use super::plan::Plan;
 use super::shader::Kernel;
 use crate::error::Result;
 use crate::ops::{
-    Blend, Blur1d, Conv2d, Depthwise, FocusMask, Occlude, Op, Pad, Pointwise, Pool, Range, Resize,
-    TransposedConv,
+    Binary, Blend, Blur1d, Conv2d, DepthToSpace, Depthwise, FocusMask, Occlude, Op, Pad, Pointwise,
+    Pool, Range, Resample, Resize, TransposedConv,
 };
 
 /// An op's GPU side.
@@ -61,9 +61,12 @@ gpu_ops! {
     Pointwise,
     Depthwise,
     Resize,
+    Resample,
     TransposedConv,
     Pool,
     Pad,
+    DepthToSpace,
+    Binary,
     Blur1d,
     Range,
     FocusMask,

@@ -1,14 +1,14 @@
-//! The pooling and padding drivers, the window ops that move no weights: one invocation per
-//! output element.
+//! The pooling, padding, depth-to-space and elementwise-arithmetic drivers, the ops that move
+//! no weights: one invocation per output element.
 
 use super::{GpuOp, launch_1d};
 use crate::error::Result;
-use crate::gpu::kernels::pad::{self, PadParams};
+use crate::gpu::kernels::pad::{self, BinaryParams, DepthToSpaceParams, PadParams};
 use crate::gpu::kernels::pool::{KERNEL, PoolParams};
 use crate::gpu::launch::{Bind, Dispatch, Launcher, NodeIo};
 use crate::gpu::plan::Plan;
 use crate::gpu::shader::Kernel;
-use crate::ops::{Pad, PadMode, Pool, PoolKind};
+use crate::ops::{Binary, DepthOrder, DepthToSpace, Pad, PadMode, Pool, PoolKind};
 
 impl GpuOp for Pool {
     fn kernels() -> Vec<&'static Kernel> {
@@ -56,22 +56,28 @@ impl GpuOp for Pad {
 
     fn launch(&self, _: &Plan, l: &mut Launcher, io: NodeIo) -> Result<Dispatch> {
         let (input, out) = (io.inputs[0].shape, io.output.shape);
+        let second = io.inputs.get(1);
         let params = PadParams {
             in_h: input.h as u32,
             in_w: input.w as u32,
-            c: input.c as u32,
+            c0: input.c as u32,
+            c1: second.map_or(0, |t| t.shape.c as u32),
             total: out.len() as u32,
             out_w: out.w as u32,
             pad_top: self.pads[0] as u32,
             pad_left: self.pads[1] as u32,
-            _pad: 0,
         };
         let (mode, value) = match self.mode {
             PadMode::Constant(v) => (0.0, v as f64),
             PadMode::Reflect => (1.0, 0.0),
             PadMode::Edge => (2.0, 0.0),
         };
-        let binds = [Bind::Params(&params), io.inputs[0].bind(), io.output.bind()];
+        let binds = [
+            Bind::Params(&params),
+            io.inputs[0].bind(),
+            second.map_or(Bind::Absent, |t| t.bind()),
+            io.output.bind(),
+        ];
         launch_1d(
             l,
             io.layer,
@@ -80,5 +86,60 @@ impl GpuOp for Pad {
             &binds,
             out.len(),
         )
+    }
+}
+
+impl GpuOp for DepthToSpace {
+    fn kernels() -> Vec<&'static Kernel> {
+        vec![&pad::DEPTH_TO_SPACE]
+    }
+
+    fn launch(&self, _: &Plan, l: &mut Launcher, io: NodeIo) -> Result<Dispatch> {
+        let out = io.output.shape;
+        let params = DepthToSpaceParams {
+            c_out: out.c as u32,
+            out_w: out.w as u32,
+            block: self.block as u32,
+            total: out.len() as u32,
+        };
+        let crd = (self.order == DepthOrder::Crd) as u8 as f64;
+        let binds = [Bind::Params(&params), io.inputs[0].bind(), io.output.bind()];
+        launch_1d(
+            l,
+            io.layer,
+            &pad::DEPTH_TO_SPACE,
+            &[("CRD", crd)],
+            &binds,
+            out.len(),
+        )
+    }
+}
+
+impl GpuOp for Binary {
+    fn kernels() -> Vec<&'static Kernel> {
+        vec![&pad::BINARY]
+    }
+
+    fn launch(&self, _: &Plan, l: &mut Launcher, io: NodeIo) -> Result<Dispatch> {
+        let out = io.output.shape;
+        let params = BinaryParams {
+            c: out.c as u32,
+            total: out.len() as u32,
+            _pad0: 0,
+            _pad1: 0,
+        };
+        let pixel = |i: usize| ((io.inputs[i].shape.len() == out.c) as u8) as f64;
+        let constants = [
+            ("KIND", self.kind.code() as f64),
+            ("A_PIXEL", pixel(0)),
+            ("B_PIXEL", pixel(1)),
+        ];
+        let binds = [
+            Bind::Params(&params),
+            io.inputs[0].bind(),
+            io.inputs[1].bind(),
+            io.output.bind(),
+        ];
+        launch_1d(l, io.layer, &pad::BINARY, &constants, &binds, out.len())
     }
 }

@@ -4,12 +4,12 @@
 
 use super::GpuOp;
 use crate::error::Result;
-use crate::gpu::kernels::resize::{self, ResizeParams};
+use crate::gpu::kernels::resize::{self, ResampleParams, ResizeParams};
 use crate::gpu::kernels::transposed_conv::{self, TransposedConvParams};
 use crate::gpu::launch::{Bind, Dispatch, Launcher, NodeIo};
 use crate::gpu::plan::{Plan, TransposedPlan};
 use crate::gpu::shader::Kernel;
-use crate::ops::{Resize, TransposedConv};
+use crate::ops::{Resample, Resize, TransposedConv};
 
 impl GpuOp for Resize {
     fn kernels() -> Vec<&'static Kernel> {
@@ -48,6 +48,34 @@ impl GpuOp for Resize {
             out.bind(),
         ];
         super::launch_1d(l, io.layer, plan.kernel(), &constants, &binds, total)
+    }
+}
+
+impl GpuOp for Resample {
+    fn kernels() -> Vec<&'static Kernel> {
+        vec![&resize::RESAMPLE]
+    }
+
+    fn launch(&self, _: &Plan, l: &mut Launcher, io: NodeIo) -> Result<Dispatch> {
+        let (input, out) = (io.inputs[0].shape, io.output.shape);
+        let params = ResampleParams {
+            in_w: input.w as u32,
+            c: input.c as u32,
+            total: out.len() as u32,
+            out_h: out.h as u32,
+            out_w: out.w as u32,
+            _pad0: 0,
+            _pad1: 0,
+            _pad2: 0,
+        };
+        let words = self.words();
+        let binds = [
+            Bind::Params(&params),
+            io.inputs[0].bind(),
+            Bind::Words(&words),
+            io.output.bind(),
+        ];
+        super::launch_1d(l, io.layer, &resize::RESAMPLE, &[], &binds, out.len())
     }
 }
 
@@ -93,7 +121,8 @@ impl GpuOp for TransposedConv {
         let mut constants = vec![
             ("KH", p.kh as f64),
             ("KW", p.kw as f64),
-            ("STRIDE", p.stride as f64),
+            ("STRIDE_Y", p.stride.0 as f64),
+            ("STRIDE_X", p.stride.1 as f64),
         ];
         constants.extend(p.act.constants());
         let binds = super::weighted_binds(&params, io, &p.weights, &p.bias);

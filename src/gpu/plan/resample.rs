@@ -42,7 +42,7 @@ impl TransposedPlan {
 /// for CPU adapters are wanted and both channel counts are multiples of 4.
 pub(super) fn transposed(t: &TransposedConv, policy: &Policy) -> TransposedPlan {
     let vec4 = policy.cpu_kernels && t.cin.is_multiple_of(4) && t.cout.is_multiple_of(4);
-    let no_overlap = t.kh == t.stride && t.kw == t.stride;
+    let no_overlap = (t.kh, t.kw) == t.stride;
     if vec4 && no_overlap && t.cin.is_multiple_of(8) && policy.px_subgroups() {
         TransposedPlan::Broadcast
     } else if vec4 {

@@ -13,8 +13,8 @@ use super::{Data, Dim, OnnxModel, Value, attribute};
 use crate::error::{Error, Result};
 use crate::graph::{Graph, TensorId};
 use crate::ops::{
-    Activation, Conv2d, Depthwise, Op, Pad, PadMode, Padding, Pointwise, Pool, PoolKind, Resize,
-    ResizeMode, TransposedConv,
+    Activation, Binary, BinaryKind, Conv2d, DepthOrder, DepthToSpace, Depthwise, Op, Pad, PadMode,
+    Padding, Pointwise, Pool, PoolKind, Resize, ResizeMode, TransposedConv, TransposedPadding,
 };
 use crate::tensor::{Shape, Size};
 
@@ -30,6 +30,7 @@ pub const LOWERED: &[&str] = &[
     "Constant",
     "Conv",
     "ConvTranspose",
+    "DepthToSpace",
     "DequantizeLinear",
     "Div",
     "Dropout",
@@ -113,6 +114,16 @@ fn name_of(node: &NodeProto) -> &str {
 
 /// Lowers `model` for an input of `size` (needed where the file leaves height or width free).
 pub fn lower(model: &OnnxModel, size: Option<Size>) -> Result<Lowered> {
+    lower_with(model, size, None)
+}
+
+/// [`lower`] with the input normalised per channel first, `(x - mean) / std` (the
+/// preprocessing a graph exported without it expects), as one 1x1 depthwise kernel.
+pub fn lower_with(
+    model: &OnnxModel,
+    size: Option<Size>,
+    normalise: Option<(Vec<f32>, Vec<f32>)>,
+) -> Result<Lowered> {
     let file = &model.file;
     let [input] = model.inputs.as_slice() else {
         return Err(Error::checkpoint(
@@ -158,7 +169,27 @@ pub fn lower(model: &OnnxModel, size: Option<Size>) -> Result<Lowered> {
         vals: HashMap::new(),
         readers,
     };
-    l.vals.insert(input.name.clone(), Val::Act(Graph::INPUT));
+    let first = match normalise {
+        Some((mean, std)) if mean.len() == shape.c && std.len() == shape.c => {
+            let scale: Vec<f32> = std.iter().map(|s| 1.0 / s).collect();
+            let shift = mean.iter().zip(&scale).map(|(m, k)| -m * k).collect();
+            let op = channel_affine(scale, shift, Activation::None);
+            l.graph.add("normalise", op, &[Graph::INPUT])?
+        }
+        Some((mean, _)) => {
+            return Err(Error::argument(
+                "--mean",
+                format!(
+                    "--mean and --std give {} values; input '{}' has {} channels",
+                    mean.len(),
+                    input.name,
+                    shape.c
+                ),
+            ));
+        }
+        None => Graph::INPUT,
+    };
+    l.vals.insert(input.name.clone(), Val::Act(first));
     for node in &model.nodes {
         l.node(node).map_err(|m| node_error(model, node, m))?;
     }
@@ -203,7 +234,10 @@ fn input_shape(model: &OnnxModel, dims: &[Dim], size: Option<Size>) -> Result<Sh
             (Dim::Free(_), Some(g)) => Ok(g),
             (Dim::Free(name), None) => Err(Error::argument(
                 "--size",
-                format!("the model's input {what} is free ('{name}'); give --size WxH"),
+                format!(
+                    "{}: the input's {what} is free ('{name}'); give --size WxH",
+                    model.file
+                ),
             )),
         }
     };
@@ -415,8 +449,12 @@ impl Lowering<'_> {
 
     /// The node that produced tensor `t`, for fusing into, when nothing but the node being
     /// lowered reads it: no later node and no graph output reads any value bound to `t` (an
-    /// alias made by Identity or by an earlier fusion, a concat or pad over it).
+    /// alias made by Identity or by an earlier fusion, a concat or pad over it), and no kernel
+    /// already emitted reads `t` (it would see the fused result).
     fn sole_producer(&mut self, t: TensorId) -> Option<&mut Op> {
+        if self.graph.nodes.iter().any(|n| n.inputs.contains(&t)) {
+            return None;
+        }
         let later: usize = self
             .vals
             .iter()
@@ -491,6 +529,7 @@ impl Lowering<'_> {
             "Add" | "Sub" | "Mul" | "Div" => self.arithmetic(node),
             "Concat" => self.concat(node),
             "Resize" => self.resize(node),
+            "DepthToSpace" => self.depth_to_space(node),
             other => Err(format!(
                 "op {other} is not supported yet (wgdepth lowers {})",
                 LOWERED.join(", ")
@@ -526,29 +565,36 @@ impl Lowering<'_> {
         Ok(())
     }
 
-    /// The conv attributes common to Conv and ConvTranspose: one stride, no dilation, and
-    /// the pads `[top, left, bottom, right]`.
+    /// The conv attributes common to Conv and ConvTranspose: the strides and dilations
+    /// (height, width) and the pads `[top, left, bottom, right]`.
+    #[allow(clippy::type_complexity)]
     fn window(
         &self,
         node: &NodeProto,
         k: (usize, usize),
-    ) -> std::result::Result<(usize, [usize; 4], String), String> {
-        let strides = ints_attr(node, "strides");
-        let stride = match strides.as_slice() {
-            [] => 1,
-            [s, t] if s == t && (1..=MAX_SIDE).contains(s) => *s as usize,
-            other => {
+    ) -> std::result::Result<((usize, usize), (usize, usize), [usize; 4], String), String> {
+        let stride = match ints_attr(node, "strides")[..] {
+            [] => (1, 1),
+            [s, t] if (1..=MAX_SIDE).contains(&s) && (1..=MAX_SIDE).contains(&t) => {
+                (s as usize, t as usize)
+            }
+            ref other => {
                 return Err(format!(
-                    "attribute strides {other:?}: wgdepth takes one stride for both axes"
+                    "attribute strides {other:?}: expected two of 1 to {MAX_SIDE}"
                 ));
             }
         };
-        let dil = ints_attr(node, "dilations");
-        if dil.iter().any(|&d| d != 1) {
-            return Err(format!(
-                "attribute dilations {dil:?}: dilated convs are not supported yet"
-            ));
-        }
+        let dilation = match ints_attr(node, "dilations")[..] {
+            [] => (1, 1),
+            [dy, dx] if (1..=64).contains(&dy) && (1..=64).contains(&dx) => {
+                (dy as usize, dx as usize)
+            }
+            ref other => {
+                return Err(format!(
+                    "attribute dilations {other:?}: expected two of 1 to 64"
+                ));
+            }
+        };
         let ks = ints_attr(node, "kernel_shape");
         if !ks.is_empty() && ks != [k.0 as i64, k.1 as i64] {
             return Err(format!(
@@ -557,7 +603,7 @@ impl Lowering<'_> {
             ));
         }
         let (pads, auto) = pads_and_auto(node)?;
-        Ok((stride, pads, auto))
+        Ok((stride, dilation, pads, auto))
     }
 
     /// MaxPool, AveragePool and GlobalAveragePool (a window over the whole input).
@@ -698,15 +744,23 @@ impl Lowering<'_> {
         else {
             return Err(format!("pads {spec:?}: negative or too large"));
         };
+        let op = Pad {
+            mode,
+            pads: [t, l, b, r],
+        };
+        // The pad kernel reads a two-part concat in place (a decoder's skip concat, padded
+        // before its conv), so it is never written out for it.
+        if mode != PadMode::Constant(0.0)
+            && let Val::Cat(parts) = self.lookup(input_name(node, 0)?)?
+            && parts.len() == 2
+        {
+            return self.emit(node, name_of(node), op, &parts);
+        }
         let x = self.act(node, 0)?;
         if mode == PadMode::Constant(0.0) {
             self.bind(node, Val::Padded(x, [t, l, b, r]));
             return Ok(());
         }
-        let op = Pad {
-            mode,
-            pads: [t, l, b, r],
-        };
         self.emit(node, name_of(node), op, &[x])
     }
 
@@ -721,8 +775,91 @@ impl Lowering<'_> {
             ));
         };
         let bias = self.bias(node, cout)?;
-        let group = int_attr(node, "group", 1).max(1) as usize;
-        let (stride, mut pads, auto) = self.window(node, (kh, kw))?;
+        let group = int_attr(node, "group", 1);
+        if !(1..=cout as i64).contains(&group) || cout % group as usize != 0 {
+            return Err(format!(
+                "attribute group {group} does not divide the {cout} output channels"
+            ));
+        }
+        let group = group as usize;
+        let (strides, dilation, pads, auto) = self.window(node, (kh, kw))?;
+        if strides.0 != strides.1 {
+            return Err(format!(
+                "attribute strides {strides:?}: wgdepth's convs take one stride for both axes"
+            ));
+        }
+        let stride = strides.0;
+        // A dilated kernel runs as the dense kernel with zeros between its taps (exact; the
+        // zeros cost MACs).
+        let (wf, (kh, kw)) = dilate(&w.floats(), (cout, cin_g, kh, kw), dilation)?;
+        let depthwise = group > 1 && group == cout && cin_g == 1;
+        let (parts, padding) = self.conv_input(node, pads, &auto, (kh, kw), stride, depthwise)?;
+        let cin: usize = parts.iter().map(|&p| self.graph.shape(p).c).sum();
+        if cin_g * group != cin {
+            return Err(format!(
+                "weights take {cin_g} x group {group} input channels, the input has {cin}"
+            ));
+        }
+        let name = name_of(node).to_string();
+        let t = if !depthwise {
+            // Groups (other than depthwise ones) run as one dense conv, zeros off the
+            // diagonal blocks (exact; the zeros cost MACs).
+            let dense = ungroup(&wf, (cout, cin_g, kh * kw), group)?;
+            let hwio = oihw_to_hwio(&dense, (cout, cin, kh, kw));
+            if (kh, kw, stride, padding, parts.len()) == (1, 1, 1, Padding::Explicit(0), 1) {
+                let op = Pointwise {
+                    cin,
+                    cout,
+                    weights: hwio,
+                    bias,
+                    act: Activation::None,
+                };
+                self.graph.add(&name, op, &parts)
+            } else {
+                self.graph.conv2d(
+                    &name,
+                    &parts,
+                    (kh, kw, cout),
+                    stride,
+                    padding,
+                    hwio,
+                    bias,
+                    Activation::None,
+                )
+            }
+        } else {
+            // A depthwise conv's [c][1][kh][kw] as its [kh][kw][c]. (With a channel
+            // multiplier it is a grouped conv above.)
+            let hwio = oihw_to_hwio(&wf, (cout, 1, kh, kw));
+            let op = Depthwise {
+                kh,
+                kw,
+                stride,
+                padding,
+                c: cin,
+                weights: hwio,
+                bias,
+                act: Activation::None,
+            };
+            self.graph.add(&name, op, &parts)
+        }
+        .map_err(|e| e.to_string())?;
+        self.bind(node, Val::Act(t));
+        Ok(())
+    }
+
+    /// A conv's input parts (a concat read in place, at most two parts; one where `whole`)
+    /// and its padding: a zero Pad before it folded in, pads the engine's padding cannot say
+    /// applied by a pad kernel first.
+    fn conv_input(
+        &mut self,
+        node: &NodeProto,
+        mut pads: [usize; 4],
+        auto: &str,
+        k: (usize, usize),
+        stride: usize,
+        whole: bool,
+    ) -> std::result::Result<(Vec<TensorId>, Padding), String> {
         let parts = match self.lookup(input_name(node, 0)?)? {
             Val::Act(t) => vec![t],
             Val::Cat(p) => p,
@@ -738,21 +875,15 @@ impl Lowering<'_> {
             }
             Val::Const(_) => return Err("input is a constant".into()),
         };
-        let parts = if parts.len() > 2 || group != 1 {
+        let parts = if parts.len() > 2 || whole {
             let t = self.materialise(&parts, name_of(node))?;
             vec![t]
         } else {
             parts
         };
         let first = self.graph.shape(parts[0]);
-        let cin: usize = parts.iter().map(|&p| self.graph.shape(p).c).sum();
-        if cin_g * group != cin {
-            return Err(format!(
-                "weights take {cin_g} x group {group} input channels, the input has {cin}"
-            ));
-        }
-        let (parts, padding) = match padding(&auto, pads, (first.h, first.w), (kh, kw), stride) {
-            Ok(p) => (parts, p),
+        match padding(auto, pads, (first.h, first.w), k, stride) {
+            Ok(p) => Ok((parts, p)),
             Err(_) if auto == "NOTSET" && parts.len() == 1 => {
                 // Pads the conv's own padding cannot say (per axis, or one side only): a zero
                 // pad kernel first, exact, then a conv without padding.
@@ -763,81 +894,47 @@ impl Lowering<'_> {
                 let padded = self
                     .graph
                     .add(&format!("{}/pad", name_of(node)), op, &parts);
-                (
+                Ok((
                     vec![padded.map_err(|e| e.to_string())?],
                     Padding::Explicit(0),
-                )
+                ))
             }
-            Err(e) => return Err(e),
-        };
-        let wf = w.floats();
-        let name = name_of(node).to_string();
-        // OIHW -> HWIO; a depthwise conv's [c][1][kh][kw] becomes its [kh][kw][c] so too.
-        let hwio = oihw_to_hwio(&wf, (cout, cin_g, kh, kw));
-        let t = if group == 1 {
-            if (kh, kw, stride, padding, parts.len()) == (1, 1, 1, Padding::Explicit(0), 1) {
-                let op = Pointwise { cin, cout, weights: hwio, bias, act: Activation::None };
-                self.graph.add(&name, op, &parts)
-            } else {
-                self.graph.conv2d(&name, &parts, (kh, kw, cout), stride, padding, hwio, bias, Activation::None)
-            }
-        } else if group == cin && cout == cin && cin_g == 1 {
-            let op = Depthwise { kh, kw, stride, padding, c: cin, weights: hwio, bias, act: Activation::None };
-            self.graph.add(&name, op, &parts)
-        } else {
-            return Err(format!(
-                "attribute group {group} with {cin} inputs and {cout} outputs: wgdepth runs groups of 1 and depthwise (group = channels in = channels out)"
-            ));
+            Err(e) => Err(e),
         }
-        .map_err(|e| e.to_string())?;
-        self.bind(node, Val::Act(t));
-        Ok(())
     }
 
     fn conv_transpose(&mut self, node: &NodeProto) -> Step {
         let w = self
             .constant(input_name(node, 1)?)
             .map_err(|m| format!("weights: {m}"))?;
-        let [cin, cout, kh, kw] = w.dims[..] else {
+        let [cin, cout_g, kh, kw] = w.dims[..] else {
             return Err(format!(
-                "weights have shape {:?}; expected [cin, cout, kh, kw]",
+                "weights have shape {:?}; expected [cin, cout/group, kh, kw]",
                 w.dims
             ));
         };
-        if int_attr(node, "group", 1) != 1 {
-            return Err("attribute group: grouped transposed convs are not supported yet".into());
-        }
-        let op_pads = ints_attr(node, "output_padding");
-        if op_pads.iter().any(|&p| p != 0) {
+        let group = int_attr(node, "group", 1);
+        if !(1..=cin as i64).contains(&group) || cin % group as usize != 0 {
             return Err(format!(
-                "attribute output_padding {op_pads:?} is not supported yet"
+                "attribute group {group} does not divide the {cin} input channels"
             ));
         }
-        if attribute(node, "output_shape").is_some() {
-            return Err("attribute output_shape is not supported yet; export with pads".into());
-        }
-        let (stride, pads, auto) = self.window(node, (kh, kw))?;
-        if auto != "NOTSET" && auto != "VALID" {
-            return Err(format!(
-                "attribute auto_pad {auto} is not supported for ConvTranspose yet; export with pads"
-            ));
-        }
-        if pads.iter().any(|&p| p != pads[0]) {
-            return Err(format!(
-                "attribute pads {pads:?}: transposed convs take the same pad on every side"
-            ));
-        }
+        let group = group as usize;
+        let cout = cout_g * group;
+        let (stride, dilation, pads, auto) = self.window(node, (kh, kw))?;
+        // Dilated and grouped kernels run dense, zeros between the taps and off the diagonal
+        // blocks (exact; the zeros cost MACs).
+        let (wf, (kh, kw)) = dilate(&w.floats(), (cin, cout_g, kh, kw), dilation)?;
+        let wf = ungroup_transposed(&wf, (cin, cout_g, kh * kw), group)?;
         let bias = self.bias(node, cout)?;
         let x = self.act(node, 0)?;
-        let wf = w.floats();
+        let s = self.graph.shape(x);
+        let padding = transposed_padding(node, (s.h, s.w), (kh, kw), stride, pads, &auto)?;
         let mut hwio = vec![0.0; wf.len()];
         for i in 0..cin {
             for o in 0..cout {
-                for y in 0..kh {
-                    for xx in 0..kw {
-                        hwio[((y * kw + xx) * cin + i) * cout + o] =
-                            wf[((i * cout + o) * kh + y) * kw + xx];
-                    }
+                for t in 0..kh * kw {
+                    hwio[(t * cin + i) * cout + o] = wf[(i * cout + o) * kh * kw + t];
                 }
             }
         }
@@ -845,7 +942,7 @@ impl Lowering<'_> {
             kh,
             kw,
             stride,
-            padding: Padding::Explicit(pads[0]),
+            padding,
             cin,
             cout,
             weights: hwio,
@@ -1013,46 +1110,62 @@ impl Lowering<'_> {
                 self.scalar_op(&swapped, &k)
             }
             (_, Val::Const(k)) => self.scalar_op(node, &k),
+            (Val::Const(k), x) if op == "Sub" => {
+                // k - x = x * -1 + k, exact.
+                let c = self.channels(&x).unwrap_or(0);
+                let k = per_channel(&k, c).ok_or_else(|| {
+                    format!(
+                        "constant of shape {:?} is neither a scalar nor per channel ({c})",
+                        k.dims
+                    )
+                })?;
+                let mut swapped = node.clone();
+                swapped.input.swap(0, 1);
+                self.affine(&swapped, vec![-1.0; c], k)
+            }
             (Val::Const(_), _) => Err(format!(
                 "{op} of a constant by an image tensor is not supported yet"
             )),
-            _ if op == "Add" => {
+            _ => {
                 let x = self.act(node, 0)?;
                 let y = self.act(node, 1)?;
                 let (sx, sy) = (self.graph.shape(x), self.graph.shape(y));
-                if sx != sy {
-                    return Err(format!(
-                        "Add of {sx} and {sy}: wgdepth adds tensors of one shape"
-                    ));
+                if op == "Add" && sx == sy {
+                    // resize to the same size, nearest, is the identity (s = d exactly), and
+                    // its skip add is the sum: the vectorised kernel, fused where it can be.
+                    let op = Resize {
+                        mode: ResizeMode::Nearest,
+                        out: Size { w: sx.w, h: sx.h },
+                        add_skip: true,
+                    };
+                    return self.emit(node, name_of(node), op, &[x, y]);
                 }
-                // resize to the same size, nearest, is the identity (s = d exactly), and its
-                // skip add is the sum.
-                let op = Resize {
-                    mode: ResizeMode::Nearest,
-                    out: Size { w: sx.w, h: sx.h },
-                    add_skip: true,
+                let kind = match op {
+                    "Add" => BinaryKind::Add,
+                    "Sub" => BinaryKind::Sub,
+                    "Mul" => BinaryKind::Mul,
+                    _ => BinaryKind::Div,
                 };
-                self.emit(node, name_of(node), op, &[x, y])
+                self.emit(node, name_of(node), Binary { kind }, &[x, y])
             }
-            _ => Err(format!(
-                "{op} of two image tensors is not supported yet (Add is)"
-            )),
+        }
+    }
+
+    /// The channels of an image value (`None` for a constant).
+    fn channels(&self, v: &Val) -> Option<usize> {
+        match v {
+            Val::Act(t) | Val::Padded(t, _) => Some(self.graph.shape(*t).c),
+            Val::Cat(p) => Some(p.iter().map(|&t| self.graph.shape(t).c).sum()),
+            Val::Const(_) => None,
         }
     }
 
     /// Image tensor (input 0) with a scalar or per-channel constant.
     fn scalar_op(&mut self, node: &NodeProto, k: &Value) -> Step {
-        let c = match self.lookup(input_name(node, 0)?)? {
-            Val::Act(t) => self.graph.shape(t).c,
-            Val::Cat(p) => p.iter().map(|&t| self.graph.shape(t).c).sum(),
-            Val::Padded(t, _) => self.graph.shape(t).c,
-            Val::Const(_) => {
-                return Err(format!(
-                    "{} of two constants was not folded",
-                    node.op_type()
-                ));
-            }
-        };
+        let x = self.lookup(input_name(node, 0)?)?;
+        let c = self
+            .channels(&x)
+            .ok_or_else(|| format!("{} of two constants was not folded", node.op_type()))?;
         let k = per_channel(k, c).ok_or_else(|| {
             format!(
                 "constant of shape {:?} is neither a scalar nor per channel ({c})",
@@ -1112,89 +1225,36 @@ impl Lowering<'_> {
         Ok(())
     }
 
-    fn resize(&mut self, node: &NodeProto) -> Step {
-        let text = |name: &str, default: &str| {
-            attribute(node, name).map_or_else(
-                || default.to_string(),
-                |a| String::from_utf8_lossy(a.s()).into_owned(),
-            )
-        };
-        let (mode, coord, nearest) = (
-            text("mode", "nearest"),
-            text("coordinate_transformation_mode", "half_pixel"),
-            text("nearest_mode", "round_prefer_floor"),
-        );
-        if int_attr(node, "antialias", 0) != 0 {
-            return Err("attribute antialias 1 is not supported".into());
+    fn depth_to_space(&mut self, node: &NodeProto) -> Step {
+        let block = int_attr(node, "blocksize", 0);
+        if !(1..=64).contains(&block) {
+            return Err(format!("attribute blocksize {block}: expected 1 to 64"));
         }
-        if !ints_attr(node, "axes").is_empty() {
-            return Err(
-                "attribute axes is not supported yet; export resizes over all four axes".into(),
-            );
-        }
-        let engine = match (mode.as_str(), coord.as_str()) {
-            ("nearest", "asymmetric") if nearest == "floor" => ResizeMode::Nearest,
-            ("nearest", _) => {
+        let order = match attribute(node, "mode").map(|a| a.s()) {
+            None | Some(b"DCR") => DepthOrder::Dcr,
+            Some(b"CRD") => DepthOrder::Crd,
+            Some(other) => {
                 return Err(format!(
-                    "nearest with coordinate_transformation_mode {coord} and nearest_mode {nearest}: wgdepth lowers asymmetric with floor (PyTorch's nearest)"
-                ));
-            }
-            ("linear", "half_pixel" | "pytorch_half_pixel") => ResizeMode::HalfPixel,
-            ("linear", "align_corners") => ResizeMode::AlignCorners,
-            ("linear", "asymmetric") => ResizeMode::TfLegacy,
-            ("linear", other) => {
-                return Err(format!(
-                    "attribute coordinate_transformation_mode {other} is not supported"
-                ));
-            }
-            (other, _) => {
-                return Err(format!(
-                    "attribute mode {other} is not supported (nearest and linear are)"
+                    "attribute mode {}: expected DCR or CRD",
+                    String::from_utf8_lossy(other)
                 ));
             }
         };
         let x = self.act(node, 0)?;
+        let op = DepthToSpace {
+            block: block as usize,
+            order,
+        };
+        self.emit(node, name_of(node), op, &[x])
+    }
+
+    fn resize(&mut self, node: &NodeProto) -> Step {
+        let x = self.act(node, 0)?;
         let s = self.graph.shape(x);
-        let sizes = self.optional_constant(node, 3)?;
-        let scales = self.optional_constant(node, 2)?.filter(|v| !v.is_empty());
-        let (h, w) = match (sizes.filter(|v| !v.is_empty()), scales) {
-            (Some(sz), _) => match sz.to_ints()[..] {
-                [1, c, h, w]
-                    if c as usize == s.c
-                        && (1..=MAX_SIDE).contains(&h)
-                        && (1..=MAX_SIDE).contains(&w) =>
-                {
-                    (h as usize, w as usize)
-                }
-                ref other => return Err(format!("sizes {other:?}: expected [1, {}, H, W]", s.c)),
-            },
-            (None, Some(sc)) => match sc.floats()[..] {
-                // The coordinate transform uses the scale given; the engine's is out / in, the
-                // same only where the scaled size is whole.
-                [1.0, 1.0, fh, fw]
-                    if [s.h as f32 * fh, s.w as f32 * fw]
-                        .iter()
-                        .all(|v| *v >= 1.0 && *v <= MAX_SIDE as f32 && v.fract() == 0.0) =>
-                {
-                    ((s.h as f32 * fh) as usize, (s.w as f32 * fw) as usize)
-                }
-                ref other => {
-                    return Err(format!(
-                        "scales {other:?}: expected [1, 1, sh, sw] giving whole sizes from {}x{}",
-                        s.h, s.w
-                    ));
-                }
-            },
-            (None, None) => return Err("neither scales nor sizes is given".into()),
-        };
-        if (coord == "pytorch_half_pixel") && (h == 1 || w == 1) {
-            return Err("pytorch_half_pixel to a size of 1 is not supported".into());
-        }
-        let op = Resize {
-            mode: engine,
-            out: Size { w, h },
-            add_skip: false,
-        };
+        let nonempty = |v: Option<Value>| v.filter(|v| !v.is_empty());
+        let scales = nonempty(self.optional_constant(node, 2)?).map(|v| v.floats());
+        let sizes = nonempty(self.optional_constant(node, 3)?).map(|v| v.to_ints());
+        let op = super::resize::resize_op(node, s, scales.as_deref(), sizes.as_deref())?;
         self.emit(node, name_of(node), op, &[x])
     }
 }
@@ -1228,6 +1288,63 @@ fn oihw_to_hwio(w: &[f32], (cout, cin, kh, kw): (usize, usize, usize, usize)) ->
         }
     }
     hwio
+}
+
+/// `[o][i][kh][kw]` weights with `dy - 1` (`dx - 1`) zero rows (columns) between the taps: a
+/// dilated kernel as the dense one it equals, and its size.
+fn dilate(
+    w: &[f32],
+    (o, i, kh, kw): (usize, usize, usize, usize),
+    (dy, dx): (usize, usize),
+) -> std::result::Result<(Vec<f32>, (usize, usize)), String> {
+    if (dy, dx) == (1, 1) {
+        return Ok((w.to_vec(), (kh, kw)));
+    }
+    let (h, wd) = ((kh - 1) * dy + 1, (kw - 1) * dx + 1);
+    let mut out = vec![0.0; dense_len("dilated kernel", [o, i, h, wd])?];
+    for oi in 0..o * i {
+        for y in 0..kh {
+            for x in 0..kw {
+                out[(oi * h + y * dy) * wd + x * dx] = w[(oi * kh + y) * kw + x];
+            }
+        }
+    }
+    Ok((out, (h, wd)))
+}
+
+/// The largest dense kernel a dilated or grouped one is expanded to (256 MiB of f32).
+const MAX_DENSE: usize = 1 << 26;
+
+/// The element count of a dense kernel of `dims`, or why it is too large to expand.
+fn dense_len(what: &str, dims: [usize; 4]) -> std::result::Result<usize, String> {
+    dims.iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d))
+        .filter(|&n| n <= MAX_DENSE)
+        .ok_or_else(|| {
+            format!("the {what} would be {dims:?}, over {MAX_DENSE} weights; wgdepth runs it dense")
+        })
+}
+
+/// Grouped `[cout][cin / group][taps]` weights as dense `[cout][cin][taps]`: output `o` of
+/// group `o / (cout / group)` reads that group's inputs, zeros elsewhere.
+fn ungroup(
+    w: &[f32],
+    (cout, cin_g, taps): (usize, usize, usize),
+    group: usize,
+) -> std::result::Result<Vec<f32>, String> {
+    if group == 1 {
+        return Ok(w.to_vec());
+    }
+    let cin = cin_g * group;
+    let mut out = vec![0.0; dense_len("ungrouped kernel", [cout, cin, taps, 1])?];
+    for o in 0..cout {
+        let g = o / (cout / group);
+        for i in 0..cin_g {
+            let src = &w[(o * cin_g + i) * taps..][..taps];
+            out[(o * cin + g * cin_g + i) * taps..][..taps].copy_from_slice(src);
+        }
+    }
+    Ok(out)
 }
 
 /// A conv's or pool's `pads` `[top, left, bottom, right]` and `auto_pad`.
@@ -1296,6 +1413,98 @@ fn padding(
     Err(format!(
         "attribute pads {pads:?} over {h}x{w}: asymmetric pads other than TF's SAME are not supported yet"
     ))
+}
+
+/// Grouped ConvTranspose weights `[cin][cout / group][taps]` as dense `[cin][cout][taps]`:
+/// input `i` of group `i / (cin / group)` feeds that group's outputs, zeros elsewhere.
+fn ungroup_transposed(
+    w: &[f32],
+    (cin, cout_g, taps): (usize, usize, usize),
+    group: usize,
+) -> std::result::Result<Vec<f32>, String> {
+    if group == 1 {
+        return Ok(w.to_vec());
+    }
+    let cout = cout_g * group;
+    let mut out = vec![0.0; dense_len("ungrouped kernel", [cin, cout, taps, 1])?];
+    for i in 0..cin {
+        let g = i / (cin / group);
+        let src = &w[i * cout_g * taps..][..cout_g * taps];
+        out[(i * cout + g * cout_g) * taps..][..cout_g * taps].copy_from_slice(src);
+    }
+    Ok(out)
+}
+
+/// ConvTranspose's output geometry from its `pads`, `output_padding`, `output_shape` and
+/// `auto_pad` over an `(h, w)` input, as ONNX's reference computes it: `output_shape` (or,
+/// with `SAME_*` and no pads, `input * stride`) fixes the size and the pads are its total
+/// padding split by `auto_pad` (`SAME_UPPER` puts the odd one after, otherwise before).
+fn transposed_padding(
+    node: &NodeProto,
+    (h, w): (usize, usize),
+    (kh, kw): (usize, usize),
+    (sy, sx): (usize, usize),
+    pads: [usize; 4],
+    auto: &str,
+) -> std::result::Result<TransposedPadding, String> {
+    let op = match ints_attr(node, "output_padding")[..] {
+        [] => [0, 0],
+        [a, b] if (0..sy as i64).contains(&a) && (0..sx as i64).contains(&b) => {
+            [a as usize, b as usize]
+        }
+        ref other => {
+            return Err(format!(
+                "attribute output_padding {other:?}: expected two values below the strides ({sy}, {sx})"
+            ));
+        }
+    };
+    let full = |n: usize, k: usize, o: usize, s: usize| (n - 1) * s + k + o;
+    let (fh, fw) = (full(h, kh, op[0], sy), full(w, kw, op[1], sx));
+    let shape = ints_attr(node, "output_shape");
+    let given = match shape[..] {
+        [] => None,
+        [.., oh, ow] if (1..=MAX_SIDE).contains(&oh) && (1..=MAX_SIDE).contains(&ow) => {
+            Some((oh as usize, ow as usize))
+        }
+        ref other => return Err(format!("attribute output_shape {other:?}: expected [H, W]")),
+    };
+    let explicit = |pads: [usize; 4]| TransposedPadding::Explicit {
+        pads,
+        output_padding: op,
+    };
+    let same = auto == "SAME_UPPER" || auto == "SAME_LOWER";
+    let out = match (given, same) {
+        (Some(o), _) => o,
+        (None, true) if attribute(node, "pads").is_none() => (h * sy, w * sx),
+        (None, _) => return Ok(explicit(pads)),
+    };
+    // The total padding along each axis, split as ONNX's reference does (floor division: a
+    // negative total, an output larger than the scatter, extends it after).
+    let (mut split, mut extra) = ([0usize; 4], op);
+    for (axis, (f, o)) in [(fh, out.0), (fw, out.1)].into_iter().enumerate() {
+        let total = f as i64 - o as i64;
+        let (before, after) = if auto == "SAME_UPPER" {
+            (total.div_euclid(2), total - total.div_euclid(2))
+        } else {
+            (total - total.div_euclid(2), total.div_euclid(2))
+        };
+        if before < 0 {
+            return Err(format!(
+                "output {}x{} needs rows or columns before the full scatter {fh}x{fw}",
+                out.0, out.1
+            ));
+        }
+        split[axis] = before as usize;
+        if after >= 0 {
+            split[axis + 2] = after as usize;
+        } else {
+            extra[axis] += (-after) as usize;
+        }
+    }
+    Ok(TransposedPadding::Explicit {
+        pads: split,
+        output_padding: extra,
+    })
 }
 
 /// `DequantizeLinear` of constants: `(x - zero_point) * scale`, per tensor or along `axis`.

@@ -5,6 +5,7 @@
 
 pub mod fold;
 pub mod lower;
+mod resize;
 
 use std::collections::HashMap;
 use std::path::{Component, Path};
@@ -19,10 +20,11 @@ pub mod proto {
     include!(concat!(env!("OUT_DIR"), "/onnx.rs"));
 }
 
-/// The default domain's opsets this reader takes: PyTorch's exporters write 11 to 20; 22 to 25
-/// changed none of the lowered ops but their types (bfloat16, 4-bit), and ONNX's own node
-/// tests are written at them.
-pub const OPSETS: std::ops::RangeInclusive<i64> = 11..=25;
+/// The default domain's opsets this reader takes: PyTorch's exporters write 11 to 20; 22 to 28
+/// changed none of the lowered or folded ops but their types (bfloat16, 4- and 2-bit) and
+/// Range's `stash_type` (how a float Range accumulates; the folder computes in f64), and
+/// ONNX 1.23's own node tests are written at 28.
+pub const OPSETS: std::ops::RangeInclusive<i64> = 11..=28;
 
 /// At most this many elements in one tensor (4 GiB of f32), so a forged shape cannot make the
 /// reader allocate without bound.

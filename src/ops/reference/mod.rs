@@ -3,7 +3,9 @@
 //! innermost over contiguous weights) that lets the compiler vectorise, so whole networks
 //! still run in seconds.
 
+mod binary;
 mod conv2d;
+mod depth_to_space;
 mod depthwise;
 mod image;
 mod pad;
@@ -12,11 +14,13 @@ mod pool;
 mod resize;
 mod transposed_conv;
 
+pub use binary::binary;
 pub use conv2d::conv2d;
+pub use depth_to_space::depth_to_space;
 pub use depthwise::depthwise;
 pub use image::{blend, blur1d, focus_mask, occlude, range};
 pub use pad::pad;
 pub use pointwise::pointwise;
 pub use pool::pool;
-pub use resize::resize;
+pub use resize::{resample, resize};
 pub use transposed_conv::transposed_conv;

@@ -3,8 +3,18 @@
 use crate::ops::{Pad, PadMode};
 use crate::tensor::{Shape, Tensor};
 
-/// `p` around `x`, into an output of shape `out`.
-pub fn pad(x: &Tensor, p: &Pad, out: Shape) -> Tensor {
+/// `p` around the channel concat of `inputs` (one or two tensors, the first supplying the
+/// first channels), into an output of shape `out`.
+pub fn pad(inputs: &[&Tensor], p: &Pad, out: Shape) -> Tensor {
+    let (h, w) = (inputs[0].h, inputs[0].w);
+    let c = out.c;
+    let mut data = Vec::with_capacity(h * w * c);
+    for px in 0..h * w {
+        for t in inputs {
+            data.extend_from_slice(&t.data[px * t.c..][..t.c]);
+        }
+    }
+    let x = &Tensor::new(h, w, c, data);
     let fill = match p.mode {
         PadMode::Constant(v) => v,
         _ => 0.0,

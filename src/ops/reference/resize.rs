@@ -1,4 +1,4 @@
-use crate::ops::{Resize, resize_source};
+use crate::ops::{Resample, Resize, resize_source};
 use crate::tensor::Tensor;
 
 /// Resizes `input` (separably, rows then columns, as TF and PyTorch do) and adds `skip`
@@ -28,4 +28,22 @@ pub fn resize(input: &Tensor, p: &Resize, skip: Option<&Tensor>) -> Tensor {
         }
     }
     out
+}
+
+/// Blends `input` by `p`'s tap tables, in the kernel's order (columns, then rows, in f32).
+pub fn resample(input: &Tensor, p: &Resample) -> Tensor {
+    let c = input.c;
+    let out = p.out();
+    let mut data = vec![0.0; out.h * out.w * c];
+    for (y, r) in p.rows.iter().enumerate() {
+        for (x, q) in p.cols.iter().enumerate() {
+            for ch in 0..c {
+                let at = |i: u32, j: u32| input.at(i as usize, j as usize, ch);
+                let top = (1.0 - q.t) * at(r.i0, q.i0) + q.t * at(r.i0, q.i1);
+                let bottom = (1.0 - q.t) * at(r.i1, q.i0) + q.t * at(r.i1, q.i1);
+                data[(y * out.w + x) * c + ch] = (1.0 - r.t) * top + r.t * bottom;
+            }
+        }
+    }
+    Tensor::new(out.h, out.w, c, data)
 }

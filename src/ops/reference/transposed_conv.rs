@@ -9,19 +9,19 @@ pub fn transposed_conv(input: &Tensor, p: &TransposedConv, out: Shape) -> Tensor
     let mut dst = Tensor::zeros(out.h, out.w, p.cout);
     let mut acc = vec![0.0f32; p.cout];
     // The input index of output index o through tap k, if that tap reaches it.
-    let source = |o: usize, k: usize, crop: usize, len: usize| {
+    let source = |o: usize, k: usize, crop: usize, len: usize, stride: usize| {
         let t = (o + crop).checked_sub(k)?;
-        (t % p.stride == 0 && t / p.stride < len).then_some(t / p.stride)
+        (t % stride == 0 && t / stride < len).then_some(t / stride)
     };
     for oy in 0..out.h {
         for ox in 0..out.w {
             acc.copy_from_slice(&p.bias);
             for ky in 0..p.kh {
-                let Some(iy) = source(oy, ky, top, input.h) else {
+                let Some(iy) = source(oy, ky, top, input.h, p.stride.0) else {
                     continue;
                 };
                 for kx in 0..p.kw {
-                    let Some(ix) = source(ox, kx, left, input.w) else {
+                    let Some(ix) = source(ox, kx, left, input.w, p.stride.1) else {
                         continue;
                     };
                     let px = &input.data[(iy * input.w + ix) * p.cin..][..p.cin];

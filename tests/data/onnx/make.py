@@ -15,9 +15,18 @@ zero Pad before a conv, a depthwise conv, an align-corners resize and a per-chan
 inputs of standard deviation 3 (so tanh and softplus reach their flat ends).
 `monodepth2_1_16.onnx`: MonoDepth2's encoder and depth decoder at 1/16 of the channels (see
 `monodepth2`), 64x96. `alias.onnx`: a conv read directly and through Identity + Relu (no
-fusion may change what the direct reader sees). `bad_*.onnx` are graphs wgdepth must refuse with one clear line.
+fusion may change what the direct reader sees). `gates.onnx`: a squeeze-and-excitation gate
+and arithmetic of two computed tensors (see `gates`). `bad_*.onnx` are graphs wgdepth must
+refuse with one clear line.
+
+    python3 tests/data/onnx/make.py --bench DIR
+
+writes, instead, the full-width MonoDepth2 architecture at 640x192 (`monodepth2_640x192.onnx`,
+60 MB of seeded weights: not committed) and the same 1/16 and 1/4 widths, for the benchmarks
+in docs/performance.md.
 """
 import os
+import sys
 
 import numpy as np
 import onnx
@@ -175,16 +184,17 @@ class Builder:
         return y
 
 
-def monodepth2(h, w):
+def monodepth2(h, w, div=16, name="monodepth2_1_16"):
     """MonoDepth2's architecture (Godard et al., ICCV 2019: a ResNet18 encoder, the depth decoder
     of reflection-padded 3x3 convs with ELU, nearest x2 upsampling, skip concats and a sigmoid
-    disparity head) at 1/16 of its channel widths (so the file stays small; channels 1 to 32),
+    disparity head) at 1/div of its channel widths (1/16 in the tests, so the file stays small:
+    channels 1 to 32),
     as torch.onnx's TorchScript exporter writes its ops: the input normalised by Sub and Div,
     ReflectionPad2d as Pad(reflect), F.interpolate(scale_factor=2) as Resize with scales."""
     bl = Builder()
     x = bl.op("Sub", ["x", bl.const(np.float32(0.45))])
     x = bl.op("Div", [x, bl.const(np.float32(0.225))])
-    enc = [4, 4, 8, 16, 32]
+    enc = [64 // div, 64 // div, 128 // div, 256 // div, 512 // div]
     x = bl.op("Relu", [bl.conv(x, 3, enc[0], 7, 2, 3)])
     feats = [x]
     x = bl.op("MaxPool", [x], kernel_shape=[3, 3], strides=[2, 2], pads=[1, 1, 1, 1])
@@ -198,7 +208,7 @@ def monodepth2(h, w):
             x = bl.op("Relu", [bl.op("Add", [y, skip])])
             cin = c
         feats.append(x)
-    dec = [1, 2, 4, 8, 16]
+    dec = [16 // div, 32 // div, 64 // div, 128 // div, 256 // div]
     scales = bl.const(np.array([1, 1, 2, 2], dtype=np.float32), "scales")
     pads = bl.const(np.array([0, 0, 1, 1, 0, 0, 1, 1], dtype=np.int64), "pads")
 
@@ -220,7 +230,7 @@ def monodepth2(h, w):
         cin = dec[i]
     disp = bl.op("Sigmoid", [conv_block(x, dec[0], 1, act=False)])
     bl.nodes[-1].output[0] = "disp"
-    return model_of(bl.nodes, bl.inits, "monodepth2_1_16", [1, 3, h, w], ("disp", [1, 1, h, w]))
+    return model_of(bl.nodes, bl.inits, name, [1, 3, h, w], ("disp", [1, 1, h, w]))
 
 
 def alias():
@@ -235,6 +245,38 @@ def alias():
         n("Add", ["r", "c"], ["y"], name="add"),
     ]
     return model_of(nodes, inits, "alias", [1, 3, 9, 7], ("y", [1, 4, 9, 7]))
+
+
+def gates():
+    """A squeeze-and-excitation gate (GlobalAveragePool, 1x1 convs, Sigmoid, a Mul broadcasting
+    [1, 8, 1, 1] over the map), Sub and Div of two computed tensors, a constant minus a tensor,
+    and ONNX's default nearest resize (half_pixel, round_prefer_floor) to sizes 15x19 -> 22x27,
+    which runs on tap tables."""
+    inits = [init("w1", (8, 3, 3, 3)), init("b1", (8,)), init("ws", (4, 8, 1, 1)), init("bs", (4,)),
+             init("we", (8, 4, 1, 1)), init("be", (8,)), init("wb", (8, 3, 1, 1)), init("bb", (8,)),
+             init("wo", (1, 8, 3, 3)), init("bo", (1,)),
+             numpy_helper.from_array(np.float32(0.5), "half"), numpy_helper.from_array(np.float32(1.0), "one"),
+             ints("sizes", [1, 8, 22, 27])]
+    n = helper.make_node
+    nodes = [
+        n("Conv", ["x", "w1", "b1"], ["c1"], name="conv1", pads=[1, 1, 1, 1]),
+        n("Relu", ["c1"], ["a"], name="relu1"),
+        n("GlobalAveragePool", ["a"], ["gap"], name="squeeze"),
+        n("Conv", ["gap", "ws", "bs"], ["s1"], name="reduce"),
+        n("Relu", ["s1"], ["s2"], name="reduce_relu"),
+        n("Conv", ["s2", "we", "be"], ["e1"], name="expand"),
+        n("Sigmoid", ["e1"], ["g"], name="gate"),
+        n("Mul", ["a", "g"], ["s"], name="excite"),
+        n("Conv", ["x", "wb", "bb"], ["b"], name="branch"),
+        n("Sub", ["s", "b"], ["d"], name="sub"),
+        n("Sigmoid", ["b"], ["sb"], name="branch_sigmoid"),
+        n("Add", ["sb", "half"], ["den"], name="denominator"),
+        n("Div", ["d", "den"], ["q"], name="div"),
+        n("Sub", ["one", "q"], ["f"], name="one_minus"),
+        n("Resize", ["f", "", "", "sizes"], ["r"], name="resize", mode="nearest"),
+        n("Conv", ["r", "wo", "bo"], ["y"], name="out", pads=[1, 1, 1, 1]),
+    ]
+    return model_of(nodes, inits, "gates", [1, 3, 15, 19], ("y", [1, 1, 22, 27]))
 
 
 def with_op(model, op, **attrs):
@@ -271,6 +313,8 @@ def main():
     print("monodepth2_1_16.onnx:", len(md.graph.node), "nodes, output", ym.shape)
     al = alias()
     write_case("alias", al, rng.standard_normal((1, 3, 9, 7)).astype(np.float32))
+    ga = gates()
+    write_case("gates", ga, rng.standard_normal((1, 3, 15, 19)).astype(np.float32))
 
     onnx.save(with_op(model, "Softmax", axis=1), os.path.join(HERE, "bad_softmax.onnx"))
     escape = onnx.ModelProto()
@@ -287,5 +331,16 @@ def main():
     os.remove(os.path.join(HERE, "tiny_escape.bin"))
 
 
+def bench(out_dir):
+    os.makedirs(out_dir, exist_ok=True)
+    for div, name in [(1, "monodepth2_640x192"), (4, "monodepth2_1_4_640x192"), (16, "monodepth2_1_16_640x192")]:
+        md = monodepth2(192, 640, div, name)
+        onnx.save(md, os.path.join(out_dir, name + ".onnx"))
+        print(name, len(md.graph.node), "nodes")
+
+
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:2] == ["--bench"]:
+        bench(sys.argv[2])
+    else:
+        main()

@@ -1,0 +1,131 @@
+//! Graphs imported whole, run where a network runs: `--weights X.onnx` for `run`, `bench`,
+//! `profile`, `stream` and the applications. An ONNX file is lowered op by op
+//! ([`crate::import::onnx::lower`]); it has no builder and no bundled weights, so it is
+//! described by [`GRAPH`], its size comes from the file or `--size`, and what its output
+//! means from `--output-sense` (inverse depth by default, as MiDaS, MonoDepth2, Lite-Mono and
+//! Depth Anything export).
+
+use std::path::{Path, PathBuf};
+
+use super::{Arch, Head, LoadRequest, LoadedModel, ModelConfig, ModelDef, Upsample};
+use crate::error::{Error, Result};
+use crate::graph::Graph;
+use crate::import::onnx::{OnnxModel, lower};
+use crate::sense::Larger;
+use crate::tensor::Size;
+
+const DEF: ModelDef = ModelDef {
+    name: "onnx",
+    default_size: Size::new(0, 0),
+    size_multiple: 1,
+    default_head: Head::None,
+    has_upsample: false,
+    output_meaning: "the graph's output",
+    metric: false,
+    larger: Larger::Nearer,
+    trained_weights: None,
+    synthetic_weights: None,
+    signature_tensor: "",
+    scope_separator: '/',
+    build: |_, _| {
+        Err(Error::argument(
+            "--weights",
+            "an imported graph is lowered from its file, not built",
+        ))
+    },
+    synth_tensor: |_, _, _| Vec::new(),
+    synth_metadata: &[],
+    from_tflite: None,
+};
+
+/// What an imported graph is where a network would be: not in [`Arch::ALL`], so `--model`
+/// never names it and no checkpoint is recognised as it.
+pub const GRAPH: Arch = Arch::new(&DEF);
+
+/// True for the files [`load_graph`] reads (`.onnx`).
+pub fn is_graph_file(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("onnx"))
+}
+
+/// Reads and lowers the ONNX file `path` for `req`: one image input of 3 channels, one output
+/// of one channel, at the file's size or `req.size` (required where the file leaves it free).
+pub fn load_graph(path: &Path, req: &LoadRequest) -> Result<LoadedModel> {
+    let file = path.display().to_string();
+    if req.head.is_some() || req.upsample.is_some() {
+        return Err(Error::argument(
+            if req.head.is_some() {
+                "--head"
+            } else {
+                "--upsample"
+            },
+            format!(
+                "'{file}' is a whole graph: --head and --upsample choose a built-in network's layers"
+            ),
+        ));
+    }
+    if let Some(a) = req.arch {
+        return Err(Error::argument(
+            "--model",
+            format!("'{file}' is an ONNX graph, not a checkpoint of {a}; leave --model out"),
+        ));
+    }
+    if let Some(s) = req.size {
+        GRAPH.check_size(s)?;
+    }
+    let model = OnnxModel::read(path)?;
+    let normalise = match (&req.mean, &req.std) {
+        (Some(_), Some(s)) if s.contains(&0.0) => {
+            return Err(Error::argument(
+                "--std",
+                "--std values divide the input: they cannot be 0",
+            ));
+        }
+        (Some(m), Some(s)) => Some((m.to_vec(), s.to_vec())),
+        (None, None) => None,
+        (Some(_), None) | (None, Some(_)) => {
+            return Err(Error::argument("--mean", "--mean and --std go together"));
+        }
+    };
+    let lowered = lower::lower_with(&model, req.size, normalise)?;
+    check_image_graph(&file, &lowered.graph, &lowered.input, &lowered.output)?;
+    let s = lowered.graph.shape(Graph::INPUT);
+    let size = Size::new(s.w, s.h);
+    GRAPH.check_size(size)?;
+    Ok(LoadedModel {
+        config: ModelConfig {
+            arch: GRAPH,
+            size,
+            head: Head::None,
+            upsample: Upsample::Nearest,
+        },
+        graph: lowered.graph,
+        weights_path: PathBuf::from(path),
+        arch_source: "ONNX graph",
+        larger: req.larger.unwrap_or(DEF.larger),
+    })
+}
+
+/// An image network's boundary: 3 input channels (RGB), one output channel.
+fn check_image_graph(file: &str, g: &Graph, input: &str, output: &str) -> Result<()> {
+    let (i, o) = (g.shape(Graph::INPUT), g.shape(g.output));
+    if i.c != 3 {
+        return Err(Error::checkpoint(
+            file,
+            format!(
+                "input '{input}' has {} channels; run and bench feed RGB images (3 channels); use `wgdepth exec` for other inputs",
+                i.c
+            ),
+        ));
+    }
+    if o.c != 1 {
+        return Err(Error::checkpoint(
+            file,
+            format!(
+                "output '{output}' has {} channels; a depth map has one; use `wgdepth exec` for other outputs",
+                o.c
+            ),
+        ));
+    }
+    Ok(())
+}
