@@ -10,7 +10,8 @@ scaled down by ffmpeg (see README.md); tiny_*.tflite come from tests/data/tflite
 - tfjs: the authors' model.json, a NUL, and 64 bytes of shard.
 - npy: small float32/float64/int arrays, C and Fortran order.
 - points: two small CSVs.
-- onnx: the small test graphs of tests/data/onnx and conformance cases of each lowering path
+- onnx: small test graphs of tests/data/onnx (two-tensor arithmetic among them) and
+  conformance cases of each lowering path
   (Resize's tap tables and its own modes, ConvTranspose's geometry, DepthToSpace, grouped and
   dilated convs, a Pad of a concat).
 """
@@ -80,7 +81,7 @@ if __name__ == "__main__":
     npy("corpus/npy/fortran.npy", "<f4", [3, 4], f32, fortran=True)
     open("corpus/points/three.csv", "w").write("x,y,depth_m\n10,20,1.5\n320.5,160,4\n# far\n600,300,12.25\n")
     open("corpus/points/one.csv", "w").write("5,5,2\n")
-    for name in ["tiny", "acts", "bad_softmax"]:
+    for name in ["tiny", "acts", "bad_softmax", "gates"]:
         shutil.copy(f"../tests/data/onnx/{name}.onnx", f"corpus/onnx/{name}.onnx")
     for case in ["averagepool_2d_ceil", "maxpool_2d_pads", "resize_downsample_scales_nearest",
                  "resize_upsample_sizes_nearest_axes_3_2", "resize_downsample_sizes_nearest_not_larger",

@@ -17,12 +17,13 @@ fn read(name: &str) -> OnnxModel {
     OnnxModel::read(&Path::new(DIR).join(name)).unwrap()
 }
 
-/// NCHW (batch 1) -> the engine's HWC.
+/// NCHW (batch 1), or a squeezed [1, H, W] -> the engine's HWC.
 fn hwc(dims: &[usize], v: &[f32]) -> Tensor {
-    let [1, c, h, w] = dims[..] else {
-        panic!("not NCHW: {dims:?}")
-    };
-    Tensor::from_nchw(c, h, w, v)
+    match dims[..] {
+        [1, c, h, w] => Tensor::from_nchw(c, h, w, v),
+        [1, h, w] => Tensor::from_nchw(1, h, w, v),
+        _ => panic!("not NCHW: {dims:?}"),
+    }
 }
 
 fn input_and_reference() -> (Tensor, Tensor) {
@@ -39,6 +40,11 @@ fn pair(name: &str) -> (Tensor, Tensor) {
 /// `NAME.onnx` lowered into `kernels` kernels, within 1e-4 (relative and absolute) of
 /// onnxruntime on the CPU reference and the GPU.
 fn matches_onnxruntime(name: &str, kernels: usize) {
+    matches_onnxruntime_within(name, kernels, 1e-4);
+}
+
+/// As [`matches_onnxruntime`], the absolute tolerance `atol` instead.
+fn matches_onnxruntime_within(name: &str, kernels: usize, atol: f32) {
     let model = read(&format!("{name}.onnx"));
     let (x, want) = pair(name);
     let l = lower::lower(&model, Some(wgdepth::Size { w: x.w, h: x.h })).unwrap();
@@ -50,7 +56,7 @@ fn matches_onnxruntime(name: &str, kernels: usize) {
         &cpu,
         &want,
         1e-4,
-        1e-4,
+        atol,
     );
     let Some(ctx) = common::gpu() else { return };
     let got = wgdepth::gpu::GpuGraph::new(ctx, &l.graph)
@@ -62,7 +68,7 @@ fn matches_onnxruntime(name: &str, kernels: usize) {
         &got,
         &want,
         1e-4,
-        1e-4,
+        atol,
     );
 }
 
@@ -86,6 +92,32 @@ fn activations_and_pads_match_onnxruntime() {
 #[test]
 fn a_value_read_twice_is_not_fused_into() {
     matches_onnxruntime("alias", 3);
+}
+
+/// MiDaS small's architecture at 1/16 of its channels (the EfficientNet-Lite3 encoder with
+/// TF SAME pads written as Pad nodes, ReLU6 as Clip, depthwise 3x3 and 5x5 convs at strides 1
+/// and 2 on 1- to 24-channel maps; the decoder's residual conv units, align-corners x2
+/// resizes, the head's half-pixel x2 and the output Squeeze): 271 nodes, 136 kernels; `exec`
+/// writes the squeezed [1, H, W] the file declares. Its outputs reach 111 and f32 rounding
+/// grows through the 24 blocks (onnxruntime and the CPU reference differ by 3e-7 of the peak
+/// after the stem, 1.2e-5 at the output, stage by stage), so the absolute tolerance is 2e-3
+/// (2e-5 of the peak) beside the relative 1e-4.
+#[test]
+fn midas_small_architecture_matches_onnxruntime() {
+    matches_onnxruntime_within("midas_small_1_16", 136, 2e-3);
+    let out = common::tmp("midas_y.npy");
+    let o = out.display().to_string();
+    let (code, stdout, stderr) = common::wgdepth_on_any(&[
+        "exec",
+        "tests/data/onnx/midas_small_1_16.onnx",
+        "--input",
+        "tests/data/onnx/midas_small_1_16_input.npy",
+        "--output",
+        &o,
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("wrote depth [1, 64, 96]"), "{stdout}");
+    assert_eq!(npy::read_f32(&out).unwrap().0, vec![1, 64, 96]);
 }
 
 /// A squeeze-and-excitation gate (its Mul broadcasting one pixel), Sub and Div of two computed

@@ -119,11 +119,24 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
         Some(ctx) => GpuGraph::new(ctx, &lowered.graph)?.run(&tensor)?,
         None => lowered.graph.run_cpu(&tensor)?,
     };
-    let (oh, ow, oc) = (out.h, out.w, out.c);
-    let bytes = npy::to_bytes(&[1, oc, oh, ow], &out.to_nchw());
+    // The output's declared shape where the file fixes one of this size (a squeezed [1, H, W]),
+    // else NCHW.
+    let declared: Option<Vec<usize>> = model.outputs.first().and_then(|p| {
+        p.dims
+            .iter()
+            .map(|d| match d {
+                Dim::Fixed(v) => Some(*v),
+                Dim::Free(_) => None,
+            })
+            .collect()
+    });
+    let dims = declared
+        .filter(|d| d.iter().product::<usize>() == out.data.len())
+        .unwrap_or_else(|| vec![1, out.c, out.h, out.w]);
+    let bytes = npy::to_bytes(&dims, &out.to_nchw());
     write_atomically(&out_path, &bytes)?;
     println!(
-        "{}: {} nodes lowered to {} kernels on {}; wrote {out_name} [1, {oc}, {oh}, {ow}] to {}",
+        "{}: {} nodes lowered to {} kernels on {}; wrote {out_name} {dims:?} to {}",
         model.file,
         model.nodes.len(),
         lowered.graph.nodes.len(),

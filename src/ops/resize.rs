@@ -178,6 +178,10 @@ pub fn axis_taps(
     out_len: usize,
     scale: f64,
 ) -> Vec<Tap> {
+    if in_len == 0 {
+        // Nothing to sample; the op's shape rule refuses the empty input.
+        return Vec::new();
+    }
     let n = in_len as f64;
     // The unrounded output length, as the rules use it (differs from out_len only for
     // scales that do not give a whole size).

@@ -50,6 +50,7 @@ pub const LOWERED: &[&str] = &[
     "Shape",
     "Sigmoid",
     "Softplus",
+    "Squeeze",
     "Sub",
     "Tanh",
 ];
@@ -241,11 +242,18 @@ fn input_shape(model: &OnnxModel, dims: &[Dim], size: Option<Size>) -> Result<Sh
             )),
         }
     };
-    Ok(Shape {
+    let shape = Shape {
         h: pick(h, size.map(|s| s.h), "height")?,
         w: pick(w, size.map(|s| s.w), "width")?,
         c: *c,
-    })
+    };
+    if shape.is_empty() {
+        return Err(Error::checkpoint(
+            file,
+            format!("the input is {shape}; wgdepth runs non-empty images"),
+        ));
+    }
+    Ok(shape)
 }
 
 /// Drops the nodes the output does not depend on.
@@ -530,6 +538,7 @@ impl Lowering<'_> {
             "Concat" => self.concat(node),
             "Resize" => self.resize(node),
             "DepthToSpace" => self.depth_to_space(node),
+            "Squeeze" => self.squeeze(node),
             other => Err(format!(
                 "op {other} is not supported yet (wgdepth lowers {})",
                 LOWERED.join(", ")
@@ -1222,6 +1231,39 @@ impl Lowering<'_> {
             ));
         }
         self.bind(node, Val::Cat(parts));
+        Ok(())
+    }
+
+    /// A Squeeze of an image tensor that drops only its batch or single channel axis, as the
+    /// graph's output (MiDaS's `torch.squeeze(out, dim=1)`): the same engine tensor, whose
+    /// values are in the squeezed layout already.
+    fn squeeze(&mut self, node: &NodeProto) -> Step {
+        let is_output = self.model.outputs.first().map(|p| p.name.as_str())
+            == node.output.first().map(|o| o.as_str());
+        let x = self.act(node, 0)?;
+        let s = self.graph.shape(x);
+        let axes = match self.optional_constant(node, 1)? {
+            Some(v) => v.to_ints(),
+            None => ints_attr(node, "axes"),
+        };
+        let dims = [1, s.c, s.h, s.w];
+        let axes: Vec<i64> = if axes.is_empty() {
+            (0..4).filter(|&a| dims[a as usize] == 1).collect()
+        } else {
+            axes.iter()
+                .map(|&a| if a < 0 { a + 4 } else { a })
+                .collect()
+        };
+        if !is_output
+            || axes
+                .iter()
+                .any(|&a| !(0..2).contains(&a) || dims[a as usize] != 1)
+        {
+            return Err(format!(
+                "Squeeze of axes {axes:?} of {dims:?}: wgdepth drops only the batch or a single channel axis, at the graph's output"
+            ));
+        }
+        self.bind(node, Val::Act(x));
         Ok(())
     }
 

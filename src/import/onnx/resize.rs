@@ -166,6 +166,9 @@ pub fn resize_op(
     sizes: Option<&[i64]>,
 ) -> std::result::Result<Op, String> {
     let (interp, rule) = rules(node)?;
+    if s.is_empty() {
+        return Err(format!("resizes an empty tensor ({s})"));
+    }
     let ([h, w], [sh, sw]) = sizes_and_scales(node, s, scales, sizes)?;
     let out = Size { w, h };
     let exact = sh == h as f64 / s.h as f64 && sw == w as f64 / s.w as f64;

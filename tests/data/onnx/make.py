@@ -14,7 +14,8 @@ conv and a half-pixel bilinear x2 resize; channels 3, 6, 10, 7, 13, 5, 2 (none a
 zero Pad before a conv, a depthwise conv, an align-corners resize and a per-channel Add, on
 inputs of standard deviation 3 (so tanh and softplus reach their flat ends).
 `monodepth2_1_16.onnx`: MonoDepth2's encoder and depth decoder at 1/16 of the channels (see
-`monodepth2`), 64x96. `alias.onnx`: a conv read directly and through Identity + Relu (no
+`monodepth2`), 64x96. `midas_small_1_16.onnx`: MiDaS small's EfficientNet-Lite3 encoder and
+decoder at 1/16 of the channels (see `midas_small`), 64x96. `alias.onnx`: a conv read directly and through Identity + Relu (no
 fusion may change what the direct reader sees). `gates.onnx`: a squeeze-and-excitation gate
 and arithmetic of two computed tensors (see `gates`). `bad_*.onnx` are graphs wgdepth must
 refuse with one clear line.
@@ -22,8 +23,9 @@ refuse with one clear line.
     python3 tests/data/onnx/make.py --bench DIR
 
 writes, instead, the full-width MonoDepth2 architecture at 640x192 (`monodepth2_640x192.onnx`,
-60 MB of seeded weights: not committed) and the same 1/16 and 1/4 widths, for the benchmarks
-in docs/performance.md.
+60 MB of seeded weights: not committed) and the same 1/16 and 1/4 widths, and MiDaS small's at
+256x256 in full (`midas_small_256x256.onnx`) and 1/8 width, for the benchmarks in
+docs/performance.md.
 """
 import os
 import sys
@@ -171,10 +173,12 @@ class Builder:
         self.nodes.append(helper.make_node(op, inputs, [out], name=out, **attrs))
         return out
 
-    def conv(self, x, cin, cout, k, stride=1, pad=0, bn=True):
-        w = self.const((rng.standard_normal((cout, cin, k, k)) * (2.0 / (cin * k * k)) ** 0.5).astype(np.float32), "w")
+    def conv(self, x, cin, cout, k, stride=1, pad=0, bn=True, group=1):
+        cg = cin // group
+        w = self.const((rng.standard_normal((cout, cg, k, k)) * (2.0 / (cg * k * k)) ** 0.5).astype(np.float32), "w")
         b = self.const((0.1 * rng.standard_normal(cout)).astype(np.float32), "b")
-        y = self.op("Conv", [x, w, b], kernel_shape=[k, k], strides=[stride, stride], pads=[pad] * 4)
+        attrs = {"group": group} if group != 1 else {}
+        y = self.op("Conv", [x, w, b], kernel_shape=[k, k], strides=[stride, stride], pads=[pad] * 4, **attrs)
         if bn:
             g = self.const((1 + 0.1 * rng.standard_normal(cout)).astype(np.float32), "bn_scale")
             bb = self.const((0.1 * rng.standard_normal(cout)).astype(np.float32), "bn_bias")
@@ -231,6 +235,75 @@ def monodepth2(h, w, div=16, name="monodepth2_1_16"):
     disp = bl.op("Sigmoid", [conv_block(x, dec[0], 1, act=False)])
     bl.nodes[-1].output[0] = "disp"
     return model_of(bl.nodes, bl.inits, name, [1, 3, h, w], ("disp", [1, 1, h, w]))
+
+
+def midas_small(h, w, div=16, name="midas_small_1_16"):
+    """MiDaS small's architecture (Ranftl et al., MiDaS v2.1 small: `MidasNet_small`, features 64,
+    expand) at 1/div of its channel widths: the EfficientNet-Lite3 encoder of gen-efficientnet
+    (width 1.2, depth 1.4: a 3x3 stride-2 stem of 32, then depthwise-separable and inverted
+    residual blocks of 24, 32, 48, 96, 136, 232, 384 channels, 1 3 3 5 5 6 1 of them, kernels 3 3 5
+    3 5 5 3, ReLU6, batch norm, residuals where shape allows) as its `exportable` variant writes
+    TF's SAME padding (an explicit zero Pad before each stride-2 conv), then the scratch decoder:
+    3x3 convs to 64, 128, 256, 512, four feature fusion blocks (residual conv units of ReLU, 3x3
+    conv, ReLU, 3x3 conv, skip add; bilinear x2 with align_corners; a 1x1 conv halving the
+    channels but the last), and the output head (3x3 conv, bilinear x2 half-pixel, 3x3 conv,
+    ReLU, 1x1 conv to one channel, ReLU), squeezed to [1, H, W] as the release exports it."""
+    bl = Builder()
+    c = lambda n: max(1, n // div)
+    six = (bl.const(np.float32(0.0), "zero"), bl.const(np.float32(6.0), "six"))
+    relu6 = lambda x: bl.op("Clip", [x, *six])
+
+    def same_pad(x, k):
+        # TF SAME at stride 2 on an even side: a total of k - 2, the odd one after.
+        before, after = (k - 2) // 2, k - 2 - (k - 2) // 2
+        p = bl.const(np.array([0, 0, before, before, 0, 0, after, after], dtype=np.int64), "pads")
+        return bl.op("Pad", [x, p], mode="constant")
+
+    def conv(x, cin, cout, k, stride, group=1, act=True):
+        if stride == 2:
+            x = bl.conv(same_pad(x, k), cin, cout, k, 2, 0, group=group)
+        else:
+            x = bl.conv(x, cin, cout, k, 1, k // 2, group=group)
+        return relu6(x) if act else x
+
+    x = conv("x", 3, c(32), 3, 2)
+    cin, feats = c(32), []
+    stages = [(1, 3, 1, 1, 24), (3, 3, 2, 6, 32), (3, 5, 2, 6, 48), (5, 3, 2, 6, 96),
+              (5, 5, 1, 6, 136), (6, 5, 2, 6, 232), (1, 3, 1, 6, 384)]
+    for i, (repeats, k, stride, e, cout) in enumerate(stages):
+        for r in range(repeats):
+            s, y = (stride if r == 0 else 1), x
+            if e != 1:
+                y = conv(y, cin, cin * e, 1, 1)
+            y = conv(y, cin * e, cin * e, k, s, group=cin * e)
+            y = conv(y, cin * e, c(cout), 1, 1, act=False)
+            x = bl.op("Add", [y, x]) if (s == 1 and cin == c(cout)) else y
+            cin = c(cout)
+        if i in (1, 2, 4, 6):
+            feats.append((x, cin))
+    widths = [c(64), c(128), c(256), c(512)]
+    rn = [bl.conv(f, fc, wd, 3, 1, 1, bn=False) for (f, fc), wd in zip(feats, widths)]
+    scales = bl.const(np.array([1, 1, 2, 2], dtype=np.float32), "scales")
+
+    def rcu(x, ch):
+        y = bl.conv(bl.op("Relu", [x]), ch, ch, 3, 1, 1, bn=False)
+        y = bl.conv(bl.op("Relu", [y]), ch, ch, 3, 1, 1, bn=False)
+        return bl.op("Add", [y, x])
+
+    path = None
+    for i in (3, 2, 1, 0):
+        ch = widths[i]
+        x = rn[i] if path is None else bl.op("Add", [path, rcu(rn[i], ch)])
+        x = rcu(x, ch)
+        x = bl.op("Resize", [x, "", scales], mode="linear", coordinate_transformation_mode="align_corners")
+        path = bl.conv(x, ch, ch // 2 if i > 0 else ch, 1, 1, 0, bn=False)
+    x = bl.conv(path, c(64), c(32), 3, 1, 1, bn=False)
+    x = bl.op("Resize", [x, "", scales], mode="linear", coordinate_transformation_mode="half_pixel")
+    x = bl.op("Relu", [bl.conv(x, c(32), 32, 3, 1, 1, bn=False)])
+    x = bl.op("Relu", [bl.conv(x, 32, 1, 1, 1, 0, bn=False)])
+    bl.op("Squeeze", [x, bl.const(np.array([1], dtype=np.int64), "axes")])
+    bl.nodes[-1].output[0] = "depth"
+    return model_of(bl.nodes, bl.inits, name, [1, 3, h, w], ("depth", [1, h, w]))
 
 
 def alias():
@@ -315,6 +388,9 @@ def main():
     write_case("alias", al, rng.standard_normal((1, 3, 9, 7)).astype(np.float32))
     ga = gates()
     write_case("gates", ga, rng.standard_normal((1, 3, 15, 19)).astype(np.float32))
+    ms = midas_small(64, 96, 16, "midas_small_1_16")
+    write_case("midas_small_1_16", ms, rng.random((1, 3, 64, 96)).astype(np.float32))
+    print("midas_small_1_16.onnx:", len(ms.graph.node), "nodes")
 
     onnx.save(with_op(model, "Softmax", axis=1), os.path.join(HERE, "bad_softmax.onnx"))
     escape = onnx.ModelProto()
@@ -337,6 +413,10 @@ def bench(out_dir):
         md = monodepth2(192, 640, div, name)
         onnx.save(md, os.path.join(out_dir, name + ".onnx"))
         print(name, len(md.graph.node), "nodes")
+    for div, name in [(1, "midas_small_256x256"), (8, "midas_small_1_8_256x256")]:
+        ms = midas_small(256, 256, div, name)
+        onnx.save(ms, os.path.join(out_dir, name + ".onnx"))
+        print(name, len(ms.graph.node), "nodes")
 
 
 if __name__ == "__main__":
