@@ -120,6 +120,13 @@ fn midas_small_architecture_matches_onnxruntime() {
     assert_eq!(npy::read_f32(&out).unwrap().0, vec![1, 64, 96]);
 }
 
+/// PRelu with a slope per channel between two convs: conv, the four exact kernels of
+/// `prelu_per_channel` (relu, x - relu, times the slopes, the sum), conv.
+#[test]
+fn prelu_per_channel_matches_onnxruntime() {
+    matches_onnxruntime("prelu", 6);
+}
+
 /// A squeeze-and-excitation gate (its Mul broadcasting one pixel), Sub and Div of two computed
 /// tensors, a constant minus a tensor and ONNX's default nearest resize on tap tables: 16 nodes,
 /// 13 kernels. The branch conv is read by the Sub before its Sigmoid, so the Sigmoid is not

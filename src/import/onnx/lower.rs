@@ -1036,6 +1036,45 @@ impl Lowering<'_> {
         self.affine(node, scale, shift)
     }
 
+    /// PRelu with a slope per channel, in four exact kernels: `r = relu(x)`, `n = x - r` (x
+    /// where negative, else 0), `s = n * slope`, `r + s` (one of the two is 0).
+    fn prelu_per_channel(&mut self, node: &NodeProto, slope: &Value) -> Step {
+        let x = self.act(node, 0)?;
+        let c = self.graph.shape(x).c;
+        let slopes = per_channel(slope, c).ok_or_else(|| {
+            format!(
+                "slope of shape {:?}: expected one slope or one per channel ([{c}, 1, 1])",
+                slope.dims
+            )
+        })?;
+        let name = name_of(node).to_string();
+        let mut add = |what: &str, op: Op, ins: &[TensorId]| {
+            self.graph
+                .add(&format!("{name}/{what}"), op, ins)
+                .map_err(|e| e.to_string())
+        };
+        let relu = channel_affine(vec![1.0; c], vec![0.0; c], Activation::Relu);
+        let r = add("relu", relu.into(), &[x])?;
+        let n = add(
+            "negative",
+            Binary {
+                kind: BinaryKind::Sub,
+            }
+            .into(),
+            &[x, r],
+        )?;
+        let scaled = channel_affine(slopes, vec![0.0; c], Activation::None);
+        let s = add("scaled", scaled.into(), &[n])?;
+        self.emit(
+            node,
+            &name,
+            Binary {
+                kind: BinaryKind::Add,
+            },
+            &[r, s],
+        )
+    }
+
     fn activation(&mut self, node: &NodeProto) -> Step {
         let act = match node.op_type() {
             "Relu" => Activation::Relu,
@@ -1055,15 +1094,12 @@ impl Lowering<'_> {
                 Activation::HardSigmoid(attribute(node, "alpha").map_or(0.2, |a| a.f()))
             }
             "PRelu" => {
-                // One slope for every channel is a leaky ReLU; per-channel slopes are not yet.
-                let slope = self.constant(input_name(node, 1)?)?.floats();
-                match slope.first() {
-                    Some(&a) if slope.iter().all(|&v| v == a) => Activation::LeakyRelu(a),
-                    _ => {
-                        return Err(
-                            "per-channel slopes are not supported yet (one slope is)".into()
-                        );
-                    }
+                // One slope for every channel is a leaky ReLU, fused where it can be.
+                let slope = self.constant(input_name(node, 1)?)?;
+                let f = slope.floats();
+                match f.first() {
+                    Some(&a) if f.iter().all(|&v| v == a) => Activation::LeakyRelu(a),
+                    _ => return self.prelu_per_channel(node, &slope),
                 }
             }
             _ => {

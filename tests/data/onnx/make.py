@@ -17,7 +17,8 @@ inputs of standard deviation 3 (so tanh and softplus reach their flat ends).
 `monodepth2`), 64x96. `midas_small_1_16.onnx`: MiDaS small's EfficientNet-Lite3 encoder and
 decoder at 1/16 of the channels (see `midas_small`), 64x96. `alias.onnx`: a conv read directly and through Identity + Relu (no
 fusion may change what the direct reader sees). `gates.onnx`: a squeeze-and-excitation gate
-and arithmetic of two computed tensors (see `gates`). `bad_*.onnx` are graphs wgdepth must
+and arithmetic of two computed tensors (see `gates`). `prelu.onnx`: PRelu with a slope per
+channel. `bad_*.onnx` are graphs wgdepth must
 refuse with one clear line.
 
     python3 tests/data/onnx/make.py --bench DIR
@@ -352,6 +353,19 @@ def gates():
     return model_of(nodes, inits, "gates", [1, 3, 15, 19], ("y", [1, 1, 22, 27]))
 
 
+def prelu():
+    """PRelu with a slope per channel ([5, 1, 1], some negative) between two convs."""
+    inits = [init("w1", (5, 3, 3, 3)), init("b1", (5,)), init("slope", (5, 1, 1), 0.5),
+             init("w2", (2, 5, 1, 1)), init("b2", (2,))]
+    n = helper.make_node
+    nodes = [
+        n("Conv", ["x", "w1", "b1"], ["c"], name="conv", pads=[1, 1, 1, 1]),
+        n("PRelu", ["c", "slope"], ["p"], name="prelu"),
+        n("Conv", ["p", "w2", "b2"], ["y"], name="out"),
+    ]
+    return model_of(nodes, inits, "prelu", [1, 3, 11, 13], ("y", [1, 2, 11, 13]))
+
+
 def with_op(model, op, **attrs):
     """`model` with a node of `op` after its output (an op wgdepth does not lower)."""
     m = onnx.ModelProto()
@@ -391,6 +405,8 @@ def main():
     ms = midas_small(64, 96, 16, "midas_small_1_16")
     write_case("midas_small_1_16", ms, rng.random((1, 3, 64, 96)).astype(np.float32))
     print("midas_small_1_16.onnx:", len(ms.graph.node), "nodes")
+    pr = prelu()
+    write_case("prelu", pr, rng.standard_normal((1, 3, 11, 13)).astype(np.float32))
 
     onnx.save(with_op(model, "Softmax", axis=1), os.path.join(HERE, "bad_softmax.onnx"))
     escape = onnx.ModelProto()
