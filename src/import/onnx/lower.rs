@@ -934,7 +934,8 @@ impl Lowering<'_> {
         // Dilated and grouped kernels run dense, zeros between the taps and off the diagonal
         // blocks (exact; the zeros cost MACs).
         let (wf, (kh, kw)) = dilate(&w.floats(), (cin, cout_g, kh, kw), dilation)?;
-        let wf = ungroup_transposed(&wf, (cin, cout_g, kh * kw), group)?;
+        // [cin][cout / group] grouped along cin, as a Conv's [cout][cin / group] along cout.
+        let wf = ungroup(&wf, (cin, cout_g, kh * kw), group)?;
         let bias = self.bias(node, cout)?;
         let x = self.act(node, 0)?;
         let s = self.graph.shape(x);
@@ -1403,24 +1404,23 @@ fn dense_len(what: &str, dims: [usize; 4]) -> std::result::Result<usize, String>
         })
 }
 
-/// Grouped `[cout][cin / group][taps]` weights as dense `[cout][cin][taps]`: output `o` of
-/// group `o / (cout / group)` reads that group's inputs, zeros elsewhere.
+/// Grouped `[outer][inner / group][taps]` weights as dense `[outer][inner][taps]` (a Conv's
+/// `[cout][cin / group]`, a ConvTranspose's `[cin][cout / group]`): row `o` of group
+/// `o / (outer / group)` keeps that group's columns, zeros elsewhere.
 fn ungroup(
     w: &[f32],
-    (cout, cin_g, taps): (usize, usize, usize),
+    (outer, inner_g, taps): (usize, usize, usize),
     group: usize,
 ) -> std::result::Result<Vec<f32>, String> {
     if group == 1 {
         return Ok(w.to_vec());
     }
-    let cin = cin_g * group;
-    let mut out = vec![0.0; dense_len("ungrouped kernel", [cout, cin, taps, 1])?];
-    for o in 0..cout {
-        let g = o / (cout / group);
-        for i in 0..cin_g {
-            let src = &w[(o * cin_g + i) * taps..][..taps];
-            out[(o * cin + g * cin_g + i) * taps..][..taps].copy_from_slice(src);
-        }
+    let inner = inner_g * group;
+    let mut out = vec![0.0; dense_len("ungrouped kernel", [outer, inner, taps, 1])?];
+    let row = inner_g * taps;
+    for o in 0..outer {
+        let g = o / (outer / group);
+        out[(o * inner + g * inner_g) * taps..][..row].copy_from_slice(&w[o * row..][..row]);
     }
     Ok(out)
 }
@@ -1491,26 +1491,6 @@ fn padding(
     Err(format!(
         "attribute pads {pads:?} over {h}x{w}: asymmetric pads other than TF's SAME are not supported yet"
     ))
-}
-
-/// Grouped ConvTranspose weights `[cin][cout / group][taps]` as dense `[cin][cout][taps]`:
-/// input `i` of group `i / (cin / group)` feeds that group's outputs, zeros elsewhere.
-fn ungroup_transposed(
-    w: &[f32],
-    (cin, cout_g, taps): (usize, usize, usize),
-    group: usize,
-) -> std::result::Result<Vec<f32>, String> {
-    if group == 1 {
-        return Ok(w.to_vec());
-    }
-    let cout = cout_g * group;
-    let mut out = vec![0.0; dense_len("ungrouped kernel", [cin, cout, taps, 1])?];
-    for i in 0..cin {
-        let g = i / (cin / group);
-        let src = &w[i * cout_g * taps..][..cout_g * taps];
-        out[(i * cout + g * cout_g) * taps..][..cout_g * taps].copy_from_slice(src);
-    }
-    Ok(out)
 }
 
 /// ConvTranspose's output geometry from its `pads`, `output_padding`, `output_shape` and
