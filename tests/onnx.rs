@@ -118,6 +118,12 @@ fn midas_small_architecture_matches_onnxruntime() {
     assert_eq!(code, 0, "{stderr}");
     assert!(stdout.contains("wrote depth [1, 64, 96]"), "{stdout}");
     assert_eq!(npy::read_f32(&out).unwrap().0, vec![1, 64, 96]);
+    let (code, stdout, _) = common::wgdepth(&["info", "tests/data/onnx/midas_small_1_16.onnx"]);
+    assert_eq!(code, 0);
+    assert!(
+        stdout.contains("at 96x64: 136 kernels, 5.706 MMAC, output [1, 64, 96]"),
+        "{stdout}"
+    );
 }
 
 /// PRelu with a slope per channel between two convs: conv, the four exact kernels of

@@ -119,20 +119,7 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
         Some(ctx) => GpuGraph::new(ctx, &lowered.graph)?.run(&tensor)?,
         None => lowered.graph.run_cpu(&tensor)?,
     };
-    // The output's declared shape where the file fixes one of this size (a squeezed [1, H, W]),
-    // else NCHW.
-    let declared: Option<Vec<usize>> = model.outputs.first().and_then(|p| {
-        p.dims
-            .iter()
-            .map(|d| match d {
-                Dim::Fixed(v) => Some(*v),
-                Dim::Free(_) => None,
-            })
-            .collect()
-    });
-    let dims = declared
-        .filter(|d| d.iter().product::<usize>() == out.data.len())
-        .unwrap_or_else(|| vec![1, out.c, out.h, out.w]);
+    let dims = output_dims(&model, lowered.graph.shape(lowered.graph.output));
     let bytes = npy::to_bytes(&dims, &out.to_nchw());
     write_atomically(&out_path, &bytes)?;
     println!(
@@ -144,6 +131,23 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
         out_path.display()
     );
     Ok(())
+}
+
+/// The shape the graph's output is written in: the file's declared one where it fixes one of
+/// this many values (a squeezed `[1, H, W]`), else NCHW of the engine's `out`.
+fn output_dims(model: &OnnxModel, out: wgdepth::Shape) -> Vec<usize> {
+    let declared: Option<Vec<usize>> = model.outputs.first().and_then(|p| {
+        p.dims
+            .iter()
+            .map(|d| match d {
+                Dim::Fixed(v) => Some(*v),
+                Dim::Free(_) => None,
+            })
+            .collect()
+    });
+    declared
+        .filter(|d| d.iter().product::<usize>() == out.len())
+        .unwrap_or_else(|| vec![1, out.c, out.h, out.w])
 }
 
 /// Fails where the array's shape contradicts a fixed dimension of the model's input (the
@@ -267,16 +271,13 @@ pub fn info(args: &InfoArgs, model_path: &Path) -> Result<()> {
     match lower::lower(&model, args.size) {
         Ok(l) => {
             let s = l.graph.shape(0);
-            let o = l.graph.shape(l.graph.output);
+            let dims = output_dims(&model, l.graph.shape(l.graph.output));
             println!(
-                "lowered      at {}x{}: {} kernels, {:.3} MMAC, output [1, {}, {}, {}]",
+                "lowered      at {}x{}: {} kernels, {:.3} MMAC, output {dims:?}",
                 s.w,
                 s.h,
                 l.graph.nodes.len(),
                 l.graph.macs() as f64 / 1e6,
-                o.c,
-                o.h,
-                o.w
             );
             Ok(())
         }
