@@ -42,8 +42,16 @@ fn build_imported(imported: Imported) -> Result<()> {
     ))
 }
 
-/// A `.tflite` file: imported by structure, then built (as `wgdepth import` checks it).
+/// A `.tflite` file: rewritten as ONNX nodes and lowered (as `wgdepth exec` runs it), then
+/// imported by structure and built (as `wgdepth import` checks it).
 pub fn tflite(bytes: &[u8]) -> Result<()> {
+    // The generic path first (rewritten as ONNX nodes and lowered, at its first output), then
+    // the networks' importers.
+    if let Ok(g) = crate::import::tflite::Graph::parse(bytes, LABEL) {
+        let first = g.outputs.first().map(|&t| g.tensors[t].name.clone());
+        let _ = crate::import::tflite::to_onnx::to_onnx(&g, first.as_deref())
+            .and_then(|m| crate::import::onnx::lower::lower(&m, None));
+    }
     build_imported(models::import_tflite_bytes(bytes, LABEL, LABEL)?)
 }
 

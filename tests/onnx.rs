@@ -498,3 +498,87 @@ fn onnx_graph_flags_are_checked() {
         "error: weights file 'tests/data/onnx/tiny.onnx': output 'y' has 2 channels; a depth map has one; use `wgdepth exec` for other outputs"
     );
 }
+
+/// The bundled trained PyDNet (`optimized_pydnet++.tflite`, TF-made, NHWC) through the generic
+/// lowering (its ops rewritten as ONNX nodes by `tflite::to_onnx`, then `onnx::lower`) against
+/// the structural path (`models::load`, its builder): node for node the same ops (weights,
+/// padding, fused LeakyReLUs, the concats read in place), so the same output bit for bit on
+/// the CPU reference and the GPU. The file has three outputs (one per decoder level); the
+/// network's is the first.
+#[test]
+fn pydnet_v1_tflite_lowered_generically_matches_the_structural_path() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/optimized_pydnet++.tflite");
+    let bytes = std::fs::read(&path).unwrap();
+    let g = wgdepth::import::tflite::Graph::parse(&bytes, "optimized_pydnet++.tflite").unwrap();
+    let err = wgdepth::import::tflite::to_onnx::to_onnx(&g, None).unwrap_err();
+    assert!(err.to_string().contains("the graph has 3 outputs"), "{err}");
+    let m = wgdepth::import::tflite::to_onnx::to_onnx(&g, Some("PSD/resize_images/ResizeBilinear"))
+        .unwrap();
+    let generic = lower::lower(&m, None).unwrap().graph;
+    let structural = wgdepth::models::load(&Default::default()).unwrap().graph;
+    assert_eq!(generic.nodes.len(), structural.nodes.len());
+    for (a, b) in generic.nodes.iter().zip(&structural.nodes) {
+        use wgdepth::ops::{Op, TransposedConv};
+        match (&a.op, &b.op) {
+            // TF's SAME upsampler as ONNX's explicit geometry: the same crop (none), written
+            // the other way.
+            (Op::TransposedConv(t), Op::TransposedConv(u)) => {
+                let parts = |t: &TransposedConv| (t.kh, t.kw, t.stride, t.cin, t.cout, t.act);
+                assert_eq!(parts(t), parts(u), "{}", a.name);
+                assert!(t.weights == u.weights && t.bias == u.bias, "{}", a.name);
+            }
+            _ => assert!(
+                a.op == b.op,
+                "{} is not {}: {}",
+                a.name,
+                b.name,
+                a.op.label()
+            ),
+        }
+    }
+    let x = common::random_tensor(&mut wgdepth::rng::Rng::new(3), 448, 640, 3);
+    let want = structural.run_cpu(&x).unwrap();
+    assert!(
+        generic.run_cpu(&x).unwrap().data == want.data,
+        "CPU outputs differ"
+    );
+    // `exec` on the file, NHWC in and out as the file has them.
+    let input = common::tmp("pydnet_v1_nhwc.npy");
+    std::fs::write(&input, npy::to_bytes(&[1, 448, 640, 3], &x.data)).unwrap();
+    let out = common::tmp("pydnet_v1_out.npy");
+    let o = format!("PSD/resize_images/ResizeBilinear={}", out.display());
+    let i = input.display().to_string();
+    let file = "weights/optimized_pydnet++.tflite";
+    let (code, stdout, stderr) =
+        common::wgdepth(&["exec", file, "--input", &i, "--output", &o, "--cpu"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("98 nodes lowered to 43 kernels on CPU reference"),
+        "{stdout}"
+    );
+    let (dims, got) = npy::read_f32(&out).unwrap();
+    assert_eq!(dims, vec![1, 448, 640, 1]);
+    assert!(got == want.data, "exec's output differs");
+    let (code, _, stderr) = common::wgdepth(&["info", file]);
+    assert_eq!(code, 2);
+    assert!(
+        stderr.contains("the graph has 3 outputs (PSD/resize_images/ResizeBilinear, "),
+        "{stderr}"
+    );
+    let Some(ctx) = common::gpu() else { return };
+    // One image's kernels (no Winograd, whose cold compile the trained networks' tests pay).
+    let opts = wgdepth::gpu::GpuOptions {
+        workload: wgdepth::gpu::Workload::OneImage,
+        ..Default::default()
+    };
+    let run = |graph| {
+        wgdepth::gpu::GpuGraph::with_options(ctx, graph, opts)
+            .unwrap()
+            .run(&x)
+            .unwrap()
+    };
+    assert!(
+        run(&generic).data == run(&structural).data,
+        "GPU outputs differ"
+    );
+}

@@ -1,4 +1,5 @@
-//! A `.tflite` file through the importer, then the graph build `wgdepth import` checks it with.
+//! A `.tflite` file through the generic rewrite and lowering `wgdepth exec` runs, then the
+//! importer and the graph build `wgdepth import` checks it with.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;

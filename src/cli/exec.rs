@@ -40,6 +40,9 @@ pub struct InfoArgs {
     /// Input size WIDTHxHEIGHT for graphs whose size is free (MACs are counted at it).
     #[arg(long)]
     pub size: Option<Size>,
+    /// The output to lower, for a TFLite graph of several (a tensor name).
+    #[arg(long)]
+    pub output: Option<String>,
     #[command(flatten)]
     pub adapter: AdapterArgs,
 }
@@ -67,9 +70,10 @@ fn file_stem(name: &str) -> String {
 }
 
 /// `exec`: reads the model and inputs, lowers the graph at the input's size, runs it, and
-/// writes the output in NCHW.
+/// writes the output in the model's layout.
 pub fn exec(args: &ExecArgs) -> Result<()> {
-    let model = read_model(&args.model)?;
+    let wanted = args.outputs.first().and_then(|o| binding(o).0);
+    let (model, layout) = read_model(&args.model, wanted)?;
     let [input] = args.inputs.as_slice() else {
         return Err(Error::argument(
             "--input",
@@ -92,35 +96,33 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
             ),
         ));
     }
-    let (dims, values) = npy::read_f32(file)?;
-    let [1, c, h, w] = dims[..] else {
+    let tensor = read_input(file, port, layout)?;
+    let lowered = lower::lower(&model, Some(Size::new(tensor.w, tensor.h)))?;
+    let want = lowered.graph.shape(0);
+    if want.c != tensor.c {
         return Err(Error::input(
             file,
             format!(
-                "has shape {dims:?}; expected [1, C, H, W] (NCHW, batch 1) for input '{}'",
-                port.name
+                "has {} channels; input '{}' takes {}",
+                tensor.c, port.name, want.c
             ),
-        ));
-    };
-    check_fixed_dims(&port.dims, &dims, &port.name, file)?;
-    let lowered = lower::lower(&model, Some(Size { w, h }))?;
-    let want = lowered.graph.shape(0);
-    if want.c != c {
-        return Err(Error::input(
-            file,
-            format!("has {c} channels; input '{}' takes {}", port.name, want.c),
         ));
     }
     let out_name = &lowered.output;
     let out_path = output_path(&args.outputs, out_name, file)?;
-    let tensor = Tensor::from_nchw(c, h, w, &values);
     let ctx: Option<GpuContext> = args.adapter.context_unless(args.cpu)?;
     let out = match &ctx {
         Some(ctx) => GpuGraph::new(ctx, &lowered.graph)?.run(&tensor)?,
         None => lowered.graph.run_cpu(&tensor)?,
     };
-    let dims = output_dims(&model, lowered.graph.shape(lowered.graph.output));
-    let bytes = npy::to_bytes(&dims, &out.to_nchw());
+    let (dims, values) = match layout {
+        Layout::Nchw => (
+            output_dims(&model, lowered.graph.shape(lowered.graph.output)),
+            out.to_nchw(),
+        ),
+        Layout::Nhwc => (vec![1, out.h, out.w, out.c], out.data.clone()),
+    };
+    let bytes = npy::to_bytes(&dims, &values);
     write_atomically(&out_path, &bytes)?;
     println!(
         "{}: {} nodes lowered to {} kernels on {}; wrote {out_name} {dims:?} to {}",
@@ -131,6 +133,35 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
         out_path.display()
     );
     Ok(())
+}
+
+/// The `.npy` input `file` for `port` in the model's `layout` (batch 1), as the engine's HWC.
+fn read_input(file: &Path, port: &wgdepth::import::onnx::Port, layout: Layout) -> Result<Tensor> {
+    let (dims, values) = npy::read_f32(file)?;
+    let nchw = match (layout, &dims[..]) {
+        (Layout::Nchw, &[1, c, h, w]) => [1, c, h, w],
+        (Layout::Nhwc, &[1, h, w, c]) => [1, c, h, w],
+        _ => {
+            let want = if layout == Layout::Nchw {
+                "[1, C, H, W] (NCHW"
+            } else {
+                "[1, H, W, C] (NHWC"
+            };
+            return Err(Error::input(
+                file,
+                format!(
+                    "has shape {dims:?}; expected {want}, batch 1) for input '{}'",
+                    port.name
+                ),
+            ));
+        }
+    };
+    check_fixed_dims(&port.dims, &nchw, &port.name, file)?;
+    let [_, c, h, w] = nchw;
+    Ok(match layout {
+        Layout::Nchw => Tensor::from_nchw(c, h, w, &values),
+        Layout::Nhwc => Tensor::new(h, w, c, values),
+    })
 }
 
 /// The shape the graph's output is written in: the file's declared one where it fixes one of
@@ -189,27 +220,48 @@ fn output_path(outputs: &[String], out_name: &str, input: &Path) -> Result<PathB
     }
 }
 
-/// Reads a model by its extension.
-fn read_model(path: &Path) -> Result<OnnxModel> {
-    if path
+/// How a model lays out its image tensors: ONNX's NCHW or TFLite's NHWC (the engine's HWC).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Layout {
+    Nchw,
+    Nhwc,
+}
+
+/// Reads a model by its extension: an ONNX file as it is, a TFLite file rewritten as ONNX
+/// nodes ending in its output `output` (needed where it has several).
+fn read_model(path: &Path, output: Option<&str>) -> Result<(OnnxModel, Layout)> {
+    let ext = path
         .extension()
-        .is_none_or(|e| !e.eq_ignore_ascii_case("onnx"))
-    {
-        return Err(Error::argument(
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("onnx") => Ok((OnnxModel::read(path)?, Layout::Nchw)),
+        Some("tflite") => {
+            let label = path.display().to_string();
+            let bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
+                file: label.clone(),
+                reason: e.to_string(),
+            })?;
+            let g = wgdepth::import::tflite::Graph::parse(&bytes, &label)?;
+            Ok((
+                wgdepth::import::tflite::to_onnx::to_onnx(&g, output)?,
+                Layout::Nhwc,
+            ))
+        }
+        _ => Err(Error::argument(
             "model",
             format!(
-                "'{}' is not an .onnx file (exec and info MODEL read ONNX)",
+                "'{}' is not an .onnx or .tflite file (exec and info MODEL read those)",
                 path.display()
             ),
-        ));
+        )),
     }
-    OnnxModel::read(path)
 }
 
 /// `info MODEL`: inputs, outputs, op counts, the ops wgdepth cannot run, and what the graph
 /// lowers to at its size.
 pub fn info(args: &InfoArgs, model_path: &Path) -> Result<()> {
-    let model = read_model(model_path)?;
+    let (model, layout) = read_model(model_path, args.output.as_deref())?;
     let dims = |d: &[Dim]| {
         d.iter()
             .map(|x| x.to_string())
@@ -228,10 +280,15 @@ pub fn info(args: &InfoArgs, model_path: &Path) -> Result<()> {
     );
     for p in &model.inputs {
         println!(
-            "input        {} {} [{}] (NCHW)",
+            "input        {} {} [{}] ({})",
             p.name,
             p.elem,
-            dims(&p.dims)
+            dims(&p.dims),
+            if layout == Layout::Nchw {
+                "NCHW"
+            } else {
+                "NCHW here; NHWC in the file"
+            }
         );
     }
     for p in &model.outputs {

@@ -268,6 +268,30 @@ fn prune(graph: &mut Graph) {
         }
     }
     graph.nodes.retain(|n| needed[n.output]);
+    // Renumber the tensors left (inputs first, then in the order the nodes write them), so
+    // none is left that nothing writes: the executor places every tensor.
+    let mut id = vec![usize::MAX; graph.tensors.len()];
+    let mut tensors = Vec::new();
+    for t in graph
+        .inputs
+        .iter()
+        .copied()
+        .chain(graph.nodes.iter().map(|n| n.output))
+    {
+        if id[t] == usize::MAX {
+            id[t] = tensors.len();
+            tensors.push(graph.tensors[t]);
+        }
+    }
+    for t in graph.inputs.iter_mut() {
+        *t = id[*t];
+    }
+    for n in &mut graph.nodes {
+        n.output = id[n.output];
+        n.inputs.iter_mut().for_each(|t| *t = id[*t]);
+    }
+    graph.output = id[graph.output];
+    graph.tensors = tensors;
 }
 
 type Step = std::result::Result<(), String>;

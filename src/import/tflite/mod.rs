@@ -18,6 +18,7 @@ pub mod layers;
     mismatched_lifetime_syntaxes
 )]
 mod schema_generated;
+pub mod to_onnx;
 
 use schema_generated::tflite as fb;
 
