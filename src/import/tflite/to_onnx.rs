@@ -204,6 +204,9 @@ impl Rewrite<'_> {
             return Err(self.error(op, format!("weights of shape {dims:?}; expected 4-D")));
         };
         let depthwise = op.kind == "DEPTHWISE_CONV_2D";
+        if depthwise && (a != 1 || multiplier == 0 || b % multiplier != 0) {
+            return Err(self.error(op, format!("weights of shape {dims:?} with multiplier {multiplier}; expected [1, kh, kw, channels * multiplier]")));
+        }
         // OHWI (depthwise: 1, H, W, C * multiplier) -> OIHW.
         let (cout, cin_g) = if depthwise { (b, 1) } else { (a, b) };
         let mut oihw = vec![0.0; w.len()];
