@@ -132,11 +132,6 @@ impl Arch {
         self.0.larger
     }
 
-    /// What the output holds and what larger values mean, for reports.
-    pub fn output_sense(self) -> String {
-        format!("{}, larger = {}", self.0.output_meaning, self.0.larger)
-    }
-
     /// Checks a size against the network's size rule.
     pub fn check_size(self, size: Size) -> Result<()> {
         let m = self.size_multiple();

@@ -19,7 +19,7 @@ use crate::ops::{
 use crate::tensor::{Shape, Size};
 
 /// The largest stride, pad or resized side taken (larger ones are errors, not overflows).
-const MAX_SIDE: i64 = 1 << 16;
+pub(super) const MAX_SIDE: i64 = 1 << 16;
 
 /// The ops [`lower`] maps onto engine kernels (besides those [`fold::FOLDED`] on constants).
 pub const LOWERED: &[&str] = &[

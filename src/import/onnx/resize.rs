@@ -10,8 +10,8 @@ use super::proto::NodeProto;
 use crate::ops::{CoordinateRule, Interpolation, Op, Resample, Resize, ResizeMode, Rounding};
 use crate::tensor::{Shape, Size};
 
-/// The largest resized side taken.
-const MAX_SIDE: f64 = (1u32 << 16) as f64;
+/// The largest resized side taken: the lowering's bound on sides.
+const MAX_SIDE: f64 = super::lower::MAX_SIDE as f64;
 
 fn text(node: &NodeProto, name: &str, default: &str) -> String {
     attribute(node, name).map_or_else(

@@ -157,6 +157,13 @@ impl Rewrite<'_> {
         });
     }
 
+    /// `Clip(x, 0, 6)` writing `out`.
+    fn relu6(&mut self, x: String, out: String) {
+        let lo = self.constant("zero", vec![], vec![0.0]);
+        let hi = self.constant("six", vec![], vec![6.0]);
+        self.node("Clip", vec![x, lo, hi], out, vec![]);
+    }
+
     /// `op`'s node writing `out`, then its fused activation.
     fn with_act(
         &mut self,
@@ -175,11 +182,7 @@ impl Rewrite<'_> {
         match act {
             Fused::None => {}
             Fused::Relu => self.node("Relu", vec![pre], out, vec![]),
-            Fused::Relu6 => {
-                let lo = self.constant("zero", vec![], vec![0.0]);
-                let hi = self.constant("six", vec![], vec![6.0]);
-                self.node("Clip", vec![pre, lo, hi], out, vec![]);
-            }
+            Fused::Relu6 => self.relu6(pre, out),
             Fused::Other(c) => {
                 return Err(self.error(op, format!("fused activation {c} is not supported")));
             }
@@ -441,9 +444,7 @@ impl Rewrite<'_> {
             "RESIZE_BILINEAR" | "RESIZE_NEAREST_NEIGHBOR" => self.resize(op),
             "RELU6" => {
                 let (x, out) = (self.name(self.input(op, 0)?), self.name(op.outputs[0]));
-                let lo = self.constant("zero", vec![], vec![0.0]);
-                let hi = self.constant("six", vec![], vec![6.0]);
-                self.node("Clip", vec![x, lo, hi], out, vec![]);
+                self.relu6(x, out);
                 Ok(())
             }
             "LEAKY_RELU" => {
