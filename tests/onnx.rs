@@ -151,6 +151,108 @@ fn monodepth2_architecture_matches_onnxruntime() {
     matches_onnxruntime("monodepth2_1_16", 65);
 }
 
+/// The fill `torch_exports.py` describes: element `i` of tensor `name` is
+/// `offset + scale * (2u - 1)`, u from splitmix64 of the name's FNV-1a hash, in f32.
+fn fill(name: &str, count: usize, scale: f32, offset: f32) -> Vec<f32> {
+    let mut h: u64 = 0xCBF2_9CE4_8422_2325;
+    for b in name.bytes() {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01B3);
+    }
+    (0..count as u64)
+        .map(|i| {
+            let mut z = h.wrapping_add((i + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            let u = (z >> 40) as f32 * 2f32.powi(-24);
+            offset + scale * (2.0 * u - 1.0)
+        })
+        .collect()
+}
+
+/// `NAME_graph.onnx` with each initializer whose `doc_string` reads `wgdepth-fill scale=S
+/// offset=O` given its fill inline (the file names external data that is never written).
+fn filled(name: &str) -> OnnxModel {
+    use proto::tensor_proto::DataLocation;
+    let file = format!("{name}_graph.onnx");
+    let bytes = std::fs::read(Path::new(DIR).join(&file)).unwrap();
+    let mut m = proto::ModelProto::decode(bytes.as_slice()).unwrap();
+    let mut count = 0;
+    for t in &mut m.graph.as_mut().unwrap().initializer {
+        let doc = t.doc_string.clone().unwrap_or_default();
+        let Some(spec) = doc.strip_prefix("wgdepth-fill ") else {
+            continue;
+        };
+        let field = |key: &str| -> f32 {
+            let v = spec.split(' ').find_map(|kv| kv.strip_prefix(key)).unwrap();
+            v.parse().unwrap()
+        };
+        let n = t.dims.iter().product::<i64>() as usize;
+        let name = t.name.clone().unwrap_or_default();
+        let values = fill(&name, n, field("scale="), field("offset="));
+        t.raw_data = Some(values.iter().flat_map(|v| v.to_le_bytes()).collect());
+        t.external_data.clear();
+        t.set_data_location(DataLocation::Default);
+        count += 1;
+    }
+    assert!(count > 20, "{file}: only {count} filled initializers");
+    OnnxModel::parse(&m.encode_to_vec(), &file, None).unwrap()
+}
+
+/// A real `torch.onnx` export (`NAME_graph.onnx`, filled) lowered into `kernels` kernels and
+/// within `atol` (and 1e-4 relative) of onnxruntime on the CPU reference and the GPU.
+fn export_matches_onnxruntime(name: &str, kernels: usize, atol: f32) {
+    let model = filled(name);
+    let (x, want) = pair(name);
+    let l = lower::lower(&model, Some(wgdepth::Size { w: x.w, h: x.h })).unwrap();
+    let names: Vec<&String> = l.graph.nodes.iter().map(|n| &n.name).collect();
+    assert_eq!(l.graph.nodes.len(), kernels, "{name}: {names:?}");
+    let cpu = l.graph.run_cpu(&x).unwrap();
+    let what = format!("{name}_graph.onnx (filled)");
+    common::assert_close(&format!("{what} on the CPU"), &cpu, &want, 1e-4, atol);
+    let Some(ctx) = common::gpu() else { return };
+    let got = wgdepth::gpu::GpuGraph::new(ctx, &l.graph)
+        .unwrap()
+        .run(&x)
+        .unwrap();
+    common::assert_close(&format!("{what} on the GPU"), &got, &want, 1e-4, atol);
+}
+
+/// MonoDepth2 at full width as PyTorch's TorchScript exporter writes it (opset 17, 279 nodes:
+/// each reflection pad's pads computed by ConstantOfShape, Concat, Reshape, Slice, Transpose
+/// and Cast; BatchNormalization folded into the convs; Identity nodes): 65 kernels, as the
+/// hand-made 1/16 file. Its disparities lie in [0, 1] and the worst element
+/// differs from onnxruntime by 2.6e-5, so 1e-4 absolute and relative.
+#[test]
+fn monodepth2_torchscript_export_matches_onnxruntime() {
+    export_matches_onnxruntime("monodepth2_torchscript", 65, 1e-4);
+}
+
+/// MonoDepth2 as the dynamo exporter writes it (opset 18, 90 nodes, static pads, `node_*`
+/// names): the same 65 kernels; worst element 1.9e-5 from onnxruntime.
+#[test]
+fn monodepth2_dynamo_export_matches_onnxruntime() {
+    export_matches_onnxruntime("monodepth2_dynamo", 65, 1e-4);
+}
+
+/// MiDaS small at full width through the TorchScript exporter: timm's exportable
+/// EfficientNet-Lite3 computes each TF SAME pad from the input's shape (Shape, Gather, Ceil,
+/// Sub, Mul, Clip at 0, ConstantOfShape, Concat, Reshape, Slice, Transpose, Cast, then a Pad
+/// a conv takes): 136 kernels, as the 1/16 file. Outputs reach 38.8 (std 4.9); the worst
+/// element is 6.7e-4 from onnxruntime (1.7e-5 of the peak), so 2e-3 absolute as for the 1/16
+/// file.
+#[test]
+fn midas_small_torchscript_export_matches_onnxruntime() {
+    export_matches_onnxruntime("midas_small_torchscript", 136, 2e-3);
+}
+
+/// MiDaS small through the dynamo exporter (static pads, opset 18): 136 kernels; outputs
+/// reach 143 and the worst element is 5.4e-4 from onnxruntime.
+#[test]
+fn midas_small_dynamo_export_matches_onnxruntime() {
+    export_matches_onnxruntime("midas_small_dynamo", 136, 2e-3);
+}
+
 /// The same weights as external data give the same graph, to the bit.
 #[test]
 fn external_data_reads_as_inline() {

@@ -11,6 +11,7 @@ pub const FOLDED: &[&str] = &[
     "Add",
     "Cast",
     "Ceil",
+    "Clip",
     "Concat",
     "ConstantOfShape",
     "Div",
@@ -214,6 +215,7 @@ pub fn eval(node: &NodeProto, inputs: &[Option<&Value>]) -> Result<Value, String
         ),
         "Max" => binary(x?, input(1)?, f64::max, |a, b| Some(a.max(b))),
         "Min" => binary(x?, input(1)?, f64::min, |a, b| Some(a.min(b))),
+        "Clip" => fold_clip(node, inputs),
         "Neg" | "Floor" | "Ceil" => fold_unary(node, inputs),
         "Cast" => fold_cast(node, inputs),
         "Unsqueeze" | "Squeeze" => fold_squeeze(node, inputs),
@@ -235,6 +237,45 @@ fn arg<'a>(inputs: &[Option<&'a Value>], i: usize) -> Result<&'a Value, String> 
         .copied()
         .flatten()
         .ok_or_else(|| format!("input {i} is missing"))
+}
+
+/// `Clip` folded: the bounds from inputs 1 and 2 (opset 11) or the `min` and `max`
+/// attributes (opset 6), each optional. timm's exportable SAME pads clamp a computed pad at 0
+/// this way.
+fn fold_clip(node: &NodeProto, inputs: &[Option<&Value>]) -> Result<Value, String> {
+    let mut v = arg(inputs, 0)?.clone();
+    let scalar = |name: &str| {
+        attribute(node, name).map(|a| Value {
+            dims: vec![],
+            data: Data::F32(vec![a.f()]),
+        })
+    };
+    let (lo, hi) = (scalar("min"), scalar("max"));
+    let lo = inputs.get(1).copied().flatten().or(lo.as_ref());
+    let hi = inputs.get(2).copied().flatten().or(hi.as_ref());
+    for (bound, upper) in [(lo, false), (hi, true)] {
+        let Some(b) = bound else { continue };
+        if b.dims.iter().product::<usize>() != 1 {
+            return Err(format!("Clip bound of shape {:?} is not a scalar", b.dims));
+        }
+        // A scalar bound keeps the input's shape and, cast to it, its type.
+        let b = match (&v.data, &b.data) {
+            (Data::I64(_), Data::F32(_)) => Value {
+                dims: vec![],
+                data: Data::I64(b.to_ints()),
+            },
+            _ => Value {
+                dims: vec![],
+                data: b.data.clone(),
+            },
+        };
+        v = if upper {
+            binary(&v, &b, f64::min, |a, b| Some(a.min(b)))?
+        } else {
+            binary(&v, &b, f64::max, |a, b| Some(a.max(b)))?
+        };
+    }
+    Ok(v)
 }
 
 /// `Neg`, `Floor` and `Ceil` folded.
@@ -637,6 +678,43 @@ mod tests {
                 .to_ints(),
             vec![-3]
         );
+    }
+
+    /// timm's exportable SAME pad, hand-worked: a 3x3 stride-2 conv on 7 pixels needs
+    /// (ceil(7 / 2) - 1) * 2 + 3 - 7 = 0, on 8 pixels 1, and on 5 with stride 1 and a 1x1
+    /// kernel -4, clamped to 0; the bounds as opset 11 inputs (min only, then both) or
+    /// opset 6 attributes; an integer input keeps its type.
+    #[test]
+    fn clip_of_a_computed_pad_folds() {
+        let pads = ints(&[0, 1, -4]);
+        let zero = ints(&[0]);
+        let c = eval(&node("Clip"), &[Some(&pads), Some(&zero)]).unwrap();
+        assert_eq!(c, ints(&[0, 1, 0]));
+        let c = eval(&node("Clip"), &[Some(&pads), None, Some(&zero)]).unwrap();
+        assert_eq!(c, ints(&[0, 0, -4]));
+        let mut old = node("Clip");
+        old.attribute = vec![
+            super::super::proto::AttributeProto {
+                name: Some("min".into()),
+                f: Some(-1.0),
+                ..Default::default()
+            },
+            super::super::proto::AttributeProto {
+                name: Some("max".into()),
+                f: Some(0.5),
+                ..Default::default()
+            },
+        ];
+        let f = Value {
+            dims: vec![3],
+            data: Data::F32(vec![-2.0, 0.25, 3.0]),
+        };
+        assert_eq!(
+            eval(&old, &[Some(&f)]).unwrap().floats(),
+            vec![-1.0, 0.25, 0.5]
+        );
+        let e = eval(&node("Clip"), &[Some(&pads), Some(&ints(&[0, 1]))]).unwrap_err();
+        assert!(e.contains("not a scalar"), "{e}");
     }
 
     /// Slice with negative starts and steps, Concat, Unsqueeze and broadcasting, hand-worked.

@@ -18,8 +18,8 @@ inputs of standard deviation 3 (so tanh and softplus reach their flat ends).
 decoder at 1/16 of the channels (see `midas_small`), 64x96. `alias.onnx`: a conv read directly and through Identity + Relu (no
 fusion may change what the direct reader sees). `gates.onnx`: a squeeze-and-excitation gate
 and arithmetic of two computed tensors (see `gates`). `prelu.onnx`: PRelu with a slope per
-channel. `bad_*.onnx` are graphs wgdepth must
-refuse with one clear line.
+channel. `bad_*.onnx` are graphs wgdepth must refuse with one clear line. The same two
+networks as PyTorch's exporters write them, full width, are `torch_exports.py`'s.
 
     python3 tests/data/onnx/make.py --bench DIR
 
