@@ -239,8 +239,9 @@ fn monodepth2_dynamo_export_matches_onnxruntime() {
 /// EfficientNet-Lite3 computes each TF SAME pad from the input's shape (Shape, Gather, Ceil,
 /// Sub, Mul, Clip at 0, ConstantOfShape, Concat, Reshape, Slice, Transpose, Cast, then a Pad
 /// a conv takes): 136 kernels, as the 1/16 file. Outputs reach 38.8 (std 4.9); the worst
-/// element is 6.7e-4 from onnxruntime (1.7e-5 of the peak), so 2e-3 absolute as for the 1/16
-/// file.
+/// element is 6.7e-4 from onnxruntime (1.7e-5 of the peak), where onnxruntime with its graph
+/// optimisations off is 4.8e-4 from itself on: f32 summation order. So 2e-3 absolute, as for
+/// the 1/16 file.
 #[test]
 fn midas_small_torchscript_export_matches_onnxruntime() {
     export_matches_onnxruntime("midas_small_torchscript", 136, 2e-3);
