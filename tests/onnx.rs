@@ -685,3 +685,129 @@ fn pydnet_v1_tflite_lowered_generically_matches_the_structural_path() {
         "GPU outputs differ"
     );
 }
+
+/// `tests/data/tflite/ops/NAME.tflite` (TF-made, its `make.py`) rewritten as ONNX nodes and
+/// lowered into `kernels` kernels, within 1e-5 (absolute and relative; outputs are within 2 of
+/// zero) of LiteRT on the CPU reference and the GPU.
+fn tflite_matches_litert(name: &str, kernels: usize) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tflite/ops");
+    let file = format!("{name}.tflite");
+    let bytes = std::fs::read(dir.join(&file)).unwrap();
+    let g = wgdepth::import::tflite::Graph::parse(&bytes, &file).unwrap();
+    let m = wgdepth::import::tflite::to_onnx::to_onnx(&g, None).unwrap();
+    let l = lower::lower(&m, None).unwrap();
+    let names: Vec<&String> = l.graph.nodes.iter().map(|n| &n.name).collect();
+    assert_eq!(l.graph.nodes.len(), kernels, "{file}: {names:?}");
+    let nhwc = |which: &str| {
+        let (d, v) = npy::read_f32(&dir.join(format!("{name}_{which}.npy"))).unwrap();
+        let [1, h, w, c] = d[..] else {
+            panic!("{name}_{which}.npy is not NHWC: {d:?}")
+        };
+        Tensor::new(h, w, c, v)
+    };
+    let (x, want) = (nhwc("input"), nhwc("output"));
+    let cpu = l.graph.run_cpu(&x).unwrap();
+    common::assert_close(
+        &format!("{file} on the CPU against LiteRT"),
+        &cpu,
+        &want,
+        1e-5,
+        1e-5,
+    );
+    let Some(ctx) = common::gpu() else { return };
+    let got = wgdepth::gpu::GpuGraph::new(ctx, &l.graph)
+        .unwrap()
+        .run(&x)
+        .unwrap();
+    common::assert_close(
+        &format!("{file} on the GPU against LiteRT"),
+        &got,
+        &want,
+        1e-5,
+        1e-5,
+    );
+}
+
+/// AVERAGE_POOL_2D (2x2 stride-2 VALID on 23x31: the odd row and column dropped; 3x3 stride-1
+/// SAME: the padding out of the count) and MAX_POOL_2D (3x3 stride-2 SAME on 11x15), after
+/// convs: 6 kernels.
+#[test]
+fn tflite_pools_match_litert() {
+    tflite_matches_litert("pools", 6);
+}
+
+/// PAD (uneven zeros, taken by the conv after it), PADV2 (0.5) and MIRROR_PAD (REFLECT),
+/// each before a conv.
+#[test]
+fn tflite_pads_match_litert() {
+    tflite_matches_litert("pads", 6);
+}
+
+/// ELU, HARD_SWISH, PRELU per channel and with one alpha, between convs.
+#[test]
+fn tflite_activations_match_litert() {
+    tflite_matches_litert("acts", 9);
+}
+
+/// MEAN over height and width as a squeeze-and-excitation gate's GlobalAveragePool, the
+/// one-pixel MUL, SUB of two convs with its fused RELU.
+#[test]
+fn tflite_gate_and_mean_match_litert() {
+    tflite_matches_litert("gate", 9);
+}
+
+/// DEPTH_TO_SPACE (block 2, TF's order, ONNX's DCR) between convs, to a 1-channel conv.
+#[test]
+fn tflite_depth_to_space_matches_litert() {
+    tflite_matches_litert("d2s", 4);
+}
+
+/// What the rewrite cannot say is one error naming the operator: MIRROR_PAD's SYMMETRIC mode,
+/// a MEAN over channels or without keep_dims, paddings of the wrong shape.
+#[test]
+fn tflite_ops_out_of_scope_are_named() {
+    use wgdepth::import::tflite::{Constant, Graph, OpOptions};
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tflite/ops");
+    let read = |name: &str| {
+        let bytes = std::fs::read(dir.join(name)).unwrap();
+        Graph::parse(&bytes, name).unwrap()
+    };
+    let error = |g: &Graph| {
+        wgdepth::import::tflite::to_onnx::to_onnx(g, None)
+            .unwrap_err()
+            .to_string()
+    };
+    let mut g = read("pads.tflite");
+    let mirror = g.ops.iter().position(|o| o.kind == "MIRROR_PAD").unwrap();
+    g.ops[mirror].options = OpOptions::MirrorPad { symmetric: true };
+    let e = error(&g);
+    assert!(
+        e.contains(&format!("operator {mirror} (MIRROR_PAD): mode SYMMETRIC")),
+        "{e}"
+    );
+    let mut g = read("pads.tflite");
+    let pad = g.ops.iter().position(|o| o.kind == "PAD").unwrap();
+    let p = g.ops[pad].inputs[1].unwrap();
+    g.tensors[p].constant = Some(Constant::Ints(vec![0, 1, 1, 0, 0, 0]));
+    let e = error(&g);
+    assert!(
+        e.contains("(PAD): paddings [0, 1, 1, 0, 0, 0]: expected [4, 2]"),
+        "{e}"
+    );
+    let mut g = read("gate.tflite");
+    let mean = g.ops.iter().position(|o| o.kind == "MEAN").unwrap();
+    let axes = g.ops[mean].inputs[1].unwrap();
+    g.tensors[axes].constant = Some(Constant::Ints(vec![3]));
+    let e = error(&g);
+    assert!(
+        e.contains("(MEAN): means over axes [3]; wgdepth averages height and width"),
+        "{e}"
+    );
+    let mut g = read("gate.tflite");
+    g.ops[mean].options = OpOptions::Reducer { keep_dims: false };
+    let e = error(&g);
+    assert!(
+        e.contains("means over axes [1, 2] without keep_dims"),
+        "{e}"
+    );
+}

@@ -893,13 +893,18 @@ impl Lowering<'_> {
         stride: usize,
         whole: bool,
     ) -> std::result::Result<(Vec<TensorId>, Padding), String> {
+        let mut auto = auto;
         let parts = match self.lookup(input_name(node, 0)?)? {
             Val::Act(t) => vec![t],
             Val::Cat(p) => p,
             Val::Padded(t, extra) => {
-                // Zeros padded before the conv are the conv's own zero padding.
+                // Zeros padded before the conv are the conv's own zero padding; its SAME or
+                // VALID pads (TF's, over the padded size) made explicit first.
                 if auto != "NOTSET" {
-                    return Err(format!("a Pad before a conv with auto_pad {auto}"));
+                    let s = self.graph.shape(t);
+                    let size = (s.h + extra[0] + extra[2], s.w + extra[1] + extra[3]);
+                    pads = auto_pads(auto, size, k, stride)?;
+                    auto = "NOTSET";
                 }
                 for (p, e) in pads.iter_mut().zip(extra) {
                     *p += e;
@@ -1517,6 +1522,30 @@ fn padding(
     ))
 }
 
+/// `auto_pad`'s pads `[top, left, bottom, right]` for a `k` window at `stride` over an
+/// `(h, w)` input: none for VALID; for SAME the total TF and ONNX give, the odd one after
+/// (SAME_UPPER) or before (SAME_LOWER).
+fn auto_pads(
+    auto: &str,
+    (h, w): (usize, usize),
+    (kh, kw): (usize, usize),
+    stride: usize,
+) -> std::result::Result<[usize; 4], String> {
+    let total = |n: usize, k: usize| ((n.div_ceil(stride) - 1) * stride + k).saturating_sub(n);
+    let split = |t: usize| match auto {
+        "SAME_LOWER" => (t.div_ceil(2), t / 2),
+        _ => (t / 2, t.div_ceil(2)),
+    };
+    match auto {
+        "VALID" => Ok([0; 4]),
+        "SAME_UPPER" | "SAME_LOWER" => {
+            let ((t, b), (l, r)) = (split(total(h, kh)), split(total(w, kw)));
+            Ok([t, l, b, r])
+        }
+        other => Err(format!("attribute auto_pad {other} is unknown")),
+    }
+}
+
 /// ConvTranspose's output geometry from its `pads`, `output_padding`, `output_shape` and
 /// `auto_pad` over an `(h, w)` input, as ONNX's reference computes it: `output_shape` (or,
 /// with `SAME_*` and no pads, `input * stride`) fixes the size and the pads are its total
@@ -1679,6 +1708,18 @@ mod tests {
             padding("SAME_LOWER", [0; 4], (7, 7), (3, 3), 1),
             Ok(Padding::Same)
         );
+    }
+
+    /// TF's SAME over a padded size, hand-worked: k 3 stride 2 over 8 needs (4 - 1) * 2 + 3 - 8
+    /// = 1, after (UPPER) or before (LOWER); over 7, 2, one each side; stride 1, k 5 over 6:
+    /// 4, two each side; VALID none.
+    #[test]
+    fn auto_pads_split_as_tf_and_onnx() {
+        assert_eq!(auto_pads("SAME_UPPER", (8, 7), (3, 3), 2), Ok([0, 1, 1, 1]));
+        assert_eq!(auto_pads("SAME_LOWER", (8, 7), (3, 3), 2), Ok([1, 1, 0, 1]));
+        assert_eq!(auto_pads("SAME_UPPER", (6, 6), (5, 1), 1), Ok([2, 0, 2, 0]));
+        assert_eq!(auto_pads("VALID", (6, 6), (5, 5), 1), Ok([0; 4]));
+        assert!(auto_pads("SAME", (6, 6), (5, 5), 1).is_err());
     }
 
     /// `(q - zero_point) * scale`, per tensor and along axis 0 of a [2, 2] tensor, hand-worked.

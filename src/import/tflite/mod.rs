@@ -102,7 +102,7 @@ pub enum OpOptions {
         /// Fused activation.
         act: Fused,
     },
-    /// ADD, MUL.
+    /// ADD, MUL, SUB, DIV.
     Elementwise {
         /// Fused activation.
         act: Fused,
@@ -120,6 +120,32 @@ pub enum OpOptions {
         end_mask: i32,
         /// Any of the ellipsis, new-axis and shrink-axis masks set.
         other_masks: bool,
+    },
+    /// MAX_POOL_2D, AVERAGE_POOL_2D.
+    Pool {
+        /// (height, width) of the window.
+        filter: (usize, usize),
+        /// (y, x) strides.
+        stride: (usize, usize),
+        /// SAME (true) or VALID padding.
+        same: bool,
+        /// Fused activation.
+        act: Fused,
+    },
+    /// MEAN (and the other reductions).
+    Reducer {
+        /// Whether the reduced axes stay, of size 1.
+        keep_dims: bool,
+    },
+    /// MIRROR_PAD.
+    MirrorPad {
+        /// SYMMETRIC (the edge repeated) rather than REFLECT.
+        symmetric: bool,
+    },
+    /// DEPTH_TO_SPACE.
+    DepthToSpace {
+        /// The block size.
+        block: usize,
     },
     /// Anything else.
     Other,
@@ -291,7 +317,37 @@ fn read_options(op: &fb::Operator) -> OpOptions {
         .or_else(|| resize_options(op))
         .or_else(|| elementwise_options(op))
         .or_else(|| slice_options(op))
+        .or_else(|| layout_options(op))
         .unwrap_or(OpOptions::Other)
+}
+
+/// The options of pools, reductions, MIRROR_PAD and DEPTH_TO_SPACE.
+fn layout_options(op: &fb::Operator) -> Option<OpOptions> {
+    if let Some(o) = op.builtin_options_as_pool_2_doptions() {
+        return Some(OpOptions::Pool {
+            filter: (
+                o.filter_height().max(0) as usize,
+                o.filter_width().max(0) as usize,
+            ),
+            stride: (o.stride_h().max(0) as usize, o.stride_w().max(0) as usize),
+            same: o.padding() == fb::Padding::SAME,
+            act: Fused::of(o.fused_activation_function()),
+        });
+    }
+    if let Some(o) = op.builtin_options_as_reducer_options() {
+        return Some(OpOptions::Reducer {
+            keep_dims: o.keep_dims(),
+        });
+    }
+    if let Some(o) = op.builtin_options_as_mirror_pad_options() {
+        return Some(OpOptions::MirrorPad {
+            symmetric: o.mode() == fb::MirrorPadMode::SYMMETRIC,
+        });
+    }
+    let o = op.builtin_options_as_depth_to_space_options()?;
+    Some(OpOptions::DepthToSpace {
+        block: o.block_size().max(0) as usize,
+    })
 }
 
 /// The options of CONV_2D, DEPTHWISE_CONV_2D and TRANSPOSE_CONV.
@@ -348,7 +404,7 @@ fn resize_options(op: &fb::Operator) -> Option<OpOptions> {
     })
 }
 
-/// The options of CONCATENATION, ADD, MUL and LEAKY_RELU.
+/// The options of CONCATENATION, ADD, MUL, SUB, DIV and LEAKY_RELU.
 fn elementwise_options(op: &fb::Operator) -> Option<OpOptions> {
     if let Some(o) = op.builtin_options_as_concatenation_options() {
         return Some(OpOptions::Concat {
@@ -361,6 +417,14 @@ fn elementwise_options(op: &fb::Operator) -> Option<OpOptions> {
         .map(|o| o.fused_activation_function())
         .or_else(|| {
             op.builtin_options_as_mul_options()
+                .map(|o| o.fused_activation_function())
+        })
+        .or_else(|| {
+            op.builtin_options_as_sub_options()
+                .map(|o| o.fused_activation_function())
+        })
+        .or_else(|| {
+            op.builtin_options_as_div_options()
                 .map(|o| o.fused_activation_function())
         });
     if let Some(act) = act {

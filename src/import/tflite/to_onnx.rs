@@ -17,15 +17,25 @@ use crate::import::onnx::{Data, Dim, OnnxModel, Port, Value};
 /// The ops [`to_onnx`] rewrites.
 pub const REWRITTEN: &[&str] = &[
     "ADD",
+    "AVERAGE_POOL_2D",
     "CONCATENATION",
     "CONV_2D",
     "DEPTHWISE_CONV_2D",
+    "DEPTH_TO_SPACE",
     "DEQUANTIZE",
     "DIV",
+    "ELU",
+    "HARD_SWISH",
     "LEAKY_RELU",
     "LOGISTIC",
     "MAXIMUM",
+    "MAX_POOL_2D",
+    "MEAN",
+    "MIRROR_PAD",
     "MUL",
+    "PAD",
+    "PADV2",
+    "PRELU",
     "QUANTIZE",
     "RELU",
     "RELU6",
@@ -404,6 +414,122 @@ impl Rewrite<'_> {
         Ok(())
     }
 
+    /// The integer constant at `op`'s input `slot`.
+    fn ints(&self, op: &OpInfo, slot: usize) -> Result<Vec<i64>> {
+        let t = &self.g.tensors[self.input(op, slot)?];
+        match &t.constant {
+            Some(Constant::Ints(v)) => Ok(v.clone()),
+            _ => Err(self.error(op, format!("input '{}' is not an integer constant", t.name))),
+        }
+    }
+
+    /// MAX_POOL_2D and AVERAGE_POOL_2D: TF's SAME pads are ONNX's SAME_UPPER, and its
+    /// average leaves the padding out of the count, as ONNX's default does.
+    fn pool(&mut self, op: &OpInfo) -> Result<()> {
+        let OpOptions::Pool {
+            filter,
+            stride,
+            same,
+            act,
+        } = op.options
+        else {
+            return Err(self.error(op, "has no pool options"));
+        };
+        let x = self.name(self.input(op, 0)?);
+        let kind = if op.kind == "MAX_POOL_2D" {
+            "MaxPool"
+        } else {
+            "AveragePool"
+        };
+        let attrs = vec![
+            ints_attr("kernel_shape", &[filter.0 as i64, filter.1 as i64]),
+            ints_attr("strides", &[stride.0 as i64, stride.1 as i64]),
+            text_attr("auto_pad", if same { "SAME_UPPER" } else { "VALID" }),
+        ];
+        self.with_act(op, kind, vec![x], attrs, act)
+    }
+
+    /// MEAN over height and width, kept as 1x1 (what a squeeze-and-excitation gate reads):
+    /// a GlobalAveragePool.
+    fn mean(&mut self, op: &OpInfo) -> Result<()> {
+        let OpOptions::Reducer { keep_dims } = op.options else {
+            return Err(self.error(op, "has no reducer options"));
+        };
+        let mut axes = self.ints(op, 1)?;
+        axes.iter_mut().for_each(|a| *a = a.rem_euclid(4));
+        axes.sort_unstable();
+        if axes != [1, 2] || !keep_dims {
+            return Err(self.error(
+                op,
+                format!(
+                    "means over axes {axes:?}{}; wgdepth averages height and width (axes 1 and 2) with keep_dims",
+                    if keep_dims { "" } else { " without keep_dims" }
+                ),
+            ));
+        }
+        let (x, out) = (self.name(self.input(op, 0)?), self.name(op.outputs[0]));
+        self.node("GlobalAveragePool", vec![x], out, vec![]);
+        Ok(())
+    }
+
+    /// PAD, PADV2 (its constant value) and MIRROR_PAD (REFLECT): the NHWC `[4, 2]` paddings
+    /// as ONNX's NCHW begins then ends.
+    fn pad(&mut self, op: &OpInfo) -> Result<()> {
+        let p = self.ints(op, 1)?;
+        if p.len() != 8 {
+            return Err(self.error(op, format!("paddings {p:?}: expected [4, 2] (NHWC)")));
+        }
+        // NHWC (begin, end) pairs -> [n, c, h, w] begins, then ends.
+        let nchw = [0, 3, 1, 2];
+        let pads: Vec<i64> = (0..2)
+            .flat_map(|side| nchw.map(|axis| p[axis * 2 + side]))
+            .collect();
+        let x = self.name(self.input(op, 0)?);
+        let pads_name = format!("pads#{}", self.inits.len());
+        self.inits.insert(pads_name.clone(), Value::ints(pads));
+        let mut inputs = vec![x, pads_name];
+        let mode = match (op.kind.as_str(), op.options) {
+            ("MIRROR_PAD", OpOptions::MirrorPad { symmetric: true }) => {
+                return Err(self.error(
+                    op,
+                    "mode SYMMETRIC (the edge repeated) is not supported; wgdepth mirror-pads as REFLECT",
+                ));
+            }
+            ("MIRROR_PAD", _) => "reflect",
+            ("PADV2", _) => {
+                let (_, v) = self.floats(op, 2)?;
+                let [v] = v[..] else {
+                    return Err(self.error(op, "its constant value is not a scalar"));
+                };
+                inputs.push(self.constant("pad_value", vec![], vec![v]));
+                "constant"
+            }
+            _ => "constant",
+        };
+        let out = self.name(op.outputs[0]);
+        self.node("Pad", inputs, out, vec![text_attr("mode", mode)]);
+        Ok(())
+    }
+
+    /// PRELU: TF's alpha broadcasts over NHWC, so `[C]`, `[1, 1, C]` or one value.
+    fn prelu(&mut self, op: &OpInfo) -> Result<()> {
+        let (dims, v) = self.floats(op, 1)?;
+        let d = if v.len() == 1 {
+            vec![]
+        } else if dims.iter().rev().skip(1).all(|&d| d == 1) {
+            vec![1, v.len(), 1, 1]
+        } else {
+            return Err(self.error(
+                op,
+                format!("alpha of shape {dims:?} is neither one value nor per channel"),
+            ));
+        };
+        let slope = self.constant("alpha", d, v);
+        let (x, out) = (self.name(self.input(op, 0)?), self.name(op.outputs[0]));
+        self.node("PRelu", vec![x, slope], out, vec![]);
+        Ok(())
+    }
+
     fn op(&mut self, op: &OpInfo) -> Result<()> {
         if self.skipped[op.index] {
             return Ok(());
@@ -416,6 +542,8 @@ impl Rewrite<'_> {
             "RELU" => unary("Relu"),
             "LOGISTIC" => unary("Sigmoid"),
             "TANH" => unary("Tanh"),
+            "ELU" => unary("Elu"),
+            "HARD_SWISH" => unary("HardSwish"),
             "QUANTIZE" | "DEQUANTIZE" => unary("Identity"),
             "STRIDED_SLICE" => {
                 // Only a slice that keeps the whole tensor (the PyDNet head's channel 0 of 1).
@@ -442,6 +570,23 @@ impl Rewrite<'_> {
             "ADD" | "SUB" | "MUL" | "DIV" => self.arithmetic(op),
             "MAXIMUM" => self.maximum(op),
             "RESIZE_BILINEAR" | "RESIZE_NEAREST_NEIGHBOR" => self.resize(op),
+            "MAX_POOL_2D" | "AVERAGE_POOL_2D" => self.pool(op),
+            "MEAN" => self.mean(op),
+            "PAD" | "PADV2" | "MIRROR_PAD" => self.pad(op),
+            "PRELU" => self.prelu(op),
+            "DEPTH_TO_SPACE" => {
+                // TF's order is ONNX's DCR: the block's position major, then the channel.
+                let OpOptions::DepthToSpace { block } = op.options else {
+                    return Err(self.error(op, "has no block size"));
+                };
+                let (x, out) = (self.name(self.input(op, 0)?), self.name(op.outputs[0]));
+                let attrs = vec![
+                    int_attr("blocksize", block as i64),
+                    text_attr("mode", "DCR"),
+                ];
+                self.node("DepthToSpace", vec![x], out, attrs);
+                Ok(())
+            }
             "RELU6" => {
                 let (x, out) = (self.name(self.input(op, 0)?), self.name(op.outputs[0]));
                 self.relu6(x, out);
