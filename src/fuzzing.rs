@@ -45,12 +45,15 @@ fn build_imported(imported: Imported) -> Result<()> {
 /// A `.tflite` file: rewritten as ONNX nodes and lowered (as `wgdepth exec` runs it), then
 /// imported by structure and built (as `wgdepth import` checks it).
 pub fn tflite(bytes: &[u8]) -> Result<()> {
-    // The generic path first (rewritten as ONNX nodes and lowered, at its first output), then
-    // the networks' importers.
+    // The generic path first (rewritten as ONNX nodes and lowered, at its first output, at
+    // the file's size and at another where its height and width may change), then the
+    // networks' importers.
     if let Ok(g) = crate::import::tflite::Graph::parse(bytes, LABEL) {
         let first = g.outputs.first().map(|&t| g.tensors[t].name.clone());
-        let _ = crate::import::tflite::to_onnx::to_onnx(&g, first.as_deref())
-            .and_then(|m| crate::import::onnx::lower::lower(&m, None));
+        if let Ok(m) = crate::import::tflite::to_onnx::to_onnx(&g, first.as_deref()) {
+            let _ = crate::import::onnx::lower::lower(&m, None);
+            let _ = crate::import::onnx::lower::lower(&m, Some(Size::new(33, 17)));
+        }
     }
     build_imported(models::import_tflite_bytes(bytes, LABEL, LABEL)?)
 }

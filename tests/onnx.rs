@@ -606,8 +606,8 @@ fn onnx_graph_flags_are_checked() {
 /// lowering (its ops rewritten as ONNX nodes by `tflite::to_onnx`, then `onnx::lower`) against
 /// the structural path (`models::load`, its builder): node for node the same ops (weights,
 /// padding, fused LeakyReLUs, the concats read in place), so the same output bit for bit on
-/// the CPU reference and the GPU. The file has three outputs (one per decoder level); the
-/// network's is the first.
+/// the CPU reference and the GPU, at 640x448 and 320x256. The file has three outputs (one per
+/// decoder level); the network's is the first.
 #[test]
 fn pydnet_v1_tflite_lowered_generically_matches_the_structural_path() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/optimized_pydnet++.tflite");
@@ -615,36 +615,15 @@ fn pydnet_v1_tflite_lowered_generically_matches_the_structural_path() {
     let g = wgdepth::import::tflite::Graph::parse(&bytes, "optimized_pydnet++.tflite").unwrap();
     let err = wgdepth::import::tflite::to_onnx::to_onnx(&g, None).unwrap_err();
     assert!(err.to_string().contains("the graph has 3 outputs"), "{err}");
-    let m = wgdepth::import::tflite::to_onnx::to_onnx(&g, Some("PSD/resize_images/ResizeBilinear"))
-        .unwrap();
-    let generic = lower::lower(&m, None).unwrap().graph;
+    let generic = bundled_tflite_matches_the_structural_path(
+        "optimized_pydnet++.tflite",
+        wgdepth::models::pydnet_v1::ARCH,
+        Some("PSD/resize_images/ResizeBilinear"),
+        wgdepth::Size::new(320, 256),
+    );
     let structural = wgdepth::models::load(&Default::default()).unwrap().graph;
-    assert_eq!(generic.nodes.len(), structural.nodes.len());
-    for (a, b) in generic.nodes.iter().zip(&structural.nodes) {
-        use wgdepth::ops::{Op, TransposedConv};
-        match (&a.op, &b.op) {
-            // TF's SAME upsampler as ONNX's explicit geometry: the same crop (none), written
-            // the other way.
-            (Op::TransposedConv(t), Op::TransposedConv(u)) => {
-                let parts = |t: &TransposedConv| (t.kh, t.kw, t.stride, t.cin, t.cout, t.act);
-                assert_eq!(parts(t), parts(u), "{}", a.name);
-                assert!(t.weights == u.weights && t.bias == u.bias, "{}", a.name);
-            }
-            _ => assert!(
-                a.op == b.op,
-                "{} is not {}: {}",
-                a.name,
-                b.name,
-                a.op.label()
-            ),
-        }
-    }
     let x = common::random_tensor(&mut wgdepth::rng::Rng::new(3), 448, 640, 3);
     let want = structural.run_cpu(&x).unwrap();
-    assert!(
-        generic.run_cpu(&x).unwrap().data == want.data,
-        "CPU outputs differ"
-    );
     // `exec` on the file, NHWC in and out as the file has them.
     let input = common::tmp("pydnet_v1_nhwc.npy");
     std::fs::write(&input, npy::to_bytes(&[1, 448, 640, 3], &x.data)).unwrap();
@@ -809,5 +788,157 @@ fn tflite_ops_out_of_scope_are_named() {
     assert!(
         e.contains("means over axes [1, 2] without keep_dims"),
         "{e}"
+    );
+}
+
+/// A bundled `.tflite` lowered generically against its structural builder at the file's size
+/// and at `other`: the kernels op for op on the same tensors (so the GPU plan is the same one),
+/// the output bit for bit on the CPU reference. Returns the generic graph at the file's size.
+fn bundled_tflite_matches_the_structural_path(
+    file: &str,
+    arch: wgdepth::models::Arch,
+    output: Option<&str>,
+    other: wgdepth::Size,
+) -> wgdepth::graph::Graph {
+    use wgdepth::ops::{Op, TransposedConv};
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("weights")
+        .join(file);
+    let bytes = std::fs::read(&path).unwrap();
+    let g = wgdepth::import::tflite::Graph::parse(&bytes, file).unwrap();
+    let m = wgdepth::import::tflite::to_onnx::to_onnx(&g, output).unwrap();
+    let mut first = None;
+    for size in [None, Some(other)] {
+        let generic = lower::lower(&m, size).unwrap().graph;
+        let req = wgdepth::models::LoadRequest {
+            arch: Some(arch),
+            size,
+            ..Default::default()
+        };
+        let structural = wgdepth::models::load(&req).unwrap().graph;
+        let names = |g: &wgdepth::graph::Graph| -> Vec<String> {
+            let label = |n: &wgdepth::graph::Node| format!("{} {}", n.name, n.op.label());
+            g.nodes.iter().map(label).collect()
+        };
+        let at = format!("{file} at {size:?}");
+        assert_eq!(
+            generic.nodes.len(),
+            structural.nodes.len(),
+            "{at}: {:#?}\n{:#?}",
+            names(&generic),
+            names(&structural)
+        );
+        assert_eq!(generic.tensors, structural.tensors, "{at}: tensor shapes");
+        for (a, b) in generic.nodes.iter().zip(&structural.nodes) {
+            let what = format!("{at}: {} is not {}", a.name, b.name);
+            assert_eq!((&a.inputs, a.output), (&b.inputs, b.output), "{what}");
+            match (&a.op, &b.op) {
+                // TF's SAME upsampler as ONNX's explicit geometry: the same crop (none),
+                // written the other way.
+                (Op::TransposedConv(t), Op::TransposedConv(u)) => {
+                    let parts = |t: &TransposedConv| (t.kh, t.kw, t.stride, t.cin, t.cout, t.act);
+                    assert_eq!(parts(t), parts(u), "{what}");
+                    assert!(t.weights == u.weights && t.bias == u.bias, "{what}");
+                }
+                _ => assert!(a.op == b.op, "{what}: {} vs {}", a.op.label(), b.op.label()),
+            }
+        }
+        let s = structural.tensors[0];
+        let x = common::random_tensor(&mut wgdepth::rng::Rng::new(3), s.h, s.w, s.c);
+        let want = structural.run_cpu(&x).unwrap();
+        assert!(
+            generic.run_cpu(&x).unwrap().data == want.data,
+            "{at}: CPU outputs differ"
+        );
+        first.get_or_insert(generic);
+    }
+    first.unwrap()
+}
+
+/// The bundled FastDepth (`fastdepth_quant.tflite`, made from ONNX: NCHW between its 63
+/// TRANSPOSEs, PADs in NCHW, int8 weights dequantized, a final RESHAPE of one channel) through
+/// the generic path: its nearest x2 upsamples (TF's half-pixel nearest, the floor at a factor
+/// of 2) fused with their skip adds, the head's 1x1 conv run before the last upsample, as its
+/// builder does; also at 320x192, its fixed resize sizes taken as factors.
+#[test]
+fn fastdepth_tflite_lowered_generically_matches_the_structural_path() {
+    bundled_tflite_matches_the_structural_path(
+        "fastdepth_quant.tflite",
+        wgdepth::models::fastdepth::ARCH,
+        None,
+        wgdepth::Size::new(320, 192),
+    );
+}
+
+/// The bundled KITTI PyDNet (`pydnet_kitti.tflite`, made from ONNX: one-part SPLITs, LeakyReLUs
+/// and PADs in NCHW, each estimator's x2 upsample sized by SHAPE, STRIDED_SLICE, CAST and MUL,
+/// then a PADV2 and a 2x2 conv, skip concats in NCHW) through the generic path, each padded
+/// concat read in place by its conv; also at 384x128.
+#[test]
+fn pydnet_kitti_tflite_lowered_generically_matches_the_structural_path() {
+    bundled_tflite_matches_the_structural_path(
+        "pydnet_kitti.tflite",
+        wgdepth::models::pydnet_kitti::ARCH,
+        None,
+        wgdepth::Size::new(384, 128),
+    );
+}
+
+/// A `.tflite` that is none of the built-in networks runs as a graph where a network runs:
+/// `run --weights depth.tflite` on its input gives LiteRT's output (the raw map), `--size`
+/// resizes it (its bilinear x4 a factor), and one that is not an image network is one error
+/// saying what both paths found.
+#[test]
+fn unknown_tflite_files_run_as_graphs() {
+    tflite_matches_litert("depth", 5);
+    let dir = "tests/data/tflite/ops";
+    let (xd, xv) = npy::read_f32(Path::new(&format!("{dir}/depth_input.npy"))).unwrap();
+    let (_, want) = npy::read_f32(Path::new(&format!("{dir}/depth_output.npy"))).unwrap();
+    let input = common::tmp("depth_hwc.npy");
+    std::fs::write(&input, npy::to_bytes(&xd[1..], &xv)).unwrap();
+    let raw = common::tmp("depth_raw.npy");
+    let (i, r) = (input.display().to_string(), raw.display().to_string());
+    let file = format!("{dir}/depth.tflite");
+    let (code, stdout, stderr) =
+        common::wgdepth_on_any(&["run", "--weights", &file, "--input", &i, "--raw", &r]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains(
+            "(tests/data/tflite/ops/depth.tflite via TFLite graph, lowered op by op) at 96x64"
+        ),
+        "{stdout}"
+    );
+    let (dims, got) = npy::read_f32(&raw).unwrap();
+    assert_eq!(dims, vec![64, 96]);
+    let worst = got
+        .iter()
+        .zip(&want)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f32::max);
+    assert!(worst < 1e-5, "run's output is {worst} from LiteRT's");
+    // .npy inputs are never resized, so the other size runs on a photo.
+    let (code, stdout, stderr) = common::wgdepth_on_any(&[
+        "run",
+        "--weights",
+        &file,
+        "--input",
+        "data/images/street.png",
+        "--raw",
+        &r,
+        "--size",
+        "128x96",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("at 128x96"), "{stdout}");
+    assert_eq!(npy::read_f32(&raw).unwrap().0, vec![96, 128]);
+    let gate = format!("{dir}/gate.tflite");
+    let (code, _, stderr) =
+        common::wgdepth(&["run", "--weights", &gate, "--input", &i, "--raw", &r]);
+    assert_eq!(code, 1);
+    assert!(
+        stderr.contains(
+            "not a built-in network (holds none of the networks wgdepth reads from TFLite"
+        ) && stderr.contains("and as a graph: input 'x' has 5 channels"),
+        "{stderr}"
     );
 }

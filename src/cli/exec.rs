@@ -172,7 +172,7 @@ fn output_dims(model: &OnnxModel, out: wgdepth::Shape) -> Vec<usize> {
             .iter()
             .map(|d| match d {
                 Dim::Fixed(v) => Some(*v),
-                Dim::Free(_) => None,
+                Dim::Free(_) | Dim::Resizable(_) => None,
             })
             .collect()
     });
@@ -187,7 +187,7 @@ fn check_fixed_dims(want: &[Dim], dims: &[usize], name: &str, file: &Path) -> Re
     let fits = want.len() == dims.len()
         && want.iter().zip(dims).all(|(d, &n)| match d {
             Dim::Fixed(v) => *v == n,
-            Dim::Free(_) => true,
+            Dim::Free(_) | Dim::Resizable(_) => true,
         });
     if fits {
         return Ok(());

@@ -74,6 +74,61 @@ pub fn load_graph(path: &Path, req: &LoadRequest) -> Result<LoadedModel> {
         GRAPH.check_size(s)?;
     }
     let model = OnnxModel::read(path)?;
+    load_model(&model, path, req, "ONNX graph")
+}
+
+/// A `.tflite` file none of the built-in networks' mappings recognise (`known`, the closest
+/// one's mismatch), lowered as a graph ([`crate::import::tflite::to_onnx`]) as
+/// [`load_graph`] lowers an ONNX file; where that fails too, one error saying both.
+pub fn load_tflite_graph(path: &Path, req: &LoadRequest, known: &Error) -> Result<LoadedModel> {
+    let file = path.display().to_string();
+    let as_graph = || -> Result<LoadedModel> {
+        if req.head.is_some() || req.upsample.is_some() {
+            return Err(Error::argument(
+                "--head",
+                format!(
+                    "'{file}' is not a built-in network: --head and --upsample choose a built-in network's layers"
+                ),
+            ));
+        }
+        if let Some(s) = req.size {
+            GRAPH.check_size(s)?;
+        }
+        let bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
+            file: file.clone(),
+            reason: e.to_string(),
+        })?;
+        let graph = crate::import::tflite::Graph::parse(&bytes, &file)?;
+        let model = crate::import::tflite::to_onnx::to_onnx(&graph, None)?;
+        load_model(&model, path, req, "TFLite graph")
+    };
+    // Each part without the file's name, which the error gives once.
+    let problem = |e: &Error| match e {
+        Error::Checkpoint { problem, .. } => problem.clone(),
+        other => other.to_string(),
+    };
+    as_graph().map_err(|g| match g {
+        Error::Argument { .. } => g,
+        _ => Error::checkpoint(
+            &file,
+            format!(
+                "not a built-in network ({}), and as a graph: {}",
+                problem(known),
+                problem(&g)
+            ),
+        ),
+    })
+}
+
+/// An imported graph lowered for `req` (its normalisation, size) and checked as an image
+/// network.
+fn load_model(
+    model: &OnnxModel,
+    path: &Path,
+    req: &LoadRequest,
+    arch_source: &'static str,
+) -> Result<LoadedModel> {
+    let file = path.display().to_string();
     let normalise = match (&req.mean, &req.std) {
         (Some(_), Some(s)) if s.contains(&0.0) => {
             return Err(Error::argument(
@@ -87,7 +142,7 @@ pub fn load_graph(path: &Path, req: &LoadRequest) -> Result<LoadedModel> {
             return Err(Error::argument("--mean", "--mean and --std go together"));
         }
     };
-    let lowered = lower::lower_with(&model, req.size, normalise)?;
+    let lowered = lower::lower_with(model, req.size, normalise)?;
     check_image_graph(&file, &lowered.graph, &lowered.input, &lowered.output)?;
     let s = lowered.graph.shape(Graph::INPUT);
     let size = Size::new(s.w, s.h);
@@ -101,7 +156,7 @@ pub fn load_graph(path: &Path, req: &LoadRequest) -> Result<LoadedModel> {
         },
         graph: lowered.graph,
         weights_path: PathBuf::from(path),
-        arch_source: "ONNX graph",
+        arch_source,
         larger: req.larger.unwrap_or(DEF.larger),
     })
 }

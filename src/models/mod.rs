@@ -533,6 +533,23 @@ pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
     {
         return imported::load_graph(p, req);
     }
+    // A `.tflite` none of the built-in networks' mappings take is run as a graph.
+    let tflite = req.weights.as_deref().filter(|p| {
+        p.extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("tflite"))
+    });
+    if let (Some(p), None) = (tflite, req.arch) {
+        match load_weights(p) {
+            Err(e) if e.is_checkpoint_mismatch() => {
+                return imported::load_tflite_graph(p, req, &e);
+            }
+            Err(e) => return Err(e),
+            Ok(w) if req.mean.is_none() && req.std.is_none() => {
+                return from_weights(w, p.to_path_buf(), None, req);
+            }
+            Ok(_) => {}
+        }
+    }
     if req.mean.is_some() || req.std.is_some() {
         return Err(Error::argument(
             "--mean",

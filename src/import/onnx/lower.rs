@@ -75,9 +75,10 @@ enum Val {
     Act(TensorId),
     /// A channel concat of engine tensors, not yet materialised (a conv reads it in place).
     Cat(Vec<TensorId>),
-    /// A zero `Pad` of an engine tensor, `[top, left, bottom, right]`, not yet applied (the
-    /// conv that reads it takes it as padding; anything else, a pad kernel).
-    Padded(TensorId, [usize; 4]),
+    /// A zero `Pad` of an engine tensor or of a two-part concat, `[top, left, bottom, right]`,
+    /// not yet applied (the conv that reads it takes it as padding and reads the concat in
+    /// place; anything else, a pad kernel, which reads it in place too).
+    Padded(Vec<TensorId>, [usize; 4]),
 }
 
 struct Lowering<'a> {
@@ -231,8 +232,8 @@ fn input_shape(model: &OnnxModel, dims: &[Dim], size: Option<Size>) -> Result<Sh
                 "--size",
                 format!("the model's input {what} is fixed at {v}, but --size asks for {g}"),
             )),
-            (Dim::Fixed(v), _) => Ok(*v),
-            (Dim::Free(_), Some(g)) => Ok(g),
+            (Dim::Fixed(v) | Dim::Resizable(v), None) | (Dim::Fixed(v), Some(_)) => Ok(*v),
+            (Dim::Free(_) | Dim::Resizable(_), Some(g)) => Ok(g),
             (Dim::Free(name), None) => Err(Error::argument(
                 "--size",
                 format!(
@@ -350,20 +351,26 @@ impl Lowering<'_> {
         match self.lookup(name)? {
             Val::Act(t) => Ok(t),
             Val::Cat(parts) => self.materialise(&parts, name),
-            Val::Padded(t, pads) => {
-                // Zeros a conv did not take: written out.
-                let op = Pad {
-                    mode: PadMode::Constant(0.0),
-                    pads,
-                };
-                self.graph
-                    .add(&format!("{name}/pad"), op, &[t])
-                    .map_err(|e| e.to_string())
-            }
+            // Zeros a conv did not take: written out.
+            Val::Padded(parts, pads) => self.write_padded(&parts, pads, &format!("{name}/pad")),
             Val::Const(_) => Err(format!(
                 "input '{name}' is a constant; wgdepth lowers this op on image tensors only"
             )),
         }
+    }
+
+    /// A zero pad of `parts` (a tensor or a two-part concat, read in place) written out.
+    fn write_padded(
+        &mut self,
+        parts: &[TensorId],
+        pads: [usize; 4],
+        name: &str,
+    ) -> std::result::Result<TensorId, String> {
+        let op = Pad {
+            mode: PadMode::Constant(0.0),
+            pads,
+        };
+        self.graph.add(name, op, parts).map_err(|e| e.to_string())
     }
 
     /// The constant `name` is bound to, borrowed, if it is one.
@@ -429,12 +436,9 @@ impl Lowering<'_> {
                 let parts = parts.clone();
                 self.materialise(&parts, name)?
             }
-            Some(&Val::Padded(t, pads)) => {
-                let op = Pad {
-                    mode: PadMode::Constant(0.0),
-                    pads,
-                };
-                self.graph.add(name, op, &[t]).map_err(|e| e.to_string())?
+            Some(Val::Padded(parts, pads)) => {
+                let (parts, pads) = (parts.clone(), *pads);
+                self.write_padded(&parts, pads, name)?
             }
             Some(Val::Const(_)) => return Err(format!("output '{name}' is a constant")),
             None => return Err(format!("no node computes output '{name}'")),
@@ -479,20 +483,67 @@ impl Lowering<'_> {
         }
     }
 
+    /// A 1x1 stride-1 conv of `x`; after a nearest upsample read by nothing else it runs
+    /// before the upsample, on a fraction of the pixels (each output pixel is a copy, so the
+    /// same bits).
+    fn pointwise(&mut self, node: &NodeProto, name: &str, op: Pointwise, x: TensorId) -> Step {
+        let Some(src) = self.nearest_upsample_of(x) else {
+            return self.emit(node, name, op, &[x]);
+        };
+        let out = self.graph.shape(x);
+        let low = self
+            .graph
+            .add(&format!("{name}/before_upsample"), op, &[src])
+            .map_err(|e| e.to_string())?;
+        let up = Resize {
+            mode: ResizeMode::Nearest,
+            out: Size { w: out.w, h: out.h },
+            add_skip: false,
+        };
+        self.emit(node, name, up, &[low])
+    }
+
+    /// The input of the nearest resize (no skip add) that wrote `t`, where nothing else
+    /// reads `t`.
+    fn nearest_upsample_of(&mut self, t: TensorId) -> Option<TensorId> {
+        let is_nearest = matches!(
+            self.sole_producer(t),
+            Some(Op::Resize(Resize {
+                mode: ResizeMode::Nearest,
+                add_skip: false,
+                ..
+            }))
+        );
+        let node = self.graph.nodes.iter().rev().find(|n| n.output == t)?;
+        is_nearest.then(|| node.inputs[0])
+    }
+
     /// The node that produced tensor `t`, for fusing into, when nothing but the node being
     /// lowered reads it: no later node and no graph output reads any value bound to `t` (an
     /// alias made by Identity or by an earlier fusion, a concat or pad over it), and no kernel
     /// already emitted reads `t` (it would see the fused result).
     fn sole_producer(&mut self, t: TensorId) -> Option<&mut Op> {
-        if self.graph.nodes.iter().any(|n| n.inputs.contains(&t)) {
+        self.producer_read_by(t, 0)
+    }
+
+    /// As [`Self::sole_producer`], `emitted` kernels already emitted allowed to read `t`.
+    fn producer_read_by(&mut self, t: TensorId, emitted: usize) -> Option<&mut Op> {
+        if self
+            .graph
+            .nodes
+            .iter()
+            .filter(|n| n.inputs.contains(&t))
+            .count()
+            != emitted
+        {
             return None;
         }
         let later: usize = self
             .vals
             .iter()
             .filter(|(_, v)| match v {
-                Val::Act(a) | Val::Padded(a, _) => *a == t,
-                Val::Cat(parts) => parts.contains(&t),
+                Val::Act(a) => *a == t,
+                Val::Cat(parts) | Val::Padded(parts, _) => parts.contains(&t),
                 Val::Const(_) => false,
             })
             .map(|(name, _)| self.readers.get(name).copied().unwrap_or(0))
@@ -582,10 +633,11 @@ impl Lowering<'_> {
                 let c: usize = parts.iter().map(|&p| self.graph.shape(p).c).sum();
                 vec![1, c as i64, s.h as i64, s.w as i64]
             }
-            Val::Padded(t, [top, left, bottom, right]) => {
-                let s = self.graph.shape(t);
+            Val::Padded(parts, [top, left, bottom, right]) => {
+                let s = self.graph.shape(parts[0]);
+                let c: usize = parts.iter().map(|&p| self.graph.shape(p).c).sum();
                 let (h, w) = (s.h + top + bottom, s.w + left + right);
-                vec![1, s.c as i64, h as i64, w as i64]
+                vec![1, c as i64, h as i64, w as i64]
             }
         };
         let r = dims.len() as i64;
@@ -789,11 +841,16 @@ impl Lowering<'_> {
         {
             return self.emit(node, name_of(node), op, &parts);
         }
-        let x = self.act(node, 0)?;
         if mode == PadMode::Constant(0.0) {
-            self.bind(node, Val::Padded(x, [t, l, b, r]));
+            // Zeros before a conv are its padding; a two-part concat stays unwritten.
+            let parts = match self.lookup(input_name(node, 0)?)? {
+                Val::Cat(parts) if parts.len() == 2 => parts,
+                _ => vec![self.act(node, 0)?],
+            };
+            self.bind(node, Val::Padded(parts, [t, l, b, r]));
             return Ok(());
         }
+        let x = self.act(node, 0)?;
         self.emit(node, name_of(node), op, &[x])
     }
 
@@ -847,7 +904,7 @@ impl Lowering<'_> {
                     bias,
                     act: Activation::None,
                 };
-                self.graph.add(&name, op, &parts)
+                return self.pointwise(node, &name, op, parts[0]);
             } else {
                 self.graph.conv2d(
                     &name,
@@ -897,11 +954,11 @@ impl Lowering<'_> {
         let parts = match self.lookup(input_name(node, 0)?)? {
             Val::Act(t) => vec![t],
             Val::Cat(p) => p,
-            Val::Padded(t, extra) => {
+            Val::Padded(cat, extra) => {
                 // Zeros padded before the conv are the conv's own zero padding; its SAME or
                 // VALID pads (TF's, over the padded size) made explicit first.
                 if auto != "NOTSET" {
-                    let s = self.graph.shape(t);
+                    let s = self.graph.shape(cat[0]);
                     let size = (s.h + extra[0] + extra[2], s.w + extra[1] + extra[3]);
                     pads = auto_pads(auto, size, k, stride)?;
                     auto = "NOTSET";
@@ -909,7 +966,7 @@ impl Lowering<'_> {
                 for (p, e) in pads.iter_mut().zip(extra) {
                     *p += e;
                 }
-                vec![t]
+                cat
             }
             Val::Const(_) => return Err("input is a constant".into()),
         };
@@ -1151,7 +1208,14 @@ impl Lowering<'_> {
             }
         };
         let x = self.act(node, 0)?;
-        if let Some(op) = self.sole_producer(x) {
+        // An activation after a nearest upsample of a conv's output (read by nothing else) is
+        // the conv's: each output pixel is a copy, so the order does not change a bit.
+        let upsampled = self.nearest_upsample_of(x);
+        let producer = match upsampled {
+            Some(src) => self.producer_read_by(src, 1),
+            None => self.sole_producer(x),
+        };
+        if let Some(op) = producer {
             let slot = match op {
                 Op::Conv2d(o) => Some(&mut o.act),
                 Op::Pointwise(o) => Some(&mut o.act),
@@ -1206,6 +1270,27 @@ impl Lowering<'_> {
                 let y = self.act(node, 1)?;
                 let (sx, sy) = (self.graph.shape(x), self.graph.shape(y));
                 if op == "Add" && sx == sy {
+                    // A resize read by nothing but this Add is the resize-add kernel's own
+                    // upsample (the resize left unread, pruned); the sum is the same bits.
+                    for (a, b) in [(x, y), (y, x)] {
+                        let Some(Op::Resize(r)) = self.sole_producer(a).map(|o| o.clone()) else {
+                            continue;
+                        };
+                        let small = self
+                            .graph
+                            .nodes
+                            .iter()
+                            .rev()
+                            .find(|n| n.output == a)
+                            .map(|n| n.inputs[0]);
+                        if let (false, Some(small)) = (r.add_skip, small) {
+                            let op = Resize {
+                                add_skip: true,
+                                ..r
+                            };
+                            return self.emit(node, name_of(node), op, &[small, b]);
+                        }
+                    }
                     // resize to the same size, nearest, is the identity (s = d exactly), and
                     // its skip add is the sum: the vectorised kernel, fused where it can be.
                     let op = Resize {
@@ -1229,8 +1314,8 @@ impl Lowering<'_> {
     /// The channels of an image value (`None` for a constant).
     fn channels(&self, v: &Val) -> Option<usize> {
         match v {
-            Val::Act(t) | Val::Padded(t, _) => Some(self.graph.shape(*t).c),
-            Val::Cat(p) => Some(p.iter().map(|&t| self.graph.shape(t).c).sum()),
+            Val::Act(t) => Some(self.graph.shape(*t).c),
+            Val::Cat(p) | Val::Padded(p, _) => Some(p.iter().map(|&t| self.graph.shape(t).c).sum()),
             Val::Const(_) => None,
         }
     }
@@ -1268,13 +1353,8 @@ impl Lowering<'_> {
             match self.lookup(name)? {
                 Val::Act(t) => parts.push(t),
                 Val::Cat(p) => parts.extend(p),
-                Val::Padded(t, pads) => {
-                    let op = Pad {
-                        mode: PadMode::Constant(0.0),
-                        pads,
-                    };
-                    let t = self.graph.add(&format!("{name}/pad"), op, &[t]);
-                    parts.push(t.map_err(|e| e.to_string())?);
+                Val::Padded(p, pads) => {
+                    parts.push(self.write_padded(&p, pads, &format!("{name}/pad"))?);
                 }
                 Val::Const(_) => {
                     return Err(format!(

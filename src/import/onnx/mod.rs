@@ -94,12 +94,15 @@ pub enum Dim {
     Fixed(usize),
     /// A named free size (`dim_param`), or none given.
     Free(String),
+    /// A size the file gives but a run may change (a TFLite graph's input height and width,
+    /// as LiteRT's `resize_tensor_input` changes them).
+    Resizable(usize),
 }
 
 impl std::fmt::Display for Dim {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Dim::Fixed(n) => write!(f, "{n}"),
+            Dim::Fixed(n) | Dim::Resizable(n) => write!(f, "{n}"),
             Dim::Free(name) if name.is_empty() => write!(f, "?"),
             Dim::Free(name) => write!(f, "{name}"),
         }

@@ -182,6 +182,12 @@ pub fn resize_op(
         {
             Some(ResizeMode::Nearest)
         }
+        // Half-pixel nearest rounding halves either way (TF's half_pixel_centers) at an
+        // integer factor k: output x = qk + r reads round((2r + 1 - k) / 2k + q) = q, the floor.
+        (
+            Interpolation::Nearest(Rounding::RoundPreferCeil | Rounding::RoundPreferFloor),
+            CoordinateRule::HalfPixel,
+        ) if pow2(s.h, h) && pow2(s.w, w) => Some(ResizeMode::Nearest),
         (Interpolation::Linear, CoordinateRule::HalfPixel) => Some(ResizeMode::HalfPixel),
         (Interpolation::Linear, CoordinateRule::PytorchHalfPixel) if h > 1 && w > 1 => {
             Some(ResizeMode::HalfPixel)

@@ -4,8 +4,9 @@
 //! weights OHWI to OIHW, per-channel vectors to `[1, C, 1, 1]`). Tensor names become value
 //! and node names, so reports name layers as the file does. TF's LeakyReLU export
 //! (`MAXIMUM(y, MUL(y, a))`) becomes one LeakyRelu. Graphs converted from ONNX (NCHW inside
-//! TRANSPOSEs) are the structural importers' (`layers.rs`); any op not listed here is one error
-//! naming the operator.
+//! TRANSPOSEs) are followed tensor by tensor: between the TRANSPOSEs a tensor's axes are
+//! NCHW, so those TRANSPOSEs are Identities and the ops between them take their axes as NCHW.
+//! Any op not listed here is one error naming the operator.
 
 use std::collections::HashMap;
 
@@ -18,6 +19,7 @@ use crate::import::onnx::{Data, Dim, OnnxModel, Port, Value};
 pub const REWRITTEN: &[&str] = &[
     "ADD",
     "AVERAGE_POOL_2D",
+    "CAST",
     "CONCATENATION",
     "CONV_2D",
     "DEPTHWISE_CONV_2D",
@@ -39,11 +41,30 @@ pub const REWRITTEN: &[&str] = &[
     "QUANTIZE",
     "RELU",
     "RELU6",
+    "RESHAPE",
     "RESIZE_BILINEAR",
     "RESIZE_NEAREST_NEIGHBOR",
+    "SHAPE",
+    "SPLIT",
     "STRIDED_SLICE",
     "SUB",
     "TANH",
+    "TRANSPOSE",
+    "TRANSPOSE_CONV",
+];
+
+/// The ops that read and write NHWC only (their options, weights or sizes are NHWC's).
+const NHWC_ONLY: &[&str] = &[
+    "AVERAGE_POOL_2D",
+    "CONV_2D",
+    "DEPTHWISE_CONV_2D",
+    "DEPTH_TO_SPACE",
+    "MAX_POOL_2D",
+    "MEAN",
+    "PRELU",
+    "RESIZE_BILINEAR",
+    "RESIZE_NEAREST_NEIGHBOR",
+    "STRIDED_SLICE",
     "TRANSPOSE_CONV",
 ];
 
@@ -93,6 +114,9 @@ struct Rewrite<'g> {
     skipped: Vec<bool>,
     /// Tensors whose name another tensor shares (named with their index too).
     shared: Vec<bool>,
+    /// Tensors whose TFLite axes are N, C, H, W (an ONNX-made graph between its TRANSPOSEs);
+    /// the engine's data is HWC either way, so such a TRANSPOSE is an Identity.
+    nchw: Vec<bool>,
 }
 
 impl Rewrite<'_> {
@@ -157,8 +181,20 @@ impl Rewrite<'_> {
     }
 
     fn node(&mut self, kind: &str, inputs: Vec<String>, out: String, attrs: Vec<AttributeProto>) {
+        self.named_node(out.clone(), kind, inputs, out, attrs);
+    }
+
+    /// A node called `name` (the kernel's name in reports) writing `out`.
+    fn named_node(
+        &mut self,
+        name: String,
+        kind: &str,
+        inputs: Vec<String>,
+        out: String,
+        attrs: Vec<AttributeProto>,
+    ) {
         self.nodes.push(NodeProto {
-            name: Some(out.clone()),
+            name: Some(name),
             op_type: Some(kind.into()),
             input: inputs,
             output: vec![out],
@@ -167,11 +203,11 @@ impl Rewrite<'_> {
         });
     }
 
-    /// `Clip(x, 0, 6)` writing `out`.
-    fn relu6(&mut self, x: String, out: String) {
+    /// `Clip(x, 0, 6)` called `name`, writing `out`.
+    fn relu6(&mut self, name: String, x: String, out: String) {
         let lo = self.constant("zero", vec![], vec![0.0]);
         let hi = self.constant("six", vec![], vec![6.0]);
-        self.node("Clip", vec![x, lo, hi], out, vec![]);
+        self.named_node(name, "Clip", vec![x, lo, hi], out, vec![]);
     }
 
     /// `op`'s node writing `out`, then its fused activation.
@@ -188,11 +224,13 @@ impl Rewrite<'_> {
             Fused::None => out.clone(),
             _ => format!("{out}/pre_act"),
         };
-        self.node(kind, inputs, pre.clone(), attrs);
+        // The op keeps the TFLite tensor's name (its kernel, with the activation fused, is
+        // what reports list); the activation node is named after it.
+        self.named_node(out.clone(), kind, inputs, pre.clone(), attrs);
         match act {
             Fused::None => {}
-            Fused::Relu => self.node("Relu", vec![pre], out, vec![]),
-            Fused::Relu6 => self.relu6(pre, out),
+            Fused::Relu => self.named_node(format!("{out}/relu"), "Relu", vec![pre], out, vec![]),
+            Fused::Relu6 => self.relu6(format!("{out}/relu6"), pre, out),
             Fused::Other(c) => {
                 return Err(self.error(op, format!("fused activation {c} is not supported")));
             }
@@ -285,11 +323,19 @@ impl Rewrite<'_> {
             let (_, bias) = self.floats(op, 3)?;
             inputs.push(self.constant("bias", vec![bias.len()], bias));
         }
-        let attrs = vec![
+        let mut attrs = vec![
             ints_attr("strides", &[stride.0 as i64, stride.1 as i64]),
-            ints_attr("output_shape", &shape[1..3]),
             text_attr("auto_pad", if same { "SAME_UPPER" } else { "VALID" }),
         ];
+        // SAME's output is the input times the stride: left to ONNX's rule, so it follows the
+        // input at any size; any other output shape stays as the file gives it.
+        let input = &self.g.tensors[self.input(op, 2)?].shape;
+        let scaled = input.len() == 4
+            && shape[1] == (input[1] * stride.0) as i64
+            && shape[2] == (input[2] * stride.1) as i64;
+        if !(same && scaled) {
+            attrs.push(ints_attr("output_shape", &shape[1..3]));
+        }
         self.with_act(op, "ConvTranspose", inputs, attrs, act)
     }
 
@@ -304,9 +350,25 @@ impl Rewrite<'_> {
             let t = self.input(op, slot)?;
             if self.is_constant(t) {
                 let (dims, v) = self.floats(op, slot)?;
+                // Per channel: one axis of C, the last (NHWC) or the fourth from the end
+                // (NCHW, [C, 1, 1] or [1, C, 1, 1]).
+                let other = self.input(op, 1 - slot)?;
+                if self.g.tensors[other].shape.len() != 4 {
+                    // Shape arithmetic: the constant as it is.
+                    inputs.push(self.constant("k", dims, v));
+                    continue;
+                }
+                let channel_axis = if self.nchw[other] { 2 } else { 0 };
+                let per_channel = dims.len() <= 1
+                    || (dims.len() > channel_axis
+                        && dims
+                            .iter()
+                            .rev()
+                            .enumerate()
+                            .all(|(i, &d)| i == channel_axis || d == 1));
                 let d = if v.len() == 1 {
                     vec![]
-                } else if dims.len() <= 1 || dims.iter().rev().skip(1).all(|&d| d == 1) {
+                } else if per_channel {
                     vec![1, v.len(), 1, 1]
                 } else {
                     return Err(self.error(
@@ -375,15 +437,47 @@ impl Rewrite<'_> {
         };
         let x = self.input(op, 0)?;
         let c = *self.g.tensors[x].shape.last().unwrap_or(&0);
-        let size = match &self.g.tensors[self.input(op, 1)?].constant {
-            Some(Constant::Ints(v)) if v.len() == 2 => v.clone(),
-            _ => return Err(self.error(op, "its size is not a constant [H, W]")),
-        };
+        let size_t = self.input(op, 1)?;
         let sizes = format!("sizes#{}", self.inits.len());
-        self.inits.insert(
-            sizes.clone(),
-            Value::ints(vec![1, c as i64, size[0], size[1]]),
-        );
+        let mut scales = String::new();
+        let whole = |n: i64, d: usize| (d > 0 && n > 0 && n % d as i64 == 0).then(|| n / d as i64);
+        match (
+            &self.g.tensors[size_t].constant,
+            &self.g.tensors[x].shape[..],
+        ) {
+            // An integer factor of the file's size is that factor at any input size.
+            (Some(Constant::Ints(v)), &[1, h, w, _])
+                if v.len() == 2 && whole(v[0], h).is_some() && whole(v[1], w).is_some() =>
+            {
+                let f = |n: i64, d: usize| n as f32 / d as f32;
+                scales = self.constant("scales", vec![4], vec![1.0, 1.0, f(v[0], h), f(v[1], w)]);
+            }
+            (Some(Constant::Ints(v)), _) if v.len() == 2 => {
+                self.inits
+                    .insert(sizes.clone(), Value::ints(vec![1, c as i64, v[0], v[1]]));
+            }
+            (Some(_), _) => return Err(self.error(op, "its size is not a constant [H, W]")),
+            (None, _) => {
+                // Computed from a shape (an ONNX export's Upsample): [1, C] then the size,
+                // folded by the lowering once the input size is known.
+                let nc = format!("batch_channels#{}", self.inits.len());
+                self.inits
+                    .insert(nc.clone(), Value::ints(vec![1, c as i64]));
+                let hw = format!("{sizes}/hw");
+                self.node(
+                    "Cast",
+                    vec![self.name(size_t)],
+                    hw.clone(),
+                    vec![int_attr("to", 7)],
+                );
+                self.node(
+                    "Concat",
+                    vec![nc, hw],
+                    sizes.clone(),
+                    vec![int_attr("axis", 0)],
+                );
+            }
+        }
         let linear = op.kind == "RESIZE_BILINEAR";
         // TF's rules: legacy is asymmetric (nearest floors), half-pixel nearest floors
         // (x + 0.5) * scale (half_pixel rounding halves up), align_corners nearest rounds.
@@ -405,12 +499,12 @@ impl Rewrite<'_> {
             attrs.push(text_attr("nearest_mode", nearest));
         }
         let out = self.name(op.outputs[0]);
-        self.node(
-            "Resize",
-            vec![self.name(x), String::new(), String::new(), sizes],
-            out,
-            attrs,
-        );
+        let inputs = if scales.is_empty() {
+            vec![self.name(x), String::new(), String::new(), sizes]
+        } else {
+            vec![self.name(x), String::new(), scales]
+        };
+        self.node("Resize", inputs, out, attrs);
         Ok(())
     }
 
@@ -421,6 +515,37 @@ impl Rewrite<'_> {
             Some(Constant::Ints(v)) => Ok(v.clone()),
             _ => Err(self.error(op, format!("input '{}' is not an integer constant", t.name))),
         }
+    }
+
+    /// STRIDED_SLICE of a vector (a shape's height and width): an ONNX Slice, the masks'
+    /// ends taken as the vector's.
+    fn slice_vector(&mut self, op: &OpInfo) -> Result<()> {
+        let OpOptions::StridedSlice {
+            begin_mask,
+            end_mask,
+            other_masks: false,
+        } = op.options
+        else {
+            return Err(self.error(
+                op,
+                "ellipsis, new-axis or shrink-axis masks are not supported",
+            ));
+        };
+        let (begin, end, step) = (self.ints(op, 1)?, self.ints(op, 2)?, self.ints(op, 3)?);
+        let ([b], [e], [st]) = (&begin[..], &end[..], &step[..]) else {
+            return Err(self.error(op, "slices a vector along more than one axis"));
+        };
+        let b = if begin_mask & 1 == 1 { 0 } else { *b };
+        let e = if end_mask & 1 == 1 { i64::MAX } else { *e };
+        let mut inputs = vec![self.name(self.input(op, 0)?)];
+        for (what, v) in [("starts", b), ("ends", e), ("axes", 0), ("steps", *st)] {
+            let name = format!("{what}#{}", self.inits.len());
+            self.inits.insert(name.clone(), Value::ints(vec![v]));
+            inputs.push(name);
+        }
+        let out = self.name(op.outputs[0]);
+        self.node("Slice", inputs, out, vec![]);
+        Ok(())
     }
 
     /// MAX_POOL_2D and AVERAGE_POOL_2D: TF's SAME pads are ONNX's SAME_UPPER, and its
@@ -472,15 +597,19 @@ impl Rewrite<'_> {
         Ok(())
     }
 
-    /// PAD, PADV2 (its constant value) and MIRROR_PAD (REFLECT): the NHWC `[4, 2]` paddings
-    /// as ONNX's NCHW begins then ends.
+    /// PAD, PADV2 (its constant value) and MIRROR_PAD (REFLECT): the `[4, 2]` paddings (NHWC
+    /// or, between an ONNX-made graph's TRANSPOSEs, NCHW) as ONNX's NCHW begins then ends.
     fn pad(&mut self, op: &OpInfo) -> Result<()> {
         let p = self.ints(op, 1)?;
         if p.len() != 8 {
-            return Err(self.error(op, format!("paddings {p:?}: expected [4, 2] (NHWC)")));
+            return Err(self.error(op, format!("paddings {p:?}: expected [4, 2]")));
         }
-        // NHWC (begin, end) pairs -> [n, c, h, w] begins, then ends.
-        let nchw = [0, 3, 1, 2];
+        // (begin, end) pairs in the tensor's axes -> [n, c, h, w] begins, then ends.
+        let nchw = if self.nchw[self.input(op, 0)?] {
+            [0, 1, 2, 3]
+        } else {
+            [0, 3, 1, 2]
+        };
         let pads: Vec<i64> = (0..2)
             .flat_map(|side| nchw.map(|axis| p[axis * 2 + side]))
             .collect();
@@ -530,13 +659,63 @@ impl Rewrite<'_> {
         Ok(())
     }
 
-    fn op(&mut self, op: &OpInfo) -> Result<()> {
-        if self.skipped[op.index] {
-            return Ok(());
+    /// Whether `op`'s output is NCHW: a TRANSPOSE between NHWC and NCHW flips it, a RESHAPE of
+    /// one channel may, ops in [`NHWC_ONLY`] need NHWC, the rest keep their inputs' layout.
+    fn output_layout(&self, op: &OpInfo) -> Result<bool> {
+        let ins: Vec<usize> = op
+            .inputs
+            .iter()
+            .flatten()
+            .copied()
+            .filter(|&t| !self.is_constant(t))
+            .collect();
+        let Some(&x) = ins.first() else {
+            return Ok(false);
+        };
+        // Shapes and sizes (the arithmetic of an exporter's resize) have no layout.
+        if op.kind == "SHAPE" || self.g.tensors[x].shape.len() != 4 {
+            return Ok(false);
         }
-        if op.outputs.len() != 1 {
-            return Err(self.error(op, format!("has {} outputs; expected 1", op.outputs.len())));
+        let nchw = self.nchw[x];
+        if ins.iter().any(|&t| self.nchw[t] != nchw) {
+            return Err(self.error(op, "mixes NCHW and NHWC inputs"));
         }
+        let shape = |t: usize| self.g.tensors[t].shape.as_slice();
+        match op.kind.as_str() {
+            "TRANSPOSE" => match (nchw, &self.ints(op, 1)?[..]) {
+                (true, [0, 2, 3, 1]) => Ok(false),
+                (false, [0, 3, 1, 2]) => Ok(true),
+                (_, perm) => Err(self.error(
+                    op,
+                    format!(
+                        "permutation {perm:?} of an {} tensor: wgdepth transposes between NCHW and NHWC only",
+                        if nchw { "NCHW" } else { "NHWC" }
+                    ),
+                )),
+            },
+            "RESHAPE" => match (nchw, shape(x), shape(op.outputs[0])) {
+                (_, a, b) if a == b => Ok(nchw),
+                (false, &[1, h, w, 1], b) if b == [1, 1, h, w] => Ok(true),
+                (true, &[1, 1, h, w], b) if b == [1, h, w, 1] => Ok(false),
+                (_, a, b) => Err(self.error(
+                    op,
+                    format!("reshapes {a:?} to {b:?}; wgdepth reshapes one channel between NHWC and NCHW only"),
+                )),
+            },
+            kind if NHWC_ONLY.contains(&kind) && nchw => Err(self.error(
+                op,
+                format!(
+                    "reads '{}', an NCHW tensor (after a TRANSPOSE); wgdepth runs {kind} on NHWC",
+                    self.g.tensors[x].name
+                ),
+            )),
+            _ => Ok(nchw),
+        }
+    }
+
+    /// Rewrites `op` where it is one ONNX node of its input (an activation, or the layout and
+    /// shape plumbing of an export); `false` where it is none of those.
+    fn unary_or_plumbing(&mut self, op: &OpInfo) -> Result<bool> {
         let unary = |kind: &str| Some(kind.to_string());
         let simple = match op.kind.as_str() {
             "RELU" => unary("Relu"),
@@ -544,7 +723,56 @@ impl Rewrite<'_> {
             "TANH" => unary("Tanh"),
             "ELU" => unary("Elu"),
             "HARD_SWISH" => unary("HardSwish"),
-            "QUANTIZE" | "DEQUANTIZE" => unary("Identity"),
+            "QUANTIZE" | "DEQUANTIZE" | "TRANSPOSE" => unary("Identity"),
+            "RESHAPE" if self.g.tensors[self.input(op, 0)?].shape.len() != 4 => {
+                // Shape arithmetic: reshaped to the shape the file gives its output.
+                let dims = &self.g.tensors[op.outputs[0]].shape;
+                let to = dims.iter().map(|&d| d as i64).collect::<Vec<_>>();
+                let shape = format!("shape#{}", self.inits.len());
+                self.inits.insert(shape.clone(), Value::ints(to));
+                let (x, out) = (self.name(self.input(op, 0)?), self.name(op.outputs[0]));
+                self.node("Reshape", vec![x, shape], out, vec![]);
+                return Ok(true);
+            }
+            // Layout plumbing (output_layout checked it): the same data, HWC in the engine.
+            "RESHAPE" => unary("Identity"),
+            "STRIDED_SLICE" if self.g.tensors[self.input(op, 0)?].shape.len() == 1 => {
+                return self.slice_vector(op).map(|()| true);
+            }
+            "SPLIT" => {
+                // One part (an ONNX export's Split of one output): the tensor itself. Its
+                // axis is input 0.
+                let x = self.name(self.input(op, 1)?);
+                let out = self.name(op.outputs[0]);
+                self.node("Identity", vec![x], out, vec![]);
+                return Ok(true);
+            }
+            "SHAPE" => {
+                // ONNX's Shape is N, C, H, W; an NHWC tensor's TFLite shape is N, H, W, C.
+                let x = self.input(op, 0)?;
+                let (name, out) = (self.name(x), self.name(op.outputs[0]));
+                if self.g.tensors[x].shape.len() != 4 || self.nchw[x] {
+                    self.node("Shape", vec![name], out, vec![]);
+                } else {
+                    let nchw = format!("{out}/nchw");
+                    self.node("Shape", vec![name], nchw.clone(), vec![]);
+                    let order = format!("nhwc_order#{}", self.inits.len());
+                    self.inits
+                        .insert(order.clone(), Value::ints(vec![0, 2, 3, 1]));
+                    self.node("Gather", vec![nchw, order], out, vec![]);
+                }
+                return Ok(true);
+            }
+            "CAST" => {
+                let to = match self.g.tensors[op.outputs[0]].dtype.as_str() {
+                    "FLOAT32" => 1,
+                    "INT32" | "INT64" => 7,
+                    other => return Err(self.error(op, format!("casts to {other}"))),
+                };
+                let (x, out) = (self.name(self.input(op, 0)?), self.name(op.outputs[0]));
+                self.node("Cast", vec![x], out, vec![int_attr("to", to)]);
+                return Ok(true);
+            }
             "STRIDED_SLICE" => {
                 // Only a slice that keeps the whole tensor (the PyDNet head's channel 0 of 1).
                 let (i, o) = (self.input(op, 0)?, op.outputs[0]);
@@ -558,10 +786,26 @@ impl Rewrite<'_> {
             }
             _ => None,
         };
-        if let Some(kind) = simple {
-            let out = self.name(op.outputs[0]);
-            let x = self.name(self.input(op, 0)?);
-            self.node(&kind, vec![x], out, vec![]);
+        let Some(kind) = simple else {
+            return Ok(false);
+        };
+        let out = self.name(op.outputs[0]);
+        let x = self.name(self.input(op, 0)?);
+        self.node(&kind, vec![x], out, vec![]);
+        Ok(true)
+    }
+
+    /// Rewrites one operator as ONNX nodes, in the layout its inputs are in.
+    fn op(&mut self, op: &OpInfo) -> Result<()> {
+        if self.skipped[op.index] {
+            return Ok(());
+        }
+        if op.outputs.len() != 1 {
+            return Err(self.error(op, format!("has {} outputs; expected 1", op.outputs.len())));
+        }
+        let nchw = self.output_layout(op)?;
+        self.nchw[op.outputs[0]] = nchw;
+        if self.unary_or_plumbing(op)? {
             return Ok(());
         }
         match op.kind.as_str() {
@@ -589,7 +833,7 @@ impl Rewrite<'_> {
             }
             "RELU6" => {
                 let (x, out) = (self.name(self.input(op, 0)?), self.name(op.outputs[0]));
-                self.relu6(x, out);
+                self.relu6(out.clone(), x, out);
                 Ok(())
             }
             "LEAKY_RELU" => {
@@ -604,10 +848,11 @@ impl Rewrite<'_> {
                 let OpOptions::Concat { axis, act } = op.options else {
                     return Err(self.error(op, "has no concat options"));
                 };
-                if axis != 3 && axis != -1 {
+                let channels = if self.nchw[self.input(op, 0)?] { 1 } else { 3 };
+                if axis.rem_euclid(4) != channels {
                     return Err(self.error(
                         op,
-                        format!("axis {axis}: wgdepth concatenates channels (axis 3)"),
+                        format!("axis {axis}: wgdepth concatenates channels (axis {channels})"),
                     ));
                 }
                 let inputs = op.inputs.iter().flatten().map(|&t| self.name(t)).collect();
@@ -624,17 +869,65 @@ impl Rewrite<'_> {
     }
 }
 
-/// The NHWC `shape` as NCHW dims of a port.
-fn port(name: String, shape: &[usize]) -> Port {
+/// The `shape` (NHWC, or NCHW where `nchw`) as NCHW dims of a port; a 4-D input's height and
+/// width `resizable` (the lowering re-derives every shape from the size it runs at).
+fn port(name: String, shape: &[usize], nchw: bool, resizable: bool) -> Port {
+    let four = shape.len() == 4;
     let dims = match *shape {
-        [n, h, w, c] => vec![n, c, h, w],
+        [n, h, w, c] if !nchw => vec![n, c, h, w],
         _ => shape.to_vec(),
     };
+    let dims = dims
+        .into_iter()
+        .enumerate()
+        .map(|(i, d)| match i {
+            2 | 3 if four && resizable => Dim::Resizable(d),
+            _ => Dim::Fixed(d),
+        })
+        .collect();
     Port {
         name,
         elem: "FLOAT".into(),
-        dims: dims.into_iter().map(Dim::Fixed).collect(),
+        dims,
     }
+}
+
+/// Whether the graph's `input` is NCHW: an ONNX-made graph's input reaches, through ops
+/// that do not care (QUANTIZE, PAD, arithmetic with constants), a TRANSPOSE to NHWC before
+/// any op that reads NHWC.
+fn input_is_nchw(g: &Graph, input: usize) -> bool {
+    let mut t = input;
+    for _ in 0..g.ops.len() {
+        let mut readers = g.ops.iter().filter(|o| o.inputs.contains(&Some(t)));
+        let (Some(op), None) = (readers.next(), readers.next()) else {
+            return false;
+        };
+        let computed = op
+            .inputs
+            .iter()
+            .flatten()
+            .filter(|&&u| g.tensors[u].constant.is_none())
+            .count();
+        match op.kind.as_str() {
+            "TRANSPOSE" => {
+                let perm = op.inputs.get(1).copied().flatten();
+                return matches!(
+                    perm.and_then(|p| g.tensors[p].constant.as_ref()),
+                    Some(Constant::Ints(v)) if v[..] == [0, 2, 3, 1]
+                );
+            }
+            "QUANTIZE" | "DEQUANTIZE" | "PAD" | "PADV2" | "ADD" | "SUB" | "MUL" | "DIV"
+                if computed == 1 =>
+            {
+                match op.outputs.first() {
+                    Some(&o) => t = o,
+                    None => return false,
+                }
+            }
+            _ => return false,
+        }
+    }
+    false
 }
 
 /// `g` as an ONNX model of its one input and its output `output` (a tensor name; required
@@ -698,7 +991,9 @@ pub fn to_onnx(g: &Graph, output: Option<&str>) -> Result<OnnxModel> {
             .iter()
             .map(|t| g.tensors.iter().filter(|u| u.name == t.name).count() > 1 || t.name.is_empty())
             .collect(),
+        nchw: vec![false; g.tensors.len()],
     };
+    r.nchw[*input] = input_is_nchw(g, *input);
     // The MULs of LeakyReLUs come before their MAXIMUMs: taken out first.
     for op in g.ops.iter().filter(|o| o.kind == "MAXIMUM") {
         if let Some((_, _, mul)) = r.leaky(op) {
@@ -711,10 +1006,145 @@ pub fn to_onnx(g: &Graph, output: Option<&str>) -> Result<OnnxModel> {
     Ok(OnnxModel {
         file: g.label.clone(),
         opset: 17,
-        inputs: vec![port(r.name(*input), &g.tensors[*input].shape)],
-        outputs: vec![port(r.name(out), &g.tensors[out].shape)],
+        inputs: vec![port(
+            r.name(*input),
+            &g.tensors[*input].shape,
+            r.nchw[*input],
+            true,
+        )],
+        outputs: vec![port(r.name(out), &g.tensors[out].shape, r.nchw[out], false)],
         nodes: r.nodes,
         initializers: r.inits,
         producer: "TFLite".into(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::import::onnx::lower::lower;
+    use crate::import::tflite::TensorInfo;
+    use crate::tensor::Size;
+
+    fn tensor(name: &str, shape: &[usize], dtype: &str, constant: Option<Constant>) -> TensorInfo {
+        TensorInfo {
+            name: name.into(),
+            shape: shape.to_vec(),
+            dtype: dtype.into(),
+            constant,
+        }
+    }
+
+    fn op(index: usize, kind: &str, inputs: &[usize], output: usize, options: OpOptions) -> OpInfo {
+        OpInfo {
+            index,
+            kind: kind.into(),
+            inputs: inputs.iter().map(|&t| Some(t)).collect(),
+            outputs: vec![output],
+            options,
+        }
+    }
+
+    /// A TF-made (NHWC) nearest x2 whose size is computed from the input's SHAPE, as
+    /// `tf.shape(x)[1:3] * 2`: TFLite's shape is [N, H, W, C], so [1:3] is H, W. (ONNX's
+    /// Shape is [N, C, H, W]: taken as is, [1:3] would be C, H.)
+    fn computed_upsample() -> Graph {
+        let ints = |v: &[i64]| Some(Constant::Ints(v.to_vec()));
+        let tensors = vec![
+            tensor("x", &[1, 4, 6, 3], "FLOAT32", None),
+            tensor("shape", &[4], "INT32", None),
+            tensor("begin", &[1], "INT32", ints(&[1])),
+            tensor("end", &[1], "INT32", ints(&[3])),
+            tensor("step", &[1], "INT32", ints(&[1])),
+            tensor("hw", &[2], "INT32", None),
+            tensor("hw_f", &[2], "FLOAT32", None),
+            tensor("two", &[], "FLOAT32", Some(Constant::Floats(vec![2.0]))),
+            tensor("size_f", &[2], "FLOAT32", None),
+            tensor("size", &[2], "INT32", None),
+            tensor("y", &[1, 8, 12, 3], "FLOAT32", None),
+        ];
+        let none = OpOptions::Other;
+        let slice = OpOptions::StridedSlice {
+            begin_mask: 0,
+            end_mask: 0,
+            other_masks: false,
+        };
+        let act = OpOptions::Elementwise { act: Fused::None };
+        let resize = OpOptions::Resize {
+            align_corners: false,
+            half_pixel_centers: false,
+        };
+        let ops = vec![
+            op(0, "SHAPE", &[0], 1, none),
+            op(1, "STRIDED_SLICE", &[1, 2, 3, 4], 5, slice),
+            op(2, "CAST", &[5], 6, none),
+            op(3, "MUL", &[6, 7], 8, act),
+            op(4, "CAST", &[8], 9, none),
+            op(5, "RESIZE_NEAREST_NEIGHBOR", &[0, 9], 10, resize),
+        ];
+        Graph {
+            label: "computed.tflite".into(),
+            tensors,
+            ops,
+            inputs: vec![0],
+            outputs: vec![10],
+        }
+    }
+
+    #[test]
+    fn a_size_computed_from_an_nhwc_shape_reads_height_and_width() {
+        let m = to_onnx(&computed_upsample(), None).unwrap();
+        for (size, want) in [(None, (8, 12)), (Some(Size::new(10, 6)), (12, 20))] {
+            let g = lower(&m, size).unwrap().graph;
+            let s = g.shape(g.output);
+            assert_eq!((s.h, s.w, s.c), (want.0, want.1, 3), "at {size:?}");
+        }
+    }
+
+    #[test]
+    fn a_reshape_of_shape_arithmetic_reshapes() {
+        let mut g = computed_upsample();
+        // [H, W] as [2, 1] and back: a real reshape, not an identity.
+        g.tensors.push(tensor("hw_col", &[2, 1], "INT32", None));
+        g.tensors.push(tensor("hw_row", &[2], "INT32", None));
+        g.tensors.push(tensor(
+            "col",
+            &[2],
+            "INT32",
+            Some(Constant::Ints(vec![2, 1])),
+        ));
+        g.tensors
+            .push(tensor("row", &[1], "INT32", Some(Constant::Ints(vec![2]))));
+        let (col, row) = (g.tensors.len() - 4, g.tensors.len() - 3);
+        g.ops[2].inputs[0] = Some(row);
+        g.ops.insert(
+            2,
+            op(
+                2,
+                "RESHAPE",
+                &[5, g.tensors.len() - 2],
+                col,
+                OpOptions::Other,
+            ),
+        );
+        g.ops.insert(
+            3,
+            op(
+                3,
+                "RESHAPE",
+                &[col, g.tensors.len() - 1],
+                row,
+                OpOptions::Other,
+            ),
+        );
+        for (i, o) in g.ops.iter_mut().enumerate() {
+            o.index = i;
+        }
+        let m = to_onnx(&g, None).unwrap();
+        let reshapes = m.nodes.iter().filter(|n| n.op_type() == "Reshape").count();
+        assert_eq!(reshapes, 2);
+        let l = lower(&m, None).unwrap().graph;
+        let s = l.shape(l.output);
+        assert_eq!((s.h, s.w), (8, 12));
+    }
 }

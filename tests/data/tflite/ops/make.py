@@ -18,6 +18,9 @@ split them differently would test something else) and prints each graph's op lis
   a LOGISTIC, the MUL broadcasting one pixel, then a SUB of two computed tensors with its
   fused RELU.
 - `d2s`: DEPTH_TO_SPACE (block 2, 20 -> 5 channels) between convs, then a 1-channel conv.
+- `depth`: a depth network in miniature, RGB at 96x64 to one sigmoid channel (a stride-2 conv,
+  a max pool, a bilinear x4 back to the input's size): a `.tflite` none of the built-in
+  networks is, which `run --weights` runs as a graph.
 """
 import os
 
@@ -77,27 +80,36 @@ def d2s(rng, x):
     return conv(rng, x, 1)
 
 
+def depth(rng, x):
+    y = tf.nn.relu(conv(rng, x, 8))
+    y = tf.nn.max_pool2d(tf.nn.relu(tf.nn.conv2d(y, tf.constant(
+        rng.uniform(-0.3, 0.3, (3, 3, 8, 12)).astype(np.float32)), 2, "SAME")), 2, 2, "SAME")
+    y = tf.image.resize(y, [x.shape[1], x.shape[2]], method="bilinear")
+    return tf.sigmoid(conv(rng, y, 1))
+
+
 GRAPHS = {
-    "pools": (pools, {"MAX_POOL_2D", "AVERAGE_POOL_2D"}),
-    "pads": (pads, {"PAD", "PADV2", "MIRROR_PAD"}),
-    "acts": (acts, {"ELU", "HARD_SWISH", "PRELU"}),
-    "gate": (gate, {"MEAN", "LOGISTIC", "MUL", "SUB"}),
-    "d2s": (d2s, {"DEPTH_TO_SPACE"}),
+    "pools": (pools, {"MAX_POOL_2D", "AVERAGE_POOL_2D"}, SHAPE),
+    "pads": (pads, {"PAD", "PADV2", "MIRROR_PAD"}, SHAPE),
+    "acts": (acts, {"ELU", "HARD_SWISH", "PRELU"}, SHAPE),
+    "gate": (gate, {"MEAN", "LOGISTIC", "MUL", "SUB"}, SHAPE),
+    "d2s": (d2s, {"DEPTH_TO_SPACE"}, SHAPE),
+    "depth": (depth, {"RESIZE_BILINEAR", "LOGISTIC"}, (1, 64, 96, 3)),
 }
 
 
 def main():
-    for i, (name, (build, wanted)) in enumerate(GRAPHS.items()):
+    for i, (name, (build, wanted, shape)) in enumerate(GRAPHS.items()):
         rng = np.random.default_rng(100 + i)
         fn = tf.function(lambda x, build=build, rng=rng: build(rng, x))
-        concrete = fn.get_concrete_function(tf.TensorSpec(SHAPE, tf.float32))
+        concrete = fn.get_concrete_function(tf.TensorSpec(shape, tf.float32))
         model = tf.lite.TFLiteConverter.from_concrete_functions([concrete], fn).convert()
         interp = Interpreter(model_content=model)
         ops = [o["op_name"] for o in interp._get_ops_details()]
         missing = wanted - set(ops)
         assert not missing, f"{name}: the converter wrote {ops}, not {sorted(missing)}"
         interp.allocate_tensors()
-        x = np.random.default_rng(200 + i).uniform(-2, 2, SHAPE).astype(np.float32)
+        x = np.random.default_rng(200 + i).uniform(-2, 2, shape).astype(np.float32)
         interp.set_tensor(interp.get_input_details()[0]["index"], x)
         interp.invoke()
         y = interp.get_tensor(interp.get_output_details()[0]["index"])
