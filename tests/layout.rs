@@ -222,7 +222,7 @@ fn readme_lists_each_choice_as_the_code_declares_it() {
         ("--crop", names(wgdepth::eval::Crop::ALL)),
         ("--align", names(wgdepth::eval::Align::ALL)),
         ("--fit", names(wgdepth::scale::FitKind::ALL)),
-        ("--model", names(&wgdepth::models::Arch::ALL)),
+        ("--model", names(&wgdepth::models::Arch::named())),
     ];
     for (flag, values) in &lists {
         assert_lists(&readme, "README.md", flag, values);

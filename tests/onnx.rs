@@ -173,6 +173,12 @@ fn fill(name: &str, count: usize, scale: f32, offset: f32) -> Vec<f32> {
 /// `NAME_graph.onnx` with each initializer whose `doc_string` reads `wgdepth-fill scale=S
 /// offset=O` given its fill inline (the file names external data that is never written).
 fn filled(name: &str) -> OnnxModel {
+    let m = filled_proto(name);
+    OnnxModel::parse(&m.encode_to_vec(), &format!("{name}_graph.onnx"), None).unwrap()
+}
+
+/// As [`filled`], the protobuf (to write as a whole file).
+fn filled_proto(name: &str) -> proto::ModelProto {
     use proto::tensor_proto::DataLocation;
     let file = format!("{name}_graph.onnx");
     let bytes = std::fs::read(Path::new(DIR).join(&file)).unwrap();
@@ -196,7 +202,7 @@ fn filled(name: &str) -> OnnxModel {
         count += 1;
     }
     assert!(count > 20, "{file}: only {count} filled initializers");
-    OnnxModel::parse(&m.encode_to_vec(), &file, None).unwrap()
+    m
 }
 
 /// A real `torch.onnx` export (`NAME_graph.onnx`, filled) lowered into `kernels` kernels and
@@ -252,6 +258,61 @@ fn midas_small_torchscript_export_matches_onnxruntime() {
 #[test]
 fn midas_small_dynamo_export_matches_onnxruntime() {
     export_matches_onnxruntime("midas_small_dynamo", 136, 2e-3);
+}
+
+/// `--model midas-small --weights FILE` runs a MiDaS small graph as its authors preprocess
+/// it: the ImageNet mean and std per channel in front. The reference: the same graph lowered
+/// bare (it matches onnxruntime, above) on the input normalised here by hand. The
+/// normalisation is a 1x1 depthwise (`x * (1/std) - mean/std`), rounded apart from `(x -
+/// mean) / std`, and MiDaS amplifies it, so the export's 2e-3.
+#[test]
+fn midas_small_by_name_normalises_as_its_authors_do() {
+    let name = "midas_small_dynamo";
+    let file = common::tmp("midas_small.onnx");
+    std::fs::write(&file, filled_proto(name).encode_to_vec()).unwrap();
+    let (x, _) = pair(name);
+    let input = common::tmp("midas_small_input.npy");
+    std::fs::write(&input, npy::to_bytes(&[x.h, x.w, x.c], &x.data)).unwrap();
+    let raw = common::tmp("midas_small_raw.npy");
+    let (f, i, r) = (file.display(), input.display(), raw.display());
+    let (f, i, r) = (f.to_string(), i.to_string(), r.to_string());
+    let args = [
+        "run",
+        "--model",
+        "midas-small",
+        "--weights",
+        &f,
+        "--input",
+        &i,
+        "--raw",
+        &r,
+    ];
+    let (code, stdout, stderr) = common::wgdepth_on_any(&args);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("midas-small"), "{stdout}");
+    let (mean, std) = ([0.485, 0.456, 0.406], [0.229, 0.224, 0.225]);
+    let normalised: Vec<f32> = (x.data.iter().enumerate())
+        .map(|(k, v)| (v - mean[k % 3]) / std[k % 3])
+        .collect();
+    let x = Tensor::new(x.h, x.w, x.c, normalised);
+    let l = lower::lower(&filled(name), Some(wgdepth::Size { w: x.w, h: x.h })).unwrap();
+    let want = l.graph.run_cpu(&x).unwrap();
+    let (dims, got) = npy::read_f32(&raw).unwrap();
+    let got = Tensor::new(dims[0], dims[1], 1, got);
+    common::assert_close("run --model midas-small", &got, &want, 1e-4, 2e-3);
+    // Not bundled: the error says where the official file comes from; sizes are MiDaS's.
+    let bare = ["run", "--model", "midas-small", "--input", &i, "--raw", &r];
+    let (code, _, stderr) = common::wgdepth(&bare);
+    assert_eq!(code, 2);
+    assert!(
+        stderr.contains("bring the official midas_v21_small_256.onnx"),
+        "{stderr}"
+    );
+    let mut odd = args.to_vec();
+    odd.extend(["--size", "100x96"]);
+    let (code, _, stderr) = common::wgdepth(&odd);
+    assert_eq!(code, 2);
+    assert!(stderr.contains("multiples of 32"), "{stderr}");
 }
 
 /// The same weights as external data give the same graph, to the bit.

@@ -181,7 +181,7 @@ fn model_help() -> String {
 }
 
 fn size_help() -> String {
-    let rules: Vec<String> = Arch::ALL
+    let rules: Vec<String> = Arch::named()
         .iter()
         .map(|a| {
             format!(

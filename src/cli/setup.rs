@@ -155,6 +155,15 @@ pub fn synth_weights(args: &SynthWeightsArgs) -> Result<()> {
         |a| vec![a],
     );
     for arch in archs {
+        if let Some(net) = models::imported::network(arch) {
+            return Err(Error::argument(
+                "--model",
+                format!(
+                    "{arch} runs from its authors' graph file, which has no synthetic checkpoint; it is {}",
+                    net.source
+                ),
+            ));
+        }
         let (tensors, meta) = arch.synthetic_weights(seed);
         let bytes = weights::to_bytes(&tensors, &meta, StoreDtype::F16)?;
         let path = out_dir.join(synthetic_file_name(arch));

@@ -42,6 +42,112 @@ const DEF: ModelDef = ModelDef {
 /// never names it and no checkpoint is recognised as it.
 pub const GRAPH: Arch = Arch::new(&DEF);
 
+/// A network `--model` names whose authors publish it as a whole graph (ONNX or TFLite) that
+/// cannot be bundled: the user brings the file, wgdepth knows its preprocessing and output.
+pub struct GraphNetwork {
+    /// The network (not in [`Arch::ALL`]: it has no builder and no bundled weights).
+    pub arch: Arch,
+    /// The per-channel mean and std of its input (the image in 0..1), as its authors'
+    /// preprocessing applies them; `--mean`/`--std` override them.
+    pub mean: [f32; 3],
+    /// See `mean`.
+    pub std: [f32; 3],
+    /// Where the official file comes from and its licence, as its authors state them.
+    pub source: &'static str,
+}
+
+const MIDAS_SMALL_DEF: ModelDef = ModelDef {
+    name: "midas-small",
+    default_size: Size::new(256, 256),
+    size_multiple: 32,
+    output_meaning: "relative inverse depth (MiDaS: no scale or shift)",
+    ..DEF
+};
+
+/// MiDaS v2.1 small (Ranftl et al., the seed's teacher): EfficientNet-Lite3 encoder, its
+/// decoder; ImageNet normalisation; relative inverse depth, larger = nearer.
+pub const MIDAS_SMALL: Arch = Arch::new(&MIDAS_SMALL_DEF);
+
+/// The networks run from their authors' graph files.
+pub const NETWORKS: [GraphNetwork; 1] = [GraphNetwork {
+    arch: MIDAS_SMALL,
+    mean: [0.485, 0.456, 0.406],
+    std: [0.229, 0.224, 0.225],
+    source: "not bundled: bring the official midas_v21_small_256.onnx (model-small.onnx) or \
+             midas_v21_small_256.tflite (model_opt.tflite) from github.com/isl-org/MiDaS releases \
+             (v2_1); MIT License, Copyright (c) 2019 Intel ISL (Intel Intelligent Systems Lab)",
+}];
+
+/// The [`GraphNetwork`] of `arch`, if it is one.
+pub fn network(arch: Arch) -> Option<&'static GraphNetwork> {
+    NETWORKS.iter().find(|n| n.arch == arch)
+}
+
+/// True where `arch` runs from a graph file (an imported graph, or a [`GraphNetwork`]).
+pub fn is_imported(arch: Arch) -> bool {
+    arch == GRAPH || network(arch).is_some()
+}
+
+/// `--model NAME --weights FILE` for a [`GraphNetwork`]: the file (`.onnx` or `.tflite`)
+/// lowered with the network's normalisation, at the file's size, `--size`, or the network's
+/// default where the file leaves it free.
+pub fn load_network(net: &GraphNetwork, req: &LoadRequest) -> Result<LoadedModel> {
+    let arch = net.arch;
+    let Some(path) = req.weights.as_deref() else {
+        return Err(Error::argument(
+            "--weights",
+            format!("{arch} is {}", net.source),
+        ));
+    };
+    let file = path.display().to_string();
+    if req.head.is_some() || req.upsample.is_some() {
+        return Err(Error::argument(
+            "--head",
+            format!(
+                "{arch} runs its authors' graph: --head and --upsample choose a built-in network's layers"
+            ),
+        ));
+    }
+    if let Some(s) = req.size {
+        arch.check_size(s)?;
+    }
+    let ext = path.extension().map(|e| e.to_ascii_lowercase());
+    let model = match ext.as_ref().and_then(|e| e.to_str()) {
+        Some("onnx") => OnnxModel::read(path)?,
+        Some("tflite") => {
+            let bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
+                file: file.clone(),
+                reason: e.to_string(),
+            })?;
+            let graph = crate::import::tflite::Graph::parse(&bytes, &file)?;
+            crate::import::tflite::to_onnx::to_onnx(&graph, None)?
+        }
+        _ => {
+            return Err(Error::argument(
+                "--weights",
+                format!("'{file}': {arch} reads its official .onnx or .tflite file"),
+            ));
+        }
+    };
+    let free = model.inputs.first().is_some_and(|p| {
+        p.dims.len() == 4
+            && p.dims[2..]
+                .iter()
+                .all(|d| matches!(d, crate::import::onnx::Dim::Free(_)))
+    });
+    let req = LoadRequest {
+        size: req.size.or(free.then_some(arch.default_size())),
+        mean: req.mean.or(Some(net.mean)),
+        std: req.std.or(Some(net.std)),
+        larger: req.larger.or(Some(arch.larger())),
+        ..req.clone()
+    };
+    let mut loaded = load_model(&model, path, &req, "--model")?;
+    arch.check_size(loaded.config.size)?;
+    loaded.config.arch = arch;
+    Ok(loaded)
+}
+
 /// True for the files [`load_graph`] reads (`.onnx`).
 pub fn is_graph_file(path: &Path) -> bool {
     path.extension()

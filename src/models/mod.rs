@@ -88,6 +88,13 @@ impl Arch {
         pydnet_kitti::ARCH,
     ];
 
+    /// Every network `--model` names: [`Arch::ALL`], then those run from their authors' graph
+    /// files ([`imported::NETWORKS`]).
+    pub fn named() -> Vec<Arch> {
+        let graphs = imported::NETWORKS.iter().map(|n| n.arch);
+        Arch::ALL.into_iter().chain(graphs).collect()
+    }
+
     /// The network of `def`.
     pub const fn new(def: &'static ModelDef) -> Self {
         Arch(def)
@@ -232,7 +239,7 @@ impl fmt::Display for Arch {
 
 /// The registered names as "a, b or c".
 pub fn names() -> String {
-    let names: Vec<&str> = Arch::ALL.iter().map(|a| a.name()).collect();
+    let names: Vec<&str> = Arch::named().iter().map(|a| a.name()).collect();
     match names.split_last() {
         Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),
         _ => names.join(""),
@@ -243,7 +250,7 @@ impl FromStr for Arch {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
         let lower = s.to_ascii_lowercase();
-        Arch::ALL
+        Arch::named()
             .into_iter()
             .find(|a| a.name() == lower)
             .ok_or_else(|| {
@@ -372,7 +379,7 @@ impl ModelConfig {
 
     /// "head relu, nearest upsampling": the choices that shape this network, for reports.
     pub fn describe_choices(&self) -> String {
-        if self.arch == imported::GRAPH {
+        if imported::is_imported(self.arch) {
             "lowered op by op".to_string()
         } else if self.arch.def().has_upsample {
             format!("head {}, {} upsampling", self.head, self.upsample)
@@ -526,6 +533,9 @@ pub fn synthetic_weights_path(arch: Arch) -> Option<PathBuf> {
 /// Loads weights, decides the architecture and configuration, and builds the graph. All
 /// checks of the file against the graph happen here, before any GPU work.
 pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
+    if let Some(net) = req.arch.and_then(imported::network) {
+        return imported::load_network(net, req);
+    }
     if let Some(p) = req
         .weights
         .as_deref()
