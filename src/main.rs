@@ -97,9 +97,13 @@ fn parse_cli() -> Result<Cli, ExitCode> {
 #[cfg(not(target_arch = "wasm32"))]
 fn dispatch(command: &Command) -> wgdepth::Result<()> {
     match command {
-        Command::Info(args) => match &args.model {
-            Some(model) => exec::info(args, model),
-            None => setup::info(&args.adapter),
+        Command::Info(args) => match (&args.model, args.network) {
+            (Some(model), _) => exec::info(args, model),
+            (None, Some(arch)) => {
+                print!("{}", setup::network_info(arch));
+                Ok(())
+            }
+            (None, None) => setup::info(&args.adapter),
         },
         Command::Exec(args) => exec::exec(args),
         Command::Run(args) => run::run(args),

@@ -414,6 +414,47 @@ fn model_flag_that_contradicts_the_file_says_what_the_file_is() {
     );
 }
 
+/// `info --model M`: each network's size rule, output sense and where its weights come from,
+/// bundled or the official file a user brings.
+#[test]
+fn info_names_each_networks_sizes_and_weights() {
+    let lines = [
+        (
+            "fastdepth",
+            "size         default 224x224, multiples of 32\noutput       depth in metres, larger = farther\nweights      bundled, trained: weights/fastdepth_quant.tflite\n",
+        ),
+        (
+            "pydnet",
+            "weights      bundled, synthetic: weights/pydnet_synthetic.safetensors\n",
+        ),
+        (
+            "midas-small",
+            "size         default the file's (256x256 where it leaves it free), multiples of 32\n",
+        ),
+    ];
+    for (model, want) in lines {
+        let (code, stdout, stderr) = wgdepth(&["info", "--model", model]);
+        assert_eq!(code, 0, "{stderr}");
+        assert!(
+            stdout.starts_with(&format!("network      {model}\n")),
+            "{stdout}"
+        );
+        assert!(stdout.contains(want), "{model}: {stdout}");
+    }
+    let (_, stdout, _) = wgdepth(&["info", "--model", "midas-small"]);
+    assert!(
+        stdout.contains("weights      not bundled: bring the official midas_v21_small_256.onnx")
+            && stdout.contains("MIT License"),
+        "{stdout}"
+    );
+    let (code, _, stderr) = wgdepth(&["info", "--model", "midas"]);
+    assert_eq!(code, 2);
+    assert!(
+        stderr.contains("pydnet-v1, pydnet, fastdepth, pydnet-kitti or midas-small"),
+        "{stderr}"
+    );
+}
+
 #[test]
 fn usage_mistakes_exit_2_and_other_errors_exit_1() {
     let out = tmp("never5.png");

@@ -730,6 +730,11 @@ fn pydnet_v1_tflite_lowered_generically_matches_the_structural_path() {
 /// lowered into `kernels` kernels, within 1e-5 (absolute and relative; outputs are within 2 of
 /// zero) of LiteRT on the CPU reference and the GPU.
 fn tflite_matches_litert(name: &str, kernels: usize) {
+    tflite_matches_litert_within(name, kernels, 1e-5);
+}
+
+/// As [`tflite_matches_litert`], the absolute tolerance `atol` instead.
+fn tflite_matches_litert_within(name: &str, kernels: usize, atol: f32) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tflite/ops");
     let file = format!("{name}.tflite");
     let bytes = std::fs::read(dir.join(&file)).unwrap();
@@ -752,7 +757,7 @@ fn tflite_matches_litert(name: &str, kernels: usize) {
         &cpu,
         &want,
         1e-5,
-        1e-5,
+        atol,
     );
     let Some(ctx) = common::gpu() else { return };
     let got = wgdepth::gpu::GpuGraph::new(ctx, &l.graph)
@@ -764,8 +769,18 @@ fn tflite_matches_litert(name: &str, kernels: usize) {
         &got,
         &want,
         1e-5,
-        1e-5,
+        atol,
     );
+}
+
+/// MiDaS small's architecture (1/16 of the channels) converted from ONNX by onnx2tf, the
+/// route of MiDaS's own `.tflite` release (`midas_onnx2tf.py`): NHWC throughout, weights
+/// transposed by the converter, the output squeezed to `[1, H, W]`. 136 kernels, as the
+/// ONNX file lowers to; LiteRT sums in its own order, and MiDaS's outputs (peak 171) grow
+/// f32 rounding through 24 blocks, so 2e-3 absolute, as for the ONNX file.
+#[test]
+fn midas_small_converted_by_onnx2tf_matches_litert() {
+    tflite_matches_litert_within("midas_small_1_16", 136, 2e-3);
 }
 
 /// AVERAGE_POOL_2D (2x2 stride-2 VALID on 23x31: the odd row and column dropped; 3x3 stride-1

@@ -35,8 +35,12 @@ pub struct ExecArgs {
 /// `info` with a model.
 #[derive(Args)]
 pub struct InfoArgs {
-    /// A model (.onnx) to describe; without one, the GPU adapters.
+    /// A model (.onnx or .tflite graph) to describe; without one (or --model), the GPU
+    /// adapters.
     pub model: Option<PathBuf>,
+    /// A network to describe instead: its sizes, output, and where its weights come from.
+    #[arg(long = "model", value_parser = super::args::parse_arch, conflicts_with = "model")]
+    pub network: Option<wgdepth::models::Arch>,
     /// Input size WIDTHxHEIGHT for graphs whose size is free (MACs are counted at it).
     #[arg(long)]
     pub size: Option<Size>,
@@ -120,7 +124,11 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
             output_dims(&model, lowered.graph.shape(lowered.graph.output)),
             out.to_nchw(),
         ),
-        Layout::Nhwc => (vec![1, out.h, out.w, out.c], out.data.clone()),
+        // A declared `[1, H, W]` (one channel dropped) is written so; HWC is NHWC's order.
+        Layout::Nhwc => match output_dims(&model, lowered.graph.shape(lowered.graph.output)) {
+            d if d.len() == 3 => (d, out.data.clone()),
+            _ => (vec![1, out.h, out.w, out.c], out.data.clone()),
+        },
     };
     let bytes = npy::to_bytes(&dims, &values);
     write_atomically(&out_path, &bytes)?;

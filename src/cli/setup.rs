@@ -104,6 +104,37 @@ pub fn info(args: &AdapterArgs) -> Result<()> {
     context::info_report(args.adapter.as_deref()).map(|s| print!("{s}"))
 }
 
+/// `info --model M`: the network's sizes, what its output means, and where its weights come
+/// from (bundled, or the official file a user brings).
+pub fn network_info(arch: Arch) -> String {
+    let def = arch.def();
+    let weights = match models::imported::network(arch) {
+        Some(net) => net.source.to_string(),
+        None => {
+            let kind = if def.trained_weights.is_some() {
+                "trained"
+            } else {
+                "synthetic"
+            };
+            format!("bundled, {kind}: {}", arch.bundled_weights())
+        }
+    };
+    let default = if models::imported::is_imported(arch) {
+        format!(
+            "the file's ({} where it leaves it free)",
+            arch.default_size()
+        )
+    } else {
+        arch.default_size().to_string()
+    };
+    format!(
+        "network      {arch}\nsize         default {default}, multiples of {}\noutput       {}, larger = {}\nweights      {weights}\n",
+        arch.size_multiple(),
+        def.output_meaning,
+        arch.larger(),
+    )
+}
+
 /// `import`: converts, builds the network from the result to check it, then writes it.
 pub fn import(args: &ImportArgs) -> Result<()> {
     let (input, out) = (&args.input, &args.out);

@@ -697,6 +697,10 @@ impl Rewrite<'_> {
                 (_, a, b) if a == b => Ok(nchw),
                 (false, &[1, h, w, 1], b) if b == [1, 1, h, w] => Ok(true),
                 (true, &[1, 1, h, w], b) if b == [1, h, w, 1] => Ok(false),
+                // One channel dropped (a depth map's `[1, H, W]` output): no layout left.
+                (false, &[1, h, w, 1], b) | (true, &[1, 1, h, w], b) if b == [1, h, w] => {
+                    Ok(false)
+                }
                 (_, a, b) => Err(self.error(
                     op,
                     format!("reshapes {a:?} to {b:?}; wgdepth reshapes one channel between NHWC and NCHW only"),
@@ -732,6 +736,15 @@ impl Rewrite<'_> {
                 self.inits.insert(shape.clone(), Value::ints(to));
                 let (x, out) = (self.name(self.input(op, 0)?), self.name(op.outputs[0]));
                 self.node("Reshape", vec![x, shape], out, vec![]);
+                return Ok(true);
+            }
+            "RESHAPE" if self.g.tensors[op.outputs[0]].shape.len() == 3 => {
+                // The single channel dropped (output_layout checked it): ONNX's Squeeze of
+                // its axis 1, which the lowering takes at the graph's output.
+                let axes = format!("axes#{}", self.inits.len());
+                self.inits.insert(axes.clone(), Value::ints(vec![1]));
+                let (x, out) = (self.name(self.input(op, 0)?), self.name(op.outputs[0]));
+                self.node("Squeeze", vec![x, axes], out, vec![]);
                 return Ok(true);
             }
             // Layout plumbing (output_layout checked it): the same data, HWC in the engine.
