@@ -78,6 +78,35 @@ pub const NETWORKS: [GraphNetwork; 1] = [GraphNetwork {
              (v2_1); MIT License, Copyright (c) 2019 Intel ISL (Intel Intelligent Systems Lab)",
 }];
 
+/// `--head`/`--upsample` refused, and `--size` checked against `arch`'s rule, for a graph that
+/// `what` (the file, or the network) names.
+fn check_graph_request(req: &LoadRequest, arch: Arch, what: &str) -> Result<()> {
+    if let Some(flag) = [
+        (req.head.is_some(), "--head"),
+        (req.upsample.is_some(), "--upsample"),
+    ]
+    .into_iter()
+    .find_map(|(given, flag)| given.then_some(flag))
+    {
+        return Err(Error::argument(
+            flag,
+            format!("{what}: --head and --upsample choose a built-in network's layers"),
+        ));
+    }
+    req.size.map_or(Ok(()), |s| arch.check_size(s))
+}
+
+/// The `.tflite` file at `path` rewritten as ONNX nodes, at its one output.
+fn read_tflite(path: &Path) -> Result<OnnxModel> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
+        file: file.clone(),
+        reason: e.to_string(),
+    })?;
+    let graph = crate::import::tflite::Graph::parse(&bytes, &file)?;
+    crate::import::tflite::to_onnx::to_onnx(&graph, None)
+}
+
 /// The [`GraphNetwork`] of `arch`, if it is one.
 pub fn network(arch: Arch) -> Option<&'static GraphNetwork> {
     NETWORKS.iter().find(|n| n.arch == arch)
@@ -100,28 +129,11 @@ pub fn load_network(net: &GraphNetwork, req: &LoadRequest) -> Result<LoadedModel
         ));
     };
     let file = path.display().to_string();
-    if req.head.is_some() || req.upsample.is_some() {
-        return Err(Error::argument(
-            "--head",
-            format!(
-                "{arch} runs its authors' graph: --head and --upsample choose a built-in network's layers"
-            ),
-        ));
-    }
-    if let Some(s) = req.size {
-        arch.check_size(s)?;
-    }
+    check_graph_request(req, arch, &format!("{arch} runs its authors' graph"))?;
     let ext = path.extension().map(|e| e.to_ascii_lowercase());
     let model = match ext.as_ref().and_then(|e| e.to_str()) {
         Some("onnx") => OnnxModel::read(path)?,
-        Some("tflite") => {
-            let bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
-                file: file.clone(),
-                reason: e.to_string(),
-            })?;
-            let graph = crate::import::tflite::Graph::parse(&bytes, &file)?;
-            crate::import::tflite::to_onnx::to_onnx(&graph, None)?
-        }
+        Some("tflite") => read_tflite(path)?,
         _ => {
             return Err(Error::argument(
                 "--weights",
@@ -158,26 +170,12 @@ pub fn is_graph_file(path: &Path) -> bool {
 /// of one channel, at the file's size or `req.size` (required where the file leaves it free).
 pub fn load_graph(path: &Path, req: &LoadRequest) -> Result<LoadedModel> {
     let file = path.display().to_string();
-    if req.head.is_some() || req.upsample.is_some() {
-        return Err(Error::argument(
-            if req.head.is_some() {
-                "--head"
-            } else {
-                "--upsample"
-            },
-            format!(
-                "'{file}' is a whole graph: --head and --upsample choose a built-in network's layers"
-            ),
-        ));
-    }
+    check_graph_request(req, GRAPH, &format!("'{file}' is a whole graph"))?;
     if let Some(a) = req.arch {
         return Err(Error::argument(
             "--model",
             format!("'{file}' is an ONNX graph, not a checkpoint of {a}; leave --model out"),
         ));
-    }
-    if let Some(s) = req.size {
-        GRAPH.check_size(s)?;
     }
     let model = OnnxModel::read(path)?;
     load_model(&model, path, req, "ONNX graph")
@@ -189,24 +187,8 @@ pub fn load_graph(path: &Path, req: &LoadRequest) -> Result<LoadedModel> {
 pub fn load_tflite_graph(path: &Path, req: &LoadRequest, known: &Error) -> Result<LoadedModel> {
     let file = path.display().to_string();
     let as_graph = || -> Result<LoadedModel> {
-        if req.head.is_some() || req.upsample.is_some() {
-            return Err(Error::argument(
-                "--head",
-                format!(
-                    "'{file}' is not a built-in network: --head and --upsample choose a built-in network's layers"
-                ),
-            ));
-        }
-        if let Some(s) = req.size {
-            GRAPH.check_size(s)?;
-        }
-        let bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
-            file: file.clone(),
-            reason: e.to_string(),
-        })?;
-        let graph = crate::import::tflite::Graph::parse(&bytes, &file)?;
-        let model = crate::import::tflite::to_onnx::to_onnx(&graph, None)?;
-        load_model(&model, path, req, "TFLite graph")
+        check_graph_request(req, GRAPH, &format!("'{file}' is not a built-in network"))?;
+        load_model(&read_tflite(path)?, path, req, "TFLite graph")
     };
     // Each part without the file's name, which the error gives once.
     let problem = |e: &Error| match e {
