@@ -244,18 +244,10 @@ fn read_model(path: &Path, output: Option<&str>) -> Result<(OnnxModel, Layout)> 
         .map(str::to_ascii_lowercase);
     match ext.as_deref() {
         Some("onnx") => Ok((OnnxModel::read(path)?, Layout::Nchw)),
-        Some("tflite") => {
-            let label = path.display().to_string();
-            let bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
-                file: label.clone(),
-                reason: e.to_string(),
-            })?;
-            let g = wgdepth::import::tflite::Graph::parse(&bytes, &label)?;
-            Ok((
-                wgdepth::import::tflite::to_onnx::to_onnx(&g, output)?,
-                Layout::Nhwc,
-            ))
-        }
+        Some("tflite") => Ok((
+            wgdepth::import::tflite::to_onnx::read(path, output)?,
+            Layout::Nhwc,
+        )),
         _ => Err(Error::argument(
             "model",
             format!(

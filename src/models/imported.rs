@@ -96,17 +96,6 @@ fn check_graph_request(req: &LoadRequest, arch: Arch, what: &str) -> Result<()> 
     req.size.map_or(Ok(()), |s| arch.check_size(s))
 }
 
-/// The `.tflite` file at `path` rewritten as ONNX nodes, at its one output.
-fn read_tflite(path: &Path) -> Result<OnnxModel> {
-    let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
-        file: file.clone(),
-        reason: e.to_string(),
-    })?;
-    let graph = crate::import::tflite::Graph::parse(&bytes, &file)?;
-    crate::import::tflite::to_onnx::to_onnx(&graph, None)
-}
-
 /// The [`GraphNetwork`] of `arch`, if it is one.
 pub fn network(arch: Arch) -> Option<&'static GraphNetwork> {
     NETWORKS.iter().find(|n| n.arch == arch)
@@ -133,7 +122,7 @@ pub fn load_network(net: &GraphNetwork, req: &LoadRequest) -> Result<LoadedModel
     let ext = path.extension().map(|e| e.to_ascii_lowercase());
     let model = match ext.as_ref().and_then(|e| e.to_str()) {
         Some("onnx") => OnnxModel::read(path)?,
-        Some("tflite") => read_tflite(path)?,
+        Some("tflite") => crate::import::tflite::to_onnx::read(path, None)?,
         _ => {
             return Err(Error::argument(
                 "--weights",
@@ -188,7 +177,12 @@ pub fn load_tflite_graph(path: &Path, req: &LoadRequest, known: &Error) -> Resul
     let file = path.display().to_string();
     let as_graph = || -> Result<LoadedModel> {
         check_graph_request(req, GRAPH, &format!("'{file}' is not a built-in network"))?;
-        load_model(&read_tflite(path)?, path, req, "TFLite graph")
+        load_model(
+            &crate::import::tflite::to_onnx::read(path, None)?,
+            path,
+            req,
+            "TFLite graph",
+        )
     };
     // Each part without the file's name, which the error gives once.
     let problem = |e: &Error| match e {
