@@ -2,7 +2,8 @@
 // src/gpu/shader.rs). ACT and ACT_PARAM are pipeline override constants, so each
 // pipeline compiles to exactly one branch.
 //   0 none, 1 ReLU, 2 ReLU6, 3 LeakyReLU(ACT_PARAM), 4 sigmoid, 5 ACT_PARAM * sigmoid,
-//   6 ELU(ACT_PARAM), 7 tanh, 8 hard swish, 9 hard sigmoid(ACT_PARAM, 0.5), 10 softplus
+//   6 ELU(ACT_PARAM), 7 tanh, 8 hard swish, 9 hard sigmoid(ACT_PARAM, 0.5), 10 softplus,
+//   11 reciprocal
 override ACT: u32 = 0u;
 override ACT_PARAM: f32 = 0.0;
 
@@ -30,6 +31,8 @@ fn activate4(v: vec4<f32>) -> vec4<f32> {
         return clamp(ACT_PARAM * v + 0.5, vec4<f32>(0.0), vec4<f32>(1.0));
     } else if (ACT == 10u) {
         return select(log(1.0 + exp(v)), v, v > vec4<f32>(20.0));
+    } else if (ACT == 11u) {
+        return 1.0 / v;
     }
     return v;
 }

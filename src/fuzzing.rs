@@ -88,6 +88,22 @@ pub fn onnx(bytes: &[u8]) -> Result<()> {
         .map(|_| ())
 }
 
+/// A PyTorch checkpoint (`.pth`): verified and read, then taken as both halves of a
+/// MonoDepth2 release and lowered at 64x32, as `--model monodepth2` would, without running it.
+pub fn pth(bytes: &[u8]) -> Result<()> {
+    use crate::import::pth::Checkpoint;
+    use crate::models::monodepth2::{Release, graph};
+    let ck = Checkpoint::parse(bytes, LABEL)?;
+    let release = Release {
+        encoder: ck.clone(),
+        depth: ck,
+        size: Size::new(64, 32),
+        stereo: false,
+        path: PathBuf::from(LABEL),
+    };
+    crate::import::onnx::lower::lower(&graph(&release)?, Some(release.size)).map(|_| ())
+}
+
 /// A `.npy` file: read, then checked as a network input of its own size would be.
 pub fn npy(bytes: &[u8]) -> Result<()> {
     let path = Path::new("fuzz-input.npy");

@@ -431,6 +431,10 @@ fn info_names_each_networks_sizes_and_weights() {
             "midas-small",
             "size         default the file's (256x256 where it leaves it free), multiples of 32\n",
         ),
+        (
+            "monodepth2",
+            "size         default the release's training size (encoder.pth's width and height: 640x192 or 1024x320), multiples of 32\noutput       depth from disp_to_depth(0.1, 100)",
+        ),
     ];
     for (model, want) in lines {
         let (code, stdout, stderr) = wgdepth(&["info", "--model", model]);
@@ -447,10 +451,16 @@ fn info_names_each_networks_sizes_and_weights() {
             && stdout.contains("MIT License"),
         "{stdout}"
     );
+    let (_, stdout, _) = wgdepth(&["info", "--model", "monodepth2"]);
+    assert!(
+        stdout.contains("github.com/nianticlabs/monodepth2")
+            && stdout.contains("non-commercial use only"),
+        "{stdout}"
+    );
     let (code, _, stderr) = wgdepth(&["info", "--model", "midas"]);
     assert_eq!(code, 2);
     assert!(
-        stderr.contains("pydnet-v1, pydnet, fastdepth, pydnet-kitti or midas-small"),
+        stderr.contains("pydnet-v1, pydnet, fastdepth, pydnet-kitti, midas-small or monodepth2"),
         "{stderr}"
     );
 }

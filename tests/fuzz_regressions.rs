@@ -9,10 +9,11 @@ use std::time::{Duration, Instant};
 
 type Harness = fn(&[u8]) -> wgdepth::error::Result<()>;
 
-const TARGETS: [(&str, Harness); 7] = [
+const TARGETS: [(&str, Harness); 8] = [
     ("safetensors", wgdepth::fuzzing::checkpoint),
     ("tflite", wgdepth::fuzzing::tflite),
     ("onnx", wgdepth::fuzzing::onnx),
+    ("pth", wgdepth::fuzzing::pth),
     ("tfjs", wgdepth::fuzzing::tfjs),
     ("npy", wgdepth::fuzzing::npy),
     ("image", wgdepth::fuzzing::image),

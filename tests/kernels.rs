@@ -1069,3 +1069,71 @@ fn binary_matches_reference() {
         }
     }
 }
+
+/// The reciprocal epilogue (ONNX `Reciprocal`, MonoDepth2's `disp_to_depth`) in the three
+/// kernels that take it in MonoDepth2's graph and the lowering's fusions: conv, 1x1 conv, and
+/// the 1x1 depthwise affine (one channel, as the depth head). Outside the other activations'
+/// shared cases because `1 / x` near 0 amplifies rounding without bound: each bias here is
+/// 3 and the weights small, so every output lies in [1.5, 4.5].
+#[test]
+fn reciprocal_epilogue_matches_reference() {
+    let mut rng = Rng::new(11);
+    let act = Activation::Reciprocal;
+    let offset = |rng: &mut Rng, n: usize| rng.vec(n, 0.2).iter().map(|b| b + 3.0).collect();
+    // (h, w, cin, cout): odd sizes, channels not divisible by 4.
+    for (h, w, cin, cout) in [(7, 9, 5, 6), (8, 8, 16, 32)] {
+        let mut g = Graph::new(Shape { h, w, c: cin });
+        let (wts, bias) = (rng.vec(9 * cin * cout, 0.02), offset(&mut rng, cout));
+        g.conv2d(
+            "conv",
+            &[Graph::INPUT],
+            (3, 3, cout),
+            1,
+            Padding::Explicit(1),
+            wts,
+            bias,
+            act,
+        )
+        .unwrap();
+        let x = random_tensor(&mut rng, h, w, cin);
+        let what = format!("reciprocal conv2d {h}x{w}x{cin}->{cout}");
+        gpu_matches_cpu(&what, &g, &x, 1e-5, 1e-6);
+    }
+    let (h, w, cin, cout) = (9, 7, 13, 3);
+    let mut g = Graph::new(Shape { h, w, c: cin });
+    let (wts, bias) = (rng.vec(cin * cout, 0.05), offset(&mut rng, cout));
+    g.pointwise("pw", Graph::INPUT, cout, wts, bias, act)
+        .unwrap();
+    let x = random_tensor(&mut rng, h, w, cin);
+    gpu_matches_cpu("reciprocal pointwise 9x7x13->3", &g, &x, 1e-5, 1e-6);
+    // 1 / (0.5 x + 2.5), x in [-1, 1].
+    let affine = |h: usize, w: usize| {
+        let mut g = Graph::new(Shape { h, w, c: 1 });
+        let op = Depthwise {
+            kh: 1,
+            kw: 1,
+            stride: 1,
+            padding: Padding::Explicit(0),
+            c: 1,
+            weights: vec![0.5],
+            bias: vec![2.5],
+            act,
+        };
+        g.add("affine", op, &[Graph::INPUT]).unwrap();
+        g
+    };
+    let x = random_tensor(&mut rng, 11, 13, 1);
+    gpu_matches_cpu(
+        "reciprocal 1x1 depthwise 11x13x1",
+        &affine(11, 13),
+        &x,
+        1e-5,
+        1e-6,
+    );
+    // Hand-worked: at x = -1, 0, 1 it is 1/2, 2/5, 1/3.
+    let x = wgdepth::Tensor::new(1, 3, 1, vec![-1.0, 0.0, 1.0]);
+    assert_eq!(
+        affine(1, 3).run_cpu(&x).unwrap().data,
+        [0.5, 0.4, 1.0 / 3.0]
+    );
+}

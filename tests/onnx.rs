@@ -151,25 +151,6 @@ fn monodepth2_architecture_matches_onnxruntime() {
     matches_onnxruntime("monodepth2_1_16", 65);
 }
 
-/// The fill `torch_exports.py` describes: element `i` of tensor `name` is
-/// `offset + scale * (2u - 1)`, u from splitmix64 of the name's FNV-1a hash, in f32.
-fn fill(name: &str, count: usize, scale: f32, offset: f32) -> Vec<f32> {
-    let mut h: u64 = 0xCBF2_9CE4_8422_2325;
-    for b in name.bytes() {
-        h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01B3);
-    }
-    (0..count as u64)
-        .map(|i| {
-            let mut z = h.wrapping_add((i + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            let u = (z >> 40) as f32 * 2f32.powi(-24);
-            offset + scale * (2.0 * u - 1.0)
-        })
-        .collect()
-}
-
 /// `NAME_graph.onnx` with each initializer whose `doc_string` reads `wgdepth-fill scale=S
 /// offset=O` given its fill inline (the file names external data that is never written).
 fn filled(name: &str) -> OnnxModel {
@@ -195,7 +176,7 @@ fn filled_proto(name: &str) -> proto::ModelProto {
         };
         let n = t.dims.iter().product::<i64>() as usize;
         let name = t.name.clone().unwrap_or_default();
-        let values = fill(&name, n, field("scale="), field("offset="));
+        let values = common::fill(&name, n, field("scale="), field("offset="));
         t.raw_data = Some(values.iter().flat_map(|v| v.to_le_bytes()).collect());
         t.external_data.clear();
         t.set_data_location(DataLocation::Default);

@@ -44,7 +44,9 @@ pub struct ModelArgs {
     pub model: Option<Arch>,
     /// A safetensors checkpoint, a .tflite file or a TF.js model.json; default: the model's
     /// bundled weights (trained where it has them). Or a whole ONNX graph (.onnx) of one RGB
-    /// input and one output channel, lowered onto wgdepth's kernels.
+    /// input and one output channel, lowered onto wgdepth's kernels. Networks that are not
+    /// bundled take their authors' files: midas-small its .onnx or .tflite, monodepth2 a
+    /// release folder (or its .zip) holding encoder.pth and depth.pth.
     #[arg(long)]
     pub weights: Option<PathBuf>,
     /// What larger output values mean: inverse (inverse depth, disparity: nearer) or depth

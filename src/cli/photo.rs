@@ -340,8 +340,8 @@ pub fn occlude(args: &OccludeArgs) -> Result<()> {
         None => wgdepth::occlusion::default_sprite(),
     };
     let loaded = models::load(&args.model.request())?;
-    let (arch, name) = (loaded.config.arch, loaded.name());
-    if args.points.is_none() && !arch.def().metric {
+    let name = loaded.name();
+    if args.points.is_none() && !loaded.metric {
         return Err(Error::argument(
             "--points",
             format!(

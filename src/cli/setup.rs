@@ -119,13 +119,9 @@ pub fn network_info(arch: Arch) -> String {
             format!("bundled, {kind}: {}", arch.bundled_weights())
         }
     };
-    let default = if models::imported::is_imported(arch) {
-        format!(
-            "the file's ({} where it leaves it free)",
-            arch.default_size()
-        )
-    } else {
-        arch.default_size().to_string()
+    let default = match models::imported::network(arch) {
+        Some(net) => net.size_rule.to_string(),
+        None => arch.default_size().to_string(),
     };
     format!(
         "network      {arch}\nsize         default {default}, multiples of {}\noutput       {}, larger = {}\nweights      {weights}\n",
@@ -190,7 +186,7 @@ pub fn synth_weights(args: &SynthWeightsArgs) -> Result<()> {
             return Err(Error::argument(
                 "--model",
                 format!(
-                    "{arch} runs from its authors' graph file, which has no synthetic checkpoint; it is {}",
+                    "{arch} runs from its authors' files and has no synthetic checkpoint; it is {}",
                     net.source
                 ),
             ));

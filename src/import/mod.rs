@@ -1,10 +1,12 @@
 //! Readers of the formats trained networks were published in: TensorFlow Lite flatbuffers
-//! ([`tflite`]) and TF.js graph-model files ([`tfjs`]). They know formats, not networks:
+//! ([`tflite`]), TF.js graph-model files ([`tfjs`]), ONNX models ([`onnx`]) and PyTorch
+//! checkpoints ([`pth`]). They know formats, not networks:
 //! each verifies an untrusted file and yields what it holds (a TFLite graph, or the TF.js
 //! tensors its caller names); which network that is, and its checkpoint, are decided where
 //! the networks are defined.
 
 pub mod onnx;
+pub mod pth;
 pub mod tfjs;
 pub mod tflite;
 

@@ -42,8 +42,8 @@ const DEF: ModelDef = ModelDef {
 /// never names it and no checkpoint is recognised as it.
 pub const GRAPH: Arch = Arch::new(&DEF);
 
-/// A network `--model` names whose authors publish it as a whole graph (ONNX or TFLite) that
-/// cannot be bundled: the user brings the file, wgdepth knows its preprocessing and output.
+/// A network `--model` names whose authors publish files that cannot be bundled: the user
+/// brings them, wgdepth knows how to read them, their preprocessing and their output.
 pub struct GraphNetwork {
     /// The network (not in [`Arch::ALL`]: it has no builder and no bundled weights).
     pub arch: Arch,
@@ -54,6 +54,20 @@ pub struct GraphNetwork {
     pub std: [f32; 3],
     /// Where the official file comes from and its licence, as its authors state them.
     pub source: &'static str,
+    /// Where its default input size comes from, for `info --model`.
+    pub size_rule: &'static str,
+    /// Reads the official file (or folder) at the path `--weights` gives.
+    pub read: fn(&Path) -> Result<FromFile>,
+}
+
+/// What a [`GraphNetwork`]'s file holds: the graph, and what the file says of itself.
+pub struct FromFile {
+    /// The network as ONNX (an exported graph, or one written from a checkpoint).
+    pub model: OnnxModel,
+    /// The size it was trained at, where the file says (MonoDepth2's encoder does).
+    pub size: Option<Size>,
+    /// True where this file's output is in metres (a stereo-trained MonoDepth2).
+    pub metric: bool,
 }
 
 const MIDAS_SMALL_DEF: ModelDef = ModelDef {
@@ -68,15 +82,72 @@ const MIDAS_SMALL_DEF: ModelDef = ModelDef {
 /// decoder; ImageNet normalisation; relative inverse depth, larger = nearer.
 pub const MIDAS_SMALL: Arch = Arch::new(&MIDAS_SMALL_DEF);
 
-/// The networks run from their authors' graph files.
-pub const NETWORKS: [GraphNetwork; 1] = [GraphNetwork {
-    arch: MIDAS_SMALL,
-    mean: [0.485, 0.456, 0.406],
-    std: [0.229, 0.224, 0.225],
-    source: "not bundled: bring the official midas_v21_small_256.onnx (model-small.onnx) or \
-             midas_v21_small_256.tflite (model_opt.tflite) from github.com/isl-org/MiDaS releases \
-             (v2_1); MIT License, Copyright (c) 2019 Intel ISL (Intel Intelligent Systems Lab)",
-}];
+const MONODEPTH2_DEF: ModelDef = ModelDef {
+    name: "monodepth2",
+    default_size: Size::new(640, 192),
+    size_multiple: 32,
+    output_meaning: "depth from disp_to_depth(0.1, 100): relative for mono models, metres (x5.4) for stereo-trained ones",
+    larger: Larger::Farther,
+    ..DEF
+};
+
+/// MonoDepth2 (Godard et al.): ResNet18 encoder and its depth decoder, from the release's
+/// `encoder.pth` and `depth.pth` ([`super::monodepth2`]); depth, larger = farther.
+pub const MONODEPTH2: Arch = Arch::new(&MONODEPTH2_DEF);
+
+/// The networks run from their authors' files.
+pub const NETWORKS: [GraphNetwork; 2] = [
+    GraphNetwork {
+        arch: MIDAS_SMALL,
+        mean: [0.485, 0.456, 0.406],
+        std: [0.229, 0.224, 0.225],
+        source: "not bundled: bring the official midas_v21_small_256.onnx (model-small.onnx) or \
+                 midas_v21_small_256.tflite (model_opt.tflite) from github.com/isl-org/MiDaS releases \
+                 (v2_1); MIT License, Copyright (c) 2019 Intel ISL (Intel Intelligent Systems Lab)",
+        size_rule: "the file's (256x256 where it leaves it free)",
+        read: read_graph_file,
+    },
+    GraphNetwork {
+        arch: MONODEPTH2,
+        mean: [0.45; 3],
+        std: [0.225; 3],
+        source: "not bundled: bring an official release folder (or its .zip), e.g. mono_640x192 \
+                 with encoder.pth and depth.pth, from github.com/nianticlabs/monodepth2 (README, \
+                 \"Pretrained models\"); Monodepth2 licence, Copyright Niantic, Inc. 2019: \
+                 non-commercial use only",
+        size_rule: "the release's training size (encoder.pth's width and height: 640x192 or \
+                    1024x320)",
+        read: |path| {
+            let release = super::monodepth2::read_release(path)?;
+            Ok(FromFile {
+                model: super::monodepth2::graph(&release)?,
+                size: Some(release.size),
+                metric: release.stereo,
+            })
+        },
+    },
+];
+
+/// An official `.onnx` or `.tflite` file, as it is.
+fn read_graph_file(path: &Path) -> Result<FromFile> {
+    let file = path.display().to_string();
+    let ext = path.extension().map(|e| e.to_ascii_lowercase());
+    let model = match ext.as_ref().and_then(|e| e.to_str()) {
+        Some("onnx") => OnnxModel::read(path)?,
+        Some("tflite") => crate::import::tflite::to_onnx::read(path, None)?,
+        _ => {
+            return Err(Error::argument(
+                "--weights",
+                format!("'{file}': the official file is an .onnx or .tflite file"),
+            ));
+        }
+    };
+    Ok(FromFile {
+        model,
+        size: None,
+        metric: false,
+    })
+}
 
 /// `--head`/`--upsample` refused, and `--size` checked against `arch`'s rule, for a graph that
 /// `what` (the file, or the network) names.
@@ -117,19 +188,12 @@ pub fn load_network(net: &GraphNetwork, req: &LoadRequest) -> Result<LoadedModel
             format!("{arch} is {}", net.source),
         ));
     };
-    let file = path.display().to_string();
     check_graph_request(req, arch, &format!("{arch} runs its authors' graph"))?;
-    let ext = path.extension().map(|e| e.to_ascii_lowercase());
-    let model = match ext.as_ref().and_then(|e| e.to_str()) {
-        Some("onnx") => OnnxModel::read(path)?,
-        Some("tflite") => crate::import::tflite::to_onnx::read(path, None)?,
-        _ => {
-            return Err(Error::argument(
-                "--weights",
-                format!("'{file}': {arch} reads its official .onnx or .tflite file"),
-            ));
-        }
-    };
+    let FromFile {
+        model,
+        size,
+        metric,
+    } = (net.read)(path)?;
     let free = model.inputs.first().is_some_and(|p| {
         p.dims.len() == 4
             && p.dims[2..]
@@ -137,7 +201,7 @@ pub fn load_network(net: &GraphNetwork, req: &LoadRequest) -> Result<LoadedModel
                 .all(|d| matches!(d, crate::import::onnx::Dim::Free(_)))
     });
     let req = LoadRequest {
-        size: req.size.or(free.then_some(arch.default_size())),
+        size: req.size.or(size).or(free.then_some(arch.default_size())),
         mean: req.mean.or(Some(net.mean)),
         std: req.std.or(Some(net.std)),
         larger: req.larger.or(Some(arch.larger())),
@@ -146,6 +210,7 @@ pub fn load_network(net: &GraphNetwork, req: &LoadRequest) -> Result<LoadedModel
     let mut loaded = load_model(&model, path, &req, "--model")?;
     arch.check_size(loaded.config.size)?;
     loaded.config.arch = arch;
+    loaded.metric = metric;
     Ok(loaded)
 }
 
@@ -240,6 +305,7 @@ fn load_model(
         weights_path: PathBuf::from(path),
         arch_source,
         larger: req.larger.unwrap_or(DEF.larger),
+        metric: false,
     })
 }
 

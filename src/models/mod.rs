@@ -12,6 +12,7 @@
 pub mod fastdepth;
 mod files;
 pub mod imported;
+pub mod monodepth2;
 pub mod pydnet;
 pub mod pydnet_kitti;
 pub mod pydnet_v1;
@@ -491,6 +492,9 @@ pub struct LoadedModel {
     pub arch_source: &'static str,
     /// What larger output values mean: the network's, or `--output-sense`.
     pub larger: Larger,
+    /// True where the output is in metres (the network's [`ModelDef::metric`], or what its
+    /// file says: a stereo-trained MonoDepth2).
+    pub metric: bool,
 }
 
 impl LoadedModel {
@@ -623,6 +627,7 @@ fn from_weights(
         weights_path: path,
         arch_source,
         larger: req.larger.unwrap_or(arch.larger()),
+        metric: arch.def().metric,
     })
 }
 

@@ -146,6 +146,8 @@ pub enum Activation {
     HardSigmoid(f32),
     /// `ln(1 + exp(x))`, as `x` past 20 (where the two agree to f32).
     Softplus,
+    /// `1 / x` (ONNX `Reciprocal`; MonoDepth2's `disp_to_depth`).
+    Reciprocal,
 }
 
 impl Activation {
@@ -186,6 +188,7 @@ impl Activation {
                     x.exp().ln_1p()
                 }
             }
+            Activation::Reciprocal => 1.0 / x,
         }
     }
 
@@ -203,6 +206,7 @@ impl Activation {
             Activation::HardSwish => (8, 0.0),
             Activation::HardSigmoid(a) => (9, a),
             Activation::Softplus => (10, 0.0),
+            Activation::Reciprocal => (11, 0.0),
         };
         [("ACT", code as f64), ("ACT_PARAM", param as f64)]
     }

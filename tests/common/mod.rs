@@ -213,3 +213,23 @@ pub fn wgdepth(args: &[&str]) -> (i32, String, String) {
         stderr,
     )
 }
+
+/// The fill of the synthetic-weight files (`tests/data/onnx/torch_exports.py`,
+/// `tests/data/pth/monodepth2_release.py`): element `i` of tensor `name` is
+/// `offset + scale * (2u - 1)`, u from splitmix64 of the name's FNV-1a hash, in f32.
+pub fn fill(name: &str, count: usize, scale: f32, offset: f32) -> Vec<f32> {
+    let mut h: u64 = 0xCBF2_9CE4_8422_2325;
+    for b in name.bytes() {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01B3);
+    }
+    (0..count as u64)
+        .map(|i| {
+            let mut z = h.wrapping_add((i + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            let u = (z >> 40) as f32 * 2f32.powi(-24);
+            offset + scale * (2.0 * u - 1.0)
+        })
+        .collect()
+}

@@ -45,6 +45,7 @@ pub const LOWERED: &[&str] = &[
     "Mul",
     "PRelu",
     "Pad",
+    "Reciprocal",
     "Relu",
     "Resize",
     "Shape",
@@ -606,7 +607,7 @@ impl Lowering<'_> {
             "ConvTranspose" => self.conv_transpose(node),
             "BatchNormalization" => self.batch_norm(node),
             "Relu" | "LeakyRelu" | "Sigmoid" | "Clip" | "Elu" | "Tanh" | "HardSwish"
-            | "HardSigmoid" | "Softplus" | "PRelu" => self.activation(node),
+            | "HardSigmoid" | "Softplus" | "PRelu" | "Reciprocal" => self.activation(node),
             "Pad" => self.pad(node),
             "MaxPool" | "AveragePool" | "GlobalAveragePool" => self.pool(node),
             "Add" | "Sub" | "Mul" | "Div" => self.arithmetic(node),
@@ -1171,6 +1172,7 @@ impl Lowering<'_> {
             "Tanh" => Activation::Tanh,
             "HardSwish" => Activation::HardSwish,
             "Softplus" => Activation::Softplus,
+            "Reciprocal" => Activation::Reciprocal,
             "HardSigmoid" => {
                 let beta = attribute(node, "beta").map_or(0.5, |a| a.f());
                 if beta != 0.5 {

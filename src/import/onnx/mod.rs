@@ -3,6 +3,7 @@
 //! and byte count, external data kept inside the model's folder and inside its file. What it
 //! yields knows no network; [`lower`] turns the graph into wgdepth's.
 
+pub mod build;
 pub mod fold;
 pub mod lower;
 mod resize;

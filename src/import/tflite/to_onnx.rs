@@ -12,7 +12,8 @@ use std::collections::HashMap;
 
 use super::{Constant, Fused, Graph, OpInfo, OpOptions};
 use crate::error::{Error, Result};
-use crate::import::onnx::proto::{AttributeProto, NodeProto, attribute_proto::AttributeType};
+use crate::import::onnx::build::{float_attr, int_attr, ints_attr, text_attr};
+use crate::import::onnx::proto::{AttributeProto, NodeProto};
 use crate::import::onnx::{Data, Dim, OnnxModel, Port, Value};
 
 /// The ops [`to_onnx`] rewrites.
@@ -67,42 +68,6 @@ const NHWC_ONLY: &[&str] = &[
     "STRIDED_SLICE",
     "TRANSPOSE_CONV",
 ];
-
-fn int_attr(name: &str, v: i64) -> AttributeProto {
-    AttributeProto {
-        name: Some(name.into()),
-        i: Some(v),
-        r#type: Some(AttributeType::Int as i32),
-        ..Default::default()
-    }
-}
-
-fn ints_attr(name: &str, v: &[i64]) -> AttributeProto {
-    AttributeProto {
-        name: Some(name.into()),
-        ints: v.to_vec(),
-        r#type: Some(AttributeType::Ints as i32),
-        ..Default::default()
-    }
-}
-
-fn float_attr(name: &str, v: f32) -> AttributeProto {
-    AttributeProto {
-        name: Some(name.into()),
-        f: Some(v),
-        r#type: Some(AttributeType::Float as i32),
-        ..Default::default()
-    }
-}
-
-fn text_attr(name: &str, v: &str) -> AttributeProto {
-    AttributeProto {
-        name: Some(name.into()),
-        s: Some(v.as_bytes().to_vec()),
-        r#type: Some(AttributeType::String as i32),
-        ..Default::default()
-    }
-}
 
 struct Rewrite<'g> {
     g: &'g Graph,
