@@ -48,7 +48,9 @@ pub struct Depth {
 impl Depth {
     /// Opens the page's WebGPU device and loads `model` (`pydnet-v1`, `pydnet`, `fastdepth`,
     /// `pydnet-kitti`) from `weights`, the bytes of a `.tflite` or `.safetensors` file named
-    /// `file_name`, at `width` x `height` (0 x 0: the network's default size).
+    /// `file_name`, at `width` x `height` (0 x 0: the network's default size). The networks
+    /// that are not bundled take their authors' file the same way: `midas-small` its `.onnx`
+    /// or `.tflite`, `monodepth2` a release `.zip`.
     pub async fn create(
         model: String,
         weights: Vec<u8>,

@@ -133,6 +133,13 @@ fn prelu_per_channel_matches_onnxruntime() {
     matches_onnxruntime("prelu", 6);
 }
 
+/// MonoDepth2's `disp_to_depth` tail: the Sigmoid fused into the conv, Mul and Add one 1x1
+/// affine, the Reciprocal its epilogue: 5 nodes, 2 kernels.
+#[test]
+fn reciprocal_matches_onnxruntime() {
+    matches_onnxruntime("reciprocal", 2);
+}
+
 /// A squeeze-and-excitation gate (its Mul broadcasting one pixel), Sub and Div of two computed
 /// tensors, a constant minus a tensor and ONNX's default nearest resize on tap tables: 16 nodes,
 /// 13 kernels. The branch conv is read by the Sub before its Sigmoid, so the Sigmoid is not
@@ -281,6 +288,23 @@ fn midas_small_by_name_normalises_as_its_authors_do() {
     let (dims, got) = npy::read_f32(&raw).unwrap();
     let got = Tensor::new(dims[0], dims[1], 1, got);
     common::assert_close("run --model midas-small", &got, &want, 1e-4, 2e-3);
+    // The browser's path, the file as bytes: the same graph as from its path.
+    let req = wgdepth::models::LoadRequest {
+        arch: Some(wgdepth::models::imported::MIDAS_SMALL),
+        ..Default::default()
+    };
+    let from_path = wgdepth::models::load(&wgdepth::models::LoadRequest {
+        weights: Some(file.clone()),
+        ..req.clone()
+    })
+    .unwrap();
+    let bytes = std::fs::read(&file).unwrap();
+    let from_bytes = wgdepth::models::load_bytes(&bytes, "midas_small.onnx", &req).unwrap();
+    let raw_x = Tensor::new(x.h, x.w, 3, pair(name).0.data);
+    assert_eq!(
+        from_bytes.graph.run_cpu(&raw_x).unwrap().data,
+        from_path.graph.run_cpu(&raw_x).unwrap().data
+    );
     // Not bundled: the error says where the official file comes from; sizes are MiDaS's.
     let bare = ["run", "--model", "midas-small", "--input", &i, "--raw", &r];
     let (code, _, stderr) = common::wgdepth(&bare);

@@ -193,10 +193,11 @@ fn release_zip(folder: &str) -> PathBuf {
     path
 }
 
-/// `run --model monodepth2` from the release's .zip and from its encoder.pth path: the raw
-/// output is the graph's for the same input (a `.npy` at the network's size, so no resize
-/// comes between), the reports name the network and its metric sense; without `--weights`
-/// one line says where the release comes from.
+/// A release's folder, its .zip (from its path and as bytes, as the browser gives it) and its
+/// encoder.pth's path load the same graph; `run --model monodepth2` of the .zip writes the
+/// graph's output for the same input (a `.npy` at the network's size, so no resize comes
+/// between) and names the network and its output; without `--weights` one line says where the
+/// release comes from.
 #[test]
 fn run_reads_the_release_zip_and_its_files() {
     let folder = "mono_640x192";
@@ -204,43 +205,51 @@ fn run_reads_the_release_zip_and_its_files() {
     let (x, _) = reference(folder, 640, 192);
     let input = common::tmp("md2_input.npy");
     std::fs::write(&input, wgdepth::npy::to_bytes(&[x.h, x.w, x.c], &x.data)).unwrap();
-    let want = wgdepth::models::load(&wgdepth::models::LoadRequest {
+    let req = wgdepth::models::LoadRequest {
         arch: Some(wgdepth::models::imported::MONODEPTH2),
-        weights: Some(release(folder)),
         ..Default::default()
-    })
-    .unwrap()
-    .graph
-    .run_cpu(&x)
-    .unwrap();
-    let encoder = release(folder).join("encoder.pth");
-    for weights in [&zip, &encoder] {
-        let raw = common::tmp("md2_raw.npy");
-        let (w, i, r) = (weights.display(), input.display(), raw.display());
-        let (w, i, r) = (w.to_string(), i.to_string(), r.to_string());
-        let args = [
-            "run",
-            "--model",
-            "monodepth2",
-            "--weights",
-            &w,
-            "--input",
-            &i,
-            "--raw",
-            &r,
-        ];
-        let (code, stdout, stderr) = common::wgdepth_on_any(&args);
-        assert_eq!(code, 0, "{stderr}");
-        assert!(
-            stdout.contains("monodepth2") && stdout.contains("at 640x192"),
-            "{stdout}"
-        );
-        assert!(stdout.contains("disp_to_depth(0.1, 100)"), "{stdout}");
-        let (dims, got) = wgdepth::npy::read_f32(&raw).unwrap();
-        assert_eq!(dims, [192, 640]);
-        let got = Tensor::new(192, 640, 1, got);
-        common::assert_close(&format!("run --weights {w}"), &got, &want, 1e-4, 1e-5);
-    }
+    };
+    let load = |weights: &Path| {
+        wgdepth::models::load(&wgdepth::models::LoadRequest {
+            weights: Some(weights.to_path_buf()),
+            ..req.clone()
+        })
+        .unwrap()
+        .graph
+    };
+    let graph = load(&release(folder));
+    // The same graph from the .zip, from encoder.pth's path, and (the browser's path) from the
+    // .zip's bytes.
+    assert!(load(&zip) == graph && load(&release(folder).join("encoder.pth")) == graph);
+    let bytes = std::fs::read(&zip).unwrap();
+    let from_bytes = wgdepth::models::load_bytes(&bytes, "mono_640x192.zip", &req).unwrap();
+    assert!(from_bytes.graph == graph);
+    let want = graph.run_cpu(&x).unwrap();
+    let raw = common::tmp("md2_raw.npy");
+    let (w, i, r) = (zip.display(), input.display(), raw.display());
+    let (w, i, r) = (w.to_string(), i.to_string(), r.to_string());
+    let args = [
+        "run",
+        "--model",
+        "monodepth2",
+        "--weights",
+        &w,
+        "--input",
+        &i,
+        "--raw",
+        &r,
+    ];
+    let (code, stdout, stderr) = common::wgdepth_on_any(&args);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("monodepth2") && stdout.contains("at 640x192"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("disp_to_depth(0.1, 100)"), "{stdout}");
+    let (dims, got) = wgdepth::npy::read_f32(&raw).unwrap();
+    assert_eq!(dims, [192, 640]);
+    let got = Tensor::new(192, 640, 1, got);
+    common::assert_close("run --weights the .zip", &got, &want, 1e-4, 1e-5);
     let bare = [
         "run",
         "--model",
@@ -267,8 +276,11 @@ fn bokeh_and_occlude_take_the_release() {
     let mono = release("mono_640x192");
     let out = common::tmp("md2_bokeh.png");
     let (s, o) = (stereo.display().to_string(), out.display().to_string());
+    // At 320x96, not the release's 1024x320: what is checked here is the path, not the numbers.
     let bokeh = [
         "bokeh",
+        "--size",
+        "320x96",
         "--model",
         "monodepth2",
         "--weights",
@@ -288,6 +300,8 @@ fn bokeh_and_occlude_take_the_release() {
     let occlude = |weights: &str| {
         common::wgdepth_on_any(&[
             "occlude",
+            "--size",
+            "320x96",
             "--model",
             "monodepth2",
             "--weights",

@@ -1,5 +1,5 @@
-// The demo page: loads a trained network's own file into wgdepth's WebAssembly build, runs it
-// on a photo or the webcam with WebGPU, and shows the colour depth map (or the bokeh) beside
+// The demo page: loads a trained network's own file (or one the user brings) into wgdepth's
+// WebAssembly build, runs it on a photo or the webcam with WebGPU, and shows the colour depth map (or the bokeh) beside
 // it with the frame time. URL parameters (for links and the page test): ?model=NAME&photo=FILE.
 import init, { Depth } from "./pkg/wgdepth.js";
 
@@ -9,7 +9,15 @@ const WEIGHTS = {
   "pydnet-kitti": "pydnet_kitti.tflite",
 };
 
+// The networks whose authors' files are not bundled: the user brings them (the file picker
+// beside the network, or dropped on the page), and they never leave the page.
+const BRING = {
+  "midas-small": "its official midas_v21_small_256.onnx or .tflite (github.com/isl-org/MiDaS, MIT)",
+  "monodepth2": "an official release .zip, e.g. mono_640x192.zip (github.com/nianticlabs/monodepth2, non-commercial)",
+};
+
 const $ = (id) => document.getElementById(id);
+let brought = null; // { model, name, bytes } of the last file brought
 const photo = $("photo");
 const out = $("depth");
 const params = new URLSearchParams(location.search);
@@ -25,19 +33,39 @@ function say(text, state) {
   if (state) document.body.dataset.state = state;
 }
 
+// The network `name` loaded, or null where it waits for the user's file.
 async function network(name) {
-  if (net && net.model === name) return net;
-  if (!WEIGHTS[name]) throw new Error(`unknown network '${name}'`);
-  say(`loading ${name}…`, "loading");
-  const file = WEIGHTS[name];
-  const response = await fetch(`../weights/${file}`);
-  if (!response.ok) throw new Error(`../weights/${file}: HTTP ${response.status}`);
-  const bytes = new Uint8Array(await response.arrayBuffer());
+  $("bring").hidden = !BRING[name];
+  const file = WEIGHTS[name] ?? (brought?.model === name ? brought.name : null);
+  if (net && net.model === name && net.file === file) return net;
+  let bytes;
+  if (WEIGHTS[name]) {
+    say(`loading ${name}…`, "loading");
+    const response = await fetch(`../weights/${file}`);
+    if (!response.ok) throw new Error(`../weights/${file}: HTTP ${response.status}`);
+    bytes = new Uint8Array(await response.arrayBuffer());
+  } else if (BRING[name]) {
+    if (!file) {
+      say(`${name} is not bundled: choose ${BRING[name]} beside the network, or drop it here`, "waiting");
+      return null;
+    }
+    say(`loading ${name} from ${file}…`, "loading");
+    bytes = brought.bytes;
+  } else {
+    throw new Error(`unknown network '${name}'`);
+  }
   if (net) net.free();
   net = null;
   net = await Depth.create(name, bytes, file, 0, 0);
+  net.file = file;
   times.length = 0;
   return net;
+}
+
+// A network file the user brought (picker or drop), for the network chosen.
+async function bring(f) {
+  brought = { model: $("model").value, name: f.name, bytes: new Uint8Array(await f.arrayBuffer()) };
+  await frame();
 }
 
 function median(v) {
@@ -51,6 +79,7 @@ async function frame() {
   busy = true;
   try {
     const n = await network($("model").value);
+    if (!n) return;
     const img = photo.getContext("2d").getImageData(0, 0, photo.width, photo.height);
     const bokeh = $("bokeh").checked;
     const t0 = performance.now();
@@ -130,6 +159,16 @@ async function main() {
   $("file").onchange = () => {
     const f = $("file").files[0];
     if (f) loadPhoto(URL.createObjectURL(f));
+  };
+  $("weights").onchange = () => $("weights").files[0] && bring($("weights").files[0]);
+  // A dropped photo is shown; a dropped network file is the chosen network's.
+  document.body.ondragover = (e) => e.preventDefault();
+  document.body.ondrop = (e) => {
+    e.preventDefault();
+    const f = e.dataTransfer.files[0];
+    if (!f) return;
+    if (/\.(onnx|tflite|zip)$/i.test(f.name)) bring(f);
+    else loadPhoto(URL.createObjectURL(f));
   };
   $("webcam").onclick = () => webcam().catch((e) => say(`webcam: ${e.message ?? e}`, "error"));
   await loadPhoto(`../data/images/${params.get("photo") ?? $("sample").value}`);

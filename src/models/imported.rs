@@ -58,6 +58,8 @@ pub struct GraphNetwork {
     pub size_rule: &'static str,
     /// Reads the official file (or folder) at the path `--weights` gives.
     pub read: fn(&Path) -> Result<FromFile>,
+    /// Reads the official file from its bytes and name (the browser's file picker).
+    pub parse: fn(&[u8], &str) -> Result<FromFile>,
 }
 
 /// What a [`GraphNetwork`]'s file holds: the graph, and what the file says of itself.
@@ -106,6 +108,7 @@ pub const NETWORKS: [GraphNetwork; 2] = [
                  (v2_1); MIT License, Copyright (c) 2019 Intel ISL (Intel Intelligent Systems Lab)",
         size_rule: "the file's (256x256 where it leaves it free)",
         read: read_graph_file,
+        parse: parse_graph_file,
     },
     GraphNetwork {
         arch: MONODEPTH2,
@@ -117,16 +120,42 @@ pub const NETWORKS: [GraphNetwork; 2] = [
                  non-commercial use only",
         size_rule: "the release's training size (encoder.pth's width and height: 640x192 or \
                     1024x320)",
-        read: |path| {
-            let release = super::monodepth2::read_release(path)?;
-            Ok(FromFile {
-                model: super::monodepth2::graph(&release)?,
-                size: Some(release.size),
-                metric: release.stereo,
-            })
-        },
+        read: |path| release(super::monodepth2::read_release(path)?),
+        parse: |bytes, name| release(super::monodepth2::release_from_zip(bytes, name)?),
     },
 ];
+
+/// A MonoDepth2 release as its graph, training size and sense.
+fn release(r: super::monodepth2::Release) -> Result<FromFile> {
+    Ok(FromFile {
+        model: super::monodepth2::graph(&r)?,
+        size: Some(r.size),
+        metric: r.stereo,
+    })
+}
+
+/// [`read_graph_file`] from the file's bytes (`name` gives its kind; no external data).
+fn parse_graph_file(bytes: &[u8], name: &str) -> Result<FromFile> {
+    let ext = Path::new(name).extension().map(|e| e.to_ascii_lowercase());
+    let model = match ext.as_ref().and_then(|e| e.to_str()) {
+        Some("onnx") => OnnxModel::parse(bytes, name, None)?,
+        Some("tflite") => crate::import::tflite::to_onnx::to_onnx(
+            &crate::import::tflite::Graph::parse(bytes, name)?,
+            None,
+        )?,
+        _ => {
+            return Err(Error::argument(
+                "--weights",
+                format!("'{name}': the official file is an .onnx or .tflite file"),
+            ));
+        }
+    };
+    Ok(FromFile {
+        model,
+        size: None,
+        metric: false,
+    })
+}
 
 /// An official `.onnx` or `.tflite` file, as it is.
 fn read_graph_file(path: &Path) -> Result<FromFile> {
@@ -189,11 +218,35 @@ pub fn load_network(net: &GraphNetwork, req: &LoadRequest) -> Result<LoadedModel
         ));
     };
     check_graph_request(req, arch, &format!("{arch} runs its authors' graph"))?;
+    finish_network(net, (net.read)(path)?, path, req)
+}
+
+/// [`load_network`] from the official file's bytes and name (the browser's file picker).
+pub fn load_network_bytes(
+    net: &GraphNetwork,
+    bytes: &[u8],
+    name: &str,
+    req: &LoadRequest,
+) -> Result<LoadedModel> {
+    let arch = net.arch;
+    check_graph_request(req, arch, &format!("{arch} runs its authors' graph"))?;
+    finish_network(net, (net.parse)(bytes, name)?, Path::new(name), req)
+}
+
+/// `net`'s file lowered with its normalisation, at `req`'s size, the file's, or the
+/// network's default where the file leaves it free.
+fn finish_network(
+    net: &GraphNetwork,
+    from: FromFile,
+    path: &Path,
+    req: &LoadRequest,
+) -> Result<LoadedModel> {
+    let arch = net.arch;
     let FromFile {
         model,
         size,
         metric,
-    } = (net.read)(path)?;
+    } = from;
     let free = model.inputs.first().is_some_and(|p| {
         p.dims.len() == 4
             && p.dims[2..]

@@ -593,6 +593,9 @@ pub fn load(req: &LoadRequest) -> Result<LoadedModel> {
 /// names it in errors. `req.arch`, when given, is checked against what the file holds as
 /// `--model` is; `req.weights` is not read.
 pub fn load_bytes(bytes: &[u8], name: &str, req: &LoadRequest) -> Result<LoadedModel> {
+    if let Some(net) = req.arch.and_then(imported::network) {
+        return imported::load_network_bytes(net, bytes, name, req);
+    }
     let weights = files::weights_from_bytes(bytes, name)?;
     from_weights(weights, PathBuf::from(name), None, req)
 }

@@ -55,10 +55,6 @@ pub struct Release {
 /// the authors publish it), or either `.pth` file with the other beside it.
 pub fn read_release(path: &Path) -> Result<Release> {
     let file = path.display().to_string();
-    let unreadable = |reason: String| Error::WeightsUnreadable {
-        file: file.clone(),
-        reason,
-    };
     let (encoder, depth) = if path.is_dir() {
         (
             Checkpoint::read(&path.join("encoder.pth"))?,
@@ -68,13 +64,7 @@ pub fn read_release(path: &Path) -> Result<Release> {
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("zip"))
     {
-        let bytes = std::fs::read(path).map_err(|e| unreadable(e.to_string()))?;
-        let mut z = zip::ZipArchive::new(std::io::Cursor::new(bytes.as_slice()))
-            .map_err(|e| Error::checkpoint(&file, format!("not a zip archive: {e}")))?;
-        (
-            zip_member(&mut z, &file, "encoder.pth")?,
-            zip_member(&mut z, &file, "depth.pth")?,
-        )
+        return release_from_zip(&crate::weights::read_file(path)?, &file);
     } else {
         let dir = path.parent().unwrap_or(Path::new("."));
         let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
@@ -92,6 +82,20 @@ pub fn read_release(path: &Path) -> Result<Release> {
             Checkpoint::read(&dir.join("depth.pth"))?,
         )
     };
+    release_of(encoder, depth, path)
+}
+
+/// A release from the bytes of its `.zip` (`file` names it in errors and reports).
+pub fn release_from_zip(bytes: &[u8], file: &str) -> Result<Release> {
+    let mut z = zip::ZipArchive::new(std::io::Cursor::new(bytes))
+        .map_err(|e| Error::checkpoint(file, format!("not a zip archive: {e}")))?;
+    let encoder = zip_member(&mut z, file, "encoder.pth")?;
+    let depth = zip_member(&mut z, file, "depth.pth")?;
+    release_of(encoder, depth, Path::new(file))
+}
+
+/// The release of the two state dicts, with the encoder's training size and `use_stereo`.
+fn release_of(encoder: Checkpoint, depth: Checkpoint, path: &Path) -> Result<Release> {
     let int = |key: &str| match encoder.get(key) {
         Some(Entry::Int(v)) if (32..=8192).contains(v) && v % 32 == 0 => Ok(*v as usize),
         Some(other) => Err(Error::checkpoint(

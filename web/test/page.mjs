@@ -2,7 +2,8 @@
 // (Debian's, driven by playwright-core) with WebGPU on SwiftShader, runs the trained PyDNet on
 // a bundled photo, and checks the depth canvas against the native build's colour image of the
 // same photo (data/results/table_depth.png, written by `wgdepth run`); then the same for the
-// bokeh toggle (data/results/table_bokeh.png). Saves a screenshot of the page.
+// bokeh toggle (data/results/table_bokeh.png), and MiDaS small from a file given to the page
+// (data/results/table_midas_small_1_16.png). Saves a screenshot of the page.
 //   node web/test/page.mjs [screenshot.png]     (after sh web/build.sh)
 import { createServer } from "node:http";
 import { readFile } from "node:fs/promises";
@@ -92,6 +93,25 @@ try {
   await page.evaluate(() => { document.body.dataset.state = "loading"; });
   await page.check("#bokeh");
   await check("bokeh", "data/results/table_bokeh.png");
+  // A network that is not bundled waits for its file, then runs the one the user brings:
+  // MiDaS small's architecture at 1/16 width (tests/data/onnx/midas_small_1_16.onnx), against
+  // `wgdepth run --model midas-small --weights` of it (data/results/table_midas_small_1_16.png).
+  await page.evaluate(() => { document.body.dataset.state = "loading"; });
+  await page.uncheck("#bokeh");
+  await page.waitForSelector("body[data-state=done]", { timeout: 300000 });
+  await page.evaluate(() => { document.body.dataset.state = "loading"; });
+  await page.selectOption("#model", "midas-small");
+  await page.waitForSelector("body[data-state=waiting]", { timeout: 60000 });
+  const prompt = await page.textContent("#status");
+  if (!prompt.includes("midas-small is not bundled") || await page.isHidden("#bring")) {
+    throw new Error(`no file prompt for midas-small: ${prompt}`);
+  }
+  console.log(`midas-small before its file: ${prompt}`);
+  await page.setInputFiles("#weights", join(ROOT, "tests/data/onnx/midas_small_1_16.onnx"));
+  const m = await check("midas-small", "data/results/table_midas_small_1_16.png");
+  if (m.model !== "midas-small" || m.width !== 96 || m.height !== 64) {
+    throw new Error(`midas-small ran as ${m.model} at ${m.width}x${m.height}`);
+  }
 } catch (e) {
   console.error(`page test FAILED: ${e.message}`);
   failed = true;

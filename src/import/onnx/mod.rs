@@ -143,12 +143,8 @@ pub struct OnnxModel {
 impl OnnxModel {
     /// Reads and verifies the model at `path` (external data relative to its folder).
     pub fn read(path: &Path) -> Result<Self> {
-        let file = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
-            file: file.clone(),
-            reason: e.to_string(),
-        })?;
-        Self::parse(&bytes, &file, path.parent())
+        let bytes = crate::weights::read_file(path)?;
+        Self::parse(&bytes, &path.display().to_string(), path.parent())
     }
 
     /// Verifies a model held in `bytes`, named `file` in errors; `dir` is where its external

@@ -51,12 +51,8 @@ pub struct Checkpoint {
 impl Checkpoint {
     /// Reads and verifies the checkpoint at `path`.
     pub fn read(path: &Path) -> Result<Self> {
-        let file = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|e| Error::WeightsUnreadable {
-            file: file.clone(),
-            reason: e.to_string(),
-        })?;
-        Self::parse(&bytes, &file)
+        let bytes = crate::weights::read_file(path)?;
+        Self::parse(&bytes, &path.display().to_string())
     }
 
     /// Verifies and reads a checkpoint's bytes (`file` names it in errors).
@@ -89,6 +85,23 @@ impl Checkpoint {
         };
         let mut entries = Vec::new();
         flatten("", items, &storages, &mut entries).map_err(corrupt)?;
+        // A key set twice keeps its last value, in its first place (Python's dict).
+        let mut slots: Vec<Option<(String, Entry)>> = entries.into_iter().map(Some).collect();
+        let (mut first, mut order) = (HashMap::new(), Vec::new());
+        for i in 0..slots.len() {
+            let name = slots[i]
+                .as_ref()
+                .map(|(n, _)| n.clone())
+                .unwrap_or_default();
+            match first.get(&name) {
+                Some(&j) => slots[j] = slots[i].take(),
+                None => {
+                    first.insert(name, i);
+                    order.push(i);
+                }
+            }
+        }
+        let entries = order.into_iter().filter_map(|i| slots[i].take()).collect();
         Ok(Checkpoint {
             file: file.to_string(),
             entries,
@@ -158,7 +171,7 @@ fn storages_of(v: &Py, out: &mut HashMap<String, Storage>) -> R<()> {
 fn storage_bytes(s: &Storage) -> R<usize> {
     s.numel
         .checked_mul(s.dtype.size())
-        .filter(|&n| n <= MAX_ELEMENTS * 8)
+        .filter(|&n| n <= MAX_ELEMENTS.saturating_mul(8))
         .ok_or_else(|| format!("storage '{}' of {} elements is too large", s.key, s.numel))
 }
 

@@ -29,7 +29,8 @@ pub enum Py {
     Tuple(Vec<Py>),
     /// A list.
     List(Vec<Py>),
-    /// A dict (an `OrderedDict` too), in insertion order.
+    /// A dict (an `OrderedDict` too): its items in insertion order, a key set twice listed
+    /// twice (the later one is its value).
     Dict(Vec<(Py, Py)>),
     /// One of [`ALLOWED`], not called.
     Global(&'static str),
@@ -305,12 +306,11 @@ impl Machine<'_> {
         }
         match self.top()? {
             Py::Dict(d) => {
+                // In order, repeats kept: the reader of the dict lets the last one win (a
+                // search here would make a dict of n items cost n^2).
                 let mut it = items.into_iter();
                 while let (Some(k), Some(v)) = (it.next(), it.next()) {
-                    match d.iter_mut().find(|(key, _)| *key == k) {
-                        Some(slot) => slot.1 = v,
-                        None => d.push((k, v)),
-                    }
+                    d.push((k, v));
                 }
                 Ok(())
             }

@@ -910,12 +910,8 @@ fn input_is_nchw(g: &Graph, input: usize) -> bool {
 
 /// The `.tflite` file at `path`, verified and rewritten by [`to_onnx`] (at `output`).
 pub fn read(path: &std::path::Path, output: Option<&str>) -> Result<OnnxModel> {
-    let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| crate::error::Error::WeightsUnreadable {
-        file: file.clone(),
-        reason: e.to_string(),
-    })?;
-    to_onnx(&Graph::parse(&bytes, &file)?, output)
+    let bytes = crate::weights::read_file(path)?;
+    to_onnx(&Graph::parse(&bytes, &path.display().to_string())?, output)
 }
 
 /// `g` as an ONNX model of its one input and its output `output` (a tensor name; required

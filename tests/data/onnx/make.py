@@ -366,6 +366,28 @@ def prelu():
     return model_of(nodes, inits, "prelu", [1, 3, 11, 13], ("y", [1, 2, 11, 13]))
 
 
+def reciprocal():
+    """MonoDepth2's disp_to_depth as its exporter writes it: a conv's sigmoid, times (1/0.1 -
+    1/100), plus 1/100, Reciprocal. Its own seed (27), so it is the same file whichever
+    cases are made; IR version 10 (onnxruntime 1.23, which made it, reads up to 11)."""
+    own = np.random.default_rng(27)
+    inits = [numpy_helper.from_array((own.standard_normal(s) * 0.3).astype(np.float32), n)
+             for n, s in (("w", (2, 3, 3, 3)), ("b", (2,)))] + [
+             numpy_helper.from_array(np.array([9.99], np.float32), "scale"),
+             numpy_helper.from_array(np.array([0.01], np.float32), "min")]
+    n = helper.make_node
+    nodes = [
+        n("Conv", ["x", "w", "b"], ["c"], name="conv", pads=[1, 1, 1, 1]),
+        n("Sigmoid", ["c"], ["disp"], name="disp"),
+        n("Mul", ["disp", "scale"], ["m"], name="mul"),
+        n("Add", ["m", "min"], ["s"], name="add"),
+        n("Reciprocal", ["s"], ["y"], name="depth"),
+    ]
+    m = model_of(nodes, inits, "reciprocal", [1, 3, 13, 11], ("y", [1, 2, 13, 11]))
+    m.ir_version = 10
+    return m, own.standard_normal((1, 3, 13, 11)).astype(np.float32)
+
+
 def with_op(model, op, **attrs):
     """`model` with a node of `op` after its output (an op wgdepth does not lower)."""
     m = onnx.ModelProto()
@@ -407,6 +429,7 @@ def main():
     print("midas_small_1_16.onnx:", len(ms.graph.node), "nodes")
     pr = prelu()
     write_case("prelu", pr, rng.standard_normal((1, 3, 11, 13)).astype(np.float32))
+    write_case("reciprocal", *reciprocal())
 
     onnx.save(with_op(model, "Softmax", axis=1), os.path.join(HERE, "bad_softmax.onnx"))
     escape = onnx.ModelProto()

@@ -47,7 +47,8 @@ import torch.nn.functional as F
 import torchvision
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+sys.path.insert(0, os.path.dirname(HERE))
+from fill import fill  # noqa: E402 (tests/data/fill.py)
 FILLED = 16  # float initializers of at least this many elements are filled
 
 
@@ -191,25 +192,6 @@ class MidasSmall(nn.Module):
 
 
 # --- the deterministic fill -----------------------------------------------------------------
-
-
-def fnv1a64(name):
-    h = 0xCBF29CE484222325
-    for b in name.encode():
-        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
-    return np.uint64(h)
-
-
-def fill(name, count, scale, offset):
-    """The values tests/onnx.rs computes for an initializer of `count` elements."""
-    with np.errstate(over="ignore"):
-        z = fnv1a64(name) + (np.arange(count, dtype=np.uint64) + np.uint64(1)) * GOLDEN
-        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        z = z ^ (z >> np.uint64(31))
-    u = (z >> np.uint64(40)).astype(np.float32) * np.float32(2.0**-24)
-    t = np.float32(2) * u - np.float32(1)
-    return np.float32(offset) + np.float32(scale) * t
 
 
 def fill_scale(dims):

@@ -18,10 +18,13 @@ Two folders are made, so both of torch.save's formats and both sizes are read:
   PyTorch 0.4.1, which trained the released models, wrote), `use_stereo` False.
 - `mono+stereo_1024x320`: the zip format of PyTorch 1.6 and later, `use_stereo` True.
 
+(The legacy format keys its storages by their objects' addresses, so its files differ from run
+to run in those keys; each committed skeleton and its JSON are of one run.)
+
 The files (57 MB a folder) are not committed. Every float tensor of 16 or more elements but the
 batch norms' running statistics (measured on the test input at 640x192, as training leaves
 them, so the maps keep unit scale and the sigmoid is not saturated) holds a deterministic fill, element i being `O + S * (2u - 1)` in f32 with u = (splitmix64(fnv1a64(name)
-+ (i + 1) * 0x9E3779B97F4A7C15) >> 40) / 2^24 (the fill of tests/data/onnx/torch_exports.py).
++ (i + 1) * 0x9E3779B97F4A7C15) >> 40) / 2^24 (tests/data/fill.py).
 What is committed is each file with those bytes cut out (`NAME.pth.skel`) and where they were
 (`NAME.pth.json`: the file's length and SHA-256, and per hole its offset, tensor, count, S and
 O); tests/pth.rs puts the fills back, checks the SHA-256 (so it reads the very bytes PyTorch
@@ -33,6 +36,7 @@ exact result, which PyTorch's own float32 run misses by up to 7.8e-6 (640x192) a
 import hashlib
 import json
 import os
+import sys
 from collections import OrderedDict
 
 import numpy as np
@@ -42,26 +46,9 @@ import torch.nn.functional as F
 import torchvision
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+sys.path.insert(0, os.path.dirname(HERE))
+from fill import fill  # noqa: E402 (tests/data/fill.py)
 FILLED = 16
-
-
-def fnv1a64(name):
-    h = 0xCBF29CE484222325
-    for b in name.encode():
-        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
-    return np.uint64(h)
-
-
-def fill(name, count, scale, offset):
-    with np.errstate(over="ignore"):
-        z = fnv1a64(name) + (np.arange(count, dtype=np.uint64) + np.uint64(1)) * GOLDEN
-        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        z = z ^ (z >> np.uint64(31))
-    u = (z >> np.uint64(40)).astype(np.float32) * np.float32(2.0**-24)
-    t = np.float32(2) * u - np.float32(1)
-    return np.float32(offset) + np.float32(scale) * t
 
 
 def scale_offset(name, shape):
