@@ -159,23 +159,21 @@ fn parse_graph_file(bytes: &[u8], name: &str) -> Result<FromFile> {
 
 /// An official `.onnx` or `.tflite` file, as it is.
 fn read_graph_file(path: &Path) -> Result<FromFile> {
-    let file = path.display().to_string();
-    let ext = path.extension().map(|e| e.to_ascii_lowercase());
-    let model = match ext.as_ref().and_then(|e| e.to_str()) {
-        Some("onnx") => OnnxModel::read(path)?,
-        Some("tflite") => crate::import::tflite::to_onnx::read(path, None)?,
-        _ => {
-            return Err(Error::argument(
-                "--weights",
-                format!("'{file}': the official file is an .onnx or .tflite file"),
-            ));
-        }
-    };
-    Ok(FromFile {
-        model,
-        size: None,
-        metric: false,
-    })
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("onnx"))
+    {
+        // Its external data, if any, lies beside it.
+        return Ok(FromFile {
+            model: OnnxModel::read(path)?,
+            size: None,
+            metric: false,
+        });
+    }
+    parse_graph_file(
+        &crate::weights::read_file(path)?,
+        &path.display().to_string(),
+    )
 }
 
 /// `--head`/`--upsample` refused, and `--size` checked against `arch`'s rule, for a graph that
