@@ -384,35 +384,15 @@ fn tensor(t: &TensorView, storages: &Storages) -> R<Entry> {
     let n = s.dtype.size();
     let el = |i: usize| &bytes[i * n..(i + 1) * n];
     let shape = t.size.clone();
+    // Each element's bytes, widened to f32.
+    let floats = |f: fn(&[u8]) -> f32| {
+        Entry::Tensor(t.size.clone(), index.iter().map(|&i| f(el(i))).collect())
+    };
     Ok(match s.dtype {
-        Dtype::F32 => Entry::Tensor(
-            shape,
-            index
-                .iter()
-                .map(|&i| f32::from_le_bytes(el(i).try_into().expect("4")))
-                .collect(),
-        ),
-        Dtype::F16 => Entry::Tensor(
-            shape,
-            index
-                .iter()
-                .map(|&i| half::f16::from_le_bytes(el(i).try_into().expect("2")).to_f32())
-                .collect(),
-        ),
-        Dtype::BF16 => Entry::Tensor(
-            shape,
-            index
-                .iter()
-                .map(|&i| half::bf16::from_le_bytes(el(i).try_into().expect("2")).to_f32())
-                .collect(),
-        ),
-        Dtype::F64 => Entry::Tensor(
-            shape,
-            index
-                .iter()
-                .map(|&i| f64::from_le_bytes(el(i).try_into().expect("8")) as f32)
-                .collect(),
-        ),
+        Dtype::F32 => floats(|b| f32::from_le_bytes(b.try_into().expect("4"))),
+        Dtype::F16 => floats(|b| half::f16::from_le_bytes(b.try_into().expect("2")).to_f32()),
+        Dtype::BF16 => floats(|b| half::bf16::from_le_bytes(b.try_into().expect("2")).to_f32()),
+        Dtype::F64 => floats(|b| f64::from_le_bytes(b.try_into().expect("8")) as f32),
         int => Entry::IntTensor(
             shape,
             index
