@@ -21,7 +21,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let pix = i / p.c;
     let oy = i32(pix / p.out_w);
     let ox = i32(pix % p.out_w);
-    var best = -3.4028235e38;
+    // -f32::MAX by its bits: Tint rejects the decimal -3.4028235e38 as out of f32's range.
+    var best = bitcast<f32>(0xff7fffffu);
     var sum = 0.0;
     var inside = 0u;
     var padded = 0u;

@@ -104,6 +104,27 @@ pub fn pth(bytes: &[u8]) -> Result<()> {
     crate::import::onnx::lower::lower(&graph(&release)?, Some(release.size)).map(|_| ())
 }
 
+/// A TensorFlow checkpoint as one input: the `.index`'s length (u32, little-endian), the
+/// `.index`, then its one data shard. Verified and read, every float tensor taken (CRCs
+/// checked), then taken as DSNet's checkpoint and lowered at 64x32, as `--model dsnet` would,
+/// without running it.
+pub fn tf_checkpoint(bytes: &[u8]) -> Result<()> {
+    use crate::import::tf_checkpoint::Bundle;
+    let corrupt = || crate::error::Error::checkpoint(LABEL, "shorter than its index length");
+    let n = bytes
+        .get(..4)
+        .map(|b| u32::from_le_bytes(b.try_into().unwrap()) as usize)
+        .ok_or_else(corrupt)?;
+    let index = bytes.get(4..4usize.saturating_add(n)).ok_or_else(corrupt)?;
+    let data = bytes[4 + n..].to_vec();
+    let bundle = Bundle::parse(index, LABEL, |_, _| Ok(data.clone()))?;
+    for name in bundle.variables.keys() {
+        let _ = bundle.tensor(name);
+    }
+    let model = crate::models::dsnet::graph(&bundle)?;
+    crate::import::onnx::lower::lower(&model, Some(Size::new(64, 32))).map(|_| ())
+}
+
 /// A `.npy` file: read, then checked as a network input of its own size would be.
 pub fn npy(bytes: &[u8]) -> Result<()> {
     let path = Path::new("fuzz-input.npy");

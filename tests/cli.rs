@@ -429,11 +429,15 @@ fn info_names_each_networks_sizes_and_weights() {
         ),
         (
             "midas-small",
-            "size         default the file's (256x256 where it leaves it free), multiples of 32\n",
+            "size         default the file's; where it leaves it free, the photo fitted to 256x256 in multiples of 32 (MiDaS's upper_bound resize), 256x256 without a photo, multiples of 32\n",
         ),
         (
             "monodepth2",
             "size         default the release's training size (encoder.pth's width and height: 640x192 or 1024x320), multiples of 32\noutput       depth from disp_to_depth(0.1, 100)",
+        ),
+        (
+            "dsnet",
+            "size         default 640x192 (the authors' single_inference.py), multiples of 32\noutput       relative inverse depth",
         ),
     ];
     for (model, want) in lines {
@@ -457,10 +461,17 @@ fn info_names_each_networks_sizes_and_weights() {
             && stdout.contains("non-commercial use only"),
         "{stdout}"
     );
+    let (_, stdout, _) = wgdepth(&["info", "--model", "dsnet"]);
+    assert!(
+        stdout.contains("github.com/CVLAB-Unibo/omeganet") && stdout.contains("Apache License 2.0"),
+        "{stdout}"
+    );
     let (code, _, stderr) = wgdepth(&["info", "--model", "midas"]);
     assert_eq!(code, 2);
     assert!(
-        stderr.contains("pydnet-v1, pydnet, fastdepth, pydnet-kitti, midas-small or monodepth2"),
+        stderr.contains(
+            "pydnet-v1, pydnet, fastdepth, pydnet-kitti, midas-small, monodepth2 or dsnet"
+        ),
         "{stderr}"
     );
 }

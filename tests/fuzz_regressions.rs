@@ -9,11 +9,12 @@ use std::time::{Duration, Instant};
 
 type Harness = fn(&[u8]) -> wgdepth::error::Result<()>;
 
-const TARGETS: [(&str, Harness); 8] = [
+const TARGETS: [(&str, Harness); 9] = [
     ("safetensors", wgdepth::fuzzing::checkpoint),
     ("tflite", wgdepth::fuzzing::tflite),
     ("onnx", wgdepth::fuzzing::onnx),
     ("pth", wgdepth::fuzzing::pth),
+    ("tf_checkpoint", wgdepth::fuzzing::tf_checkpoint),
     ("tfjs", wgdepth::fuzzing::tfjs),
     ("npy", wgdepth::fuzzing::npy),
     ("image", wgdepth::fuzzing::image),

@@ -320,7 +320,136 @@ fn midas_small_by_name_normalises_as_its_authors_do() {
     assert!(stderr.contains("multiples of 32"), "{stderr}");
 }
 
+/// A MiDaS small file whose input size is free runs a photo as MiDaS's `run.py` prepares it:
+/// fitted to 256x256 in multiples of 32 (640x320 -> 256x128); `--size` still decides, and a
+/// file of fixed size keeps its own.
+#[test]
+fn midas_small_of_free_size_fits_the_photo_in_256() {
+    let mut m = proto::ModelProto::decode(
+        std::fs::read(Path::new(DIR).join("midas_small_1_16.onnx"))
+            .unwrap()
+            .as_slice(),
+    )
+    .unwrap();
+    let graph = m.graph.as_mut().unwrap();
+    let shape = graph.input[0]
+        .r#type
+        .as_mut()
+        .and_then(|t| match t.value.as_mut() {
+            Some(proto::type_proto::Value::TensorType(t)) => t.shape.as_mut(),
+            _ => None,
+        })
+        .unwrap();
+    for (d, name) in shape.dim[2..].iter_mut().zip(["height", "width"]) {
+        d.value = Some(proto::tensor_shape_proto::dimension::Value::DimParam(
+            name.into(),
+        ));
+    }
+    let free = common::tmp("midas_small_free.onnx");
+    std::fs::write(&free, m.encode_to_vec()).unwrap();
+    let raw = common::tmp("midas_small_free.npy");
+    let (f, r) = (free.display().to_string(), raw.display().to_string());
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--model",
+            "midas-small",
+            "--weights",
+            &f,
+            "--input",
+            "data/images/table.png",
+            "--raw",
+            &r,
+        ];
+        args.extend(extra);
+        let (code, stdout, stderr) = common::wgdepth_on_any(&args);
+        assert_eq!(code, 0, "{stderr}");
+        (stdout, npy::read_f32(&raw).unwrap().0)
+    };
+    let (stdout, dims) = run(&[]);
+    assert_eq!(dims, [128, 256], "{stdout}");
+    assert!(stdout.contains("at 256x128"), "{stdout}");
+    assert_eq!(run(&["--size", "320x160"]).1, [160, 320]);
+    let fixed = Path::new(DIR)
+        .join("midas_small_1_16.onnx")
+        .display()
+        .to_string();
+    let args = [
+        "run",
+        "--model",
+        "midas-small",
+        "--weights",
+        &fixed,
+        "--input",
+        "data/images/table.png",
+        "--raw",
+        &r,
+    ];
+    let (code, _, stderr) = common::wgdepth_on_any(&args);
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(npy::read_f32(&raw).unwrap().0, [64, 96]);
+}
+
 /// The same weights as external data give the same graph, to the bit.
+/// GlobalAveragePool over a 512x160 map (DSNet's `prepare_disp`, 81,920 pixels, more than
+/// the 65,535 iterations llvmpipe lets one loop run) is the mean of every pixel on the GPU
+/// and the CPU: within 1e-6 of the float64 mean per channel (one loop on lavapipe averaged
+/// the first 128 rows, 5e-4 off).
+#[test]
+fn a_global_average_over_a_large_map_is_every_pixels_mean() {
+    use wgdepth::import::onnx::build::node;
+    use wgdepth::import::onnx::{Dim, Port};
+    let port = |name: &str, dims: Vec<Dim>| Port {
+        name: name.into(),
+        elem: "FLOAT".into(),
+        dims,
+    };
+    let (c, h, w) = (2, 160, 512);
+    let model = OnnxModel {
+        file: "gap".into(),
+        opset: 17,
+        nodes: vec![node("gap", "GlobalAveragePool", &["x"], "y", vec![])],
+        initializers: Default::default(),
+        inputs: vec![port(
+            "x",
+            vec![Dim::Fixed(1), Dim::Fixed(c), Dim::Fixed(h), Dim::Fixed(w)],
+        )],
+        outputs: vec![port(
+            "y",
+            vec![Dim::Fixed(1), Dim::Fixed(c), Dim::Fixed(1), Dim::Fixed(1)],
+        )],
+        producer: String::new(),
+    };
+    let l = lower::lower(&model, None).unwrap();
+    let x = Tensor::new(h, w, c, common::fill("gap", h * w * c, 5.0, 25.0));
+    let exact: Vec<f64> = (0..c)
+        .map(|ch| {
+            x.data
+                .iter()
+                .skip(ch)
+                .step_by(c)
+                .map(|&v| v as f64)
+                .sum::<f64>()
+                / (h * w) as f64
+        })
+        .collect();
+    let mut runs = vec![("CPU", l.graph.run_cpu(&x).unwrap())];
+    if let Some(ctx) = common::gpu() {
+        let gpu = wgdepth::gpu::GpuGraph::new(ctx, &l.graph).unwrap();
+        runs.push(("GPU", gpu.run(&x).unwrap()));
+    }
+    for (what, got) in runs {
+        for (ch, &want) in exact.iter().enumerate() {
+            let err = (got.data[ch] as f64 - want).abs() / want;
+            assert!(
+                err < 1e-6,
+                "{what} channel {ch}: {} against {want} ({err:.1e})",
+                got.data[ch]
+            );
+        }
+    }
+}
+
 #[test]
 fn external_data_reads_as_inline() {
     let (a, b) = (read("tiny.onnx"), read("tiny_external.onnx"));

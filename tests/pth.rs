@@ -17,35 +17,10 @@ const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/pth");
 /// `DIR/FOLDER/NAME.pth` as PyTorch wrote it: the skeleton with each hole filled.
 fn rebuilt(folder: &str, name: &str) -> Vec<u8> {
     let base = Path::new(DIR).join(folder).join(name);
-    let skel = std::fs::read(base.with_extension("pth.skel")).unwrap();
-    let meta: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(base.with_extension("pth.json")).unwrap()).unwrap();
-    let mut out = Vec::with_capacity(meta["bytes"].as_u64().unwrap() as usize);
-    let mut from = 0;
-    for hole in meta["holes"].as_array().unwrap() {
-        let at = hole[0].as_u64().unwrap() as usize;
-        let (tensor, n) = (
-            hole[1].as_str().unwrap(),
-            hole[2].as_u64().unwrap() as usize,
-        );
-        let (scale, offset) = (
-            hole[3].as_f64().unwrap() as f32,
-            hole[4].as_f64().unwrap() as f32,
-        );
-        let take = at - out.len();
-        out.extend_from_slice(&skel[from..from + take]);
-        from += take;
-        for v in common::fill(tensor, n, scale, offset) {
-            out.extend_from_slice(&v.to_le_bytes());
-        }
-    }
-    out.extend_from_slice(&skel[from..]);
-    assert_eq!(
-        wgdepth::import::sha256_hex(&out),
-        meta["sha256"].as_str().unwrap(),
-        "{folder}/{name}: rebuilt file differs from PyTorch's"
-    );
-    out
+    common::unskeleton(
+        &base.with_extension("pth.skel"),
+        &base.with_extension("pth.json"),
+    )
 }
 
 /// Release `folder` rebuilt into a fresh folder of that name.

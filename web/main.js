@@ -14,6 +14,7 @@ const WEIGHTS = {
 const BRING = {
   "midas-small": "its official midas_v21_small_256.onnx or .tflite (github.com/isl-org/MiDaS, MIT)",
   "monodepth2": "an official release .zip, e.g. mono_640x192.zip (github.com/nianticlabs/monodepth2, non-commercial)",
+  "dsnet": "a .zip of Omega-Net's TensorFlow checkpoint (.index and .data-00000-of-00001; github.com/CVLAB-Unibo/omeganet, Apache-2.0)",
 };
 
 const $ = (id) => document.getElementById(id);

@@ -145,6 +145,26 @@ impl ModelArgs {
             larger: self.output_sense.map(Sense::larger),
             mean: self.mean,
             std: self.std,
+            photo: None,
+        }
+    }
+
+    /// [`Self::request`] for a run on `input` (a photo, or a folder whose first photo is
+    /// taken), so a network whose default size follows the photo's sees it.
+    pub fn request_for(&self, input: &std::path::Path) -> LoadRequest {
+        let first = if input.is_dir() {
+            wgdepth::folders::images_at(input)
+                .ok()
+                .and_then(|v| v.into_iter().next())
+        } else {
+            Some(input.to_path_buf())
+        };
+        let photo = first
+            .and_then(|p| image::image_dimensions(p).ok())
+            .map(|(w, h)| wgdepth::Size::new(w as usize, h as usize));
+        LoadRequest {
+            photo,
+            ..self.request()
         }
     }
 }

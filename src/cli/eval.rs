@@ -98,7 +98,7 @@ fn predict(
     opts: &mut EvalOptions,
 ) -> Result<(Vec<EvalPair>, HashMap<PathBuf, Tensor>)> {
     let images = folders::images_at(input)?;
-    let model = models::load(&args.model.request())?;
+    let model = models::load(&args.model.request_for(input))?;
     opts.larger = model.larger;
     let ctx = args.model.device.context_unless(args.cpu)?;
     let gpu = gpu_graph(ctx.as_ref(), &model.graph, args.model.gpu_options())?;

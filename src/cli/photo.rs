@@ -148,7 +148,7 @@ fn run_graph(
 
 /// The network's output on `photo`, the sense of its values, and the network in words.
 fn predict(model: &ModelArgs, photo: &Path, cpu: bool) -> Result<(Tensor, Larger, String)> {
-    let loaded = models::load(&model.request())?;
+    let loaded = models::load(&model.request_for(photo))?;
     let cfg = loaded.config;
     let input = image_io::load_input(photo, cfg.size)?;
     let ctx = model.device.context_unless(cpu)?;
@@ -220,7 +220,7 @@ fn bokeh_depth(args: &BokehArgs) -> Result<(Graph, Tensor, Larger, String)> {
             format!("depth map {}", d.display()),
         ));
     }
-    let model = models::load(&args.model.request())?;
+    let model = models::load(&args.model.request_for(&args.input))?;
     let cfg = model.config;
     let input = image_io::load_input(&args.input, cfg.size)?;
     let what = format!(
@@ -339,7 +339,7 @@ pub fn occlude(args: &OccludeArgs) -> Result<()> {
         Some(p) => image_io::load_rgba(p)?,
         None => wgdepth::occlusion::default_sprite(),
     };
-    let loaded = models::load(&args.model.request())?;
+    let loaded = models::load(&args.model.request_for(&args.input))?;
     let name = loaded.name();
     if args.points.is_none() && !loaded.metric {
         return Err(Error::argument(

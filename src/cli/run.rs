@@ -55,7 +55,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         ));
     }
     let t0 = Instant::now();
-    let mut request = args.model.request();
+    let mut request = args.model.request_for(&args.input);
     // An array input has one size; run at it unless --size says otherwise.
     if request.size.is_none() {
         request.size = image_io::npy_input_size(&args.input);
@@ -143,7 +143,7 @@ fn run_folder(args: &RunArgs) -> Result<()> {
     }
     dirs.create()?;
     let images = folders::images_in(&args.input)?;
-    let model = models::load(&args.model.request())?;
+    let model = models::load(&args.model.request_for(&args.input))?;
     let ctx = args.model.device.context_unless(args.cpu)?;
     let gpu = gpu_graph(ctx.as_ref(), &model.graph, args.model.gpu_options())?;
     let t0 = Instant::now();

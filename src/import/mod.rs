@@ -7,6 +7,7 @@
 
 pub mod onnx;
 pub mod pth;
+pub mod tf_checkpoint;
 pub mod tfjs;
 pub mod tflite;
 

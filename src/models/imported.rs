@@ -60,6 +60,28 @@ pub struct GraphNetwork {
     pub read: fn(&Path) -> Result<FromFile>,
     /// Reads the official file from its bytes and name (the browser's file picker).
     pub parse: fn(&[u8], &str) -> Result<FromFile>,
+    /// The size it runs a photo of this size at, as its authors' preprocessing picks it,
+    /// where the file leaves the size free and no `--size` is given; `None`: the default size.
+    pub size_for_photo: Option<fn(Size) -> Size>,
+}
+
+/// MiDaS's `Resize(256, 256, keep_aspect_ratio=True, ensure_multiple_of=32,
+/// resize_method="upper_bound")`, as its `run.py` prepares a photo for the small model: the
+/// photo scaled to fit 256x256, each side rounded to a multiple of 32 (ties to even, as
+/// `np.round`), down where rounding passes 256; 32 at least, where MiDaS would give 0.
+pub fn midas_size(photo: Size) -> Size {
+    let (w, h) = (photo.w.max(1) as f64, photo.h.max(1) as f64);
+    let scale = (256.0 / w).min(256.0 / h);
+    let side = |x: f64| {
+        let y = (x / 32.0).round_ties_even() * 32.0;
+        let y = if y > 256.0 {
+            (x / 32.0).floor() * 32.0
+        } else {
+            y
+        };
+        y.max(32.0) as usize
+    };
+    Size::new(side(scale * w), side(scale * h))
 }
 
 /// What a [`GraphNetwork`]'s file holds: the graph, and what the file says of itself.
@@ -97,8 +119,21 @@ const MONODEPTH2_DEF: ModelDef = ModelDef {
 /// `encoder.pth` and `depth.pth` ([`super::monodepth2`]); depth, larger = farther.
 pub const MONODEPTH2: Arch = Arch::new(&MONODEPTH2_DEF);
 
+const DSNET_DEF: ModelDef = ModelDef {
+    name: "dsnet",
+    default_size: Size::new(640, 192),
+    size_multiple: 32,
+    output_meaning: "relative inverse depth (the finest disparity over its mean, as Omega-Net's prepare_disp)",
+    ..DEF
+};
+
+/// DSNet (Tosi et al., Omega-Net's depth network): an image pyramid and five coarse-to-fine
+/// disparity estimators, from the authors' TensorFlow checkpoint ([`super::dsnet`]);
+/// relative inverse depth, larger = nearer.
+pub const DSNET: Arch = Arch::new(&DSNET_DEF);
+
 /// The networks run from their authors' files.
-pub const NETWORKS: [GraphNetwork; 2] = [
+pub const NETWORKS: [GraphNetwork; 3] = [
     GraphNetwork {
         arch: MIDAS_SMALL,
         mean: [0.485, 0.456, 0.406],
@@ -106,9 +141,11 @@ pub const NETWORKS: [GraphNetwork; 2] = [
         source: "not bundled: bring the official midas_v21_small_256.onnx (model-small.onnx) or \
                  midas_v21_small_256.tflite (model_opt.tflite) from github.com/isl-org/MiDaS releases \
                  (v2_1); MIT License, Copyright (c) 2019 Intel ISL (Intel Intelligent Systems Lab)",
-        size_rule: "the file's (256x256 where it leaves it free)",
+        size_rule: "the file's; where it leaves it free, the photo fitted to 256x256 in multiples \
+                    of 32 (MiDaS's upper_bound resize), 256x256 without a photo",
         read: read_graph_file,
         parse: parse_graph_file,
+        size_for_photo: Some(midas_size),
     },
     GraphNetwork {
         arch: MONODEPTH2,
@@ -122,8 +159,34 @@ pub const NETWORKS: [GraphNetwork; 2] = [
                     1024x320)",
         read: |path| release(super::monodepth2::read_release(path)?),
         parse: |bytes, name| release(super::monodepth2::release_from_zip(bytes, name)?),
+        size_for_photo: None,
+    },
+    GraphNetwork {
+        arch: DSNET,
+        mean: [0.0; 3],
+        std: [1.0; 3],
+        source: "not bundled: bring the official Omega-Net TensorFlow checkpoint (its .index and \
+                 .data-00000-of-00001, or a .zip of them) from github.com/CVLAB-Unibo/omeganet \
+                 (README, pretrained models); Apache License 2.0, Copyright 2020 Fabio Tosi, \
+                 Filippo Aleotti, Pierluigi Zama Ramirez, Matteo Poggi, Samuele Salti, Luigi Di \
+                 Stefano, Stefano Mattoccia",
+        size_rule: "640x192 (the authors' single_inference.py)",
+        read: |path| checkpoint(crate::import::tf_checkpoint::Bundle::read(path)?),
+        parse: |bytes, name| {
+            checkpoint(crate::import::tf_checkpoint::Bundle::from_zip(bytes, name)?)
+        },
+        size_for_photo: None,
     },
 ];
+
+/// A DSNet checkpoint as its graph.
+fn checkpoint(b: crate::import::tf_checkpoint::Bundle) -> Result<FromFile> {
+    Ok(FromFile {
+        model: super::dsnet::graph(&b)?,
+        size: None,
+        metric: false,
+    })
+}
 
 /// A MonoDepth2 release as its graph, training size and sense.
 fn release(r: super::monodepth2::Release) -> Result<FromFile> {
@@ -252,7 +315,13 @@ fn finish_network(
                 .all(|d| matches!(d, crate::import::onnx::Dim::Free(_)))
     });
     let req = LoadRequest {
-        size: req.size.or(size).or(free.then_some(arch.default_size())),
+        size: req
+            .size
+            .or(size)
+            .or(free.then(|| match (req.photo, net.size_for_photo) {
+                (Some(photo), Some(rule)) => rule(photo),
+                _ => arch.default_size(),
+            })),
         mean: req.mean.or(Some(net.mean)),
         std: req.std.or(Some(net.std)),
         larger: req.larger.or(Some(arch.larger())),
@@ -382,4 +451,27 @@ fn check_image_graph(file: &str, g: &Graph, input: &str, output: &str) -> Result
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Worked by hand from MiDaS's `Resize.get_size` (upper_bound, multiples of 32).
+    #[test]
+    fn midas_fits_the_photo_in_256_on_its_long_side() {
+        let cases = [
+            ((640, 320), (256, 128)),
+            // 1080 * 256/1920 = 144 = 4.5 x 32: np.round takes the even 4.
+            ((1920, 1080), (256, 128)),
+            ((480, 640), (192, 256)),
+            ((256, 256), (256, 256)),
+            // 100 * 256/1000 = 25.6 rounds to 32; 10 * 0.256 to 0, kept at 32.
+            ((1000, 100), (256, 32)),
+            ((1000, 10), (256, 32)),
+        ];
+        for ((w, h), (ow, oh)) in cases {
+            assert_eq!(midas_size(Size::new(w, h)), Size::new(ow, oh), "{w}x{h}");
+        }
+    }
 }

@@ -9,6 +9,7 @@
 //! Adding a network: its module here and one entry in [`Arch::ALL`] (see
 //! `docs/adding-a-network.md`).
 
+pub mod dsnet;
 pub mod fastdepth;
 mod files;
 pub mod imported;
@@ -477,6 +478,10 @@ pub struct LoadRequest {
     pub mean: Option<[f32; 3]>,
     /// `--std`: per-channel divisors of an imported graph's input (after `mean`).
     pub std: Option<[f32; 3]>,
+    /// The size of the photo it will run on, where the caller knows it: a network whose
+    /// default size follows the photo (MiDaS small from a file of free size, 256 on the long
+    /// side) takes it from this; `size` still wins.
+    pub photo: Option<Size>,
 }
 
 /// A network ready to run: its graph and how it was chosen.

@@ -14,14 +14,12 @@
 //!   (`STEREO_SCALE_FACTOR` of the authors' `test_simple.py`) where the encoder says
 //!   `use_stereo`, which makes it metres.
 
-use std::collections::HashMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
-use crate::import::onnx::build::{float_attr, int_attr, ints_attr, node, text_attr};
-use crate::import::onnx::proto::NodeProto;
-use crate::import::onnx::{Data, Dim, OnnxModel, Port, Value};
+use crate::import::onnx::build::{Writer, float_attr, int_attr, ints_attr, text_attr};
+use crate::import::onnx::{Data, OnnxModel};
 use crate::import::pth::{Checkpoint, Entry};
 use crate::tensor::Size;
 
@@ -155,10 +153,9 @@ fn zip_member(
     Checkpoint::parse(&bytes, &format!("{file}:{member}"))
 }
 
-/// The ONNX nodes of a network being written, and its constants.
+/// The ONNX nodes of a network being written, and the checkpoint they take weights from.
 struct Net<'r> {
-    nodes: Vec<NodeProto>,
-    inits: HashMap<String, Value>,
+    w: Writer,
     ckpt: &'r Checkpoint,
 }
 
@@ -178,13 +175,11 @@ impl Net<'_> {
                     .join(", "),
             });
         }
-        self.constant(key, shape.to_vec(), Data::F32(v.to_vec()));
-        Ok(key.to_string())
+        Ok(self.w.constant(key, shape.to_vec(), Data::F32(v.to_vec())))
     }
 
     fn constant(&mut self, name: &str, dims: Vec<usize>, data: Data) -> String {
-        self.inits.insert(name.to_string(), Value { dims, data });
-        name.to_string()
+        self.w.constant(name, dims, data)
     }
 
     fn op(
@@ -194,8 +189,7 @@ impl Net<'_> {
         inputs: &[&str],
         attrs: Vec<crate::import::onnx::proto::AttributeProto>,
     ) -> String {
-        self.nodes.push(node(name, op, inputs, name, attrs));
-        name.to_string()
+        self.w.op(name, op, inputs, attrs)
     }
 
     /// `Conv` of `prefix.weight` (and `prefix.bias` where `bias`), `k`x`k`, from `cin` to
@@ -247,17 +241,7 @@ impl Net<'_> {
 
     /// `Conv3x3`: reflection pad 1, then the 3x3 conv `prefix` with its bias.
     fn conv3x3(&mut self, prefix: &str, x: &str, cin: usize, cout: usize) -> Result<String> {
-        let pads = self.constant(
-            &format!("{prefix}.pad.pads"),
-            vec![8],
-            Data::I64(vec![0, 0, 1, 1, 0, 0, 1, 1]),
-        );
-        let padded = self.op(
-            &format!("{prefix}.pad"),
-            "Pad",
-            &[x, &pads],
-            vec![text_attr("mode", "reflect")],
-        );
+        let padded = self.w.reflect_pad1(&format!("{prefix}.pad"), x);
         self.conv(prefix, &padded, (cin, cout, 3), 1, 0, true)
     }
 
@@ -397,8 +381,7 @@ pub fn graph(r: &Release) -> Result<OnnxModel> {
         ));
     }
     let mut n = Net {
-        nodes: Vec::new(),
-        inits: HashMap::new(),
+        w: Writer::default(),
         ckpt: &r.encoder,
     };
     let features = n.encoder()?;
@@ -416,29 +399,10 @@ pub fn graph(r: &Release) -> Result<OnnxModel> {
     let scaled = n.op("disp_to_depth.mul", "Mul", &[&disp, &b], vec![]);
     let scaled = n.op("disp_to_depth.add", "Add", &[&scaled, &a], vec![]);
     n.op("depth", "Reciprocal", &[&scaled], vec![]);
-    let dims = |c: usize, h: &str, w: &str| {
-        vec![
-            Dim::Fixed(1),
-            Dim::Fixed(c),
-            Dim::Free(h.into()),
-            Dim::Free(w.into()),
-        ]
-    };
-    Ok(OnnxModel {
-        file: r.path.display().to_string(),
-        opset: 17,
-        nodes: n.nodes,
-        initializers: n.inits,
-        inputs: vec![Port {
-            name: "image".into(),
-            elem: "FLOAT".into(),
-            dims: dims(3, "height", "width"),
-        }],
-        outputs: vec![Port {
-            name: "depth".into(),
-            elem: "FLOAT".into(),
-            dims: dims(1, "height", "width"),
-        }],
-        producer: "MonoDepth2 release (PyTorch state dicts)".into(),
-    })
+    Ok(n.w.finish(
+        r.path.display().to_string(),
+        "MonoDepth2 release (PyTorch state dicts)",
+        "image",
+        "depth",
+    ))
 }

@@ -233,3 +233,53 @@ pub fn fill(name: &str, count: usize, scale: f32, offset: f32) -> Vec<f32> {
         })
         .collect()
 }
+
+/// A file a generator wrote, rebuilt from what is committed of it: `SKEL` (the file with its
+/// filled tensors cut out) and `META` (its length and SHA-256, and per hole the byte offset,
+/// tensor, element count, scale and offset of its [`fill`], in f32 little-endian). Panics
+/// where the SHA-256 differs, so a test reads the very bytes the generator wrote.
+pub fn unskeleton(skel: &std::path::Path, meta: &std::path::Path) -> Vec<u8> {
+    let read =
+        |p: &std::path::Path| std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    let skeleton = read(skel);
+    let meta: serde_json::Value = serde_json::from_slice(&read(meta)).unwrap();
+    let mut out = Vec::with_capacity(meta["bytes"].as_u64().unwrap() as usize);
+    let mut from = 0;
+    for hole in meta["holes"].as_array().unwrap() {
+        let at = hole[0].as_u64().unwrap() as usize;
+        let (tensor, n) = (
+            hole[1].as_str().unwrap(),
+            hole[2].as_u64().unwrap() as usize,
+        );
+        let (scale, offset) = (
+            hole[3].as_f64().unwrap() as f32,
+            hole[4].as_f64().unwrap() as f32,
+        );
+        let take = at - out.len();
+        out.extend_from_slice(&skeleton[from..from + take]);
+        from += take;
+        for v in fill(tensor, n, scale, offset) {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    out.extend_from_slice(&skeleton[from..]);
+    assert_eq!(
+        wgdepth::import::sha256_hex(&out),
+        meta["sha256"].as_str().unwrap(),
+        "{}: rebuilt file differs from the generator's",
+        skel.display()
+    );
+    out
+}
+
+/// The byte offset of tensor `name`'s hole in an [`unskeleton`] `META` file.
+pub fn hole_offset(meta: &std::path::Path, name: &str) -> usize {
+    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(meta).unwrap()).unwrap();
+    let hole = meta["holes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|h| h[1] == name)
+        .unwrap_or_else(|| panic!("no hole for {name}"));
+    hole[0].as_u64().unwrap() as usize
+}

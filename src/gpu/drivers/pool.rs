@@ -10,6 +10,9 @@ use crate::gpu::plan::Plan;
 use crate::gpu::shader::Kernel;
 use crate::ops::{Binary, DepthOrder, DepthToSpace, Pad, PadMode, Pool, PoolKind};
 
+/// The most taps one invocation of the pooling kernel loops over.
+const MAX_TAPS: usize = 65535;
+
 impl GpuOp for Pool {
     fn kernels() -> Vec<&'static Kernel> {
         vec![&KERNEL]
@@ -17,6 +20,17 @@ impl GpuOp for Pool {
 
     fn launch(&self, _: &Plan, l: &mut Launcher, io: NodeIo) -> Result<Dispatch> {
         let (input, out) = (io.inputs[0].shape, io.output.shape);
+        if self.kernel.0 * self.kernel.1 > MAX_TAPS {
+            // llvmpipe ends a loop after 65535 iterations without a word: refuse, never a
+            // wrong average (the ONNX lowering splits a global pool in two passes).
+            return Err(crate::error::Error::graph(
+                io.layer,
+                format!(
+                    "a {}x{} pooling window: at most {MAX_TAPS} taps run in one invocation",
+                    self.kernel.0, self.kernel.1
+                ),
+            ));
+        }
         let [top, left, bottom, right] = self.pads;
         let params = PoolParams {
             in_h: input.h as u32,

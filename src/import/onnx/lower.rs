@@ -692,6 +692,31 @@ impl Lowering<'_> {
         Ok((stride, dilation, pads, auto))
     }
 
+    /// GlobalAveragePool of `x`: one window over the whole map, or over a large one the mean of
+    /// the rows' means (the same average): llvmpipe ends any loop after 65535 iterations, so
+    /// one loop over a 512x160 map (DSNet's prepare_disp) averages its first 128 rows,
+    /// silently; two passes loop at most a side each.
+    fn global_average(&mut self, node: &NodeProto, x: TensorId) -> Step {
+        let s = self.graph.shape(x);
+        let whole = |kernel| Pool {
+            kind: PoolKind::Average,
+            kernel,
+            stride: (1, 1),
+            dilation: (1, 1),
+            pads: [0; 4],
+            ceil: false,
+            count_include_pad: false,
+        };
+        if s.h * s.w <= GLOBAL_POOL_TAPS {
+            return self.emit(node, name_of(node), whole((s.h, s.w)), &[x]);
+        }
+        let rows = self
+            .graph
+            .add(&format!("{}/rows", name_of(node)), whole((1, s.w)), &[x])
+            .map_err(|e| e.to_string())?;
+        self.emit(node, name_of(node), whole((s.h, 1)), &[rows])
+    }
+
     /// MaxPool, AveragePool and GlobalAveragePool (a window over the whole input).
     fn pool(&mut self, node: &NodeProto) -> Step {
         let x = self.act(node, 0)?;
@@ -707,17 +732,10 @@ impl Lowering<'_> {
         if int_attr(node, "storage_order", 0) != 0 {
             return Err("attribute storage_order 1 is not supported".into());
         }
-        let op = if node.op_type() == "GlobalAveragePool" {
-            Pool {
-                kind,
-                kernel: (s.h, s.w),
-                stride: (1, 1),
-                dilation: (1, 1),
-                pads: [0; 4],
-                ceil: false,
-                count_include_pad: false,
-            }
-        } else {
+        if node.op_type() == "GlobalAveragePool" {
+            return self.global_average(node, x);
+        }
+        let op = {
             let pair =
                 |name: &str, default: usize| -> std::result::Result<(usize, usize), String> {
                     match ints_attr(node, name)[..] {
@@ -1503,6 +1521,10 @@ fn dilate(
 }
 
 /// The largest dense kernel a dilated or grouped one is expanded to (256 MiB of f32).
+/// A global average pool over more pixels than this runs as two passes (rows, then the
+/// column of their means); up to it, one loop as the reference sums it.
+const GLOBAL_POOL_TAPS: usize = 4096;
+
 const MAX_DENSE: usize = 1 << 26;
 
 /// The element count of a dense kernel of `dims`, or why it is too large to expand.
