@@ -47,13 +47,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wi
     }
     for (var ky = 0u; ky < KH; ky++) {
         let iy = i32(oy * STRIDE + ky) - i32(p.pad_top);
-        let y_ok = iy >= 0 && iy < i32(p.in_h);
-        let cy = u32(clamp(iy, 0, i32(p.in_h) - 1));
+        let y_ok = tap_inside(iy, p.in_h);
+        let cy = tap_source(iy, p.in_h);
         for (var kx = 0u; kx < KW; kx++) {
             let ix = i32(ox * STRIDE + kx) - i32(p.pad_left);
-            // Padding taps read a valid clamped address and select zero (never NaN * 0).
-            let ok = y_ok && ix >= 0 && ix < i32(p.in_w);
-            let ipix = cy * p.in_w + u32(clamp(ix, 0, i32(p.in_w) - 1));
+            // Zero-padding taps read a valid clamped address and select zero (never NaN * 0).
+            let ok = y_ok && tap_inside(ix, p.in_w);
+            let ipix = cy * p.in_w + tap_source(ix, p.in_w);
             var wi = (ky * KW + kx) * cin * p.groups4 + g0;
             if (VEC4_IN) {
                 let b0 = ipix * (p.c0 / 4u);

@@ -139,6 +139,7 @@ impl Graph {
             weights,
             bias,
             act,
+            reflect: false,
         };
         self.add(name, op, inputs)
     }

@@ -1137,3 +1137,166 @@ fn reciprocal_epilogue_matches_reference() {
         [0.5, 0.4, 1.0 / 3.0]
     );
 }
+
+/// A conv's reflect padding (`Conv2d::reflect`), by hand: a 3x3 box over 1..9 at the corner
+/// mirrors row and column 1 (5+4+5 + 2+1+2 + 5+4+5 = 33), and in general it is the reflect
+/// pad kernel then an unpadded conv, bit for bit on the CPU.
+#[test]
+fn reflect_padding_mirrors_as_the_reflect_pad_does() {
+    use wgdepth::ops::{Conv2d, Pad, PadMode};
+    let conv = |cin, cout, k, stride, p, weights, bias| Conv2d {
+        kh: k,
+        kw: k,
+        stride,
+        padding: Padding::Explicit(p),
+        cin,
+        cout,
+        weights,
+        bias,
+        act: Activation::None,
+        reflect: true,
+    };
+    let mut g = Graph::new(Shape { h: 3, w: 3, c: 1 });
+    g.add(
+        "box",
+        conv(1, 1, 3, 1, 1, vec![1.0; 9], vec![0.0]),
+        &[Graph::INPUT],
+    )
+    .unwrap();
+    let x = wgdepth::Tensor::new(3, 3, 1, (1..=9).map(|v| v as f32).collect());
+    let out = g.run_cpu(&x).unwrap();
+    // Corner (0,0) as above; (1,0): rows 0..2, columns 1,0,1 (5 + 14 + 23); the centre 1..9.
+    assert_eq!((out.data[0], out.data[3], out.data[4]), (33.0, 42.0, 45.0));
+    let mut rng = Rng::new(31);
+    for (h, w, cin, cout, k, stride, p) in [
+        (7, 9, 3, 5, 3, 2, 1),
+        (8, 6, 4, 1, 5, 1, 2),
+        (5, 11, 1, 3, 3, 1, 1),
+    ] {
+        let (wts, bias) = (rng.vec(k * k * cin * cout, 0.5), rng.vec(cout, 0.5));
+        let mut fused = Graph::new(Shape { h, w, c: cin });
+        fused
+            .add(
+                "conv",
+                conv(cin, cout, k, stride, p, wts.clone(), bias.clone()),
+                &[Graph::INPUT],
+            )
+            .unwrap();
+        let mut apart = Graph::new(Shape { h, w, c: cin });
+        let pad = Pad {
+            mode: PadMode::Reflect,
+            pads: [p; 4],
+        };
+        let padded = apart.add("pad", pad, &[Graph::INPUT]).unwrap();
+        let plain = Conv2d {
+            padding: Padding::Explicit(0),
+            reflect: false,
+            ..conv(cin, cout, k, stride, p, wts, bias)
+        };
+        apart.add("conv", plain, &[padded]).unwrap();
+        let x = random_tensor(&mut rng, h, w, cin);
+        assert_eq!(
+            fused.run_cpu(&x).unwrap().data,
+            apart.run_cpu(&x).unwrap().data,
+            "{h}x{w} k{k} s{stride} p{p}"
+        );
+    }
+    // Mirroring needs pads smaller than the side.
+    let mut g = Graph::new(Shape { h: 2, w: 5, c: 1 });
+    let e = g
+        .add(
+            "wide",
+            conv(1, 1, 5, 1, 2, vec![0.0; 25], vec![0.0]),
+            &[Graph::INPUT],
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("smaller than each side"), "{e}");
+}
+
+/// Reflect padding on every dense conv kernel against the CPU reference: the generic kernel
+/// (both weight loads), both px families and Winograd, over odd and even sizes, stride 2 on
+/// both, channel counts not divisible by 4, a 1-channel input, a concat, pads of 1 and 2
+/// (ReLU, DSNet's, so its Winograd pipeline is the one `tests/tf_checkpoint.rs` compiles).
+#[test]
+fn reflect_padding_matches_reference_on_every_conv_kernel() {
+    use wgdepth::gpu::{ConvKernel, GpuGraph};
+    use wgdepth::ops::Op;
+    let Some(ctx) = common::gpu() else { return };
+    let eight = ctx.fixed_subgroup_size() == Some(8);
+    let mut rng = Rng::new(37);
+    // (k, h, w, c_first, c_second, cout, stride, pad)
+    let cases = [
+        (3, 7, 9, 8, 0, 16, 1, 1),
+        (3, 9, 11, 4, 0, 20, 2, 1),
+        (3, 10, 12, 8, 4, 24, 2, 1),
+        (3, 6, 5, 3, 0, 16, 2, 1),
+        (3, 5, 47, 8, 4, 20, 1, 1),
+        (3, 12, 20, 8, 0, 64, 2, 1),
+        (3, 4, 9, 1, 0, 6, 1, 1),
+        (5, 8, 9, 4, 0, 8, 1, 2),
+    ];
+    let mut families = vec![
+        (Some(ConvKernel::Generic), Some(false)),
+        (Some(ConvKernel::Px4Plain), Some(false)),
+    ];
+    if eight {
+        families.push((Some(ConvKernel::Px4), Some(false)));
+        families.push((Some(ConvKernel::Px4), Some(true)));
+    }
+    let mut ran = std::collections::BTreeSet::new();
+    for (i, &(k, h, w, ca, cb, cout, stride, p)) in cases.iter().enumerate() {
+        let mut g = conv_case(
+            &mut rng,
+            (h, w, ca, cb),
+            (k, cout, stride, Padding::Explicit(p)),
+            Activation::Relu,
+        );
+        let Op::Conv2d(c) = &mut g.nodes.last_mut().unwrap().op else {
+            unreachable!()
+        };
+        c.reflect = true;
+        let x = random_tensor(&mut rng, h, w, ca);
+        for &(conv_kernel, winograd) in &families {
+            // Winograd runs 3x3 stride 1 only; the weight loads are the generic kernel's.
+            if winograd == Some(true) && (k, stride) != (3, 1) {
+                continue;
+            }
+            let loads: Vec<Option<ConvWeightLoads>> = match conv_kernel {
+                Some(ConvKernel::Generic) => conv_weight_variants_or_default()
+                    .into_iter()
+                    .map(Some)
+                    .collect(),
+                _ => vec![None],
+            };
+            for conv_weights in loads {
+                let opts = GpuOptions {
+                    conv_kernel,
+                    winograd,
+                    conv_weights,
+                    ..Default::default()
+                };
+                let gpu = GpuGraph::with_options(ctx, &g, opts).unwrap();
+                let last = gpu.dispatches().last().unwrap().kernel;
+                ran.insert(last.split('_').take(2).collect::<Vec<_>>().join("_"));
+                let want = g.run_cpu(&x).unwrap();
+                let max = want.data.iter().fold(0f32, |m, v| m.max(v.abs()));
+                let what = format!(
+                    "reflect case {i} {h}x{w}x{ca}+{cb}->{cout} k{k} s{stride} p{p} on {last}"
+                );
+                gpu_matches_cpu_with(&what, &g, &x, WINO_RTOL, WINO_ATOL_OF_MAX * max, opts);
+            }
+        }
+    }
+    let mut want = vec!["conv2d", "conv2d_subgroup"];
+    want.retain(|k| *k == "conv2d" || conv_weight_variants_or_default().len() > 1);
+    if eight {
+        want.extend(["conv2d_winograd"]);
+    }
+    for k in want.iter().chain(&["conv2d_px5c32", "conv2d_px10c16"]) {
+        assert!(
+            ran.iter().any(|r| r.starts_with(k)),
+            "no case ran {k}: {ran:?}"
+        );
+    }
+}

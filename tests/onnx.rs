@@ -151,11 +151,11 @@ fn gates_and_arithmetic_of_two_tensors_match_onnxruntime() {
 
 /// MonoDepth2's architecture at 1/16 of its channels (a ResNet18 encoder with its max pool and
 /// residual adds, the decoder's reflection pads, ELUs, nearest x2 resizes and skip concats, the
-/// sigmoid head; 1-channel convs at the top): 110 nodes, 65 kernels (each reflect pad reads its
-/// skip concat in place).
+/// sigmoid head; 1-channel convs at the top): 110 nodes, 54 kernels (each reflect pad mirrored by
+/// the conv after it, which reads its skip concat in place).
 #[test]
 fn monodepth2_architecture_matches_onnxruntime() {
-    matches_onnxruntime("monodepth2_1_16", 65);
+    matches_onnxruntime("monodepth2_1_16", 54);
 }
 
 /// `NAME_graph.onnx` with each initializer whose `doc_string` reads `wgdepth-fill scale=S
@@ -214,19 +214,19 @@ fn export_matches_onnxruntime(name: &str, kernels: usize, atol: f32) {
 
 /// MonoDepth2 at full width as PyTorch's TorchScript exporter writes it (opset 17, 279 nodes:
 /// each reflection pad's pads computed by ConstantOfShape, Concat, Reshape, Slice, Transpose
-/// and Cast; BatchNormalization folded into the convs; Identity nodes): 65 kernels, as the
+/// and Cast; BatchNormalization folded into the convs; Identity nodes): 54 kernels, as the
 /// hand-made 1/16 file. Its disparities lie in [0, 1] and the worst element
 /// differs from onnxruntime by 2.6e-5, so 1e-4 absolute and relative.
 #[test]
 fn monodepth2_torchscript_export_matches_onnxruntime() {
-    export_matches_onnxruntime("monodepth2_torchscript", 65, 1e-4);
+    export_matches_onnxruntime("monodepth2_torchscript", 54, 1e-4);
 }
 
 /// MonoDepth2 as the dynamo exporter writes it (opset 18, 90 nodes, static pads, `node_*`
-/// names): the same 65 kernels; worst element 1.9e-5 from onnxruntime.
+/// names): the same 54 kernels; worst element 1.9e-5 from onnxruntime.
 #[test]
 fn monodepth2_dynamo_export_matches_onnxruntime() {
-    export_matches_onnxruntime("monodepth2_dynamo", 65, 1e-4);
+    export_matches_onnxruntime("monodepth2_dynamo", 54, 1e-4);
 }
 
 /// MiDaS small at full width through the TorchScript exporter: timm's exportable

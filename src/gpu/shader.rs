@@ -249,6 +249,9 @@ pub const EPILOGUE: (&str, &str) = wgsl!("epilogue.wgsl");
 /// kernel that reads or writes activations and weights through them.
 pub const STORAGE: (&str, &str) = wgsl!("storage.wgsl");
 
+/// `conv_source.wgsl`: where a dense conv's taps read (zero or reflect padding).
+pub const CONV_SOURCE: (&str, &str) = wgsl!("conv_source.wgsl");
+
 /// `shaders/storage_f16.wgsl`: what replaces [`STORAGE`] for [`Precision::F16`].
 pub const STORAGE_F16: (&str, &str) = wgsl!("storage_f16.wgsl");
 

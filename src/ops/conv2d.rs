@@ -25,6 +25,9 @@ pub struct Conv2d {
     pub bias: Vec<f32>,
     /// Fused epilogue.
     pub act: Activation,
+    /// The `Explicit` padding mirrors the input (ONNX's and TF's `REFLECT`, PyTorch's
+    /// `ReflectionPad2d`: the edge pixel not repeated) instead of reading zeros.
+    pub reflect: bool,
 }
 
 impl Conv2d {
@@ -61,6 +64,18 @@ impl Operation for Conv2d {
             (self.weights.len(), self.bias.len()),
             (self.kh * self.kw * self.cin * self.cout, self.cout),
         )?;
+        if self.reflect {
+            match self.padding {
+                Padding::Explicit(p) if p < first.h && p < first.w => {}
+                other => {
+                    return Err(format!(
+                        "reflect padding {other:?} of a {}x{} input: mirroring needs explicit \
+                         pads smaller than each side",
+                        first.w, first.h
+                    ));
+                }
+            }
+        }
         let win = Window::new(
             (first.h, first.w),
             (self.kh, self.kw),

@@ -32,6 +32,7 @@ impl Pointwise {
             weights: self.weights.clone(),
             bias: self.bias.clone(),
             act: self.act,
+            reflect: false,
         }
     }
 }

@@ -224,5 +224,10 @@ fn launch_conv(l: &mut Launcher, p: &Conv2d, io: NodeIo, c: ConvLaunch) -> Dispa
         Bind::Data(c.bias),
         out.bind(),
     ];
-    l.launch(io.layer, c.kernel, c.constants, &binds, c.workgroups)
+    // REFLECT only where it is set: every pipeline of zero padding stays the one it was.
+    let mut constants = c.constants.to_vec();
+    if p.reflect {
+        constants.push(("REFLECT", 1.0));
+    }
+    l.launch(io.layer, c.kernel, &constants, &binds, c.workgroups)
 }

@@ -2,7 +2,9 @@
 //! 16 output channels per invocation, with its two weight-loading preludes; and the `Params`
 //! and bindings every conv kernel shares (the px tiles and Winograd read them too).
 
-use crate::gpu::shader::{Binding, EPILOGUE, Kernel, STORAGE, Source, UniformParams, hand_written};
+use crate::gpu::shader::{
+    Binding, CONV_SOURCE, EPILOGUE, Kernel, STORAGE, Source, UniformParams, hand_written,
+};
 use crate::wgsl;
 
 crate::uniform_params! {
@@ -33,12 +35,12 @@ pub const CONV_BINDINGS: &[Binding] = Binding::reads(4);
 
 hand_written! {
     /// `shaders/conv2d.wgsl` with per-invocation weight loads.
-    pub static GENERIC = "conv2d": [STORAGE, EPILOGUE, wgsl!("conv2d_weights.wgsl")] + "conv2d.wgsl", CONV_BINDINGS, Conv2dParams;
+    pub static GENERIC = "conv2d": [STORAGE, EPILOGUE, CONV_SOURCE, wgsl!("conv2d_weights.wgsl")] + "conv2d.wgsl", CONV_BINDINGS, Conv2dParams;
 }
 
 hand_written! {
     /// `shaders/conv2d.wgsl` with subgroup-cooperative weight loads (needs subgroups).
-    pub static GENERIC_SUBGROUP = "conv2d_subgroup": [STORAGE, EPILOGUE, wgsl!("conv2d_weights_subgroup.wgsl")] + "conv2d.wgsl", CONV_BINDINGS, Conv2dParams, subgroups;
+    pub static GENERIC_SUBGROUP = "conv2d_subgroup": [STORAGE, EPILOGUE, CONV_SOURCE, wgsl!("conv2d_weights_subgroup.wgsl")] + "conv2d.wgsl", CONV_BINDINGS, Conv2dParams, subgroups;
 }
 
 /// A generated conv kernel (a px tile or Winograd block) of `name`, written by `body`: the
@@ -46,7 +48,7 @@ hand_written! {
 pub(super) const fn generated(name: &'static str, body: fn() -> String, subgroups: bool) -> Kernel {
     Kernel {
         name,
-        parts: &[STORAGE, EPILOGUE],
+        parts: &[STORAGE, EPILOGUE, CONV_SOURCE],
         source: Source::Generated(body),
         bindings: CONV_BINDINGS,
         params: Some(Conv2dParams::LAYOUT),

@@ -360,7 +360,7 @@ impl<'a> Generator<'a> {
         w.line(&format!("    let c4 = {c} / {cg}u;"));
         for c in 0..self.cols {
             w.line(&format!(
-                "    let ix{c} = x_start + {c};\n    let x{c} = select({in_ty}(0.0), {in_ty}({name}[(row + u32(clamp(ix{c}, 0, i32(p.in_w) - 1))) * c4 + g]), y_ok && ix{c} >= 0 && ix{c} < i32(p.in_w));"
+                "    let ix{c} = x_start + {c};\n    let x{c} = select({in_ty}(0.0), {in_ty}({name}[(row + tap_source(ix{c}, p.in_w)) * c4 + g]), y_ok && tap_inside(ix{c}, p.in_w));"
             ));
         }
         // Every broadcast first, then the FMAs accumulator pair by accumulator pair, so
@@ -519,8 +519,8 @@ impl<'a> Generator<'a> {
         w.line(&format!(
             "        let iy = i32(oy * {stride}u + ky) - i32(p.pad_top);"
         ));
-        w.line("        let y_ok = iy >= 0 && iy < i32(p.in_h);");
-        w.line("        let row = u32(clamp(iy, 0, i32(p.in_h) - 1)) * p.in_w;");
+        w.line("        let y_ok = tap_inside(iy, p.in_h);");
+        w.line("        let row = tap_source(iy, p.in_h) * p.in_w;");
         w.line(&format!(
             "        // Taps of row ky start at (block * {} + ky * {k}) * tap_stride vec4s.",
             k * k

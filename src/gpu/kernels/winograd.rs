@@ -234,18 +234,16 @@ fn group(w: &mut Wgsl, v: &Variant) {
     for r in 0..N {
         w.line(&format!("    let iy{r} = y_start + {r};"));
         w.line(&format!(
-            "    let row{r} = u32(clamp(iy{r}, 0, i32(p.in_h) - 1)) * p.in_w;"
+            "    let row{r} = tap_source(iy{r}, p.in_h) * p.in_w;"
         ));
-        w.line(&format!(
-            "    let y{r}_ok = iy{r} >= 0 && iy{r} < i32(p.in_h);"
-        ));
+        w.line(&format!("    let y{r}_ok = tap_inside(iy{r}, p.in_h);"));
     }
     // Column by column: its 6 loads, then its rows' transform (t = B^T d), shared by the
     // tiles that overlap there; the columns' transform (v = t B) comes per position below.
     for c in 0..M * (v.tiles - 1) + N {
         for r in 0..N {
             w.line(&format!(
-                "    let d{r}_{c} = select(vec4<f32>(0.0), vec4<f32>(in0[base + (row{r} + u32(clamp(x_start + {c}, 0, i32(p.in_w) - 1))) * c4 + g]), y{r}_ok && x_start + {c} >= 0 && x_start + {c} < i32(p.in_w));"
+                "    let d{r}_{c} = select(vec4<f32>(0.0), vec4<f32>(in0[base + (row{r} + tap_source(x_start + {c}, p.in_w)) * c4 + g]), y{r}_ok && tap_inside(x_start + {c}, p.in_w));"
             ));
         }
         let terms: Vec<String> = (0..N).map(|r| format!("d{r}_{c}")).collect();

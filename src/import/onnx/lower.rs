@@ -924,18 +924,25 @@ impl Lowering<'_> {
                     act: Activation::None,
                 };
                 return self.pointwise(node, &name, op, parts[0]);
-            } else {
-                self.graph.conv2d(
-                    &name,
-                    &parts,
-                    (kh, kw, cout),
-                    stride,
-                    padding,
-                    hwio,
-                    bias,
-                    Activation::None,
-                )
             }
+            // A reflect pad read by it alone, mirrored as it reads (the pad is then pruned).
+            let (parts, padding, reflect) = match self.reflect_pad_of(&parts, padding, (kh, kw)) {
+                Some((mirrored, p)) => (mirrored, Padding::Explicit(p), true),
+                None => (parts, padding, false),
+            };
+            let op = Conv2d {
+                kh,
+                kw,
+                stride,
+                padding,
+                cin,
+                cout,
+                weights: hwio,
+                bias,
+                act: Activation::None,
+                reflect,
+            };
+            self.graph.add(&name, op, &parts)
         } else {
             // A depthwise conv's [c][1][kh][kw] as its [kh][kw][c]. (With a channel
             // multiplier it is a grouped conv above.)
@@ -955,6 +962,31 @@ impl Lowering<'_> {
         .map_err(|e| e.to_string())?;
         self.bind(node, Val::Act(t));
         Ok(())
+    }
+
+    /// Where a conv of a `k` window without padding of its own reads only a reflect pad of
+    /// `p` on every side (`p` smaller than the sides), read by nothing else: the pad's inputs
+    /// and `p`, for the conv to mirror them itself.
+    fn reflect_pad_of(
+        &mut self,
+        parts: &[TensorId],
+        padding: Padding,
+        (kh, kw): (usize, usize),
+    ) -> Option<(Vec<TensorId>, usize)> {
+        let [t] = *parts else { return None };
+        if padding != Padding::Explicit(0) || kh < 2 || kw < 2 {
+            return None;
+        }
+        let Some(Op::Pad(Pad {
+            mode: PadMode::Reflect,
+            pads: [p, l, b, r],
+        })) = self.sole_producer(t).map(|o| o.clone())
+        else {
+            return None;
+        };
+        let node = self.graph.nodes.iter().rev().find(|n| n.output == t)?;
+        let s = self.graph.shape(node.inputs[0]);
+        ([l, b, r] == [p; 3] && p > 0 && p < s.h && p < s.w).then(|| (node.inputs.clone(), p))
     }
 
     /// A conv's input parts (a concat read in place, at most two parts; one where `whole`)

@@ -16,17 +16,17 @@ pub fn conv2d(inputs: &[&Tensor], p: &Conv2d, out: Shape) -> Tensor {
             acc.copy_from_slice(&p.bias);
             for ky in 0..p.kh {
                 let iy = (oy * p.stride + ky) as isize - win.pad_top as isize;
-                if iy < 0 || iy >= in_h as isize {
+                let Some(iy) = source(iy, in_h, p.reflect) else {
                     continue;
-                }
+                };
                 for kx in 0..p.kw {
                     let ix = (ox * p.stride + kx) as isize - win.pad_left as isize;
-                    if ix < 0 || ix >= in_w as isize {
+                    let Some(ix) = source(ix, in_w, p.reflect) else {
                         continue;
-                    }
+                    };
                     let mut ci = 0;
                     for t in inputs {
-                        let px = &t.data[(iy as usize * in_w + ix as usize) * t.c..][..t.c];
+                        let px = &t.data[(iy * in_w + ix) * t.c..][..t.c];
                         for &v in px {
                             let w =
                                 &p.weights[((ky * p.kw + kx) * p.cin + ci) * p.cout..][..p.cout];
@@ -45,4 +45,15 @@ pub fn conv2d(inputs: &[&Tensor], p: &Conv2d, out: Shape) -> Tensor {
         }
     }
     out
+}
+
+/// The input row or column tap `i` reads along a side of `n`: itself inside, its mirror
+/// (`-i`, `2(n-1) - i`) in reflect padding, none (a zero) in zero padding.
+fn source(i: isize, n: usize, reflect: bool) -> Option<usize> {
+    let last = n as isize - 1;
+    match i {
+        0.. if i <= last => Some(i as usize),
+        _ if reflect => Some((last - (last - i.abs()).abs()) as usize),
+        _ => None,
+    }
 }
