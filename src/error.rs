@@ -161,6 +161,25 @@ impl Error {
         }
     }
 
+    /// An [`Error::TensorShape`]: `tensor` of `file` is `found` where `want` was expected.
+    pub fn tensor_shape(
+        file: impl Into<String>,
+        tensor: impl Into<String>,
+        found: Vec<usize>,
+        want: &[usize],
+    ) -> Self {
+        Error::TensorShape {
+            file: file.into(),
+            tensor: tensor.into(),
+            found,
+            expected: want
+                .iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+        }
+    }
+
     /// An [`Error::Checkpoint`] for `file`.
     pub fn checkpoint(file: impl Into<String>, problem: impl Into<String>) -> Self {
         Error::Checkpoint {

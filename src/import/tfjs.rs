@@ -222,12 +222,12 @@ fn plan(groups: &[Group], label: &str, wanted: &Wanted) -> Result<Vec<Vec<Layout
 /// The layout of `entry`, which `network` reads in shape `want` when that is given.
 fn layout(entry: &Entry, want: Option<&[usize]>, label: &str, network: &str) -> Result<Layout> {
     if let Some(want) = want.filter(|&want| entry.shape != want) {
-        return Err(Error::TensorShape {
-            file: label.to_string(),
-            tensor: entry.name.clone(),
-            found: entry.shape.clone(),
-            expected: join_dims(want),
-        });
+        return Err(Error::tensor_shape(
+            label,
+            &entry.name,
+            entry.shape.clone(),
+            want,
+        ));
     }
     let count = entry
         .shape
@@ -559,14 +559,6 @@ fn decode(layout: &Layout, data: &[u8], offset: usize) -> Option<Vec<f32>> {
         Encoding::Other { .. } | Encoding::Strings => return None,
     };
     Some(values)
-}
-
-/// A shape as the error for a wrong one prints it.
-fn join_dims(dims: &[usize]) -> String {
-    dims.iter()
-        .map(usize::to_string)
-        .collect::<Vec<_>>()
-        .join(", ")
 }
 
 /// `s` in quotes with control characters escaped, for strings read from the manifest.

@@ -60,16 +60,7 @@ impl Net<'_> {
         let key = format!("{}{scope}/Conv/{name}", self.prefix);
         let (s, v) = self.bundle.tensor(&key)?;
         if s != shape {
-            return Err(Error::TensorShape {
-                file: self.bundle.file.clone(),
-                tensor: key,
-                found: s,
-                expected: shape
-                    .iter()
-                    .map(|d| d.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            });
+            return Err(Error::tensor_shape(&self.bundle.file, key, s, shape));
         }
         Ok(v)
     }

@@ -164,16 +164,7 @@ impl Net<'_> {
     fn weight(&mut self, key: &str, shape: &[usize]) -> Result<String> {
         let (s, v) = self.ckpt.tensor(key)?;
         if s != shape {
-            return Err(Error::TensorShape {
-                file: self.ckpt.file.clone(),
-                tensor: key.to_string(),
-                found: s.to_vec(),
-                expected: shape
-                    .iter()
-                    .map(|d| d.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            });
+            return Err(Error::tensor_shape(&self.ckpt.file, key, s.to_vec(), shape));
         }
         Ok(self.w.constant(key, shape.to_vec(), Data::F32(v.to_vec())))
     }

@@ -767,16 +767,7 @@ impl<'g> Walk<'g> {
     pub fn weights(&self, t: usize, shape: &[usize]) -> Result<Vec<f32>> {
         let (s, v) = self.floats(t)?;
         if s != shape {
-            return Err(Error::TensorShape {
-                file: self.g.label.clone(),
-                tensor: self.name(t).to_string(),
-                found: s,
-                expected: shape
-                    .iter()
-                    .map(|d| d.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            });
+            return Err(Error::tensor_shape(&self.g.label, self.name(t), s, shape));
         }
         Ok(v)
     }
