@@ -394,7 +394,7 @@ fn midas_small_of_free_size_fits_the_photo_in_256() {
 /// GlobalAveragePool over a 512x160 map (DSNet's `prepare_disp`, 81,920 pixels, more than
 /// the 65,535 iterations llvmpipe lets one loop run) is the mean of every pixel on the GPU
 /// and the CPU: within 1e-6 of the float64 mean per channel (one loop on lavapipe averaged
-/// the first 128 rows, 5e-4 off).
+/// the first 128 rows, 5e-4 off); one pooling window that large is refused on the GPU.
 #[test]
 fn a_global_average_over_a_large_map_is_every_pixels_mean() {
     use wgdepth::import::onnx::build::node;
@@ -437,6 +437,26 @@ fn a_global_average_over_a_large_map_is_every_pixels_mean() {
     if let Some(ctx) = common::gpu() {
         let gpu = wgdepth::gpu::GpuGraph::new(ctx, &l.graph).unwrap();
         runs.push(("GPU", gpu.run(&x).unwrap()));
+        // One pooling window of all 81,920 taps is refused on the GPU, never run short.
+        let mut one = wgdepth::graph::Graph::new(wgdepth::Shape { h, w, c });
+        let pool = wgdepth::ops::Pool {
+            kind: wgdepth::ops::PoolKind::Average,
+            kernel: (h, w),
+            stride: (1, 1),
+            dilation: (1, 1),
+            pads: [0; 4],
+            ceil: false,
+            count_include_pad: false,
+        };
+        one.add("whole", pool, &[0]).unwrap();
+        let e = wgdepth::gpu::GpuGraph::new(ctx, &one)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("whole") && e.contains("at most 65535 taps"),
+            "{e}"
+        );
     }
     for (what, got) in runs {
         for (ch, &want) in exact.iter().enumerate() {
