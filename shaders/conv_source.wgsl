@@ -1,8 +1,8 @@
-// Where a conv tap reads along one side, shared by the dense conv kernels (conv2d.wgsl and the
-// generated px and Winograd kernels; see src/ops/conv2d.rs `reflect`). REFLECT is a pipeline
-// override constant: false, a tap in the padding reads a clamped valid address that the kernel
-// selects away (zero padding); true, it reads its mirror (-i, or 2(n-1) - i past the end), so
-// a reflection pad before the conv is never written out.
+// Where a conv tap reads along one side, shared by the dense conv kernels (conv2d.wgsl, and
+// the px and Winograd kernels written at run time; see src/ops/conv2d.rs `reflect`). REFLECT
+// is a pipeline override constant: false, a tap in the padding reads a clamped valid address
+// that the kernel selects away (zero padding); true, it reads its mirror (-i, or 2(n-1) - i
+// past the end), so a reflection pad before the conv is never written out.
 override REFLECT: bool = false;
 
 // The row or column that tap `i` reads along a side of `n`.

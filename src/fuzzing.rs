@@ -117,7 +117,10 @@ pub fn tf_checkpoint(bytes: &[u8]) -> Result<()> {
         .ok_or_else(corrupt)?;
     let index = bytes.get(4..4usize.saturating_add(n)).ok_or_else(corrupt)?;
     let data = bytes[4 + n..].to_vec();
-    let bundle = Bundle::parse(index, LABEL, |_, _| Ok(data.clone()))?;
+    // The one shard is shard 0; any others a header claims are empty (not copies of it).
+    let bundle = Bundle::parse(index, LABEL, |i, _| {
+        Ok(if i == 0 { data.clone() } else { Vec::new() })
+    })?;
     for name in bundle.variables.keys() {
         let _ = bundle.tensor(name);
     }

@@ -18,8 +18,6 @@
 //! - the output, as the authors' `prepare_disp`: the finest disparity (half the input size)
 //!   over its mean, resized to the input bilinearly. The semantic head of L1 is left out.
 
-use std::path::Path;
-
 use crate::error::{Error, Result};
 use crate::import::onnx::build::{Writer, float_attr, int_attr, ints_attr, text_attr};
 use crate::import::onnx::{Data, OnnxModel};
@@ -40,11 +38,6 @@ const DISP_SCALING: f32 = 10.0;
 const MIN_DISP: f32 = 0.01;
 /// slim's batch-norm epsilon.
 const BN_EPSILON: f32 = 0.001;
-
-/// Reads the checkpoint `path` names (see [`Bundle::read`]).
-pub fn read(path: &Path) -> Result<Bundle> {
-    Bundle::read(path)
-}
 
 /// The ONNX nodes being written and the checkpoint they take weights from.
 struct Net<'b> {
