@@ -50,7 +50,7 @@ impl Depth {
     /// `pydnet-kitti`) from `weights`, the bytes of a `.tflite` or `.safetensors` file named
     /// `file_name`, at `width` x `height` (0 x 0: the network's default size). The networks
     /// that are not bundled take their authors' file the same way: `midas-small` its `.onnx`
-    /// or `.tflite`, `monodepth2` a release `.zip`.
+    /// or `.tflite`, `monodepth2` a release `.zip`, `dsnet` a `.zip` of its checkpoint.
     pub async fn create(
         model: String,
         weights: Vec<u8>,

@@ -46,7 +46,8 @@ pub struct ModelArgs {
     /// bundled weights (trained where it has them). Or a whole ONNX graph (.onnx) of one RGB
     /// input and one output channel, lowered onto wgdepth's kernels. Networks that are not
     /// bundled take their authors' files: midas-small its .onnx or .tflite, monodepth2 a
-    /// release folder (or its .zip) holding encoder.pth and depth.pth.
+    /// release folder (or its .zip) holding encoder.pth and depth.pth, dsnet Omega-Net's
+    /// TensorFlow checkpoint (its prefix, .index, folder or .zip).
     #[arg(long)]
     pub weights: Option<PathBuf>,
     /// What larger output values mean: inverse (inverse depth, disparity: nearer) or depth
