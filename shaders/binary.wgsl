@@ -1,12 +1,12 @@
 // Elementwise arithmetic of two HWC tensors, one invocation per output element (src/ops/binary.rs).
-// KIND: 0 add, 1 sub, 2 mul, 3 div. A_PIXEL / B_PIXEL: that input is one pixel of p.c channels,
-// read at the element's channel.
+// KIND: 0 add, 1 sub, 2 mul, 3 div. BROADCAST: an input is read at strides other than the
+// output's (0 along each axis it has size 1: a pixel of channels, one channel, a row); without
+// it both are read at the element's own index, with no division to find its coordinates.
 
 // `Params` (the uniform p) is declared from the Rust `BinaryParams` in src/gpu/kernels/pad.rs.
 
 override KIND: u32 = 0u;
-override A_PIXEL: bool = false;
-override B_PIXEL: bool = false;
+override BROADCAST: bool = false;
 
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> a: array<st>;
@@ -19,15 +19,25 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (i >= p.total) {
         return;
     }
-    let x = f32(a[select(i, i % p.c, A_PIXEL)]);
-    let y = f32(b[select(i, i % p.c, B_PIXEL)]);
-    var v = x + y;
-    if (KIND == 1u) {
-        v = x - y;
-    } else if (KIND == 2u) {
-        v = x * y;
-    } else if (KIND == 3u) {
-        v = x / y;
+    var ia = i;
+    var ib = i;
+    if (BROADCAST) {
+        let c = i % p.c;
+        let px = i / p.c;
+        let x = px % p.w;
+        let y = px / p.w;
+        ia = y * p.a_y + x * p.a_x + c * p.a_c;
+        ib = y * p.b_y + x * p.b_x + c * p.b_c;
     }
-    dst[i] = st(v);
+    let u = f32(a[ia]);
+    let v = f32(b[ib]);
+    var r = u + v;
+    if (KIND == 1u) {
+        r = u - v;
+    } else if (KIND == 2u) {
+        r = u * v;
+    } else if (KIND == 3u) {
+        r = u / v;
+    }
+    dst[i] = st(r);
 }

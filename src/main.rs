@@ -36,6 +36,9 @@ enum Command {
     /// Run any importable ONNX graph on .npy inputs in its own layout (NCHW) and write its
     /// output as .npy.
     Exec(exec::ExecArgs),
+    /// Write the graph wgdepth reads from a checkpoint, release folder or TFLite file as an
+    /// ONNX file (for onnxruntime or any ONNX engine).
+    Export(exec::ExportArgs),
     /// Run a network on one image or array and write the depth map.
     Run(run::RunArgs),
     /// Blur the far side of a photo by its depth, as the seed paper's bokeh filter, on the GPU
@@ -106,6 +109,7 @@ fn dispatch(command: &Command) -> wgdepth::Result<()> {
             (None, None) => setup::info(&args.adapter),
         },
         Command::Exec(args) => exec::exec(args),
+        Command::Export(args) => exec::export(args),
         Command::Run(args) => run::run(args),
         Command::Bokeh(args) => photo::bokeh(args),
         Command::Scale(args) => photo::scale(args),

@@ -543,7 +543,7 @@ fn conv_case(
 /// A px conv case: (k, h, w, c_first, c_second, cout, stride, padding).
 type PxCase = (usize, usize, usize, usize, usize, usize, usize, Padding);
 
-const PX_CASES: [PxCase; 44] = [
+const PX_CASES: [PxCase; 47] = [
     (3, 8, 8, 16, 0, 16, 1, Padding::Same),
     (3, 7, 9, 8, 0, 20, 1, Padding::Same),
     (3, 9, 7, 4, 0, 32, 2, Padding::Same),
@@ -595,6 +595,12 @@ const PX_CASES: [PxCase; 44] = [
     (3, 8, 10, 3, 0, 8, 2, Padding::Same),
     (3, 6, 9, 3, 0, 2, 2, Padding::Explicit(1)),
     (3, 6, 11, 5, 0, 20, 2, Padding::Same),
+    // The ResNet stem, 7x7 stride 2 pad 3 over the image (broadcast family only): outputs
+    // 10x43 from odd sizes (8x16), 6x11 from even ones with a tail of 4 (4x16), 8 outputs
+    // SAME (8x8).
+    (7, 19, 85, 3, 0, 64, 2, Padding::Explicit(3)),
+    (7, 12, 22, 3, 0, 20, 2, Padding::Explicit(3)),
+    (7, 9, 13, 3, 0, 8, 2, Padding::Same),
 ];
 
 #[test]
@@ -622,6 +628,11 @@ fn conv2d_px4_matches_reference() {
         let g = conv_case(&mut rng, (h, w, ca, cb), (k, cout, stride, pad), act);
         let x = random_tensor(&mut rng, h, w, ca);
         for &family in families {
+            // The plain twins read at most 10 input columns a row; 7x7 at stride 2 reads 13
+            // for 4 pixels, so those layers run on the generic kernel there.
+            if family == ConvKernel::Px4Plain && k == 7 {
+                continue;
+            }
             let opts = GpuOptions {
                 conv_kernel: Some(family),
                 // The direct kernels (Winograd has its own test below).
@@ -1019,8 +1030,20 @@ fn pad_reads_a_concat_of_two_inputs() {
 fn binary_matches_reference() {
     use wgdepth::ops::{Binary, BinaryKind, Pool, PoolKind};
     let mut rng = Rng::new(43);
-    // (h, w, c): odd sizes, 1 channel, channels not divisible by 4. The second operand is a
-    // 1x1 conv of the input (the same shape) or its global average (one pixel), on either side.
+    // (h, w, c): odd sizes, 1 channel, channels not divisible by 4. The operands: the input,
+    // a 1x1 conv of it (the same shape, through a sigmoid so divisors lie in (0, 1)), and that
+    // conv averaged to one pixel, to one row, to one column, or convolved to one channel (a
+    // spatial mask), each broadcast against a full tensor on either side, a row against a
+    // column on both.
+    let pool = |kernel: (usize, usize)| Pool {
+        kind: PoolKind::Average,
+        kernel,
+        stride: kernel,
+        dilation: (1, 1),
+        pads: [0; 4],
+        ceil: false,
+        count_include_pad: false,
+    };
     for &(h, w, c) in &[(5, 7, 3), (4, 4, 1), (3, 6, 6)] {
         for kind in [
             BinaryKind::Add,
@@ -1028,38 +1051,45 @@ fn binary_matches_reference() {
             BinaryKind::Mul,
             BinaryKind::Div,
         ] {
-            for (pixel_a, pixel_b) in [(false, false), (false, true), (true, false)] {
+            for (a, b) in [
+                ("input", "full"),
+                ("input", "pixel"),
+                ("pixel", "full"),
+                ("input", "mask"),
+                ("mask", "full"),
+                ("row", "full"),
+                ("full", "column"),
+                ("row", "column"),
+            ] {
                 let mut g = Graph::new(Shape { h, w, c });
-                // A sigmoid keeps the divisors in (0, 1).
-                let wts = rng.vec(c * c, 0.5);
-                let full = g
-                    .conv2d(
-                        "other",
+                let sigmoid = |g: &mut Graph, name: &str, cout: usize, rng: &mut Rng| {
+                    let wts = rng.vec(c * cout, 0.5);
+                    g.conv2d(
+                        name,
                         &[Graph::INPUT],
-                        (1, 1, c),
+                        (1, 1, cout),
                         1,
                         Padding::Same,
                         wts,
-                        vec![1.0; c],
+                        vec![1.0; cout],
                         Activation::Sigmoid,
                     )
-                    .unwrap();
-                let mean = Pool {
-                    kind: PoolKind::Average,
-                    kernel: (h, w),
-                    stride: (h, w),
-                    dilation: (1, 1),
-                    pads: [0; 4],
-                    ceil: false,
-                    count_include_pad: false,
+                    .unwrap()
                 };
-                let pixel = g.add("mean", mean, &[full]).unwrap();
-                let a = if pixel_a { pixel } else { Graph::INPUT };
-                let b = if pixel_b { pixel } else { full };
-                g.add("binary", Binary { kind }, &[a, b]).unwrap();
+                let full = sigmoid(&mut g, "full", c, &mut rng);
+                let operand = |g: &mut Graph, which: &str, rng: &mut Rng| match which {
+                    "input" => Graph::INPUT,
+                    "full" => full,
+                    "pixel" => g.add("pixel", pool((h, w)), &[full]).unwrap(),
+                    "row" => g.add("row", pool((h, 1)), &[full]).unwrap(),
+                    "column" => g.add("column", pool((1, w)), &[full]).unwrap(),
+                    _ => sigmoid(g, "mask", 1, rng),
+                };
+                let (ta, tb) = (operand(&mut g, a, &mut rng), operand(&mut g, b, &mut rng));
+                g.add("binary", Binary { kind }, &[ta, tb]).unwrap();
                 let x = random_tensor(&mut rng, h, w, c);
                 gpu_matches_cpu(
-                    &format!("{kind:?} {h}x{w}x{c}, one pixel: a {pixel_a}, b {pixel_b}"),
+                    &format!("{kind:?} {h}x{w}x{c}, {a} by {b}"),
                     &g,
                     &x,
                     RTOL,

@@ -149,6 +149,13 @@ fn gates_and_arithmetic_of_two_tensors_match_onnxruntime() {
     matches_onnxruntime("gates", 13);
 }
 
+/// A one-channel mask broadcast over a map's 6 channels, on either side of Mul, Add and Sub
+/// (`make.py`'s `spatial`): 7 kernels, each arithmetic one.
+#[test]
+fn arithmetic_broadcast_over_channels_matches_onnxruntime() {
+    matches_onnxruntime("spatial", 7);
+}
+
 /// MonoDepth2's architecture at 1/16 of its channels (a ResNet18 encoder with its max pool and
 /// residual adds, the decoder's reflection pads, ELUs, nearest x2 resizes and skip concats, the
 /// sigmoid head; 1-channel convs at the top): 110 nodes, 54 kernels (each reflect pad mirrored by
@@ -1171,4 +1178,70 @@ fn unknown_tflite_files_run_as_graphs() {
         ) && stderr.contains("and as a graph: input 'x' has 5 channels"),
         "{stderr}"
     );
+}
+
+/// `export` writes the graph wgdepth reads from a TFLite file as an ONNX file that reads back as
+/// the same nodes, constants and ports (the input at the file's size), and refuses what has no
+/// graph with one line, writing nothing.
+#[test]
+fn export_writes_a_tflite_graph_that_reads_back_as_itself() {
+    let out = common::tmp("export_kitti.onnx");
+    let o = out.display().to_string();
+    let (code, stdout, stderr) =
+        common::wgdepth(&["export", "--model", "pydnet-kitti", "--output", &o]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("[1, 3, 192, 640] (as the TFLite file takes it, in NCHW)"),
+        "{stdout}"
+    );
+    let want = wgdepth::import::tflite::to_onnx::read(
+        &wgdepth::models::bundled_weights_path(wgdepth::models::pydnet_kitti::ARCH),
+        None,
+    )
+    .unwrap();
+    let back = OnnxModel::read(&out).unwrap();
+    assert_eq!(back.nodes, want.nodes);
+    assert_eq!(back.initializers, want.initializers);
+    assert_eq!(back.outputs, want.outputs);
+    let fixed: Vec<String> = back.inputs[0].dims.iter().map(|d| d.to_string()).collect();
+    assert_eq!(fixed, ["1", "3", "192", "640"]);
+    assert!(back.producer.starts_with("wgdepth"), "{}", back.producer);
+    let missing = common::tmp("no_such_folder/x.onnx");
+    let m = missing.display().to_string();
+    for (args, needle) in [
+        (
+            vec!["export", "--model", "pydnet", "--output", &m],
+            "pydnet bundles a safetensors checkpoint, not a graph",
+        ),
+        (
+            vec!["export", "--output", &m],
+            "give --model, --weights or both",
+        ),
+        (
+            vec!["export", "--model", "dsnet", "--output", &m],
+            "dsnet is not bundled",
+        ),
+        (
+            vec![
+                "export",
+                "--weights",
+                "weights/pydnet_synthetic.safetensors",
+                "--output",
+                &m,
+            ],
+            "is not a .tflite graph or an official file of midas-small",
+        ),
+        (
+            vec!["export", "--model", "fastdepth", "--output", &m],
+            "no_such_folder",
+        ),
+    ] {
+        let (code, _, stderr) = common::wgdepth(&args);
+        assert!(
+            code != 0 && stderr.lines().count() == 1,
+            "{args:?}: {stderr}"
+        );
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+        assert!(!missing.exists());
+    }
 }

@@ -245,6 +245,50 @@ fn run_reads_the_checkpoint_as_its_files_and_zip() {
     );
 }
 
+/// `export` writes DSNet's graph as an ONNX file holding the nodes and constants read from the
+/// checkpoint, with free height and width; run as a plain ONNX graph it lowers to the same
+/// kernels as `--model dsnet`, whose identity normalisation (mean 0, std 1) is no kernel
+/// (onnxruntime runs the file within 1.5e-5 of TensorFlow: `dsnet_onnxruntime.py`).
+#[test]
+fn export_writes_the_graph_read_from_the_checkpoint() {
+    let dir = checkpoint("dsnet_export");
+    let out = common::tmp("dsnet_export.onnx");
+    let (d, o) = (dir.display().to_string(), out.display().to_string());
+    let args = [
+        "export",
+        "--model",
+        "dsnet",
+        "--weights",
+        &d,
+        "--output",
+        &o,
+    ];
+    let (code, stdout, stderr) = common::wgdepth(&args);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("input 'image' [1, 3, height, width] (the photo as RGB in 0..1, less mean [0, 0, 0], over std [1, 1, 1])"),
+        "{stdout}"
+    );
+    let want = wgdepth::models::dsnet::graph(&Bundle::read(&dir).unwrap()).unwrap();
+    let back = wgdepth::import::onnx::OnnxModel::read(&out).unwrap();
+    assert_eq!(back.nodes, want.nodes);
+    assert_eq!(back.initializers, want.initializers);
+    assert_eq!((&back.inputs, &back.outputs), (&want.inputs, &want.outputs));
+    let size = Some(wgdepth::Size::new(128, 64));
+    let as_graph = wgdepth::models::load(&wgdepth::models::LoadRequest {
+        weights: Some(out.clone()),
+        size,
+        ..Default::default()
+    })
+    .unwrap();
+    let (got, want) = (as_graph.graph, load(&dir, size).graph);
+    let names = |g: &wgdepth::graph::Graph| -> Vec<String> {
+        g.nodes.iter().map(|n| n.name.clone()).collect()
+    };
+    assert_eq!(names(&got), names(&want));
+    assert!(got == want, "the same kernels with other parameters");
+}
+
 /// `bokeh` on the checkpoint writes the photo's size.
 #[test]
 fn bokeh_takes_the_checkpoint() {

@@ -1,5 +1,6 @@
-//! `exec` (any importable ONNX graph on `.npy` inputs in its own NCHW layout) and `info
-//! MODEL` (what a graph holds and whether wgdepth can run it).
+//! `exec` (any importable ONNX graph on `.npy` inputs in its own NCHW layout), `info MODEL`
+//! (what a graph holds and whether wgdepth can run it) and `export` (a graph wgdepth reads
+//! from a checkpoint or a TFLite file, written as ONNX for other engines).
 
 use std::path::{Path, PathBuf};
 
@@ -49,6 +50,21 @@ pub struct InfoArgs {
     pub output: Option<String>,
     #[command(flatten)]
     pub adapter: AdapterArgs,
+}
+
+/// `export`.
+#[derive(Args)]
+pub struct ExportArgs {
+    /// The network: one whose official file --weights gives (midas-small, monodepth2, dsnet),
+    /// or a bundled one read from its TFLite file (pydnet-v1, fastdepth, pydnet-kitti).
+    #[arg(long, value_parser = super::args::parse_arch)]
+    pub model: Option<wgdepth::models::Arch>,
+    /// What to read: the network's official file or folder, or any .tflite graph.
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
+    /// The .onnx file to write.
+    #[arg(long)]
+    pub output: PathBuf,
 }
 
 /// `NAME=FILE` split; a bare `FILE` names no value.
@@ -348,4 +364,79 @@ pub fn info(args: &InfoArgs, model_path: &Path) -> Result<()> {
         }
         Err(e) => Err(e),
     }
+}
+
+/// `export`: the graph `run` would lower for `--model`/`--weights`, written as an ONNX file
+/// with the input and output it takes and gives.
+pub fn export(args: &ExportArgs) -> Result<()> {
+    use wgdepth::models::{self, imported};
+    let tflite = |path: &Path| wgdepth::import::tflite::to_onnx::read(path, None);
+    let (model, input) = match (args.model, &args.weights) {
+        (Some(arch), weights) if imported::network(arch).is_some() => {
+            let net = imported::network(arch).expect("checked above");
+            let Some(path) = weights else {
+                return Err(Error::argument(
+                    "--weights",
+                    format!("{arch} is {}", net.source),
+                ));
+            };
+            let three = |v: [f32; 3]| v.map(|x| x.to_string()).join(", ");
+            let norm = format!(
+                "the photo as RGB in 0..1, less mean [{}], over std [{}]",
+                three(net.mean),
+                three(net.std)
+            );
+            ((net.read)(path)?.model, norm)
+        }
+        (_, Some(path))
+            if path
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("tflite")) =>
+        {
+            (tflite(path)?, "as the TFLite file takes it, in NCHW".into())
+        }
+        (Some(arch), None) if arch.bundled_weights().ends_with(".tflite") => (
+            tflite(&models::bundled_weights_path(arch))?,
+            "as the TFLite file takes it, in NCHW".into(),
+        ),
+        (model, weights) => {
+            return Err(Error::argument(
+                if weights.is_some() {
+                    "--weights"
+                } else {
+                    "--model"
+                },
+                match (model, weights) {
+                    (_, Some(w)) => format!(
+                        "'{}' is not a .tflite graph or an official file of midas-small, \
+                         monodepth2 or dsnet (give --model with those)",
+                        w.display()
+                    ),
+                    (Some(a), None) => format!(
+                        "{a} bundles a safetensors checkpoint, not a graph; export writes the \
+                         graphs of TFLite files and of midas-small, monodepth2 and dsnet"
+                    ),
+                    (None, None) => "give --model, --weights or both".into(),
+                },
+            ));
+        }
+    };
+    let bytes = wgdepth::import::onnx::write::encode(&model)?;
+    write_atomically(&args.output, &bytes)?;
+    let dims = |p: &wgdepth::import::onnx::Port| {
+        let d: Vec<String> = p.dims.iter().map(|x| x.to_string()).collect();
+        format!("'{}' [{}]", p.name, d.join(", "))
+    };
+    let weights: usize = model.initializers.values().map(|v| v.len()).sum();
+    println!(
+        "wrote {} (opset {}, {} nodes, {:.2} M constants, {:.1} MB): input {} ({input}), output {}",
+        args.output.display(),
+        model.opset,
+        model.nodes.len(),
+        weights as f64 / 1e6,
+        bytes.len() as f64 / 1e6,
+        model.inputs.first().map_or("none".into(), dims),
+        model.outputs.first().map_or("none".into(), dims),
+    );
+    Ok(())
 }

@@ -19,7 +19,7 @@ pub mod reference;
 mod resize;
 mod transposed_conv;
 
-pub use binary::{Binary, BinaryKind};
+pub use binary::{Binary, BinaryKind, broadcast_strides};
 pub use conv2d::Conv2d;
 pub use depth_to_space::{DepthOrder, DepthToSpace};
 pub use depthwise::Depthwise;

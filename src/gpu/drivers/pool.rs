@@ -8,7 +8,9 @@ use crate::gpu::kernels::pool::{KERNEL, PoolParams};
 use crate::gpu::launch::{Bind, Dispatch, Launcher, NodeIo};
 use crate::gpu::plan::Plan;
 use crate::gpu::shader::Kernel;
-use crate::ops::{Binary, DepthOrder, DepthToSpace, Pad, PadMode, Pool, PoolKind};
+use crate::ops::{
+    Binary, DepthOrder, DepthToSpace, Pad, PadMode, Pool, PoolKind, broadcast_strides,
+};
 
 /// The most taps one invocation of the pooling kernel loops over.
 const MAX_TAPS: usize = 65535;
@@ -136,17 +138,26 @@ impl GpuOp for Binary {
 
     fn launch(&self, _: &Plan, l: &mut Launcher, io: NodeIo) -> Result<Dispatch> {
         let out = io.output.shape;
+        let [a_y, a_x, a_c] = broadcast_strides(io.inputs[0].shape).map(|s| s as u32);
+        let [b_y, b_x, b_c] = broadcast_strides(io.inputs[1].shape).map(|s| s as u32);
         let params = BinaryParams {
             c: out.c as u32,
+            w: out.w as u32,
             total: out.len() as u32,
+            a_y,
+            a_x,
+            a_c,
+            b_y,
+            b_x,
+            b_c,
             _pad0: 0,
             _pad1: 0,
+            _pad2: 0,
         };
-        let pixel = |i: usize| ((io.inputs[i].shape.len() == out.c) as u8) as f64;
+        let same = io.inputs.iter().all(|i| i.shape == out);
         let constants = [
             ("KIND", self.kind.code() as f64),
-            ("A_PIXEL", pixel(0)),
-            ("B_PIXEL", pixel(1)),
+            ("BROADCAST", f64::from(u8::from(!same))),
         ];
         let binds = [
             Bind::Params(&params),

@@ -183,6 +183,10 @@ px_kernels! {
     PX8C16_K3S2_C1: "conv2d_px8c16_k3s2_c1", PX8C16, 3, 2, false, true, true;
     PX4C16_K3S2_C1: "conv2d_px4c16_k3s2_c1", PX4C16, 3, 2, false, true, true;
     PX8C8_K3S2_C1: "conv2d_px8c8_k3s2_c1", PX8C8, 3, 2, false, true, true;
+    // The ResNet stem (MonoDepth2's encoder): 7x7 at stride 2 over the 3-channel image.
+    PX8C16_K7S2_C1: "conv2d_px8c16_k7s2_c1", PX8C16, 7, 2, false, true, true;
+    PX4C16_K7S2_C1: "conv2d_px4c16_k7s2_c1", PX4C16, 7, 2, false, true, true;
+    PX8C8_K7S2_C1: "conv2d_px8c8_k7s2_c1", PX8C8, 7, 2, false, true, true;
     PX16C16_K3S1_VEC4: "conv2d_px16c16_k3s1_vec4", PX16C16, 3, 1, true, false, true;
     PX10C16_K3S1_VEC4: "conv2d_px10c16_k3s1_vec4", PX10C16, 3, 1, true, false, true;
     PX10C16_K3S2_VEC4: "conv2d_px10c16_k3s2_vec4", PX10C16, 3, 2, true, false, true;

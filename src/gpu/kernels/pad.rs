@@ -42,13 +42,21 @@ crate::uniform_params! {
     /// The uniform of `shaders/binary.wgsl`.
     pub struct BinaryParams {
         c: u32,
+        w: u32,
         total: u32,
+        a_y: u32,
+        a_x: u32,
+        a_c: u32,
+        b_y: u32,
+        b_x: u32,
+        b_c: u32,
         _pad0: u32,
         _pad1: u32,
+        _pad2: u32,
     }
 }
 
 hand_written! {
-    /// `shaders/binary.wgsl`: elementwise arithmetic, either input broadcast from one pixel.
+    /// `shaders/binary.wgsl`: elementwise arithmetic, either input broadcast along its size-1 axes.
     pub static BINARY = "binary": [STORAGE] + "binary.wgsl", Binding::reads(2), BinaryParams;
 }

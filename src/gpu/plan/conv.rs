@@ -341,6 +341,8 @@ mod tests {
                 px_variant(d, channels, Size { w, h }, None, false, Workload::Frames).unwrap();
             assert_eq!(got.kernel.name, want, "{d:?} over {channels:?}, {h}x{w}");
         }
+        // No plain twin reads 7x7 at stride 2: the stem runs on the generic kernel there.
+        assert!(!px_fits(conv(7, 2, 64), (3, 0), false));
         for v in conv_px::VARIANTS.iter().filter(|v| !v.subgroups) {
             let cols = (v.tile.pixels - 1) * v.stride + v.k;
             assert!(cols <= 10, "{} reads {cols} columns a row", v.kernel.name);
@@ -374,6 +376,9 @@ mod tests {
             (conv(3, 2, 16), (16, 0), (8, 24), "conv2d_px8c16_k3s2"),
             (conv(3, 2, 33), (16, 0), (96, 160), "conv2d_px8c16_k3s2"),
             (conv(3, 2, 32), (3, 0), (192, 320), "conv2d_px8c16_k3s2_c1"),
+            (conv(7, 2, 64), (3, 0), (96, 320), "conv2d_px8c16_k7s2_c1"),
+            (conv(7, 2, 64), (3, 0), (6, 11), "conv2d_px4c16_k7s2_c1"),
+            (conv(7, 2, 8), (3, 0), (96, 320), "conv2d_px8c8_k7s2_c1"),
             (conv(3, 1, 8), (16, 0), (192, 320), "conv2d_px8c8_k3s1"),
             (conv(3, 1, 1), (16, 0), (192, 320), "conv2d_px32c4_k3s1"),
             (conv(1, 1, 32), (16, 0), (56, 56), "conv2d_px8c32_k1s1_vec4"),

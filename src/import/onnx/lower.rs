@@ -80,6 +80,16 @@ enum Val {
     /// not yet applied (the conv that reads it takes it as padding and reads the concat in
     /// place; anything else, a pad kernel, which reads it in place too).
     Padded(Vec<TensorId>, [usize; 4]),
+    /// An engine tensor reshaped to 6-D as the first step of DepthToSpace written out
+    /// (`torch.nn.PixelShuffle`'s export, ONNX's expanded function): `[1, C, H, W]` viewed as
+    /// `dims`, then, once transposed, the order it moves blocks in. Only the pattern's next
+    /// step reads it.
+    Blocks {
+        x: TensorId,
+        block: usize,
+        dims: [usize; 6],
+        order: Option<DepthOrder>,
+    },
 }
 
 struct Lowering<'a> {
@@ -172,26 +182,7 @@ pub fn lower_with(
         vals: HashMap::new(),
         readers,
     };
-    let first = match normalise {
-        Some((mean, std)) if mean.len() == shape.c && std.len() == shape.c => {
-            let scale: Vec<f32> = std.iter().map(|s| 1.0 / s).collect();
-            let shift = mean.iter().zip(&scale).map(|(m, k)| -m * k).collect();
-            let op = channel_affine(scale, shift, Activation::None);
-            l.graph.add("normalise", op, &[Graph::INPUT])?
-        }
-        Some((mean, _)) => {
-            return Err(Error::argument(
-                "--mean",
-                format!(
-                    "--mean and --std give {} values; input '{}' has {} channels",
-                    mean.len(),
-                    input.name,
-                    shape.c
-                ),
-            ));
-        }
-        None => Graph::INPUT,
-    };
+    let first = normalised(&mut l.graph, normalise, &input.name)?;
     l.vals.insert(input.name.clone(), Val::Act(first));
     for node in &model.nodes {
         l.node(node).map_err(|m| node_error(model, node, m))?;
@@ -206,6 +197,36 @@ pub fn lower_with(
         input: input.name.clone(),
         output: output.name.clone(),
     })
+}
+
+/// The graph's first tensor: the input, or the input less `mean` over `std` per channel
+/// (one 1x1 depthwise kernel; the identity, DSNet's photo / 255, none).
+fn normalised(
+    graph: &mut Graph,
+    normalise: Option<(Vec<f32>, Vec<f32>)>,
+    input: &str,
+) -> Result<TensorId> {
+    let c = graph.shape(Graph::INPUT).c;
+    match normalise {
+        None => Ok(Graph::INPUT),
+        Some((mean, std)) if mean.len() != c || std.len() != c => Err(Error::argument(
+            "--mean",
+            format!(
+                "--mean and --std give {} and {} values; input '{input}' has {c} channels",
+                mean.len(),
+                std.len()
+            ),
+        )),
+        Some((mean, std)) if mean.iter().all(|&m| m == 0.0) && std.iter().all(|&s| s == 1.0) => {
+            Ok(Graph::INPUT)
+        }
+        Some((mean, std)) => {
+            let scale: Vec<f32> = std.iter().map(|s| 1.0 / s).collect();
+            let shift = mean.iter().zip(&scale).map(|(m, k)| -m * k).collect();
+            let op = channel_affine(scale, shift, Activation::None);
+            graph.add("normalise", op, &[Graph::INPUT])
+        }
+    }
 }
 
 /// The engine shape of the NCHW input `dims`: batch 1, channels fixed, height and width fixed
@@ -357,6 +378,7 @@ impl Lowering<'_> {
             Val::Const(_) => Err(format!(
                 "input '{name}' is a constant; wgdepth lowers this op on image tensors only"
             )),
+            Val::Blocks { .. } => Err(format!("input '{name}' {BLOCKS_ONLY}")),
         }
     }
 
@@ -442,6 +464,7 @@ impl Lowering<'_> {
                 self.write_padded(&parts, pads, name)?
             }
             Some(Val::Const(_)) => return Err(format!("output '{name}' is a constant")),
+            Some(Val::Blocks { .. }) => return Err(format!("output '{name}' {BLOCKS_ONLY}")),
             None => return Err(format!("no node computes output '{name}'")),
         };
         if out != Graph::INPUT {
@@ -545,6 +568,7 @@ impl Lowering<'_> {
             .filter(|(_, v)| match v {
                 Val::Act(a) => *a == t,
                 Val::Cat(parts) | Val::Padded(parts, _) => parts.contains(&t),
+                Val::Blocks { x, .. } => *x == t,
                 Val::Const(_) => false,
             })
             .map(|(name, _)| self.readers.get(name).copied().unwrap_or(0))
@@ -614,6 +638,8 @@ impl Lowering<'_> {
             "Concat" => self.concat(node),
             "Resize" => self.resize(node),
             "DepthToSpace" => self.depth_to_space(node),
+            "Reshape" => self.reshape(node),
+            "Transpose" => self.transpose(node),
             "Squeeze" => self.squeeze(node),
             other => Err(format!(
                 "op {other} is not supported yet (wgdepth lowers {})",
@@ -640,6 +666,7 @@ impl Lowering<'_> {
                 let (h, w) = (s.h + top + bottom, s.w + left + right);
                 vec![1, c as i64, h as i64, w as i64]
             }
+            Val::Blocks { dims, .. } => dims.iter().map(|&d| d as i64).collect(),
         };
         let r = dims.len() as i64;
         let clamp = |x: i64| (if x < 0 { x + r } else { x }).clamp(0, r) as usize;
@@ -1005,6 +1032,7 @@ impl Lowering<'_> {
         let parts = match self.lookup(input_name(node, 0)?)? {
             Val::Act(t) => vec![t],
             Val::Cat(p) => p,
+            Val::Blocks { .. } => return Err(format!("input 0 {BLOCKS_ONLY}")),
             Val::Padded(cat, extra) => {
                 // Zeros padded before the conv are the conv's own zero padding; its SAME or
                 // VALID pads (TF's, over the padded size) made explicit first.
@@ -1368,7 +1396,7 @@ impl Lowering<'_> {
         match v {
             Val::Act(t) => Some(self.graph.shape(*t).c),
             Val::Cat(p) | Val::Padded(p, _) => Some(p.iter().map(|&t| self.graph.shape(t).c).sum()),
-            Val::Const(_) => None,
+            Val::Const(_) | Val::Blocks { .. } => None,
         }
     }
 
@@ -1413,6 +1441,7 @@ impl Lowering<'_> {
                         "input '{name}' is a constant; Concat of a constant with an image is not supported"
                     ));
                 }
+                Val::Blocks { .. } => return Err(format!("input '{name}' {BLOCKS_ONLY}")),
             }
         }
         let Some(&first) = parts.first() else {
@@ -1488,6 +1517,100 @@ impl Lowering<'_> {
         self.emit(node, name_of(node), op, &[x])
     }
 
+    /// A Reshape of an image tensor: the first step of DepthToSpace written out (`[1, C, H, W]`
+    /// to `[1, b, b, C/b², H, W]` or `[1, C/b², b, b, H, W]`), or its last (the transposed blocks
+    /// to `[1, C/b², H b, W b]`), lowered as one DepthToSpace kernel.
+    fn reshape(&mut self, node: &NodeProto) -> Step {
+        let shape = self
+            .optional_constant(node, 1)?
+            .ok_or("input 1 (the shape) is missing")?
+            .to_ints();
+        let allowzero = int_attr(node, "allowzero", 0) != 0;
+        match self.lookup(input_name(node, 0)?)? {
+            Val::Blocks {
+                x,
+                block,
+                dims,
+                order: Some(order),
+            } => {
+                let [_, c, h, _, w, _] = dims;
+                let want = [1, c, h * block, w * block];
+                if reshaped(&dims, &shape, allowzero)? != want {
+                    return Err(format!("reshapes the blocks to {shape:?}; {BLOCKS_ONLY}"));
+                }
+                let op = DepthToSpace { block, order };
+                self.emit(node, name_of(node), op, &[x])
+            }
+            Val::Blocks { .. } => Err(format!("reshapes blocks not transposed; {BLOCKS_ONLY}")),
+            _ => {
+                let x = self.act(node, 0)?;
+                let s = self.graph.shape(x);
+                let to = reshaped(&[1, s.c, s.h, s.w], &shape, allowzero)?;
+                let dims: [usize; 6] = to
+                    .as_slice()
+                    .try_into()
+                    .map_err(|_| format!("reshapes an image tensor to {to:?}; {BLOCKS_ONLY}"))?;
+                let block = match dims {
+                    [1, b, b2, c, h, w]
+                        if b == b2 && b > 1 && (c, h, w) == (s.c / (b * b), s.h, s.w) =>
+                    {
+                        b
+                    }
+                    [1, c, b, b2, h, w]
+                        if b == b2 && b > 1 && (c, h, w) == (s.c / (b * b), s.h, s.w) =>
+                    {
+                        b
+                    }
+                    _ => return Err(format!("reshapes an image tensor to {to:?}; {BLOCKS_ONLY}")),
+                };
+                self.bind(
+                    node,
+                    Val::Blocks {
+                        x,
+                        block,
+                        dims,
+                        order: None,
+                    },
+                );
+                Ok(())
+            }
+        }
+    }
+
+    /// The Transpose of DepthToSpace written out: DCR's `[0, 3, 4, 1, 5, 2]` of
+    /// `[1, b, b, C/b², H, W]` or CRD's `[0, 1, 4, 2, 5, 3]` of `[1, C/b², b, b, H, W]`, both
+    /// to `[1, C/b², H, b, W, b]`.
+    fn transpose(&mut self, node: &NodeProto) -> Step {
+        let Val::Blocks {
+            x,
+            block,
+            dims,
+            order: None,
+        } = self.lookup(input_name(node, 0)?)?
+        else {
+            return Err(format!("transposes an image tensor; {BLOCKS_ONLY}"));
+        };
+        let perm = attribute(node, "perm")
+            .map(|a| a.ints.clone())
+            .unwrap_or_default();
+        let b = block;
+        let order = match (&perm[..], dims) {
+            ([0, 3, 4, 1, 5, 2], [1, _, _, c, ..]) if dims[1..3] == [b, b] => (DepthOrder::Dcr, c),
+            ([0, 1, 4, 2, 5, 3], [1, c, ..]) if dims[2..4] == [b, b] => (DepthOrder::Crd, c),
+            _ => return Err(format!("transposes the blocks by {perm:?}; {BLOCKS_ONLY}")),
+        };
+        let (order, c) = order;
+        let [.., h, w] = dims;
+        let val = Val::Blocks {
+            x,
+            block,
+            dims: [1, c, h, b, w, b],
+            order: Some(order),
+        };
+        self.bind(node, val);
+        Ok(())
+    }
+
     fn resize(&mut self, node: &NodeProto) -> Step {
         let x = self.act(node, 0)?;
         let s = self.graph.shape(x);
@@ -1497,6 +1620,48 @@ impl Lowering<'_> {
         let op = super::resize::resize_op(node, s, scales.as_deref(), sizes.as_deref())?;
         self.emit(node, name_of(node), op, &[x])
     }
+}
+
+/// What a Reshape or Transpose of an image tensor may be.
+const BLOCKS_ONLY: &str = "wgdepth lowers a Reshape or Transpose of an image tensor only as the \
+     Reshape, Transpose, Reshape of DepthToSpace (DCR or CRD; PixelShuffle)";
+
+/// `shape` (a Reshape's second input) resolved against `from`: 0 copies the input's size at
+/// its position unless `allowzero`, one -1 takes what is left; the element counts must agree.
+fn reshaped(
+    from: &[usize],
+    shape: &[i64],
+    allowzero: bool,
+) -> std::result::Result<Vec<usize>, String> {
+    let total: usize = from.iter().product();
+    let mut to = Vec::with_capacity(shape.len());
+    let mut free = None;
+    for (i, &d) in shape.iter().enumerate() {
+        to.push(match d {
+            0 if !allowzero => *from
+                .get(i)
+                .ok_or_else(|| format!("shape {shape:?}: 0 past the input's rank"))?,
+            -1 if free.is_none() => {
+                free = Some(i);
+                1
+            }
+            d if (0..=MAX_SIDE).contains(&d) => d as usize,
+            _ => return Err(format!("shape {shape:?}: expected sizes, 0 or one -1")),
+        });
+    }
+    let known: usize = to.iter().product();
+    if let Some(i) = free
+        && known > 0
+        && total.is_multiple_of(known)
+    {
+        to[i] = total / known;
+    }
+    if to.iter().product::<usize>() != total {
+        return Err(format!(
+            "shape {shape:?} does not hold the {total} elements of {from:?}"
+        ));
+    }
+    Ok(to)
 }
 
 /// `x * scale + shift` per channel, then `act`: a 1x1 depthwise conv (exact for scale 1 and
@@ -1907,5 +2072,78 @@ mod tests {
             None
         );
         assert_eq!(per_channel(&v(vec![2], vec![1.0, 2.0]), 3), None);
+    }
+
+    /// Hand-worked: 0 copies the input's size at its position (not under `allowzero`), one -1
+    /// takes what is left, and the counts must agree.
+    #[test]
+    fn reshape_shapes_resolve_as_onnx_says() {
+        let from = [1, 8, 2, 3];
+        assert_eq!(
+            reshaped(&from, &[0, 2, 2, -1, 2, 3], false),
+            Ok(vec![1, 2, 2, 2, 2, 3])
+        );
+        assert_eq!(reshaped(&from, &[1, -1, 4, 6], false), Ok(vec![1, 2, 4, 6]));
+        assert!(reshaped(&from, &[0, 2, 2, -1, 2, 3], true).is_err());
+        assert!(reshaped(&from, &[1, 8, 2, 2], false).is_err());
+        assert!(reshaped(&from, &[-1, -1, 6, 8], false).is_err());
+    }
+
+    /// `[1, 8, H, W]` through Reshape `shape`, Transpose `perm`, Reshape to `[1, 2, 2H, 2W]`.
+    fn blocks_model(shape: &[i64], perm: &[i64]) -> OnnxModel {
+        use crate::import::onnx::build::{Writer, ints_attr};
+        let mut w = Writer::default();
+        let six = w.constant("six", vec![6], Data::I64(shape.to_vec()));
+        let four = w.constant("four", vec![4], Data::I64(vec![1, 2, 4, 6]));
+        let r = w.op("r", "Reshape", &["x", &six], vec![]);
+        let t = w.op("t", "Transpose", &[&r], vec![ints_attr("perm", perm)]);
+        w.op("y", "Reshape", &[&t, &four], vec![]);
+        let mut m = w.finish("blocks.onnx".into(), "", "x", "y");
+        m.inputs[0].dims = [1, 8, 2, 3].map(Dim::Fixed).to_vec();
+        m
+    }
+
+    /// DepthToSpace written out (ONNX's expanded function, PyTorch's PixelShuffle) is one
+    /// DepthToSpace kernel in either order, exactly the op's own result; any other Reshape or
+    /// Transpose of an image tensor is an error naming the pattern.
+    #[test]
+    fn depth_to_space_written_out_is_one_kernel() {
+        use crate::ops::Op;
+        let x = crate::Tensor::new(2, 3, 8, (0..48).map(|v| v as f32).collect());
+        for (shape, perm, order) in [
+            ([1, 2, 2, 2, 2, 3], [0, 3, 4, 1, 5, 2], DepthOrder::Dcr),
+            ([1, 2, 2, 2, 2, 3], [0, 1, 4, 2, 5, 3], DepthOrder::Crd),
+        ] {
+            let l = lower(&blocks_model(&shape, &perm), None).unwrap();
+            assert_eq!(l.graph.nodes.len(), 1);
+            assert!(
+                matches!(&l.graph.nodes[0].op, Op::DepthToSpace(d) if d.block == 2 && d.order == order)
+            );
+            let mut direct = Graph::new(crate::tensor::Shape { h: 2, w: 3, c: 8 });
+            direct
+                .add("d2s", DepthToSpace { block: 2, order }, &[Graph::INPUT])
+                .unwrap();
+            assert_eq!(
+                l.graph.run_cpu(&x).unwrap().data,
+                direct.run_cpu(&x).unwrap().data
+            );
+        }
+        for (shape, perm, what) in [
+            (
+                [1, 4, 2, 1, 2, 3],
+                [0, 3, 4, 1, 5, 2],
+                "reshapes an image tensor to [1, 4, 2, 1, 2, 3]",
+            ),
+            (
+                [1, 2, 2, 2, 2, 3],
+                [0, 3, 1, 4, 5, 2],
+                "transposes the blocks by [0, 3, 1, 4, 5, 2]",
+            ),
+        ] {
+            let e = lower(&blocks_model(&shape, &perm), None)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(what) && e.contains(BLOCKS_ONLY), "{e}");
+        }
     }
 }

@@ -7,6 +7,7 @@ pub mod build;
 pub mod fold;
 pub mod lower;
 mod resize;
+pub mod write;
 
 use std::collections::HashMap;
 use std::path::{Component, Path};

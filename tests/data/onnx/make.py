@@ -18,7 +18,9 @@ inputs of standard deviation 3 (so tanh and softplus reach their flat ends).
 decoder at 1/16 of the channels (see `midas_small`), 64x96. `alias.onnx`: a conv read directly and through Identity + Relu (no
 fusion may change what the direct reader sees). `gates.onnx`: a squeeze-and-excitation gate
 and arithmetic of two computed tensors (see `gates`). `prelu.onnx`: PRelu with a slope per
-channel. `bad_*.onnx` are graphs wgdepth must refuse with one clear line. The same two
+channel. `spatial.onnx`: arithmetic of a map and its one-channel mask (see `spatial`; `python3
+make.py --only spatial` writes it alone). `bad_*.onnx` are graphs wgdepth must refuse with one
+clear line. The same two
 networks as PyTorch's exporters write them, full width, are `torch_exports.py`'s.
 
     python3 tests/data/onnx/make.py --bench DIR
@@ -388,6 +390,32 @@ def reciprocal():
     return m, own.standard_normal((1, 3, 13, 11)).astype(np.float32)
 
 
+def spatial():
+    """Arithmetic broadcast over channels, as a spatial attention map is: a conv's features f
+    (6 channels) and a one-channel sigmoid mask m of them; f * m, m + f, their quotient, m minus
+    it (the mask on both sides), and a conv. Its own seed (31), so it is the same file whichever
+    cases are made; IR version 10."""
+    own = np.random.default_rng(31)
+    inits = [numpy_helper.from_array((own.standard_normal(s) * 0.3).astype(np.float32), n)
+             for n, s in (("w1", (6, 3, 3, 3)), ("b1", (6,)), ("wm", (1, 6, 3, 3)), ("bm", (1,)),
+                          ("wo", (2, 6, 1, 1)), ("bo", (2,)))]
+    n = helper.make_node
+    nodes = [
+        n("Conv", ["x", "w1", "b1"], ["c"], name="features", pads=[1, 1, 1, 1]),
+        n("Relu", ["c"], ["f"], name="relu"),
+        n("Conv", ["f", "wm", "bm"], ["mc"], name="mask_conv", pads=[1, 1, 1, 1]),
+        n("Sigmoid", ["mc"], ["m"], name="mask"),
+        n("Mul", ["f", "m"], ["p"], name="attend"),
+        n("Add", ["m", "f"], ["q"], name="add"),
+        n("Div", ["p", "q"], ["r"], name="div"),
+        n("Sub", ["m", "r"], ["d"], name="sub"),
+        n("Conv", ["d", "wo", "bo"], ["y"], name="out"),
+    ]
+    m = model_of(nodes, inits, "spatial", [1, 3, 13, 17], ("y", [1, 2, 13, 17]))
+    m.ir_version = 10
+    return m, own.standard_normal((1, 3, 13, 17)).astype(np.float32)
+
+
 def with_op(model, op, **attrs):
     """`model` with a node of `op` after its output (an op wgdepth does not lower)."""
     m = onnx.ModelProto()
@@ -430,6 +458,7 @@ def main():
     pr = prelu()
     write_case("prelu", pr, rng.standard_normal((1, 3, 11, 13)).astype(np.float32))
     write_case("reciprocal", *reciprocal())
+    write_case("spatial", *spatial())
 
     onnx.save(with_op(model, "Softmax", axis=1), os.path.join(HERE, "bad_softmax.onnx"))
     escape = onnx.ModelProto()
@@ -461,5 +490,8 @@ def bench(out_dir):
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--bench"]:
         bench(sys.argv[2])
+    elif sys.argv[1:2] == ["--only"]:
+        # The cases of their own seed, one at a time: the others' files stay as they are.
+        write_case(sys.argv[2], *{"reciprocal": reciprocal, "spatial": spatial}[sys.argv[2]]())
     else:
         main()
