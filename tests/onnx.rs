@@ -1180,6 +1180,65 @@ fn unknown_tflite_files_run_as_graphs() {
     );
 }
 
+/// `exec` on a graph of two outputs writes both beside the input where `--output` is not given,
+/// each named one where it is (lowered to the nodes that output needs), each as onnxruntime
+/// computes it; a bare `--output FILE` or an output the graph lacks is one error line.
+#[test]
+fn exec_writes_every_output_of_a_graph_or_those_named() {
+    let dir = common::tmp("two_outputs");
+    std::fs::create_dir_all(&dir).unwrap();
+    let input = dir.join("x.npy");
+    std::fs::copy(Path::new(DIR).join("two_outputs_input.npy"), &input).unwrap();
+    let i = input.display().to_string();
+    let file = "tests/data/onnx/two_outputs.onnx";
+    let (code, stdout, stderr) = common::wgdepth_on_any(&["exec", file, "--input", &i]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("1 kernels") && stdout.contains("2 kernels"),
+        "{stdout}"
+    );
+    for name in ["features", "depth"] {
+        let (dims, got) = npy::read_f32(&dir.join(format!("{name}.npy"))).unwrap();
+        let (wd, want) =
+            npy::read_f32(&Path::new(DIR).join(format!("two_outputs_{name}.npy"))).unwrap();
+        assert_eq!(dims, wd);
+        common::assert_close(name, &hwc(&dims, &got), &hwc(&wd, &want), 1e-4, 1e-5);
+    }
+    let only = dir.join("only_depth.npy");
+    let o = format!("depth={}", only.display());
+    let (code, stdout, stderr) =
+        common::wgdepth_on_any(&["exec", file, "--input", &i, "--output", &o]);
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(stdout.lines().count(), 1, "{stdout}");
+    assert_eq!(npy::read_f32(&only).unwrap().0, vec![1, 1, 9, 11]);
+    for (out, needle) in [
+        (
+            "y.npy".to_string(),
+            "the graph has 2 outputs (features, depth); give each as --output NAME=FILE",
+        ),
+        (
+            "disparity=y.npy".to_string(),
+            "the graph has no output 'disparity'; its outputs are features, depth",
+        ),
+    ] {
+        let (code, _, stderr) =
+            common::wgdepth(&["exec", file, "--input", &i, "--output", &out, "--cpu"]);
+        assert_eq!(code, 2, "{stderr}");
+        assert!(
+            stderr.lines().count() == 1 && stderr.contains(needle),
+            "{stderr}"
+        );
+    }
+    let raw = dir.join("raw.npy").display().to_string();
+    let (code, _, stderr) =
+        common::wgdepth(&["run", "--weights", file, "--input", &i, "--raw", &raw]);
+    assert_ne!(code, 0);
+    assert!(
+        stderr.contains("the graph has 2 outputs (features, depth)"),
+        "{stderr}"
+    );
+}
+
 /// `export` writes the graph wgdepth reads from a TFLite file as an ONNX file that reads back as
 /// the same nodes, constants and ports (the input at the file's size), and refuses what has no
 /// graph with one line, writing nothing.

@@ -22,8 +22,9 @@ pub struct ExecArgs {
     /// batch 1); NAME may be left out (FILE.npy) for a graph of one input.
     #[arg(long = "input", required = true)]
     pub inputs: Vec<String>,
-    /// NAME=FILE.npy: where to write the graph output NAME (float32, NCHW); default: NAME.npy
-    /// next to the first input.
+    /// NAME=FILE.npy: where to write the graph output NAME (float32, NCHW), once per output
+    /// to write (NAME may be left out for a graph of one output); default: every output, as
+    /// NAME.npy next to the input.
     #[arg(long = "output")]
     pub outputs: Vec<String>,
     /// Run the CPU reference instead of the GPU.
@@ -89,11 +90,9 @@ fn file_stem(name: &str) -> String {
         .collect()
 }
 
-/// `exec`: reads the model and inputs, lowers the graph at the input's size, runs it, and
-/// writes the output in the model's layout.
+/// `exec`: reads the model and input, lowers the graph to each output wanted at the input's
+/// size, runs it, and writes the output in the model's layout.
 pub fn exec(args: &ExecArgs) -> Result<()> {
-    let wanted = args.outputs.first().and_then(|o| binding(o).0);
-    let (model, layout) = read_model(&args.model, wanted)?;
     let [input] = args.inputs.as_slice() else {
         return Err(Error::argument(
             "--input",
@@ -101,10 +100,20 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
         ));
     };
     let (name, file) = binding(input);
-    let port = model
+    let source = Source::read(&args.model)?;
+    let wanted = wanted_outputs(&source.output_names(), &args.outputs, file)?;
+    if wanted.is_empty() {
+        return Err(Error::checkpoint(
+            args.model.display().to_string(),
+            "the graph has no output",
+        ));
+    }
+    let layout = source.layout();
+    let first = source.model(&wanted[0].0)?;
+    let port = first
         .inputs
         .first()
-        .ok_or_else(|| Error::checkpoint(&model.file, "the graph has no input"))?;
+        .ok_or_else(|| Error::checkpoint(&first.file, "the graph has no input"))?;
     if let Some(name) = name
         && name != port.name
     {
@@ -117,46 +126,141 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
         ));
     }
     let tensor = read_input(file, port, layout)?;
-    let lowered = lower::lower(&model, Some(Size::new(tensor.w, tensor.h)))?;
-    let want = lowered.graph.shape(0);
-    if want.c != tensor.c {
-        return Err(Error::input(
-            file,
-            format!(
-                "has {} channels; input '{}' takes {}",
-                tensor.c, port.name, want.c
-            ),
-        ));
-    }
-    let out_name = &lowered.output;
-    let out_path = output_path(&args.outputs, out_name, file)?;
     let ctx: Option<GpuContext> = args.adapter.context_unless(args.cpu)?;
-    let out = match &ctx {
-        Some(ctx) => GpuGraph::new(ctx, &lowered.graph)?.run(&tensor)?,
-        None => lowered.graph.run_cpu(&tensor)?,
-    };
-    let (dims, values) = match layout {
-        Layout::Nchw => (
-            output_dims(&model, lowered.graph.shape(lowered.graph.output)),
-            out.to_nchw(),
-        ),
-        // A declared `[1, H, W]` (one channel dropped) is written so; HWC is NHWC's order.
-        Layout::Nhwc => match output_dims(&model, lowered.graph.shape(lowered.graph.output)) {
-            d if d.len() == 3 => (d, out.data.clone()),
-            _ => (vec![1, out.h, out.w, out.c], out.data.clone()),
-        },
-    };
-    let bytes = npy::to_bytes(&dims, &values);
-    write_atomically(&out_path, &bytes)?;
-    println!(
-        "{}: {} nodes lowered to {} kernels on {}; wrote {out_name} {dims:?} to {}",
-        model.file,
-        model.nodes.len(),
-        lowered.graph.nodes.len(),
-        super::device_name(ctx.as_ref()),
-        out_path.display()
-    );
+    for (out_name, out_path) in &wanted {
+        let model = source.model(out_name)?;
+        let model = model.as_ref();
+        let size = Some(Size::new(tensor.w, tensor.h));
+        let lowered = lower::lower_output(model, size, out_name)?;
+        let want = lowered.graph.shape(0);
+        if want.c != tensor.c {
+            return Err(Error::input(
+                file,
+                format!(
+                    "has {} channels; input '{}' takes {}",
+                    tensor.c, port.name, want.c
+                ),
+            ));
+        }
+        let out = match &ctx {
+            Some(ctx) => GpuGraph::new(ctx, &lowered.graph)?.run(&tensor)?,
+            None => lowered.graph.run_cpu(&tensor)?,
+        };
+        let declared = output_dims(model, out_name, lowered.graph.shape(lowered.graph.output));
+        let (dims, values) = match layout {
+            Layout::Nchw => (declared, out.to_nchw()),
+            // A declared `[1, H, W]` (one channel dropped) is written so; HWC is NHWC's order.
+            Layout::Nhwc if declared.len() == 3 => (declared, out.data.clone()),
+            Layout::Nhwc => (vec![1, out.h, out.w, out.c], out.data.clone()),
+        };
+        write_atomically(out_path, &npy::to_bytes(&dims, &values))?;
+        println!(
+            "{}: {} nodes lowered to {} kernels on {}; wrote {out_name} {dims:?} to {}",
+            model.file,
+            model.nodes.len(),
+            lowered.graph.nodes.len(),
+            super::device_name(ctx.as_ref()),
+            out_path.display()
+        );
+    }
     Ok(())
+}
+
+/// The graph `exec` runs: an ONNX model as read, or a TFLite graph, rewritten as ONNX nodes
+/// for each output it is run to.
+enum Source {
+    Onnx(OnnxModel),
+    Tflite(wgdepth::import::tflite::Graph),
+}
+
+impl Source {
+    /// Reads `path` by its extension (`.tflite`, else ONNX).
+    fn read(path: &Path) -> Result<Self> {
+        Ok(if is_tflite(path) {
+            Source::Tflite(wgdepth::import::tflite::to_onnx::read_graph(path)?)
+        } else {
+            Source::Onnx(read_model(path, None)?.0)
+        })
+    }
+
+    fn output_names(&self) -> Vec<String> {
+        match self {
+            Source::Onnx(m) => m.outputs.iter().map(|p| p.name.clone()).collect(),
+            Source::Tflite(g) => g
+                .outputs
+                .iter()
+                .map(|&t| g.tensors[t].name.clone())
+                .collect(),
+        }
+    }
+
+    fn layout(&self) -> Layout {
+        match self {
+            Source::Onnx(_) => Layout::Nchw,
+            Source::Tflite(_) => Layout::Nhwc,
+        }
+    }
+
+    /// The model holding the output `name`.
+    fn model(&self, name: &str) -> Result<std::borrow::Cow<'_, OnnxModel>> {
+        use std::borrow::Cow;
+        match self {
+            Source::Onnx(m) => Ok(Cow::Borrowed(m)),
+            Source::Tflite(g) => Ok(Cow::Owned(wgdepth::import::tflite::to_onnx::to_onnx(
+                g,
+                Some(name),
+            )?)),
+        }
+    }
+}
+
+/// The outputs to write and their files: every one of `names` as `NAME.npy` beside `input`
+/// where `--output` is not given, else those it names (a bare FILE for a graph of one output).
+fn wanted_outputs(
+    names: &[String],
+    outputs: &[String],
+    input: &Path,
+) -> Result<Vec<(String, PathBuf)>> {
+    if outputs.is_empty() {
+        let beside = |n: &String| input.with_file_name(format!("{}.npy", file_stem(n)));
+        return Ok(names.iter().map(|n| (n.clone(), beside(n))).collect());
+    }
+    outputs
+        .iter()
+        .map(|o| {
+            let (name, file) = binding(o);
+            let name = match (name, names) {
+                (Some(n), _) if names.iter().any(|m| m == n) => n.to_string(),
+                (Some(n), _) => {
+                    return Err(Error::argument(
+                        "--output",
+                        format!(
+                            "the graph has no output '{n}'; its outputs are {}",
+                            names.join(", ")
+                        ),
+                    ));
+                }
+                (None, [one]) => one.clone(),
+                (None, _) => {
+                    return Err(Error::argument(
+                        "--output",
+                        format!(
+                            "the graph has {} outputs ({}); give each as --output NAME=FILE",
+                            names.len(),
+                            names.join(", ")
+                        ),
+                    ));
+                }
+            };
+            Ok((name, file.to_path_buf()))
+        })
+        .collect()
+}
+
+/// True for a `.tflite` path.
+fn is_tflite(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("tflite"))
 }
 
 /// The `.npy` input `file` for `port` in the model's `layout` (batch 1), as the engine's HWC.
@@ -188,18 +292,19 @@ fn read_input(file: &Path, port: &wgdepth::import::onnx::Port, layout: Layout) -
     })
 }
 
-/// The shape the graph's output is written in: the file's declared one where it fixes one of
-/// this many values (a squeezed `[1, H, W]`), else NCHW of the engine's `out`.
-fn output_dims(model: &OnnxModel, out: wgdepth::Shape) -> Vec<usize> {
-    let declared: Option<Vec<usize>> = model.outputs.first().and_then(|p| {
-        p.dims
-            .iter()
-            .map(|d| match d {
-                Dim::Fixed(v) => Some(*v),
-                Dim::Free(_) | Dim::Resizable(_) => None,
-            })
-            .collect()
-    });
+/// The shape the graph's output `name` is written in: the file's declared one where it fixes
+/// one of this many values (a squeezed `[1, H, W]`), else NCHW of the engine's `out`.
+fn output_dims(model: &OnnxModel, name: &str, out: wgdepth::Shape) -> Vec<usize> {
+    let declared: Option<Vec<usize>> =
+        model.outputs.iter().find(|p| p.name == name).and_then(|p| {
+            p.dims
+                .iter()
+                .map(|d| match d {
+                    Dim::Fixed(v) => Some(*v),
+                    Dim::Free(_) | Dim::Resizable(_) => None,
+                })
+                .collect()
+        });
     declared
         .filter(|d| d.iter().product::<usize>() == out.len())
         .unwrap_or_else(|| vec![1, out.c, out.h, out.w])
@@ -224,24 +329,6 @@ fn check_fixed_dims(want: &[Dim], dims: &[usize], name: &str, file: &Path) -> Re
             want.join(", ")
         ),
     ))
-}
-
-/// Where `--output` says the output `out_name` goes; by default `out_name.npy` beside `input`.
-fn output_path(outputs: &[String], out_name: &str, input: &Path) -> Result<PathBuf> {
-    match outputs {
-        [] => Ok(input.with_file_name(format!("{}.npy", file_stem(out_name)))),
-        [o] => match binding(o) {
-            (Some(name), _) if name != out_name => Err(Error::argument(
-                "--output",
-                format!("the graph has no output '{name}'; its output is '{out_name}'"),
-            )),
-            (_, path) => Ok(path.to_path_buf()),
-        },
-        _ => Err(Error::argument(
-            "--output",
-            "wgdepth runs graphs of one output; give --output once",
-        )),
-    }
 }
 
 /// How a model lays out its image tensors: ONNX's NCHW or TFLite's NHWC (the engine's HWC).
@@ -344,7 +431,7 @@ pub fn info(args: &InfoArgs, model_path: &Path) -> Result<()> {
     match lower::lower(&model, args.size) {
         Ok(l) => {
             let s = l.graph.shape(0);
-            let dims = output_dims(&model, l.graph.shape(l.graph.output));
+            let dims = output_dims(&model, &l.output, l.graph.shape(l.graph.output));
             println!(
                 "lowered      at {}x{}: {} kernels, {:.3} MMAC, output {dims:?}",
                 s.w,
@@ -371,9 +458,9 @@ pub fn info(args: &InfoArgs, model_path: &Path) -> Result<()> {
 pub fn export(args: &ExportArgs) -> Result<()> {
     use wgdepth::models::{self, imported};
     let tflite = |path: &Path| wgdepth::import::tflite::to_onnx::read(path, None);
+    let net = args.model.and_then(imported::network);
     let (model, input) = match (args.model, &args.weights) {
-        (Some(arch), weights) if imported::network(arch).is_some() => {
-            let net = imported::network(arch).expect("checked above");
+        (Some(arch), weights) if let Some(net) = net => {
             let Some(path) = weights else {
                 return Err(Error::argument(
                     "--weights",

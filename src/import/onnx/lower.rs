@@ -9,7 +9,7 @@ use std::collections::HashMap;
 
 use super::fold::{self, int_attr, ints_attr};
 use super::proto::NodeProto;
-use super::{Data, Dim, OnnxModel, Value, attribute};
+use super::{Data, Dim, OnnxModel, Port, Value, attribute};
 use crate::error::{Error, Result};
 use crate::graph::{Graph, TensorId};
 use crate::ops::{
@@ -130,12 +130,56 @@ pub fn lower(model: &OnnxModel, size: Option<Size>) -> Result<Lowered> {
     lower_with(model, size, None)
 }
 
+/// [`lower`] of the graph's output `name`, one of several: only the nodes it depends on run.
+pub fn lower_output(model: &OnnxModel, size: Option<Size>, name: &str) -> Result<Lowered> {
+    let port = model
+        .outputs
+        .iter()
+        .find(|p| p.name == name)
+        .ok_or_else(|| {
+            Error::argument(
+                "--output",
+                format!(
+                    "the graph has no output '{name}'; its outputs are {}",
+                    output_names(model)
+                ),
+            )
+        })?;
+    lower_port(model, size, None, port)
+}
+
+/// The graph's output names, for errors.
+fn output_names(model: &OnnxModel) -> String {
+    let names: Vec<&str> = model.outputs.iter().map(|p| p.name.as_str()).collect();
+    names.join(", ")
+}
+
 /// [`lower`] with the input normalised per channel first, `(x - mean) / std` (the
 /// preprocessing a graph exported without it expects), as one 1x1 depthwise kernel.
 pub fn lower_with(
     model: &OnnxModel,
     size: Option<Size>,
     normalise: Option<(Vec<f32>, Vec<f32>)>,
+) -> Result<Lowered> {
+    let [output] = model.outputs.as_slice() else {
+        return Err(Error::checkpoint(
+            &model.file,
+            format!(
+                "the graph has {} outputs ({}); wgdepth runs one at a time (exec --output NAME=FILE)",
+                model.outputs.len(),
+                output_names(model)
+            ),
+        ));
+    };
+    lower_port(model, size, normalise, output)
+}
+
+/// [`lower_with`] to the graph output `output`.
+fn lower_port(
+    model: &OnnxModel,
+    size: Option<Size>,
+    normalise: Option<(Vec<f32>, Vec<f32>)>,
+    output: &Port,
 ) -> Result<Lowered> {
     let file = &model.file;
     let [input] = model.inputs.as_slice() else {
@@ -150,15 +194,6 @@ pub fn lower_with(
                     .map(|p| p.name.as_str())
                     .collect::<Vec<_>>()
                     .join(", ")
-            ),
-        ));
-    };
-    let [output] = model.outputs.as_slice() else {
-        return Err(Error::checkpoint(
-            file,
-            format!(
-                "the graph has {} outputs; wgdepth runs graphs of one output",
-                model.outputs.len()
             ),
         ));
     };
@@ -1546,18 +1581,19 @@ impl Lowering<'_> {
                 let x = self.act(node, 0)?;
                 let s = self.graph.shape(x);
                 let to = reshaped(&[1, s.c, s.h, s.w], &shape, allowzero)?;
+                if to == [1, s.c, s.h, s.w] {
+                    // Exporters' no-op reshapes (a flatten undone).
+                    self.bind(node, Val::Act(x));
+                    return Ok(());
+                }
                 let dims: [usize; 6] = to
                     .as_slice()
                     .try_into()
                     .map_err(|_| format!("reshapes an image tensor to {to:?}; {BLOCKS_ONLY}"))?;
+                // DCR's [1, b, b, C/b², H, W] or CRD's [1, C/b², b, b, H, W].
                 let block = match dims {
-                    [1, b, b2, c, h, w]
-                        if b == b2 && b > 1 && (c, h, w) == (s.c / (b * b), s.h, s.w) =>
-                    {
-                        b
-                    }
-                    [1, c, b, b2, h, w]
-                        if b == b2 && b > 1 && (c, h, w) == (s.c / (b * b), s.h, s.w) =>
+                    [1, b, b2, c, h, w] | [1, c, b, b2, h, w]
+                        if b == b2 && b > 1 && (c * b * b, h, w) == (s.c, s.h, s.w) =>
                     {
                         b
                     }
@@ -1581,25 +1617,33 @@ impl Lowering<'_> {
     /// `[1, b, b, C/b², H, W]` or CRD's `[0, 1, 4, 2, 5, 3]` of `[1, C/b², b, b, H, W]`, both
     /// to `[1, C/b², H, b, W, b]`.
     fn transpose(&mut self, node: &NodeProto) -> Step {
-        let Val::Blocks {
-            x,
-            block,
-            dims,
-            order: None,
-        } = self.lookup(input_name(node, 0)?)?
-        else {
-            return Err(format!("transposes an image tensor; {BLOCKS_ONLY}"));
-        };
         let perm = attribute(node, "perm")
             .map(|a| a.ints.clone())
             .unwrap_or_default();
+        let (x, block, dims) = match self.lookup(input_name(node, 0)?)? {
+            Val::Blocks {
+                x,
+                block,
+                dims,
+                order: None,
+            } => (x, block, dims),
+            // The identity permutation of an image tensor (as exporters leave it).
+            v @ (Val::Act(_) | Val::Cat(_) | Val::Padded(..)) if perm == [0, 1, 2, 3] => {
+                self.bind(node, v);
+                return Ok(());
+            }
+            _ => {
+                return Err(format!(
+                    "transposes an image tensor by {perm:?}; {BLOCKS_ONLY}"
+                ));
+            }
+        };
         let b = block;
-        let order = match (&perm[..], dims) {
+        let (order, c) = match (&perm[..], dims) {
             ([0, 3, 4, 1, 5, 2], [1, _, _, c, ..]) if dims[1..3] == [b, b] => (DepthOrder::Dcr, c),
             ([0, 1, 4, 2, 5, 3], [1, c, ..]) if dims[2..4] == [b, b] => (DepthOrder::Crd, c),
             _ => return Err(format!("transposes the blocks by {perm:?}; {BLOCKS_ONLY}")),
         };
-        let (order, c) = order;
         let [.., h, w] = dims;
         let val = Val::Blocks {
             x,
@@ -1649,14 +1693,15 @@ fn reshaped(
             _ => return Err(format!("shape {shape:?}: expected sizes, 0 or one -1")),
         });
     }
-    let known: usize = to.iter().product();
-    if let Some(i) = free
+    // Checked: six sizes of up to 2^16 overflow a usize.
+    let count = |v: &[usize]| v.iter().try_fold(1usize, |a, &d| a.checked_mul(d));
+    if let (Some(i), Some(known)) = (free, count(&to))
         && known > 0
         && total.is_multiple_of(known)
     {
         to[i] = total / known;
     }
-    if to.iter().product::<usize>() != total {
+    if count(&to) != Some(total) {
         return Err(format!(
             "shape {shape:?} does not hold the {total} elements of {from:?}"
         ));
@@ -2087,6 +2132,7 @@ mod tests {
         assert!(reshaped(&from, &[0, 2, 2, -1, 2, 3], true).is_err());
         assert!(reshaped(&from, &[1, 8, 2, 2], false).is_err());
         assert!(reshaped(&from, &[-1, -1, 6, 8], false).is_err());
+        assert!(reshaped(&from, &[65536, 65536, 65536, 65536, 65536, 0], true).is_err());
     }
 
     /// `[1, 8, H, W]` through Reshape `shape`, Transpose `perm`, Reshape to `[1, 2, 2H, 2W]`.
@@ -2128,6 +2174,17 @@ mod tests {
                 direct.run_cpu(&x).unwrap().data
             );
         }
+        // Exporters' no-op Reshape and Transpose of an image are no kernels.
+        let mut w = crate::import::onnx::build::Writer::default();
+        let same = w.constant("same", vec![4], Data::I64(vec![1, -1, 2, 3]));
+        let r = w.op("r", "Reshape", &["x", &same], vec![]);
+        let perm = crate::import::onnx::build::ints_attr("perm", &[0, 1, 2, 3]);
+        let t = w.op("t", "Transpose", &[&r], vec![perm]);
+        w.op("y", "Relu", &[&t], vec![]);
+        let mut m = w.finish("same.onnx".into(), "", "x", "y");
+        m.inputs[0].dims = [1, 8, 2, 3].map(Dim::Fixed).to_vec();
+        let l = lower(&m, None).unwrap();
+        assert_eq!(l.graph.nodes.len(), 1, "{:?}", l.graph.nodes);
         for (shape, perm, what) in [
             (
                 [1, 4, 2, 1, 2, 3],

@@ -14,8 +14,8 @@ use super::proto::{
 use super::{Data, Dim, OnnxModel, Port, Value};
 use crate::error::{Error, Result};
 
-/// The IR version written: the one ONNX 1.12 to 1.14 paired with opsets 17 to 19, which every
-/// onnxruntime since 1.12 reads; later opsets are written with the IR that introduced them.
+/// The IR version written: that of the ONNX release that introduced the opset (opset 17, the
+/// graphs wgdepth builds: IR 8, ONNX 1.12), so every runtime that reads the opset reads the file.
 fn ir_version(opset: i64) -> i64 {
     match opset {
         ..=14 => 7,

@@ -910,8 +910,13 @@ fn input_is_nchw(g: &Graph, input: usize) -> bool {
 
 /// The `.tflite` file at `path`, verified and rewritten by [`to_onnx`] (at `output`).
 pub fn read(path: &std::path::Path, output: Option<&str>) -> Result<OnnxModel> {
+    to_onnx(&read_graph(path)?, output)
+}
+
+/// The `.tflite` file at `path`, verified, as it is (for [`to_onnx`] at each of its outputs).
+pub fn read_graph(path: &std::path::Path) -> Result<Graph> {
     let bytes = crate::weights::read_file(path)?;
-    to_onnx(&Graph::parse(&bytes, &path.display().to_string())?, output)
+    Graph::parse(&bytes, &path.display().to_string())
 }
 
 /// `g` as an ONNX model of its one input and its output `output` (a tensor name; required

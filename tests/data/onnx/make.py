@@ -19,7 +19,8 @@ decoder at 1/16 of the channels (see `midas_small`), 64x96. `alias.onnx`: a conv
 fusion may change what the direct reader sees). `gates.onnx`: a squeeze-and-excitation gate
 and arithmetic of two computed tensors (see `gates`). `prelu.onnx`: PRelu with a slope per
 channel. `spatial.onnx`: arithmetic of a map and its one-channel mask (see `spatial`; `python3
-make.py --only spatial` writes it alone). `bad_*.onnx` are graphs wgdepth must refuse with one
+make.py --only spatial` writes it alone). `two_outputs.onnx`: a graph of two outputs (`--only
+two_outputs`). `bad_*.onnx` are graphs wgdepth must refuse with one
 clear line. The same two
 networks as PyTorch's exporters write them, full width, are `torch_exports.py`'s.
 
@@ -416,6 +417,38 @@ def spatial():
     return m, own.standard_normal((1, 3, 13, 17)).astype(np.float32)
 
 
+def two_outputs():
+    """A graph of two outputs, a conv's features and the depth head over them, written with
+    onnxruntime's values of both (`two_outputs_{features,depth}.npy`). Its own seed (37); IR
+    version 10."""
+    own = np.random.default_rng(37)
+    inits = [numpy_helper.from_array((own.standard_normal(s) * 0.3).astype(np.float32), n)
+             for n, s in (("w1", (5, 3, 3, 3)), ("b1", (5,)), ("w2", (1, 5, 3, 3)), ("b2", (1,)))]
+    n = helper.make_node
+    nodes = [
+        n("Conv", ["x", "w1", "b1"], ["c"], name="conv", pads=[1, 1, 1, 1]),
+        n("Relu", ["c"], ["features"], name="relu"),
+        n("Conv", ["features", "w2", "b2"], ["d"], name="head", pads=[1, 1, 1, 1]),
+        n("Sigmoid", ["d"], ["depth"], name="sigmoid"),
+    ]
+    dims = [1, 3, 9, 11]
+    graph = helper.make_graph(
+        nodes, "two_outputs", [helper.make_tensor_value_info("x", TensorProto.FLOAT, dims)],
+        [helper.make_tensor_value_info("features", TensorProto.FLOAT, [1, 5, 9, 11]),
+         helper.make_tensor_value_info("depth", TensorProto.FLOAT, [1, 1, 9, 11])], inits)
+    m = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)],
+                          producer_name="wgdepth make.py")
+    m.ir_version = 10
+    onnx.checker.check_model(m)
+    path = os.path.join(HERE, "two_outputs.onnx")
+    onnx.save(m, path)
+    x = own.standard_normal(dims).astype(np.float32)
+    np.save(os.path.join(HERE, "two_outputs_input.npy"), x)
+    ys = ort.InferenceSession(path, providers=["CPUExecutionProvider"]).run(None, {"x": x})
+    for name, y in zip(["features", "depth"], ys):
+        np.save(os.path.join(HERE, f"two_outputs_{name}.npy"), y)
+
+
 def with_op(model, op, **attrs):
     """`model` with a node of `op` after its output (an op wgdepth does not lower)."""
     m = onnx.ModelProto()
@@ -459,6 +492,7 @@ def main():
     write_case("prelu", pr, rng.standard_normal((1, 3, 11, 13)).astype(np.float32))
     write_case("reciprocal", *reciprocal())
     write_case("spatial", *spatial())
+    two_outputs()
 
     onnx.save(with_op(model, "Softmax", axis=1), os.path.join(HERE, "bad_softmax.onnx"))
     escape = onnx.ModelProto()
@@ -492,6 +526,9 @@ if __name__ == "__main__":
         bench(sys.argv[2])
     elif sys.argv[1:2] == ["--only"]:
         # The cases of their own seed, one at a time: the others' files stay as they are.
-        write_case(sys.argv[2], *{"reciprocal": reciprocal, "spatial": spatial}[sys.argv[2]]())
+        if sys.argv[2] == "two_outputs":
+            two_outputs()
+        else:
+            write_case(sys.argv[2], *{"reciprocal": reciprocal, "spatial": spatial}[sys.argv[2]]())
     else:
         main()
