@@ -77,15 +77,34 @@ pub fn tfjs(bytes: &[u8]) -> Result<()> {
     )?)
 }
 
-/// An `.onnx` file (no external data): verified, then lowered at 33x17 (where its input size
-/// is free) as `wgdepth exec` would, without running it.
+/// An `.onnx` file (no external data): verified, written back as `wgdepth export` writes
+/// (which must read back and write the same bytes again), then lowered to each output at 33x17
+/// (where its input size is free) as `wgdepth exec` would, without running it.
 pub fn onnx(bytes: &[u8]) -> Result<()> {
-    use crate::import::onnx::{OnnxModel, lower};
+    use crate::import::onnx::{OnnxModel, lower, write};
     let model = OnnxModel::parse(bytes, LABEL, None)?;
-    // At the file's own size where it fixes one (the conformance seeds do), else 33x17.
-    lower::lower(&model, None)
-        .or_else(|_| lower::lower(&model, Some(crate::tensor::Size { w: 33, h: 17 })))
-        .map(|_| ())
+    if let Ok(written) = write::encode(&model) {
+        let mut back = OnnxModel::parse(&written, LABEL, None).expect("a written model reads back");
+        // The producer read back is wgdepth itself; all else must be as it was, to the bit.
+        back.producer = model.producer.clone();
+        assert!(
+            write::encode(&back).ok() == Some(written),
+            "a written model writes again alike"
+        );
+    }
+    // Every output lowered (the first error returned), at the file's own size where it fixes
+    // one (the conformance seeds do), else 33x17.
+    let size = Some(crate::tensor::Size { w: 33, h: 17 });
+    let lowered: Vec<Result<()>> = model
+        .outputs
+        .iter()
+        .map(|port| {
+            lower::lower_output(&model, None, &port.name)
+                .or_else(|_| lower::lower_output(&model, size, &port.name))
+                .map(|_| ())
+        })
+        .collect();
+    lowered.into_iter().collect()
 }
 
 /// A PyTorch checkpoint (`.pth`): verified and read, then taken as both halves of a
