@@ -1240,8 +1240,8 @@ fn exec_writes_every_output_of_a_graph_or_those_named() {
 }
 
 /// `export` writes the graph wgdepth reads from a TFLite file as an ONNX file that reads back as
-/// the same nodes, constants and ports (the input at the file's size), and refuses what has no
-/// graph with one line, writing nothing.
+/// the same nodes, constants and ports (the input at the file's size; every output of a graph of
+/// several), and refuses what has no graph with one line, writing nothing.
 #[test]
 fn export_writes_a_tflite_graph_that_reads_back_as_itself() {
     let out = common::tmp("export_kitti.onnx");
@@ -1265,6 +1265,19 @@ fn export_writes_a_tflite_graph_that_reads_back_as_itself() {
     let fixed: Vec<String> = back.inputs[0].dims.iter().map(|d| d.to_string()).collect();
     assert_eq!(fixed, ["1", "3", "192", "640"]);
     assert!(back.producer.starts_with("wgdepth"), "{}", back.producer);
+    // A TFLite graph of several outputs (pydnet-v1's three scales) is written with all of them.
+    let (code, _, stderr) = common::wgdepth(&["export", "--model", "pydnet-v1", "--output", &o]);
+    assert_eq!(code, 0, "{stderr}");
+    let all = wgdepth::import::tflite::to_onnx::to_onnx_all(
+        &wgdepth::import::tflite::to_onnx::read_graph(&wgdepth::models::bundled_weights_path(
+            wgdepth::models::pydnet_v1::ARCH,
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    let back = OnnxModel::read(&out).unwrap();
+    assert_eq!(back.outputs.len(), 3);
+    assert_eq!((&back.nodes, &back.outputs), (&all.nodes, &all.outputs));
     let missing = common::tmp("no_such_folder/x.onnx");
     let m = missing.display().to_string();
     for (args, needle) in [

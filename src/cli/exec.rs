@@ -456,8 +456,10 @@ pub fn info(args: &InfoArgs, model_path: &Path) -> Result<()> {
 /// `export`: the graph `run` would lower for `--model`/`--weights`, written as an ONNX file
 /// with the input and output it takes and gives.
 pub fn export(args: &ExportArgs) -> Result<()> {
+    use wgdepth::import::tflite::to_onnx;
     use wgdepth::models::{self, imported};
-    let tflite = |path: &Path| wgdepth::import::tflite::to_onnx::read(path, None);
+    // Every output of a TFLite graph (pydnet-v1's has three scales).
+    let tflite = |path: &Path| to_onnx::to_onnx_all(&to_onnx::read_graph(path)?);
     let net = args.model.and_then(imported::network);
     let (model, input) = match (args.model, &args.weights) {
         (Some(arch), weights) if let Some(net) = net => {
@@ -523,7 +525,12 @@ pub fn export(args: &ExportArgs) -> Result<()> {
         weights as f64 / 1e6,
         bytes.len() as f64 / 1e6,
         model.inputs.first().map_or("none".into(), dims),
-        model.outputs.first().map_or("none".into(), dims),
+        model
+            .outputs
+            .iter()
+            .map(dims)
+            .collect::<Vec<_>>()
+            .join(", "),
     );
     Ok(())
 }

@@ -922,15 +922,7 @@ pub fn read_graph(path: &std::path::Path) -> Result<Graph> {
 /// `g` as an ONNX model of its one input and its output `output` (a tensor name; required
 /// where the graph has several outputs).
 pub fn to_onnx(g: &Graph, output: Option<&str>) -> Result<OnnxModel> {
-    let [input] = g.inputs.as_slice() else {
-        return Err(Error::checkpoint(
-            &g.label,
-            format!(
-                "the graph has {} inputs; wgdepth runs graphs of one image input",
-                g.inputs.len()
-            ),
-        ));
-    };
+    the_input(g)?;
     let names: Vec<&str> = g
         .outputs
         .iter()
@@ -963,6 +955,32 @@ pub fn to_onnx(g: &Graph, output: Option<&str>) -> Result<OnnxModel> {
             ));
         }
     };
+    rewrite(g, &[out])
+}
+
+/// `g` as an ONNX model of its one input and every output it has (what `wgdepth export`
+/// writes).
+pub fn to_onnx_all(g: &Graph) -> Result<OnnxModel> {
+    rewrite(g, &g.outputs)
+}
+
+/// The tensor of `g`'s one input.
+fn the_input(g: &Graph) -> Result<usize> {
+    match g.inputs.as_slice() {
+        [input] => Ok(*input),
+        _ => Err(Error::checkpoint(
+            &g.label,
+            format!(
+                "the graph has {} inputs; wgdepth runs graphs of one image input",
+                g.inputs.len()
+            ),
+        )),
+    }
+}
+
+/// Every op of `g` rewritten as ONNX nodes, the model ending in the tensors `outs`.
+fn rewrite(g: &Graph, outs: &[usize]) -> Result<OnnxModel> {
+    let input = &the_input(g)?;
     let mut readers = vec![0; g.tensors.len()];
     for op in &g.ops {
         for &t in op.inputs.iter().flatten() {
@@ -1001,7 +1019,10 @@ pub fn to_onnx(g: &Graph, output: Option<&str>) -> Result<OnnxModel> {
             r.nchw[*input],
             true,
         )],
-        outputs: vec![port(r.name(out), &g.tensors[out].shape, r.nchw[out], false)],
+        outputs: outs
+            .iter()
+            .map(|&out| port(r.name(out), &g.tensors[out].shape, r.nchw[out], false))
+            .collect(),
         nodes: r.nodes,
         initializers: r.inits,
         producer: "TFLite".into(),
