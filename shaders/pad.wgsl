@@ -1,5 +1,5 @@
 // Padding of an HWC tensor's height and width, one invocation per output element; the index
-// rule is src/ops/pad.rs's `Pad::source`. MODE: 0 constant (VALUE), 1 reflect, 2 edge. The
+// rule is src/ops/pad.rs's `Pad::source`. MODE: 0 constant (VALUE), 1 reflect, 2 edge, 3 wrap. The
 // input is the channel concat of src (c0 channels) and src1 (c1, 0 when there is one input).
 
 // `Params` (the uniform p) is declared from the Rust `PadParams` in src/gpu/kernels/pad.rs.
@@ -24,6 +24,11 @@ fn source(o: u32, n: u32, before: u32) -> i32 {
     }
     if (MODE == 2u) {
         return clamp(i, 0, last);
+    }
+    if (MODE == 3u) {
+        // i mod n, non-negative (WGSL's % keeps the dividend's sign).
+        let r = i % i32(n);
+        return select(r, r + i32(n), r < 0);
     }
     return select(2 * last - i, -i, i < 0);
 }

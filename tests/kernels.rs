@@ -874,12 +874,14 @@ fn pad_matches_reference() {
     use wgdepth::ops::{Pad, PadMode};
     let mut rng = Rng::new(27);
     // (h, w, c, [top, left, bottom, right]): odd and even sizes, one side only, 1 channel,
-    // channels not divisible by 4, pads up to one less than the side (reflect's limit).
+    // channels not divisible by 4, pads up to one less than the side (reflect's limit); the
+    // last, for the other modes only, pads more than the side (wrap goes round twice).
     let cases = [
         (5, 7, 3, [1, 1, 1, 1]),
         (4, 4, 1, [3, 0, 0, 3]),
         (6, 3, 5, [0, 2, 5, 1]),
         (2, 9, 4, [1, 8, 0, 0]),
+        (3, 2, 2, [7, 5, 2, 4]),
     ];
     for (i, &(h, w, c, pads)) in cases.iter().enumerate() {
         for mode in [
@@ -887,7 +889,11 @@ fn pad_matches_reference() {
             PadMode::Constant(-1.5),
             PadMode::Reflect,
             PadMode::Edge,
+            PadMode::Wrap,
         ] {
+            if mode == PadMode::Reflect && i == 4 {
+                continue;
+            }
             let mut g = Graph::new(Shape { h, w, c });
             g.add("pad", Pad { mode, pads }, &[Graph::INPUT]).unwrap();
             let x = random_tensor(&mut rng, h, w, c);

@@ -156,6 +156,12 @@ fn arithmetic_broadcast_over_channels_matches_onnxruntime() {
     matches_onnxruntime("spatial", 7);
 }
 
+/// ONNX's wrap pad (opset 19), more columns than the map has (round twice): 3 kernels.
+#[test]
+fn wrap_pad_matches_onnxruntime() {
+    matches_onnxruntime("wrap", 3);
+}
+
 /// MonoDepth2's architecture at 1/16 of its channels (a ResNet18 encoder with its max pool and
 /// residual adds, the decoder's reflection pads, ELUs, nearest x2 resizes and skip concats, the
 /// sigmoid head; 1-channel convs at the top): 110 nodes, 54 kernels (each reflect pad mirrored by

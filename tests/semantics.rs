@@ -474,15 +474,23 @@ fn pooling_pads_ceil_mode_and_the_average_divisor() {
 }
 
 /// ONNX's (and numpy's) pad modes on a row of 1 2 3 padded 2 before and 1 after: reflect
-/// `3 2 | 1 2 3 | 2`, edge `1 1 | 1 2 3 | 3`, constant `v v | 1 2 3 | v`. Reflect refuses a pad
-/// as long as the side.
+/// `3 2 | 1 2 3 | 2`, edge `1 1 | 1 2 3 | 3`, wrap `2 3 | 1 2 3 | 1`, constant `v v | 1 2 3 |
+/// v`. Reflect refuses a pad as long as the side; wrap goes round more than once (4 before:
+/// `3 1 2 3 | 1 2 3`).
 #[test]
 fn pad_modes_reflect_without_repeating_the_edge() {
     use wgdepth::ops::{Pad, PadMode};
     let x = Tensor::new(1, 3, 1, vec![1.0, 2.0, 3.0]);
+    let wrap = Pad {
+        mode: PadMode::Wrap,
+        pads: [0, 4, 0, 0],
+    };
+    let round: Vec<usize> = (0..7).map(|o| wrap.source(o, 3, 4).unwrap()).collect();
+    assert_eq!(round, [2, 0, 1, 2, 0, 1, 2]);
     for (mode, want) in [
         (PadMode::Reflect, [3.0, 2.0, 1.0, 2.0, 3.0, 2.0]),
         (PadMode::Edge, [1.0, 1.0, 1.0, 2.0, 3.0, 3.0]),
+        (PadMode::Wrap, [2.0, 3.0, 1.0, 2.0, 3.0, 1.0]),
         (PadMode::Constant(7.0), [7.0, 7.0, 1.0, 2.0, 3.0, 7.0]),
     ] {
         let mut g = Graph::new(Shape { h: 1, w: 3, c: 1 });

@@ -16,6 +16,9 @@ pub enum PadMode {
     Reflect,
     /// The edge pixel repeated (`aaa|abcd|ddd`).
     Edge,
+    /// The input repeated, as if the axis were a circle (`bcd|abcd|abc`; ONNX's `wrap`,
+    /// PyTorch's `circular`).
+    Wrap,
 }
 
 /// Pads `[top, left, bottom, right]` pixels around each channel.
@@ -39,6 +42,7 @@ impl Pad {
             PadMode::Edge => Some(i.clamp(0, last) as usize),
             PadMode::Reflect if i < 0 => Some((-i) as usize),
             PadMode::Reflect => Some((2 * last - i) as usize),
+            PadMode::Wrap => Some(i.rem_euclid(n as i64) as usize),
         }
     }
 }

@@ -87,6 +87,7 @@ impl GpuOp for Pad {
             PadMode::Constant(v) => (0.0, v as f64),
             PadMode::Reflect => (1.0, 0.0),
             PadMode::Edge => (2.0, 0.0),
+            PadMode::Wrap => (3.0, 0.0),
         };
         let binds = [
             Bind::Params(&params),

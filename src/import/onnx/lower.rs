@@ -873,9 +873,10 @@ impl Lowering<'_> {
             "constant" => PadMode::Constant(value),
             "reflect" => PadMode::Reflect,
             "edge" => PadMode::Edge,
+            "wrap" => PadMode::Wrap,
             other => {
                 return Err(format!(
-                    "attribute mode {other} is not supported (constant, reflect and edge are)"
+                    "attribute mode {other} is not supported (constant, reflect, edge and wrap are)"
                 ));
             }
         };

@@ -20,7 +20,7 @@ fusion may change what the direct reader sees). `gates.onnx`: a squeeze-and-exci
 and arithmetic of two computed tensors (see `gates`). `prelu.onnx`: PRelu with a slope per
 channel. `spatial.onnx`: arithmetic of a map and its one-channel mask (see `spatial`; `python3
 make.py --only spatial` writes it alone). `two_outputs.onnx`: a graph of two outputs (`--only
-two_outputs`). `bad_*.onnx` are graphs wgdepth must refuse with one
+two_outputs`). `wrap.onnx`: ONNX's wrap pad, round more than once (`--only wrap`). `bad_*.onnx` are graphs wgdepth must refuse with one
 clear line. The same two
 networks as PyTorch's exporters write them, full width, are `torch_exports.py`'s.
 
@@ -417,6 +417,26 @@ def spatial():
     return m, own.standard_normal((1, 3, 13, 17)).astype(np.float32)
 
 
+def wrap():
+    """ONNX's wrap pad (opset 19; PyTorch's circular padding): a conv's map padded [2, 3] before
+    and [1, 4] after (more than its 3 columns: round twice), then a conv. Its own seed (41);
+    IR version 10."""
+    own = np.random.default_rng(41)
+    inits = [numpy_helper.from_array((own.standard_normal(s) * 0.3).astype(np.float32), n)
+             for n, s in (("w1", (4, 3, 3, 3)), ("b1", (4,)), ("w2", (2, 4, 3, 3)), ("b2", (2,)))] + [
+             ints("pads", [0, 0, 2, 3, 0, 0, 1, 4])]
+    n = helper.make_node
+    nodes = [
+        n("Conv", ["x", "w1", "b1"], ["c"], name="conv", strides=[2, 2]),
+        n("Pad", ["c", "pads"], ["p"], name="wrap", mode="wrap"),
+        n("Conv", ["p", "w2", "b2"], ["y"], name="out"),
+    ]
+    m = model_of(nodes, inits, "wrap", [1, 3, 11, 7], ("y", [1, 2, 6, 8]))
+    m.opset_import[0].version = 19
+    m.ir_version = 10
+    return m, own.standard_normal((1, 3, 11, 7)).astype(np.float32)
+
+
 def two_outputs():
     """A graph of two outputs, a conv's features and the depth head over them, written with
     onnxruntime's values of both (`two_outputs_{features,depth}.npy`). Its own seed (37); IR
@@ -493,6 +513,8 @@ def main():
     write_case("reciprocal", *reciprocal())
     write_case("spatial", *spatial())
     two_outputs()
+    write_case("wrap", *wrap())
+    write_case("wrap", *wrap())
 
     onnx.save(with_op(model, "Softmax", axis=1), os.path.join(HERE, "bad_softmax.onnx"))
     escape = onnx.ModelProto()
@@ -529,6 +551,7 @@ if __name__ == "__main__":
         if sys.argv[2] == "two_outputs":
             two_outputs()
         else:
-            write_case(sys.argv[2], *{"reciprocal": reciprocal, "spatial": spatial}[sys.argv[2]]())
+            cases = {"reciprocal": reciprocal, "spatial": spatial, "wrap": wrap}
+            write_case(sys.argv[2], *cases[sys.argv[2]]())
     else:
         main()
