@@ -109,7 +109,11 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
         ));
     }
     let layout = source.layout();
-    let first = source.model(&wanted[0].0)?;
+    let models = wanted
+        .iter()
+        .map(|(out, _)| source.model(out))
+        .collect::<Result<Vec<_>>>()?;
+    let first = &models[0];
     let port = first
         .inputs
         .first()
@@ -126,13 +130,12 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
         ));
     }
     let tensor = read_input(file, port, layout)?;
-    let ctx: Option<GpuContext> = args.adapter.context_unless(args.cpu)?;
-    for (out_name, out_path) in &wanted {
-        let model = source.model(out_name)?;
-        let model = model.as_ref();
-        let size = Some(Size::new(tensor.w, tensor.h));
-        let lowered = lower::lower_output(model, size, out_name)?;
-        let want = lowered.graph.shape(0);
+    // Every output lowered before any runs, so a graph that cannot be leaves no file written.
+    let size = Some(Size::new(tensor.w, tensor.h));
+    let mut lowered = Vec::new();
+    for ((out_name, _), model) in wanted.iter().zip(&models) {
+        let l = lower::lower_output(model, size, out_name)?;
+        let want = l.graph.shape(0);
         if want.c != tensor.c {
             return Err(Error::input(
                 file,
@@ -142,6 +145,10 @@ pub fn exec(args: &ExecArgs) -> Result<()> {
                 ),
             ));
         }
+        lowered.push(l);
+    }
+    let ctx: Option<GpuContext> = args.adapter.context_unless(args.cpu)?;
+    for (((out_name, out_path), model), lowered) in wanted.iter().zip(&models).zip(&lowered) {
         let out = match &ctx {
             Some(ctx) => GpuGraph::new(ctx, &lowered.graph)?.run(&tensor)?,
             None => lowered.graph.run_cpu(&tensor)?,
