@@ -145,6 +145,18 @@ impl Error {
         }
     }
 
+    /// `--output` named `name`, which the graph does not have; `names` are its outputs.
+    pub fn no_such_output<S: AsRef<str>>(name: &str, names: &[S]) -> Self {
+        let names: Vec<&str> = names.iter().map(AsRef::as_ref).collect();
+        Error::argument(
+            "--output",
+            format!(
+                "the graph has no output '{name}'; its outputs are {}",
+                names.join(", ")
+            ),
+        )
+    }
+
     /// An [`Error::Input`] for `file`.
     pub fn input(file: impl Into<PathBuf>, problem: impl Into<String>) -> Self {
         Error::Input {

@@ -238,15 +238,7 @@ fn wanted_outputs(
             let (name, file) = binding(o);
             let name = match (name, names) {
                 (Some(n), _) if names.iter().any(|m| m == n) => n.to_string(),
-                (Some(n), _) => {
-                    return Err(Error::argument(
-                        "--output",
-                        format!(
-                            "the graph has no output '{n}'; its outputs are {}",
-                            names.join(", ")
-                        ),
-                    ));
-                }
+                (Some(n), _) => return Err(Error::no_such_output(n, names)),
                 (None, [one]) => one.clone(),
                 (None, _) => {
                     return Err(Error::argument(

@@ -136,22 +136,13 @@ pub fn lower_output(model: &OnnxModel, size: Option<Size>, name: &str) -> Result
         .outputs
         .iter()
         .find(|p| p.name == name)
-        .ok_or_else(|| {
-            Error::argument(
-                "--output",
-                format!(
-                    "the graph has no output '{name}'; its outputs are {}",
-                    output_names(model)
-                ),
-            )
-        })?;
+        .ok_or_else(|| Error::no_such_output(name, &output_names(model)))?;
     lower_port(model, size, None, port)
 }
 
 /// The graph's output names, for errors.
-fn output_names(model: &OnnxModel) -> String {
-    let names: Vec<&str> = model.outputs.iter().map(|p| p.name.as_str()).collect();
-    names.join(", ")
+fn output_names(model: &OnnxModel) -> Vec<&str> {
+    model.outputs.iter().map(|p| p.name.as_str()).collect()
 }
 
 /// [`lower`] with the input normalised per channel first, `(x - mean) / std` (the
@@ -167,7 +158,7 @@ pub fn lower_with(
             format!(
                 "the graph has {} outputs ({}); wgdepth runs one at a time (exec --output NAME=FILE)",
                 model.outputs.len(),
-                output_names(model)
+                output_names(model).join(", ")
             ),
         ));
     };

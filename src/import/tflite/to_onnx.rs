@@ -934,15 +934,7 @@ pub fn to_onnx(g: &Graph, output: Option<&str>) -> Result<OnnxModel> {
             .iter()
             .copied()
             .find(|&t| g.tensors[t].name == name)
-            .ok_or_else(|| {
-                Error::argument(
-                    "--output",
-                    format!(
-                        "the graph has no output '{name}'; its outputs are {}",
-                        names.join(", ")
-                    ),
-                )
-            })?,
+            .ok_or_else(|| Error::no_such_output(name, &names))?,
         (None, [one]) => *one,
         (None, _) => {
             return Err(Error::argument(
